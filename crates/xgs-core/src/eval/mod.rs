@@ -1,0 +1,1 @@
+//! Evaluation: trajectory error (ATE, RPE) and image metrics (PSNR, SSIM).

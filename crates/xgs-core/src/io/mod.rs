@@ -1,0 +1,7 @@
+//! Readers: every dataset layout becomes a stream of [`Frame`]s, never the whole sequence in
+//! memory.
+
+pub mod frame;
+pub mod trajectory;
+
+pub use frame::{DepthImage, Frame, Layout, Sequence};
