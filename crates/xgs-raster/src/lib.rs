@@ -8,4 +8,6 @@
 pub mod reference;
 pub mod scene;
 
-pub use scene::{Camera, Gaussians, RenderOptions, RenderOutput, SH_C0, sh_coeffs};
+pub use scene::{
+    Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, SH_C0, sh_coeffs,
+};

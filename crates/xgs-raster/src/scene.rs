@@ -189,3 +189,25 @@ pub struct RenderOutput {
     /// Per Gaussian: output pixels it was blended into (empty unless requested).
     pub touched: Vec<u32>,
 }
+
+/// dL/d(outputs) of a render, laid out as [`RenderOutput`] (empty vectors mean zero).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OutputGrads {
+    pub rgb: Vec<[f32; 3]>,
+    pub depth: Vec<f32>,
+    pub alpha: Vec<f32>,
+    pub features: Vec<f32>,
+}
+
+/// dL/d(every parameter) of [`Gaussians`], same layout, plus the camera pose.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Gradients {
+    pub means: Vec<[f32; 3]>,
+    pub quats: Vec<[f32; 4]>,
+    pub log_scales: Vec<[f32; 3]>,
+    pub opacity_logits: Vec<f32>,
+    pub sh: Vec<[f32; 3]>,
+    pub features: Vec<f32>,
+    /// dL/dτ for the left perturbation `T_cw ← exp(τ)·T_cw`, `τ = (ρ, θ)`.
+    pub pose: [f32; 6],
+}
