@@ -4,15 +4,18 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "xgs", version, about = "Perceive and think through 3D Gaussian Splatting")]
+#[command(
+    name = "xgs",
+    version,
+    about = "Perceive and think through 3D Gaussian Splatting"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
 #[derive(Subcommand)]
-enum Command {
-}
+enum Command {}
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();

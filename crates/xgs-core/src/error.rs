@@ -31,28 +31,47 @@ pub enum Error {
 }
 
 fn fmt_detail(d: &str) -> String {
-    if d.is_empty() { String::new() } else { format!(" ({d})") }
+    if d.is_empty() {
+        String::new()
+    } else {
+        format!(" ({d})")
+    }
 }
 
 impl Error {
     pub fn missing(path: impl AsRef<Path>, detail: impl Into<String>) -> Self {
-        Error::Missing { path: path.as_ref().to_path_buf(), detail: detail.into() }
+        Error::Missing {
+            path: path.as_ref().to_path_buf(),
+            detail: detail.into(),
+        }
     }
     pub fn corrupt(path: impl AsRef<Path>, detail: impl Into<String>) -> Self {
-        Error::Corrupt { path: path.as_ref().to_path_buf(), detail: detail.into() }
+        Error::Corrupt {
+            path: path.as_ref().to_path_buf(),
+            detail: detail.into(),
+        }
     }
     pub fn mismatch(path: impl AsRef<Path>, detail: impl Into<String>) -> Self {
-        Error::Mismatch { path: path.as_ref().to_path_buf(), detail: detail.into() }
+        Error::Mismatch {
+            path: path.as_ref().to_path_buf(),
+            detail: detail.into(),
+        }
     }
     pub fn invalid(path: impl AsRef<Path>, detail: impl Into<String>) -> Self {
-        Error::Invalid { path: path.as_ref().to_path_buf(), detail: detail.into() }
+        Error::Invalid {
+            path: path.as_ref().to_path_buf(),
+            detail: detail.into(),
+        }
     }
     /// Wraps an I/O error; a missing file becomes [`Error::Missing`].
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         if source.kind() == std::io::ErrorKind::NotFound {
             Error::missing(path, "")
         } else {
-            Error::Io { path: path.as_ref().to_path_buf(), source }
+            Error::Io {
+                path: path.as_ref().to_path_buf(),
+                source,
+            }
         }
     }
     /// The file the error is about, if any.
@@ -72,8 +91,14 @@ impl Error {
 /// never sees half a file and a failed write leaves no output.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;

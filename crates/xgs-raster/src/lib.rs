@@ -4,10 +4,20 @@
 //! and images' gradients back into gradients of the Gaussians and the camera pose, on any GPU
 //! wgpu reaches, with a CPU reference (f64) for every kernel. It knows nothing of SLAM, files or
 //! semantics: it must not read datasets, keep maps, or decide what to optimise.
+//!
+//! Each kernel has the same name in three places: `shaders/<name>.wgsl`, the host struct in
+//! [`kernels`]`::<name>`, and the CPU reference in [`reference`]`::<name>`.
 
+pub(crate) mod arena;
+pub mod gpu;
+pub mod kernels;
+pub mod layout;
 pub mod reference;
+pub mod renderer;
 pub mod scene;
 
+pub use gpu::{GpuContext, GpuError};
+pub use renderer::{GpuGaussians, RenderStats, Renderer};
 pub use scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, SH_C0, sh_coeffs,
 };

@@ -152,13 +152,22 @@ pub struct RenderOptions {
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { stride: 1, offset: [0, 0], background: [0.0; 3], count_touched: false }
+        RenderOptions {
+            stride: 1,
+            offset: [0, 0],
+            background: [0.0; 3],
+            count_touched: false,
+        }
     }
 }
 
 impl RenderOptions {
     pub fn grid(stride: u32, offset_h: u32, offset_w: u32) -> Self {
-        RenderOptions { stride, offset: [offset_h, offset_w], ..Default::default() }
+        RenderOptions {
+            stride,
+            offset: [offset_h, offset_w],
+            ..Default::default()
+        }
     }
 
     /// Output size `(width, height)` of the compact render for a camera.

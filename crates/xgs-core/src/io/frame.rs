@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
+use crate::Result;
 use crate::camera::Intrinsics;
 use crate::se3::Pose;
-use crate::Result;
 
 /// A depth map in metres, row-major; 0 marks an invalid pixel.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,9 +36,20 @@ pub struct Prior {
 pub enum SemanticInput {
     /// Region ids per pixel (`region_ids[y·w + x]`, [`SemanticInput::BACKGROUND`] = no label)
     /// and a feature table `features[r·dim .. (r+1)·dim]` for region `r`.
-    Regions { width: u32, height: u32, region_ids: Vec<u16>, dim: usize, features: Vec<f32> },
+    Regions {
+        width: u32,
+        height: u32,
+        region_ids: Vec<u16>,
+        dim: usize,
+        features: Vec<f32>,
+    },
     /// A dense `dim × height × width` feature map (usually lower resolution than the image).
-    Dense { width: u32, height: u32, dim: usize, features: Vec<f32> },
+    Dense {
+        width: u32,
+        height: u32,
+        dim: usize,
+        features: Vec<f32>,
+    },
 }
 
 impl SemanticInput {

@@ -47,23 +47,38 @@ impl Trajectory {
             if vals.len() != 8 {
                 return Err(Error::corrupt(
                     path,
-                    format!("line {}: expected 8 numbers (t tx ty tz qx qy qz qw), found {}", lineno + 1, vals.len()),
+                    format!(
+                        "line {}: expected 8 numbers (t tx ty tz qx qy qz qw), found {}",
+                        lineno + 1,
+                        vals.len()
+                    ),
                 ));
             }
             if vals.iter().any(|v| !v.is_finite()) {
-                return Err(Error::invalid(path, format!("line {}: non-finite value", lineno + 1)));
+                return Err(Error::invalid(
+                    path,
+                    format!("line {}: non-finite value", lineno + 1),
+                ));
             }
             let q = Quaternion::new(vals[7], vals[4], vals[5], vals[6]);
             let norm = q.norm();
             if !(norm > 1e-6) {
-                return Err(Error::invalid(path, format!("line {}: zero quaternion", lineno + 1)));
+                return Err(Error::invalid(
+                    path,
+                    format!("line {}: zero quaternion", lineno + 1),
+                ));
             }
             if let Some(&last) = traj.stamps.last()
                 && vals[0] <= last
             {
                 return Err(Error::invalid(
                     path,
-                    format!("line {}: timestamp {} not after {}", lineno + 1, vals[0], last),
+                    format!(
+                        "line {}: timestamp {} not after {}",
+                        lineno + 1,
+                        vals[0],
+                        last
+                    ),
                 ));
             }
             traj.stamps.push(vals[0]);
@@ -120,13 +135,23 @@ mod tests {
     #[test]
     fn round_trip_and_errors() {
         let p = Path::new("t.txt");
-        let t = Trajectory::parse_tum("# c\n1.0 1 2 3 0 0 0 1\n2.0 0 0 0 0 0.7071068 0 0.7071068\n", p).unwrap();
+        let t = Trajectory::parse_tum(
+            "# c\n1.0 1 2 3 0 0 0 1\n2.0 0 0 0 0 0.7071068 0 0.7071068\n",
+            p,
+        )
+        .unwrap();
         assert_eq!(t.len(), 2);
         let back = Trajectory::parse_tum(&t.to_tum_string(), p).unwrap();
         assert!((back.poses[1].rotation.angle() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
         assert_eq!(t.nearest(1.9, 0.2), Some(1));
         assert_eq!(t.nearest(5.0, 0.2), None);
-        for bad in ["", "1 2 3\n", "1 0 0 0 0 0 0 nan\n", "2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 0\n"] {
+        for bad in [
+            "",
+            "1 2 3\n",
+            "1 0 0 0 0 0 0 nan\n",
+            "2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n",
+            "1 0 0 0 0 0 0 0\n",
+        ] {
             let e = Trajectory::parse_tum(bad, p).unwrap_err();
             assert!(e.to_string().starts_with("t.txt"), "{e}");
         }

@@ -1,0 +1,72 @@
+//! Per-submission uniform slots: every dispatch of a render gets its own 256-byte slot of one
+//! buffer, all written with a single `write_buffer` before the submit. One buffer re-written
+//! per dispatch would not work: queued writes all land before the submission runs.
+
+use crate::gpu::GpuContext;
+
+const SLOT: u64 = 256;
+
+pub struct UniformArena {
+    buffer: wgpu::Buffer,
+    staging: Vec<u8>,
+    slots: u64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Slot {
+    offset: u64,
+    size: u64,
+}
+
+impl UniformArena {
+    pub fn new(gpu: &GpuContext, slots: u64) -> Self {
+        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("uniform arena"),
+            size: slots * SLOT,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        UniformArena {
+            buffer,
+            staging: Vec::new(),
+            slots,
+        }
+    }
+
+    /// Starts a new submission's worth of slots.
+    pub fn reset(&mut self) {
+        self.staging.clear();
+    }
+
+    /// Reserves a slot holding `value`.
+    pub fn push<T: bytemuck::Pod>(&mut self, value: &T) -> Slot {
+        let offset = self.staging.len() as u64;
+        assert!(
+            offset / SLOT < self.slots,
+            "uniform arena full ({} slots)",
+            self.slots
+        );
+        let bytes = bytemuck::bytes_of(value);
+        self.staging.extend_from_slice(bytes);
+        self.staging.resize((offset + SLOT) as usize, 0);
+        Slot {
+            offset,
+            size: bytes.len() as u64,
+        }
+    }
+
+    pub fn binding(&self, slot: Slot) -> wgpu::BindingResource<'_> {
+        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: &self.buffer,
+            offset: slot.offset,
+            size: wgpu::BufferSize::new(slot.size),
+        })
+    }
+
+    /// Queues the slots' contents; call before submitting the commands that use them.
+    pub fn upload(&self, gpu: &GpuContext) {
+        if !self.staging.is_empty() {
+            gpu.queue.write_buffer(&self.buffer, 0, &self.staging);
+        }
+    }
+}

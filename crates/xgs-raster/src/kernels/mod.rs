@@ -1,0 +1,115 @@
+//! One host struct per kernel, each owning the pipelines of its `shaders/<name>.wgsl` file and
+//! knowing how to bind and dispatch it. Orchestration lives in `renderer.rs`.
+
+pub mod emit_isects;
+pub mod prefix_sum;
+pub mod project;
+pub mod radix_sort;
+pub mod rasterize;
+pub mod tile_ranges;
+
+use crate::gpu::GpuContext;
+use crate::layout::wgsl_preamble;
+
+/// Compiles `source` behind the shared struct preamble.
+pub(crate) fn shader(gpu: &GpuContext, name: &str, source: &str) -> wgpu::ShaderModule {
+    let full = format!("{}\n{}", wgsl_preamble(), source);
+    gpu.device
+        .create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(full.into()),
+        })
+}
+
+pub(crate) fn pipeline(
+    gpu: &GpuContext,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    gpu.device
+        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: None,
+            module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+}
+
+/// A bind group whose entries are bindings 0, 1, 2, … in order.
+pub(crate) fn bind(
+    gpu: &GpuContext,
+    pipeline: &wgpu::ComputePipeline,
+    resources: &[wgpu::BindingResource],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = resources
+        .iter()
+        .enumerate()
+        .map(|(i, r)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: r.clone(),
+        })
+        .collect();
+    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
+/// A bind group with explicit binding numbers (for entry points that use a subset).
+pub(crate) fn bind_numbered(
+    gpu: &GpuContext,
+    pipeline: &wgpu::ComputePipeline,
+    resources: &[(u32, wgpu::BindingResource)],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = resources
+        .iter()
+        .map(|(i, r)| wgpu::BindGroupEntry {
+            binding: *i,
+            resource: r.clone(),
+        })
+        .collect();
+    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
+/// Workgroup grid for `groups` workgroups: 2D once past the per-dimension limit. Kernels
+/// linearise it as `x + y·num_workgroups.x`.
+pub(crate) fn grid(groups: u32) -> (u32, u32) {
+    const MAX_X: u32 = 32768;
+    if groups <= MAX_X {
+        (groups.max(1), 1)
+    } else {
+        (MAX_X, groups.div_ceil(MAX_X))
+    }
+}
+
+pub(crate) fn dispatch(
+    pass: &mut wgpu::ComputePass,
+    pipeline: &wgpu::ComputePipeline,
+    bg: &wgpu::BindGroup,
+    groups: u32,
+) {
+    let (x, y) = grid(groups);
+    pass.set_pipeline(pipeline);
+    pass.set_bind_group(0, bg, &[]);
+    pass.dispatch_workgroups(x, y, 1);
+}
+
+/// Source of one shader file in `shaders/`.
+macro_rules! shader_source {
+    ($name:literal) => {
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shaders/",
+            $name,
+            ".wgsl"
+        ))
+    };
+}
+pub(crate) use shader_source;

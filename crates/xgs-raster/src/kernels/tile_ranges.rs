@@ -1,0 +1,39 @@
+//! Host side of `shaders/tile_ranges.wgsl`.
+
+use super::{bind, dispatch, pipeline, shader, shader_source};
+use crate::gpu::GpuContext;
+
+pub struct TileRanges {
+    pipeline: wgpu::ComputePipeline,
+}
+
+impl TileRanges {
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "tile_ranges", shader_source!("tile_ranges"));
+        TileRanges {
+            pipeline: pipeline(gpu, &module, "main"),
+        }
+    }
+
+    pub fn bind(
+        &self,
+        gpu: &GpuContext,
+        sort_params: wgpu::BindingResource,
+        tile_from_isect: &wgpu::Buffer,
+        isect_range_from_tile: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &self.pipeline,
+            &[
+                sort_params,
+                tile_from_isect.as_entire_binding(),
+                isect_range_from_tile.as_entire_binding(),
+            ],
+        )
+    }
+
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, num_isects: u32) {
+        dispatch(pass, &self.pipeline, bg, num_isects.div_ceil(256));
+    }
+}

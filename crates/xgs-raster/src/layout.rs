@@ -1,0 +1,168 @@
+//! Structs shared by WGSL and Rust, defined once.
+//!
+//! Each struct is declared here, in Rust, through [`gpu_struct!`]; the macro also emits the WGSL
+//! declaration, and every kernel's source is compiled behind [`wgsl_preamble`]. The `layouts_agree`
+//! test parses that WGSL with naga and checks every member offset and struct size against
+//! Rust's, so the two sides cannot drift apart.
+
+/// WGSL spelling of a Rust field type.
+pub trait WgslType {
+    const WGSL: &'static str;
+}
+
+impl WgslType for f32 {
+    const WGSL: &'static str = "f32";
+}
+impl WgslType for u32 {
+    const WGSL: &'static str = "u32";
+}
+impl WgslType for i32 {
+    const WGSL: &'static str = "i32";
+}
+impl WgslType for [f32; 4] {
+    const WGSL: &'static str = "vec4<f32>";
+}
+impl WgslType for [u32; 4] {
+    const WGSL: &'static str = "vec4<u32>";
+}
+impl WgslType for [[f32; 4]; 4] {
+    const WGSL: &'static str = "mat4x4<f32>";
+}
+
+/// A struct with one definition for Rust (`#[repr(C)]`, `Pod`) and WGSL.
+///
+/// Only scalars and 16-byte vectors are allowed, so C and WGSL rules give the same layout when
+/// fields are ordered sensibly; the test proves it.
+macro_rules! gpu_struct {
+    ($(#[$meta:meta])* pub struct $name:ident { $($(#[$fmeta:meta])* pub $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name { $($(#[$fmeta])* pub $field: $ty),* }
+
+        impl $name {
+            /// The WGSL declaration of this struct.
+            pub fn wgsl() -> String {
+                let mut s = format!("struct {} {{\n", stringify!($name));
+                $( s.push_str(&format!("    {}: {},\n", stringify!($field), <$ty as $crate::layout::WgslType>::WGSL)); )*
+                s.push_str("}\n");
+                s
+            }
+
+            /// `(field, byte offset)` of every member, as Rust lays it out.
+            #[allow(dead_code)]
+            pub fn rust_offsets() -> Vec<(&'static str, usize)> {
+                vec![$((stringify!($field), core::mem::offset_of!($name, $field))),*]
+            }
+        }
+    };
+}
+
+gpu_struct! {
+    /// Per-render constants, one uniform for every kernel of the pipeline.
+    pub struct RenderParams {
+        /// World-to-camera, column-major (WGSL's `mat4x4` convention).
+        pub view: [[f32; 4]; 4],
+        /// Camera centre in world coordinates (w unused), for SH view directions.
+        pub cam_center: [f32; 4],
+        /// Background colour (a unused).
+        pub background: [f32; 4],
+        pub fx: f32,
+        pub fy: f32,
+        pub cx: f32,
+        pub cy: f32,
+        /// Full-resolution image size.
+        pub width: u32,
+        pub height: u32,
+        pub near: f32,
+        pub far: f32,
+        /// Grid stride and offset (`stride = 1`, offset 0: full render).
+        pub stride: u32,
+        pub offset_x: u32,
+        pub offset_y: u32,
+        /// Compact output size.
+        pub out_width: u32,
+        pub out_height: u32,
+        /// Output tiles (16×16 output pixels each).
+        pub tiles_x: u32,
+        pub tiles_y: u32,
+        pub num_gaussians: u32,
+        pub sh_degree: u32,
+        /// Feature channels rounded up to vec4s.
+        pub feature_vec4s: u32,
+        pub count_touched: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+        pub _pad2: u32,
+    }
+}
+
+gpu_struct! {
+    /// A Gaussian after projection: what the rasterizer reads per intersection.
+    pub struct Splat {
+        /// Centre in full-resolution pixels (x, y), camera depth z, opacity.
+        pub xy_depth_opacity: [f32; 4],
+        /// Conic (A, B, C) of the inverse 2D covariance (w unused).
+        pub conic: [f32; 4],
+        /// Inclusive tile rectangle (x0, y0, x1, y1) in output tiles; empty when culled.
+        pub tile_rect: [u32; 4],
+    }
+}
+
+gpu_struct! {
+    /// Size parameters of one sort / scan dispatch.
+    pub struct SortParams {
+        pub count: u32,
+        pub shift: u32,
+        pub num_blocks: u32,
+        pub _pad: u32,
+    }
+}
+
+/// The WGSL preamble every kernel is compiled behind.
+pub fn wgsl_preamble() -> String {
+    let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
+    s.push_str(&RenderParams::wgsl());
+    s.push_str(&Splat::wgsl());
+    s.push_str(&SortParams::wgsl());
+    s.push_str("const TILE_SIZE: u32 = 16u;\nconst ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check<T>(name: &str, rust: Vec<(&'static str, usize)>) {
+        let module = naga::front::wgsl::parse_str(&wgsl_preamble()).expect("preamble parses");
+        let (_, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("{name} not in preamble"));
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            panic!("{name} is not a struct")
+        };
+        assert_eq!(
+            *span as usize,
+            core::mem::size_of::<T>(),
+            "{name}: size differs"
+        );
+        assert_eq!(members.len(), rust.len(), "{name}: member count differs");
+        for (m, (field, offset)) in members.iter().zip(rust) {
+            assert_eq!(m.name.as_deref(), Some(field));
+            assert_eq!(
+                m.offset as usize, offset,
+                "{name}.{field}: WGSL offset {} vs Rust {offset}",
+                m.offset
+            );
+        }
+    }
+
+    #[test]
+    fn layouts_agree() {
+        check::<RenderParams>("RenderParams", RenderParams::rust_offsets());
+        check::<Splat>("Splat", Splat::rust_offsets());
+        check::<SortParams>("SortParams", SortParams::rust_offsets());
+    }
+}

@@ -1,0 +1,615 @@
+//! The forward pipeline: project → depth sort → emit tile intersections → tile sort → tile
+//! ranges → rasterize. Buffers live on the GPU across renders and only grow.
+//!
+//! One small readback per render: the intersection count (4 bytes) after the first half, to
+//! size the intersection buffers and the tile sort exactly. Everything per Gaussian stays on the
+//! GPU. (A fully GPU-driven variant with indirect dispatch is the planned next step; see
+//! docs/ARCHITECTURE.md.)
+
+use crate::arena::UniformArena;
+use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::emit_isects::{EmitBindings, EmitIsects};
+use crate::kernels::prefix_sum::{PrefixSum, storage};
+use crate::kernels::project::{Project, ProjectBindings};
+use crate::kernels::radix_sort::{RadixSort, SortScratch};
+use crate::kernels::rasterize::{Rasterize, RasterizeBindings};
+use crate::kernels::tile_ranges::TileRanges;
+use crate::layout::{RenderParams, SortParams, Splat};
+use crate::scene::{Camera, Gaussians, RenderOptions, RenderOutput, sh_coeffs};
+
+pub const TILE_SIZE: u32 = 16;
+
+/// Gaussians resident on the GPU, padded to vec4s where the kernels read vectors.
+pub struct GpuGaussians {
+    pub len: u32,
+    pub sh_degree: u32,
+    pub channels: u32,
+    pub means: wgpu::Buffer,
+    pub quats: wgpu::Buffer,
+    pub log_scales: wgpu::Buffer,
+    pub opacity_logits: wgpu::Buffer,
+    pub sh: wgpu::Buffer,
+    pub features: wgpu::Buffer,
+}
+
+fn upload(gpu: &GpuContext, label: &str, data: &[f32]) -> wgpu::Buffer {
+    let buf = storage(gpu, label, (data.len() * 4) as u64);
+    if !data.is_empty() {
+        gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(data));
+    }
+    buf
+}
+
+fn pad4<const N: usize>(v: &[[f32; N]]) -> Vec<f32> {
+    v.iter()
+        .flat_map(|a| (0..4).map(move |k| if k < N { a[k] } else { 0.0 }))
+        .collect()
+}
+
+impl GpuGaussians {
+    pub fn feature_vec4s(&self) -> u32 {
+        self.channels.div_ceil(4)
+    }
+
+    pub fn upload(gpu: &GpuContext, g: &Gaussians) -> Result<GpuGaussians, GpuError> {
+        g.validate().map_err(GpuError::Input)?;
+        let n = u32::try_from(g.len()).map_err(|_| GpuError::Input("too many Gaussians".into()))?;
+        let c = g.channels as usize;
+        let fv = c.div_ceil(4) * 4;
+        let mut features = vec![0.0f32; g.len() * fv];
+        for i in 0..g.len() {
+            features[i * fv..i * fv + c].copy_from_slice(&g.features[i * c..(i + 1) * c]);
+        }
+        let sh: Vec<f32> = g.sh.iter().flatten().copied().collect();
+        Ok(GpuGaussians {
+            len: n,
+            sh_degree: g.sh_degree,
+            channels: g.channels,
+            means: upload(gpu, "means", &pad4(&g.means)),
+            quats: upload(gpu, "quats", &pad4(&g.quats)),
+            log_scales: upload(gpu, "log_scales", &pad4(&g.log_scales)),
+            opacity_logits: upload(gpu, "opacity_logits", &g.opacity_logits),
+            sh: upload(gpu, "sh", &sh),
+            features: upload(gpu, "features", &features),
+        })
+    }
+
+    /// Reads the Gaussians back (for saving maps and tests).
+    pub fn download(&self, gpu: &GpuContext) -> Result<Gaussians, GpuError> {
+        let n = self.len as usize;
+        let v4 = |b: &wgpu::Buffer| gpu.read::<[f32; 4]>(b, n);
+        let means = v4(&self.means)?
+            .into_iter()
+            .map(|a| [a[0], a[1], a[2]])
+            .collect();
+        let quats = v4(&self.quats)?;
+        let log_scales = v4(&self.log_scales)?
+            .into_iter()
+            .map(|a| [a[0], a[1], a[2]])
+            .collect();
+        let opacity_logits = gpu.read::<f32>(&self.opacity_logits, n)?;
+        let sh = gpu.read::<[f32; 3]>(&self.sh, n * sh_coeffs(self.sh_degree))?;
+        let c = self.channels as usize;
+        let fv = self.feature_vec4s() as usize * 4;
+        let padded = gpu.read::<f32>(&self.features, n * fv)?;
+        let features = (0..n)
+            .flat_map(|i| padded[i * fv..i * fv + c].to_vec())
+            .collect();
+        Ok(Gaussians {
+            means,
+            quats,
+            log_scales,
+            opacity_logits,
+            sh_degree: self.sh_degree,
+            sh,
+            channels: self.channels,
+            features,
+        })
+    }
+}
+
+/// A grow-only storage buffer.
+struct Grow {
+    label: &'static str,
+    elem: u64,
+    cap: u64,
+    buf: Option<wgpu::Buffer>,
+}
+
+impl Grow {
+    const fn new(label: &'static str, elem: u64) -> Self {
+        Grow {
+            label,
+            elem,
+            cap: 0,
+            buf: None,
+        }
+    }
+    fn ensure(&mut self, gpu: &GpuContext, count: u64) -> &wgpu::Buffer {
+        if self.buf.is_none() || self.cap < count {
+            // Grow with headroom so a slowly growing map does not reallocate every frame.
+            self.cap = (count + count / 2).max(256);
+            self.buf = Some(storage(gpu, self.label, self.cap * self.elem));
+        }
+        self.buf.as_ref().expect("allocated above")
+    }
+    fn get(&self) -> &wgpu::Buffer {
+        self.buf.as_ref().expect("ensured before use")
+    }
+}
+
+/// Statistics of the last render.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RenderStats {
+    pub intersections: u32,
+    pub out_width: u32,
+    pub out_height: u32,
+}
+
+pub struct Renderer {
+    pub gpu: GpuContext,
+    project: Project,
+    sort: RadixSort,
+    prefix: PrefixSum,
+    emit: EmitIsects,
+    ranges: TileRanges,
+    raster: Rasterize,
+    arena: UniformArena,
+    depth_sort: SortScratch,
+    tile_sort: SortScratch,
+    splats: Grow,
+    rgb_from_gaussian: Grow,
+    depth_keys: [Grow; 2],
+    gaussian_from_key: [Grow; 2],
+    isect_offset_from_sorted: Grow,
+    touched_from_gaussian: Grow,
+    tile_from_isect: [Grow; 2],
+    gaussian_from_isect: [Grow; 2],
+    isect_range_from_tile: Grow,
+    rgbd_from_pixel: Grow,
+    t_from_pixel: Grow,
+    last_isect_from_pixel: Grow,
+    count_from_pixel: Grow,
+    features_from_pixel: Grow,
+    count_readback: wgpu::Buffer,
+    timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
+    last: RenderStats,
+    /// Which buffer of each ping-pong pair holds the results of the last render.
+    gaussian_from_sorted_idx: usize,
+    isect_idx: usize,
+}
+
+/// The camera and options as the kernels' uniform.
+pub fn render_params(
+    cam: &Camera,
+    opts: &RenderOptions,
+    g: &GpuGaussians,
+) -> Result<RenderParams, GpuError> {
+    let ok = |x: f32| x.is_finite();
+    if cam.width == 0 || cam.height == 0 {
+        return Err(GpuError::Input(format!(
+            "camera size {}×{}",
+            cam.width, cam.height
+        )));
+    }
+    if !(ok(cam.fx) && ok(cam.fy) && cam.fx > 0.0 && cam.fy > 0.0 && ok(cam.cx) && ok(cam.cy)) {
+        return Err(GpuError::Input(format!(
+            "bad intrinsics fx {} fy {} cx {} cy {}",
+            cam.fx, cam.fy, cam.cx, cam.cy
+        )));
+    }
+    if !(cam.near > 0.0 && cam.far > cam.near) {
+        return Err(GpuError::Input(format!(
+            "bad near/far {} / {}",
+            cam.near, cam.far
+        )));
+    }
+    if opts.stride == 0 || opts.offset[0] >= opts.stride || opts.offset[1] >= opts.stride {
+        return Err(GpuError::Input(format!(
+            "grid stride {} with offset {:?}",
+            opts.stride, opts.offset
+        )));
+    }
+    let r = &cam.rotation;
+    let t = &cam.translation;
+    if r.iter().flatten().chain(t).any(|v| !v.is_finite()) {
+        return Err(GpuError::Input("non-finite camera pose".into()));
+    }
+    let (ow, oh) = opts.output_size(cam);
+    let c = cam.center();
+    Ok(RenderParams {
+        view: [
+            [r[0][0], r[1][0], r[2][0], 0.0],
+            [r[0][1], r[1][1], r[2][1], 0.0],
+            [r[0][2], r[1][2], r[2][2], 0.0],
+            [t[0], t[1], t[2], 1.0],
+        ],
+        cam_center: [c[0], c[1], c[2], 0.0],
+        background: [
+            opts.background[0],
+            opts.background[1],
+            opts.background[2],
+            0.0,
+        ],
+        fx: cam.fx,
+        fy: cam.fy,
+        cx: cam.cx,
+        cy: cam.cy,
+        width: cam.width,
+        height: cam.height,
+        near: cam.near,
+        far: cam.far,
+        stride: opts.stride,
+        offset_x: opts.offset[1],
+        offset_y: opts.offset[0],
+        out_width: ow,
+        out_height: oh,
+        tiles_x: ow.div_ceil(TILE_SIZE),
+        tiles_y: oh.div_ceil(TILE_SIZE),
+        num_gaussians: g.len,
+        sh_degree: g.sh_degree,
+        feature_vec4s: g.feature_vec4s(),
+        count_touched: opts.count_touched as u32,
+        ..Default::default()
+    })
+}
+
+impl Renderer {
+    pub fn new(gpu: &GpuContext) -> Renderer {
+        let timestamps = gpu.has_timestamps().then(|| {
+            let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("render timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 4,
+            });
+            let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamp resolve"),
+                size: 32,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let host = storage(gpu, "timestamp copy", 32);
+            (qs, resolve, host)
+        });
+        Renderer {
+            gpu: gpu.clone(),
+            project: Project::new(gpu),
+            sort: RadixSort::new(gpu),
+            prefix: PrefixSum::new(gpu),
+            emit: EmitIsects::new(gpu),
+            ranges: TileRanges::new(gpu),
+            raster: Rasterize::new(),
+            arena: UniformArena::new(gpu, 1024),
+            depth_sort: SortScratch::default(),
+            tile_sort: SortScratch::default(),
+            splats: Grow::new("splats", std::mem::size_of::<Splat>() as u64),
+            rgb_from_gaussian: Grow::new("rgb_from_gaussian", 16),
+            depth_keys: [Grow::new("depth_keys_0", 4), Grow::new("depth_keys_1", 4)],
+            gaussian_from_key: [
+                Grow::new("gaussian_from_key_0", 4),
+                Grow::new("gaussian_from_key_1", 4),
+            ],
+            isect_offset_from_sorted: Grow::new("isect_offset_from_sorted", 4),
+            touched_from_gaussian: Grow::new("touched_from_gaussian", 4),
+            tile_from_isect: [
+                Grow::new("tile_from_isect_0", 4),
+                Grow::new("tile_from_isect_1", 4),
+            ],
+            gaussian_from_isect: [
+                Grow::new("gaussian_from_isect_0", 4),
+                Grow::new("gaussian_from_isect_1", 4),
+            ],
+            isect_range_from_tile: Grow::new("isect_range_from_tile", 8),
+            rgbd_from_pixel: Grow::new("rgbd_from_pixel", 16),
+            t_from_pixel: Grow::new("t_from_pixel", 4),
+            last_isect_from_pixel: Grow::new("last_isect_from_pixel", 4),
+            count_from_pixel: Grow::new("count_from_pixel", 4),
+            features_from_pixel: Grow::new("features_from_pixel", 16),
+            count_readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("isect count readback"),
+                size: 4,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            }),
+            timestamps,
+            last: RenderStats::default(),
+            gaussian_from_sorted_idx: 0,
+            isect_idx: 0,
+        }
+    }
+
+    fn write_timestamp(&self, enc: &mut wgpu::CommandEncoder, index: u32) {
+        if let Some((qs, _, _)) = &self.timestamps {
+            enc.write_timestamp(qs, index);
+        }
+    }
+
+    /// Renders into the GPU output buffers without reading images back.
+    pub fn render_gpu(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderStats, GpuError> {
+        let params = render_params(cam, opts, g)?;
+        let gpu = self.gpu.clone();
+        let n = g.len;
+        let pixels = (params.out_width * params.out_height) as u64;
+        let tiles = (params.tiles_x * params.tiles_y) as u64;
+        let fv = g.feature_vec4s();
+
+        // First half: project, sort by depth, count intersections.
+        self.arena.reset();
+        let params_slot = self.arena.push(&params);
+        self.splats.ensure(&gpu, n as u64);
+        self.rgb_from_gaussian.ensure(&gpu, n as u64);
+        for k in 0..2 {
+            self.depth_keys[k].ensure(&gpu, n as u64);
+            self.gaussian_from_key[k].ensure(&gpu, n as u64);
+        }
+        self.isect_offset_from_sorted.ensure(&gpu, n as u64);
+        self.touched_from_gaussian.ensure(&gpu, n as u64);
+        let project_bg = self.project.bind(
+            &gpu,
+            ProjectBindings {
+                params: self.arena.binding(params_slot),
+                means: &g.means,
+                quats: &g.quats,
+                log_scales: &g.log_scales,
+                opacity_logits: &g.opacity_logits,
+                sh: &g.sh,
+                features: &g.features,
+                splats: self.splats.get(),
+                rgb_from_gaussian: self.rgb_from_gaussian.get(),
+                depth_key_from_gaussian: self.depth_keys[0].get(),
+                gaussian_from_key: self.gaussian_from_key[0].get(),
+            },
+        );
+        let depth_plan = self.sort.plan(
+            &gpu,
+            &mut self.arena,
+            &self.prefix,
+            &mut self.depth_sort,
+            [self.depth_keys[0].get(), self.depth_keys[1].get()],
+            [
+                self.gaussian_from_key[0].get(),
+                self.gaussian_from_key[1].get(),
+            ],
+            n,
+            32,
+        );
+        let sorted = depth_plan.result;
+        self.gaussian_from_sorted_idx = sorted;
+        let scratch_isects = [
+            self.tile_from_isect[0].ensure(&gpu, 1).clone(),
+            self.gaussian_from_isect[0].ensure(&gpu, 1).clone(),
+        ];
+        let (count_bg, _) = self.emit.bind(
+            &gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: &scratch_isects[0],
+                gaussian_from_isect: &scratch_isects[1],
+            },
+        );
+        let scan_plan = self.prefix.plan(
+            &gpu,
+            &mut self.arena,
+            &mut self.depth_sort.scan,
+            self.isect_offset_from_sorted.get(),
+            n,
+        );
+        let total = self.prefix.total(&self.depth_sort.scan, &scan_plan).clone();
+        self.arena.upload(&gpu);
+
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.write_timestamp(&mut enc, 0);
+        if n > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.project.dispatch(&mut pass, &project_bg, n);
+            self.sort.dispatch(&mut pass, &self.prefix, &depth_plan);
+            self.emit.dispatch_count(&mut pass, &count_bg, n);
+            self.prefix.dispatch(&mut pass, &scan_plan);
+        } else {
+            enc.clear_buffer(&total, 0, None);
+        }
+        self.write_timestamp(&mut enc, 1);
+        enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
+        gpu.queue.submit([enc.finish()]);
+        let m = {
+            let slice = self.count_readback.slice(..);
+            let (tx, rx) = std::sync::mpsc::channel();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            gpu.wait();
+            rx.recv()
+                .map_err(|e| GpuError::Readback(e.to_string()))?
+                .map_err(|e| GpuError::Readback(e.to_string()))?;
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| GpuError::Readback(e.to_string()))?;
+            let v = u32::from_le_bytes(view[..4].try_into().unwrap_or([0; 4]));
+            drop(view);
+            self.count_readback.unmap();
+            v
+        };
+
+        // Second half: emit intersections, sort them by tile, find each tile's run, blend.
+        for k in 0..2 {
+            self.tile_from_isect[k].ensure(&gpu, m as u64);
+            self.gaussian_from_isect[k].ensure(&gpu, m as u64);
+        }
+        self.isect_range_from_tile.ensure(&gpu, tiles);
+        self.rgbd_from_pixel.ensure(&gpu, pixels);
+        self.t_from_pixel.ensure(&gpu, pixels);
+        self.last_isect_from_pixel.ensure(&gpu, pixels);
+        self.count_from_pixel.ensure(&gpu, pixels);
+        self.features_from_pixel
+            .ensure(&gpu, pixels * fv.max(1) as u64);
+        let (_, emit_bg) = self.emit.bind(
+            &gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: self.tile_from_isect[0].get(),
+                gaussian_from_isect: self.gaussian_from_isect[0].get(),
+            },
+        );
+        let tile_bits = 32 - (tiles.max(1) as u32 - 1).leading_zeros();
+        let tile_plan = self.sort.plan(
+            &gpu,
+            &mut self.arena,
+            &self.prefix,
+            &mut self.tile_sort,
+            [self.tile_from_isect[0].get(), self.tile_from_isect[1].get()],
+            [
+                self.gaussian_from_isect[0].get(),
+                self.gaussian_from_isect[1].get(),
+            ],
+            m,
+            tile_bits,
+        );
+        let isect = tile_plan.result;
+        self.isect_idx = isect;
+        let ranges_slot = self.arena.push(&SortParams {
+            count: m,
+            shift: 0,
+            num_blocks: 0,
+            _pad: 0,
+        });
+        let ranges_bg = self.ranges.bind(
+            &gpu,
+            self.arena.binding(ranges_slot),
+            self.tile_from_isect[isect].get(),
+            self.isect_range_from_tile.get(),
+        );
+        let raster_bg = self.raster.bind(
+            &gpu,
+            fv,
+            RasterizeBindings {
+                params: self.arena.binding(params_slot),
+                isect_range_from_tile: self.isect_range_from_tile.get(),
+                gaussian_from_isect: self.gaussian_from_isect[isect].get(),
+                splats: self.splats.get(),
+                rgb_from_gaussian: self.rgb_from_gaussian.get(),
+                features: &g.features,
+                rgbd_from_pixel: self.rgbd_from_pixel.get(),
+                t_from_pixel: self.t_from_pixel.get(),
+                last_isect_from_pixel: self.last_isect_from_pixel.get(),
+                count_from_pixel: self.count_from_pixel.get(),
+                features_from_pixel: self.features_from_pixel.get(),
+                touched_from_gaussian: self.touched_from_gaussian.get(),
+            },
+        );
+        self.arena.upload(&gpu);
+
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.write_timestamp(&mut enc, 2);
+        enc.clear_buffer(self.isect_range_from_tile.get(), 0, Some(tiles * 8));
+        if opts.count_touched {
+            enc.clear_buffer(
+                self.touched_from_gaussian.get(),
+                0,
+                Some((n as u64 * 4).max(4)),
+            );
+        }
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            if m > 0 {
+                self.emit.dispatch_emit(&mut pass, &emit_bg, n);
+                self.sort.dispatch(&mut pass, &self.prefix, &tile_plan);
+                self.ranges.dispatch(&mut pass, &ranges_bg, m);
+            }
+            self.raster.dispatch(
+                &gpu,
+                &mut pass,
+                fv,
+                &raster_bg,
+                (params.tiles_x, params.tiles_y),
+            );
+        }
+        self.write_timestamp(&mut enc, 3);
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.resolve_query_set(qs, 0..4, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
+        }
+        gpu.queue.submit([enc.finish()]);
+        self.last = RenderStats {
+            intersections: m,
+            out_width: params.out_width,
+            out_height: params.out_height,
+        };
+        Ok(self.last)
+    }
+
+    /// GPU time of the last render in milliseconds (both halves, not the readback gap between
+    /// them), when the adapter has timestamp queries.
+    pub fn last_gpu_ms(&self) -> Result<Option<f64>, GpuError> {
+        let Some((_, _, host)) = &self.timestamps else {
+            return Ok(None);
+        };
+        let t = self.gpu.read::<u64>(host, 4)?;
+        let period = self.gpu.queue.get_timestamp_period() as f64;
+        let ns = (t[1].wrapping_sub(t[0]) + t[3].wrapping_sub(t[2])) as f64 * period;
+        Ok(Some(ns * 1e-6))
+    }
+
+    /// Renders and reads every output back.
+    pub fn render(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderOutput, GpuError> {
+        let stats = self.render_gpu(g, cam, opts)?;
+        self.read_output(g, opts.count_touched, stats)
+    }
+
+    fn read_output(
+        &self,
+        g: &GpuGaussians,
+        touched: bool,
+        s: RenderStats,
+    ) -> Result<RenderOutput, GpuError> {
+        let gpu = &self.gpu;
+        let px = (s.out_width * s.out_height) as usize;
+        let rgbd = gpu.read::<[f32; 4]>(self.rgbd_from_pixel.get(), px)?;
+        let final_t = gpu.read::<f32>(self.t_from_pixel.get(), px)?;
+        let n_contrib = gpu.read::<u32>(self.count_from_pixel.get(), px)?;
+        let c = g.channels as usize;
+        let fv = g.feature_vec4s() as usize * 4;
+        let padded = if c > 0 {
+            gpu.read::<f32>(self.features_from_pixel.get(), px * fv)?
+        } else {
+            Vec::new()
+        };
+        let features = (0..px)
+            .flat_map(|p| padded[p * fv..p * fv + c].to_vec())
+            .collect();
+        Ok(RenderOutput {
+            width: s.out_width,
+            height: s.out_height,
+            rgb: rgbd.iter().map(|v| [v[0], v[1], v[2]]).collect(),
+            depth: rgbd.iter().map(|v| v[3]).collect(),
+            alpha: final_t.iter().map(|t| 1.0 - t).collect(),
+            features,
+            final_t,
+            n_contrib,
+            touched: if touched {
+                gpu.read::<u32>(self.touched_from_gaussian.get(), g.len as usize)?
+            } else {
+                Vec::new()
+            },
+        })
+    }
+
+    pub fn last_stats(&self) -> RenderStats {
+        self.last
+    }
+}

@@ -1,0 +1,38 @@
+//! Every shader in shaders/ parses and validates with naga, behind the shared preamble (and,
+//! for the templated rasterizer, at several feature widths).
+
+use xgs_raster::layout::wgsl_preamble;
+
+fn validate(name: &str, source: &str) {
+    let full = format!("{}\n{}", wgsl_preamble(), source);
+    let module = naga::front::wgsl::parse_str(&full)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&full)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+}
+
+#[test]
+fn all_shaders_validate() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shaders");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
+            continue;
+        }
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        if name == "rasterize" {
+            for fv in [0, 1, 16] {
+                validate(&name, &xgs_raster::kernels::rasterize::source(fv));
+            }
+        } else {
+            validate(&name, &std::fs::read_to_string(&path).unwrap());
+        }
+        seen += 1;
+    }
+    assert!(seen >= 6, "expected the kernels in {}", dir.display());
+}
