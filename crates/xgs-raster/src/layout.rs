@@ -94,6 +94,8 @@ gpu_struct! {
         pub _pad0: u32,
         pub _pad1: u32,
         pub _pad2: u32,
+        pub _pad3: u32,
+        pub _pad4: u32,
     }
 }
 

@@ -12,9 +12,12 @@ pub(crate) mod arena;
 pub mod gpu;
 pub mod kernels;
 pub mod layout;
+pub mod random;
 pub mod reference;
 pub mod renderer;
 pub mod scene;
+
+pub use wgpu;
 
 pub use gpu::{GpuContext, GpuError};
 pub use renderer::{GpuGaussians, RenderStats, Renderer};
