@@ -1,2 +1,73 @@
 //! CPU reference of every kernel, in f64: the ground truth the GPU kernels are tested against.
 //! One module per kernel, named as the kernel's `.wgsl` file and host struct.
+//!
+//! [`render`] / [`render_backward`] take the f32 scene types the GPU takes; the `_f64`
+//! variants take their f64 mirrors ([`types`]) so finite differences see no f32 rounding.
+//! Gaussians whose arrays are too short read as NaN and are culled (nothing panics).
+
+// Index loops mirror the formulas (and the WGSL) more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
+pub mod adam;
+pub mod losses;
+pub mod project;
+pub mod project_backward;
+pub mod rasterize;
+pub mod rasterize_backward;
+pub mod sh;
+pub mod types;
+
+#[cfg(test)]
+mod tests;
+
+pub use project::{Projected, project, project_one};
+pub use types::{Camera64, Gaussians64, Gradients64, OutputGrads64, Render64};
+
+use crate::scene::{Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput};
+use rasterize::Grid;
+
+/// Renders `g` seen by `cam` on the grid of `opts` (reference of the whole forward pipeline).
+pub fn render(g: &Gaussians, cam: &Camera, opts: &RenderOptions) -> RenderOutput {
+    render_f64(&g.into(), &cam.into(), opts).to_f32()
+}
+
+/// dL/d(parameters, pose) of [`render`] given dL/d(outputs).
+pub fn render_backward(
+    g: &Gaussians,
+    cam: &Camera,
+    opts: &RenderOptions,
+    grads: &OutputGrads,
+) -> Gradients {
+    render_backward_f64(&g.into(), &cam.into(), opts, &grads.into()).to_f32()
+}
+
+/// [`render`] in f64.
+pub fn render_f64(g: &Gaussians64, cam: &Camera64, opts: &RenderOptions) -> Render64 {
+    let proj = project(g, cam);
+    rasterize::rasterize(g, &proj, &Grid::new(cam, opts), opts)
+}
+
+/// [`render_backward`] in f64.
+pub fn render_backward_f64(
+    g: &Gaussians64,
+    cam: &Camera64,
+    opts: &RenderOptions,
+    grads: &OutputGrads64,
+) -> Gradients64 {
+    let inter: Vec<_> = (0..g.len()).map(|i| project_one(g, i, cam)).collect();
+    let proj: Vec<Projected> = inter
+        .iter()
+        .map(|p| p.map_or_else(Projected::default, |p| p.out))
+        .collect();
+    let grid = Grid::new(cam, opts);
+    let fwd = rasterize::rasterize(g, &proj, &grid, opts);
+    let rg = rasterize_backward::rasterize_backward(g, &proj, &grid, opts, &fwd, grads);
+    let mut out = Gradients64::zeros_like(g);
+    out.features = rg.features;
+    for (i, (pi, pg)) in inter.iter().zip(&rg.proj).enumerate() {
+        if let Some(pi) = pi {
+            project_backward::project_backward_one(g, i, cam, pi, pg, &mut out);
+        }
+    }
+    out
+}
