@@ -10,8 +10,10 @@
 
 pub mod adam;
 pub mod losses;
+pub mod prefix_sum;
 pub mod project;
 pub mod project_backward;
+pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
 pub mod sh;
