@@ -612,4 +612,38 @@ impl Renderer {
     pub fn last_stats(&self) -> RenderStats {
         self.last
     }
+
+    /// The projection kernel's outputs of the last render, per Gaussian: the splat and its
+    /// colour. For tests against the reference and for debugging.
+    pub fn read_projection(
+        &self,
+        g: &GpuGaussians,
+    ) -> Result<(Vec<Splat>, Vec<[f32; 4]>), GpuError> {
+        let n = g.len as usize;
+        Ok((
+            self.gpu.read::<Splat>(self.splats.get(), n)?,
+            self.gpu.read::<[f32; 4]>(self.rgb_from_gaussian.get(), n)?,
+        ))
+    }
+
+    /// Each output tile's Gaussians in blending order, as the rasterizer of the last render saw
+    /// them (intersections sorted by tile, cut at the tile ranges).
+    pub fn read_tile_lists(&self, tiles: usize) -> Result<Vec<Vec<u32>>, GpuError> {
+        let m = self.last.intersections as usize;
+        let gaussians = self
+            .gpu
+            .read::<u32>(self.gaussian_from_isect[self.isect_idx].get(), m)?;
+        let ranges = self
+            .gpu
+            .read::<[u32; 2]>(self.isect_range_from_tile.get(), tiles)?;
+        Ok(ranges
+            .iter()
+            .map(|&[a, b]| {
+                gaussians
+                    .get(a as usize..b as usize)
+                    .unwrap_or(&[])
+                    .to_vec()
+            })
+            .collect())
+    }
 }
