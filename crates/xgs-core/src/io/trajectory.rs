@@ -55,7 +55,7 @@ impl Trajectory {
             }
             let q = Quaternion::new(vals[7], vals[4], vals[5], vals[6]);
             let norm = q.norm();
-            if !(norm > 1e-6) {
+            if norm.is_nan() || norm <= 1e-6 {
                 return Err(Error::invalid(path, format!("line {}: zero quaternion", lineno + 1)));
             }
             if let Some(&last) = traj.stamps.last()

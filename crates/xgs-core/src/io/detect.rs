@@ -1,0 +1,138 @@
+//! Opening a sequence without being told its layout: look at what the folder holds, pick the
+//! reader, and pass it the shared [`OpenOptions`].
+
+use std::path::Path;
+
+use crate::io::camera_toml::FILE_NAME as CAMERA_TOML;
+use crate::io::{Layout, Sequence, generic, replica, scannet, tum};
+use crate::{Error, Result};
+
+/// Options every reader understands.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OpenOptions {
+    /// Stop after this many frames (after `stride`).
+    pub max_frames: Option<usize>,
+    /// Read every k-th frame (≥ 1).
+    pub stride: usize,
+    /// Depth units per metre, overriding the layout's and camera.toml's.
+    pub depth_scale: Option<f64>,
+    /// Attach `prior/` contents when present.
+    pub load_priors: bool,
+    /// Attach `semantic/` contents when present.
+    pub load_semantics: bool,
+    /// Seconds within which timestamps are associated (TUM depth/ground truth, prior poses).
+    pub max_dt: f64,
+    /// Frames decoded ahead by the worker thread.
+    pub prefetch: usize,
+    /// Undistort images when the camera has distortion (else frames keep it, and the
+    /// sequence's intrinsics report it).
+    pub undistort: bool,
+}
+
+impl Default for OpenOptions {
+    fn default() -> Self {
+        OpenOptions {
+            max_frames: None,
+            stride: 1,
+            depth_scale: None,
+            load_priors: true,
+            load_semantics: true,
+            max_dt: 0.02,
+            prefetch: crate::io::prefetch::DEFAULT_DEPTH,
+            undistort: true,
+        }
+    }
+}
+
+impl OpenOptions {
+    pub fn validate(&self) -> Result<()> {
+        if self.stride == 0 {
+            return Err(Error::Config("stride must be at least 1".into()));
+        }
+        if self.max_frames == Some(0) {
+            return Err(Error::Config("max_frames must be at least 1".into()));
+        }
+        if let Some(s) = self.depth_scale
+            && !(s.is_finite() && s > 0.0)
+        {
+            return Err(Error::Config(format!(
+                "depth_scale {s} must be positive and finite"
+            )));
+        }
+        if !(self.max_dt.is_finite() && self.max_dt >= 0.0) {
+            return Err(Error::Config(format!(
+                "association bound {} s must be finite and ≥ 0",
+                self.max_dt
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Which layout `path` holds, checked in this order: a `.mcap` file or a folder with exactly one;
+/// TUM (`rgb.txt`); Replica (`results/` + `traj.txt`); ScanNet (`color/` + `intrinsic/`);
+/// generic (`camera.toml`).
+pub fn detect_layout(path: &Path) -> Result<Layout> {
+    let is_mcap = |p: &Path| {
+        p.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    };
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_file() {
+        return if is_mcap(path) {
+            Ok(Layout::Mcap)
+        } else {
+            Err(Error::invalid(
+                path,
+                "a file that is not .mcap; expected a sequence folder or an .mcap file",
+            ))
+        };
+    }
+    if path.join("rgb.txt").is_file() {
+        return Ok(Layout::Tum);
+    }
+    if path.join("results").is_dir() && path.join("traj.txt").is_file() {
+        return Ok(Layout::Replica);
+    }
+    if path.join("color").is_dir() && path.join("intrinsic").is_dir() {
+        return Ok(Layout::ScanNet);
+    }
+    let rd = std::fs::read_dir(path).map_err(|e| Error::io(path, e))?;
+    let mcaps = rd
+        .filter_map(|e| e.ok())
+        .filter(|e| is_mcap(&e.path()))
+        .count();
+    if mcaps == 1 {
+        return Ok(Layout::Mcap);
+    }
+    if path.join(CAMERA_TOML).is_file() {
+        return Ok(Layout::Generic);
+    }
+    Err(Error::invalid(
+        path,
+        format!(
+            "unknown layout: looked for rgb.txt (TUM), results/ + traj.txt (Replica), color/ + intrinsic/ \
+             (ScanNet), one .mcap file (found {mcaps}), camera.toml (generic image folder)"
+        ),
+    ))
+}
+
+/// Opens the sequence at `path` with the reader its layout calls for.
+pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence>> {
+    opts.validate()?;
+    Ok(match detect_layout(path)? {
+        Layout::Tum => Box::new(tum::open(path, opts)?),
+        Layout::Replica => Box::new(replica::open(path, opts)?),
+        Layout::ScanNet => Box::new(scannet::open(path, opts)?),
+        Layout::Generic => Box::new(generic::open(path, opts)?),
+        // MCAP: io/mcap.rs (another engineer) provides the reader; wire `mcap::open(path, opts)`
+        // in here at merge.
+        Layout::Mcap => return Err(Error::invalid(path, "MCAP support is wired in at merge")),
+        Layout::Synthetic => {
+            return Err(Error::invalid(
+                path,
+                "synthetic scenes are not opened from a folder",
+            ));
+        }
+    })
+}
