@@ -215,6 +215,9 @@ fn scannet_bad_inputs() {
     let r = mk("depth_size");
     write_u16(&r.join("depth/1.png"), 10, 8, |_, _| 1);
     expect_err(frames(scannet::open(&r, &o)), "depth/1.png", MISMATCH);
+    let r = mk("odd_color");
+    write_rgb(&r.join("color/1.jpg"), 20, 16);
+    expect_err(frames(scannet::open(&r, &o)), "color/1.jpg", MISMATCH);
     let r = mk("no_color");
     std::fs::remove_dir_all(r.join("color")).unwrap();
     std::fs::create_dir_all(r.join("color")).unwrap();

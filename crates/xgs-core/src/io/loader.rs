@@ -29,8 +29,9 @@ pub struct FrameLoader {
     camera: Intrinsics,
     undistorter: Option<Undistorter>,
     depth_scale: f64,
-    /// Resample RGB to the camera size (ScanNet: colour is larger than depth).
-    resize_rgb: bool,
+    /// Resample RGB of this stored size to the camera size (ScanNet: colour is larger than
+    /// depth); RGB of any other size is a mismatch, not silently resampled.
+    resize_rgb_from: Option<(u32, u32)>,
     prior: Option<PriorSource>,
     semantic: Option<SemanticSource>,
 }
@@ -73,15 +74,15 @@ impl FrameLoader {
             camera,
             undistorter,
             depth_scale,
-            resize_rgb: false,
+            resize_rgb_from: None,
             prior,
             semantic,
         })
     }
 
-    /// Resample each RGB image to the camera size before anything else.
-    pub fn with_rgb_resize(mut self) -> Self {
-        self.resize_rgb = true;
+    /// Resample each RGB image, stored at `from` (width, height), to the camera size first.
+    pub fn with_rgb_resize(mut self, from: (u32, u32)) -> Self {
+        self.resize_rgb_from = Some(from);
         self
     }
 
@@ -97,7 +98,19 @@ impl FrameLoader {
     pub fn load(&self, index: usize, spec: &FrameSpec) -> Result<Frame> {
         let size = (self.camera.width, self.camera.height);
         let mut rgb = read_rgb(&spec.rgb)?;
-        if self.resize_rgb && rgb.dimensions() != size {
+        if let Some(from) = self.resize_rgb_from {
+            if rgb.dimensions() != from {
+                return Err(Error::mismatch(
+                    &spec.rgb,
+                    format!(
+                        "RGB is {}×{}, expected {}×{}",
+                        rgb.width(),
+                        rgb.height(),
+                        from.0,
+                        from.1
+                    ),
+                ));
+            }
             rgb = image::imageops::resize(
                 &rgb,
                 size.0,

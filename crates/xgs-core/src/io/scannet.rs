@@ -105,7 +105,7 @@ pub fn open(root: &Path, opts: &OpenOptions) -> Result<Streamed> {
     }
     let loader = FrameLoader::new(camera, &cam_src, scale, prior_scale, root, opts)?;
     let loader = if camera != color_k {
-        loader.with_rgb_resize()
+        loader.with_rgb_resize((color_k.width, color_k.height))
     } else {
         loader
     };
