@@ -146,11 +146,14 @@ mod tests {
         });
         let mut pf = Prefetch::spawn(it, 3, |_| -1);
         assert_eq!(pf.next(), Some(0));
-        std::thread::sleep(std::time::Duration::from_millis(100));
-        // One consumed + at most 3 ahead.
-        let n = produced.load(Ordering::SeqCst);
-        assert!(n <= 4, "worker ran {n} items ahead");
-        assert!(n >= 2, "worker did not prefetch ({n})");
+        // Wait (generously: the CI box is loaded) for the worker to fill its look-ahead, then
+        // check it stops there: item 0 consumed, 1 and 2 queued, 3 held in a blocked send.
+        let t0 = std::time::Instant::now();
+        while produced.load(Ordering::SeqCst) < 4 && t0.elapsed().as_secs() < 10 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert_eq!(produced.load(Ordering::SeqCst), 4, "look-ahead is not 3");
         let rest: Vec<i32> = pf.collect();
         assert_eq!(rest, (1..100).collect::<Vec<_>>());
     }

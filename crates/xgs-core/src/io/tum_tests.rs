@@ -416,3 +416,71 @@ fn bad_inputs_name_the_file() {
         invalid,
     );
 }
+
+#[test]
+fn priors_and_regions_follow_the_undistortion() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("seq");
+    fake(&root);
+    std::fs::write(
+        root.join("camera.toml"),
+        "fx=20\nfy=20\ncx=7.5\ncy=5.5\nwidth=16\nheight=12\ndistortion=[0.4, 0.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    write_exr(&root.join("prior/depth/0.exr"), 16, 12, |x, y| {
+        (1 + x + 16 * y) as f32
+    });
+    write_u16(&root.join("semantic/regions/0.png"), 16, 12, |x, y| {
+        (x + 16 * y) as u16
+    });
+    crate::io::semantic::tests::write_npy_f32(
+        &root.join("semantic/features/0.npy"),
+        &[192, 1],
+        &[0.5; 192],
+    );
+    let seq = open(
+        &root,
+        &OpenOptions {
+            max_frames: Some(1),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(seq.intrinsics().distortion, None);
+    let f = collect(seq).remove(0);
+    let k = Intrinsics {
+        distortion: Some([0.4, 0.0, 0.0, 0.0, 0.0]),
+        ..FR3
+    };
+    let k = Intrinsics {
+        fx: 20.0,
+        fy: 20.0,
+        cx: 7.5,
+        cy: 5.5,
+        width: 16,
+        height: 12,
+        ..k
+    };
+    let und = Undistorter::new(&k, Path::new("c")).unwrap();
+    let raw: Vec<f32> = (0..192).map(|i| (1 + i) as f32).collect();
+    let prior = f.prior.unwrap().depth.unwrap();
+    assert_eq!(
+        prior.data,
+        und.remap_nearest(&raw, 0.0, Path::new("p")).unwrap()
+    );
+    // Pincushion: the corners have no source pixel and become "no prediction" / background.
+    assert_eq!(prior.get(0, 0), 0.0);
+    assert_ne!(prior.data, raw);
+    match f.semantic.unwrap() {
+        crate::io::frame::SemanticInput::Regions { region_ids, .. } => {
+            assert_eq!(region_ids[0], crate::io::frame::SemanticInput::BACKGROUND);
+            for (o, p) in region_ids.iter().zip(&prior.data) {
+                // Same nearest remap for both: id + 1 == prior value wherever there is a source.
+                if *p > 0.0 {
+                    assert_eq!(f32::from(*o) + 1.0, *p);
+                }
+            }
+        }
+        other => panic!("{other:?}"),
+    }
+}
