@@ -49,6 +49,20 @@ pub fn render_f64(g: &Gaussians64, cam: &Camera64, opts: &RenderOptions) -> Rend
     rasterize::rasterize(g, &proj, &Grid::new(cam, opts), opts)
 }
 
+/// The rasterizer's backward alone (reference of the GPU rasterize-backward kernel):
+/// dL/d(mean2d, conic, opacity, rgb, depth) per Gaussian and dL/d(features).
+pub fn raster_grads_f64(
+    g: &Gaussians64,
+    cam: &Camera64,
+    opts: &RenderOptions,
+    grads: &OutputGrads64,
+) -> rasterize_backward::RasterGrads {
+    let proj = project(g, cam);
+    let grid = Grid::new(cam, opts);
+    let fwd = rasterize::rasterize(g, &proj, &grid, opts);
+    rasterize_backward::rasterize_backward(g, &proj, &grid, opts, &fwd, grads)
+}
+
 /// [`render_backward`] in f64.
 pub fn render_backward_f64(
     g: &Gaussians64,

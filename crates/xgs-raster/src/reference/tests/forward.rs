@@ -334,7 +334,7 @@ fn render_is_fast_enough_for_tests() {
         out.touched.iter().sum::<u32>(),
         out.n_contrib.iter().sum::<u32>()
     );
-    // Generous bound for a shared CI box; it takes a few tens of ms when idle.
+    // Generous bound for a shared CI box; idle, it takes ~16 ms forward, ~50 ms in all.
     assert!(
         fwd.as_secs_f64() < 1.0 && total.as_secs_f64() < 2.0,
         "forward {fwd:?}, total {total:?}"

@@ -1,6 +1,7 @@
 //! Tests of the reference pipeline: forward sanity, finite-difference checks of the backward,
 //! and the shared scene generator they use.
 
+mod api;
 mod fd;
 mod forward;
 mod losses_fd;
