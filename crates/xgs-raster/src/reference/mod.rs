@@ -70,20 +70,5 @@ pub fn render_backward_f64(
     opts: &RenderOptions,
     grads: &OutputGrads64,
 ) -> Gradients64 {
-    let inter: Vec<_> = (0..g.len()).map(|i| project_one(g, i, cam)).collect();
-    let proj: Vec<Projected> = inter
-        .iter()
-        .map(|p| p.map_or_else(Projected::default, |p| p.out))
-        .collect();
-    let grid = Grid::new(cam, opts);
-    let fwd = rasterize::rasterize(g, &proj, &grid, opts);
-    let rg = rasterize_backward::rasterize_backward(g, &proj, &grid, opts, &fwd, grads);
-    let mut out = Gradients64::zeros_like(g);
-    out.features = rg.features;
-    for (i, (pi, pg)) in inter.iter().zip(&rg.proj).enumerate() {
-        if let Some(pi) = pi {
-            project_backward::project_backward_one(g, i, cam, pi, pg, &mut out);
-        }
-    }
-    out
+    project_backward::project_backward(g, cam, &raster_grads_f64(g, cam, opts, grads))
 }

@@ -8,7 +8,8 @@
 //! derivative of the clamped Jacobian; gsplat instead drops that `z` term).
 
 use super::project::ProjectInter;
-use super::rasterize_backward::ProjectedGrad;
+use super::project::project_one;
+use super::rasterize_backward::{ProjectedGrad, RasterGrads};
 use super::sh;
 use super::types::{Camera64, Gaussians64, Gradients64, Mat3, cross, mat_mul, mat_vec, transpose};
 
@@ -170,4 +171,17 @@ pub fn project_backward_one(
         out.pose[k] += g_rho[k];
         out.pose[3 + k] += g_theta[k];
     }
+}
+
+/// The projection's backward over all Gaussians (reference of the GPU project-backward
+/// kernel): parameter and pose gradients from the rasterizer's backward.
+pub fn project_backward(g: &Gaussians64, cam: &Camera64, raster: &RasterGrads) -> Gradients64 {
+    let mut out = Gradients64::zeros_like(g);
+    out.features.clone_from(&raster.features);
+    for (i, pg) in raster.proj.iter().enumerate() {
+        if let Some(pi) = project_one(g, i, cam) {
+            project_backward_one(g, i, cam, &pi, pg, &mut out);
+        }
+    }
+    out
 }

@@ -212,3 +212,8 @@ fn fd_grid_stride_3_offset() {
     check_scene(301, 9, 7, 8, 3, with_bg(RenderOptions::grid(3, 2, 1)));
     check_scene(302, 12, 10, 12, 0, with_bg(RenderOptions::grid(3, 0, 2)));
 }
+
+#[test]
+fn fd_twenty_gaussians_degree_3() {
+    check_scene(401, 12, 10, 20, 3, with_bg(RenderOptions::default()));
+}
