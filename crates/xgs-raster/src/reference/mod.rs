@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod fragile;
 pub mod losses;
 pub mod prefix_sum;
 pub mod project;

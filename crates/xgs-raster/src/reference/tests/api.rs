@@ -2,7 +2,7 @@
 //! no feature channels, grid sizes, and per-Gaussian touch counts.
 
 use super::super::rasterize::Grid;
-use super::super::types::{Gradients64, OutputGrads64};
+use super::super::types::{Camera64, Gaussians64, Gradients64, OutputGrads64};
 use super::super::{raster_grads_f64, render_backward_f64, render_f64};
 use super::{normal, random_camera, random_gaussians};
 use crate::scene::{Camera, RenderOptions};
@@ -134,4 +134,42 @@ fn touched_counts_agree_with_contributions() {
         }
         assert!(out.touched.iter().any(|&t| t > 0));
     }
+}
+
+/// A pixel placed exactly on alpha = 1/255, and a Gaussian exactly on the `x/z` clamp limit,
+/// are flagged; their neighbours are not.
+#[test]
+fn fragile_flags_pixels_and_gaussians_at_thresholds() {
+    use super::super::fragile::{fragile_gaussians, pixel_reports};
+    use super::super::project::{clamp_limits, project};
+    let cam = Camera64::from(&Camera::identity(12, 10, 10.0, 10.0, 6.0, 5.0));
+    let z = 2.0;
+    // Projects to the centre (5.5, 4.5) of pixel (4, 5).
+    let mut g = Gaussians64 {
+        means: vec![[-0.5 * z / 10.0, -0.5 * z / 10.0, z]],
+        quats: vec![[1.0, 0.0, 0.0, 0.0]],
+        log_scales: vec![[(0.15f64).ln(); 3]],
+        opacity_logits: vec![0.0],
+        sh: vec![[1.0; 3]],
+        ..Default::default()
+    };
+    // Opacity such that raw alpha at one pixel to the right is exactly 1/255.
+    let a = project(&g, &cam)[0].conic[0];
+    let o = (0.5 * a).exp() / 255.0;
+    assert!(o < 0.5, "conic {a}");
+    g.opacity_logits[0] = (o / (1.0 - o)).ln();
+    let opts = RenderOptions::default();
+    let reports = pixel_reports(&g, &cam, &opts, 1e-6);
+    assert!(reports[4 * 12 + 6].fragile && reports[4 * 12 + 4].fragile);
+    assert!(!reports[4 * 12 + 5].fragile && !reports[0].fragile);
+    assert_eq!(reports[4 * 12 + 5].contributions, 1);
+    assert!(!fragile_gaussians(&g, &cam, 1e-6)[0]);
+
+    let (_, hi) = clamp_limits(&cam, 0);
+    g.means.push([hi * 3.0, 0.0, 3.0]);
+    g.quats.push([1.0, 0.0, 0.0, 0.0]);
+    g.log_scales.push([0.0; 3]);
+    g.opacity_logits.push(2.0);
+    g.sh.push([1.0; 3]);
+    assert_eq!(fragile_gaussians(&g, &cam, 1e-6), [false, true]);
 }

@@ -6,8 +6,9 @@ mod fd;
 mod forward;
 mod losses_fd;
 
-use super::project::{ALPHA_MIN, clamp_limits, project_one};
-use super::rasterize::{ALPHA_MAX, Grid, T_MIN, depth_order};
+use super::fragile::{fragile_gaussians, pixel_reports};
+use super::project::{ALPHA_MIN, project_one};
+use super::rasterize::depth_order;
 use super::types::{Camera64, Gaussians64, rodrigues};
 use crate::scene::RenderOptions;
 use rand::{Rng, SeedableRng, rngs::StdRng};
@@ -102,74 +103,39 @@ pub(super) const MARGIN: f64 = 3e-4;
 /// Checks that no finite-difference step can cross a discontinuity of the forward: every
 /// (pixel, Gaussian) pair keeps alpha away from 1/255 and 0.99, the transmittance away from
 /// 1e-4, `x/z`, `y/z` away from the clamp limits, colours away from the clamp at 0, depths
-/// apart (sort order), and every Gaussian away from the culls. Err says what is too close.
+/// apart (sort order), and every Gaussian visible and away from the culls. Err says what is
+/// too close.
 pub(super) fn fd_safe(
     g: &Gaussians64,
     cam: &Camera64,
     opts: &RenderOptions,
 ) -> Result<BranchCounts, String> {
     let mut counts = BranchCounts::default();
-    let proj = super::project(g, cam);
+    let fragile = fragile_gaussians(g, cam, MARGIN);
     for i in 0..g.len() {
         let Some(pi) = project_one(g, i, cam) else {
             return Err(format!("Gaussian {i} culled"));
         };
-        for axis in 0..2 {
-            let (lo, hi) = clamp_limits(cam, axis);
-            let u = pi.p_c[axis] / pi.p_c[2];
-            if (u - lo).abs() < MARGIN || (u - hi).abs() < MARGIN {
-                return Err(format!("Gaussian {i}: x/z or y/z at the clamp limit"));
-            }
-            counts.clamped_xy += usize::from(pi.clamped[axis].is_some());
+        if fragile[i] || pi.out.opacity < 2.0 * ALPHA_MIN {
+            return Err(format!("Gaussian {i} near a projection threshold"));
         }
-        if pi.rgb_raw.iter().any(|c| c.abs() < MARGIN) {
-            return Err(format!("Gaussian {i}: colour at the clamp"));
-        }
+        counts.clamped_xy += pi.clamped.iter().filter(|c| c.is_some()).count();
         counts.clamped_rgb += pi.rgb_raw.iter().filter(|&&c| c < 0.0).count();
-        if pi.out.opacity < 2.0 * ALPHA_MIN {
-            return Err(format!("Gaussian {i}: opacity near the cull"));
-        }
     }
+    let proj = super::project(g, cam);
     let order = depth_order(&proj);
     for w in order.windows(2) {
         if proj[w[1]].depth - proj[w[0]].depth < 1e-4 {
             return Err("depths nearly tied".into());
         }
     }
-    let grid = Grid::new(cam, opts);
-    let near = |x: f64, t: f64| (x / t).ln().abs() < MARGIN;
-    for m in 0..grid.height {
-        for n in 0..grid.width {
-            let px = grid.center(m, n);
-            let mut t = 1.0;
-            for &i in &order {
-                let p = &proj[i];
-                let d = [px[0] - p.mean2d[0], px[1] - p.mean2d[1]];
-                let [a, b, c] = p.conic;
-                let power = -0.5 * (a * d[0] * d[0] + c * d[1] * d[1]) - b * d[0] * d[1];
-                let raw = p.opacity * power.exp();
-                if near(raw, ALPHA_MIN) || near(raw, ALPHA_MAX) {
-                    return Err(format!(
-                        "pixel ({m}, {n}), Gaussian {i}: alpha at a threshold"
-                    ));
-                }
-                if raw < ALPHA_MIN {
-                    continue;
-                }
-                let alpha = raw.min(ALPHA_MAX);
-                let next_t = t * (1.0 - alpha);
-                if near(next_t, T_MIN) {
-                    return Err(format!("pixel ({m}, {n}): transmittance at the stop"));
-                }
-                if next_t < T_MIN {
-                    counts.terminated += 1;
-                    break;
-                }
-                counts.capped_alpha += usize::from(raw > ALPHA_MAX);
-                counts.contributions += 1;
-                t = next_t;
-            }
+    for (p, r) in pixel_reports(g, cam, opts, MARGIN).iter().enumerate() {
+        if r.fragile {
+            return Err(format!("pixel {p} near a blending threshold"));
         }
+        counts.capped_alpha += r.capped;
+        counts.terminated += usize::from(r.terminated);
+        counts.contributions += r.contributions;
     }
     Ok(counts)
 }
