@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod fragile;
 pub mod losses;
 pub mod prefix_sum;
 pub mod project;
@@ -49,6 +50,20 @@ pub fn render_f64(g: &Gaussians64, cam: &Camera64, opts: &RenderOptions) -> Rend
     rasterize::rasterize(g, &proj, &Grid::new(cam, opts), opts)
 }
 
+/// The rasterizer's backward alone (reference of the GPU rasterize-backward kernel):
+/// dL/d(mean2d, conic, opacity, rgb, depth) per Gaussian and dL/d(features).
+pub fn raster_grads_f64(
+    g: &Gaussians64,
+    cam: &Camera64,
+    opts: &RenderOptions,
+    grads: &OutputGrads64,
+) -> rasterize_backward::RasterGrads {
+    let proj = project(g, cam);
+    let grid = Grid::new(cam, opts);
+    let fwd = rasterize::rasterize(g, &proj, &grid, opts);
+    rasterize_backward::rasterize_backward(g, &proj, &grid, opts, &fwd, grads)
+}
+
 /// [`render_backward`] in f64.
 pub fn render_backward_f64(
     g: &Gaussians64,
@@ -56,20 +71,5 @@ pub fn render_backward_f64(
     opts: &RenderOptions,
     grads: &OutputGrads64,
 ) -> Gradients64 {
-    let inter: Vec<_> = (0..g.len()).map(|i| project_one(g, i, cam)).collect();
-    let proj: Vec<Projected> = inter
-        .iter()
-        .map(|p| p.map_or_else(Projected::default, |p| p.out))
-        .collect();
-    let grid = Grid::new(cam, opts);
-    let fwd = rasterize::rasterize(g, &proj, &grid, opts);
-    let rg = rasterize_backward::rasterize_backward(g, &proj, &grid, opts, &fwd, grads);
-    let mut out = Gradients64::zeros_like(g);
-    out.features = rg.features;
-    for (i, (pi, pg)) in inter.iter().zip(&rg.proj).enumerate() {
-        if let Some(pi) = pi {
-            project_backward::project_backward_one(g, i, cam, pi, pg, &mut out);
-        }
-    }
-    out
+    project_backward::project_backward(g, cam, &raster_grads_f64(g, cam, opts, grads))
 }
