@@ -1,1 +1,7 @@
 //! Evaluation: trajectory error (ATE, RPE) and image metrics (PSNR, SSIM).
+
+pub mod image;
+pub mod traj;
+
+pub use image::{psnr, ssim};
+pub use traj::{Alignment, Stats, TrajEval, evaluate, evaluate_files};

@@ -1,1 +1,257 @@
 //! Map files: the standard 3DGS PLY, its semantic extension and the `map.json` manifest.
+//!
+//! A map folder holds `map.ply` (3DGS PLY, semantic codebook logits as `sem_*` properties),
+//! `codebook.npy` (L×D float32, only with semantics) and `map.json`, which says what the other
+//! two are. The manifest is written last, so a folder with a manifest is complete.
+
+pub mod ply;
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use xgs_raster::Gaussians;
+
+use crate::error::write_atomic;
+use crate::{Error, Result};
+
+pub use ply::{read_ply, read_ply_from_bytes, write_ply};
+
+/// The manifest version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// Default number of semantic codewords (the paper's L).
+pub const DEFAULT_CODEWORDS: usize = 64;
+
+pub const PLY_NAME: &str = "map.ply";
+pub const MANIFEST_NAME: &str = "map.json";
+pub const CODEBOOK_NAME: &str = "codebook.npy";
+
+/// The semantic side of a map: per-Gaussian codebook logits live in `Gaussians::features`
+/// (`channels` = L); this is the codebook that turns them into D-dimensional embeddings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Semantic {
+    /// Embedding dimension D.
+    pub dim: usize,
+    /// Name of the encoder the embeddings come from (e.g. "clip-vit-b16").
+    pub encoder: String,
+    /// `L × D`, row-major.
+    pub codebook: Vec<f32>,
+}
+
+/// A map in memory.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapData {
+    pub gaussians: Gaussians,
+    /// `None` for a colour-only map (the PLY alone never carries it).
+    pub semantic: Option<Semantic>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SemanticManifest {
+    pub codewords: usize,
+    pub dim: usize,
+    pub encoder: String,
+    pub codebook: String,
+}
+
+/// `map.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format_version: u32,
+    pub num_gaussians: usize,
+    pub sh_degree: u32,
+    pub ply: String,
+    pub semantic: Option<SemanticManifest>,
+    pub created_by: String,
+}
+
+fn npy_bytes(data: &[f32], rows: usize, cols: usize) -> std::io::Result<Vec<u8>> {
+    use npyz::WriterBuilder;
+    let mut buf = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = npyz::WriteOptions::<f32>::new()
+            .default_dtype()
+            .shape(&[rows as u64, cols as u64])
+            .writer(&mut buf)
+            .begin_nd()?;
+        w.extend(data.iter().copied())?;
+        w.finish()?;
+    }
+    Ok(buf.into_inner())
+}
+
+/// Writes `<name>.npy` (float32, row-major) atomically.
+pub fn write_npy_f32(path: &Path, data: &[f32], rows: usize, cols: usize) -> Result<()> {
+    if data.len() != rows * cols {
+        return Err(Error::mismatch(
+            path,
+            format!("{} values for a {rows}×{cols} table", data.len()),
+        ));
+    }
+    let bytes = npy_bytes(data, rows, cols).map_err(|e| Error::io(path, e))?;
+    write_atomic(path, &bytes)
+}
+
+/// Reads a 2-D float32 `.npy`, returning `(rows, cols, data)`.
+pub fn read_npy_f32(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| Error::corrupt(path, e.to_string()))?;
+    let shape = npy.shape().to_vec();
+    let [rows, cols] = shape[..] else {
+        return Err(Error::mismatch(
+            path,
+            format!("expected a 2-D array, shape is {shape:?}"),
+        ));
+    };
+    if npy.order() != npyz::Order::C {
+        return Err(Error::invalid(
+            path,
+            "Fortran-order arrays are not supported",
+        ));
+    }
+    let expected = rows
+        .checked_mul(cols)
+        .filter(|&n| n.saturating_mul(4) <= bytes.len() as u64);
+    if expected.is_none() {
+        return Err(Error::mismatch(
+            path,
+            format!("shape {shape:?} is larger than the file"),
+        ));
+    }
+    let data: Vec<f32> = npy
+        .into_vec()
+        .map_err(|e| Error::corrupt(path, e.to_string()))?;
+    if data.len() as u64 != rows * cols {
+        return Err(Error::mismatch(
+            path,
+            format!("{} values for shape {shape:?}", data.len()),
+        ));
+    }
+    Ok((rows as usize, cols as usize, data))
+}
+
+/// Writes `map.ply`, `codebook.npy` (with semantics) and `map.json` into `dir` (created if
+/// needed), each atomically, the manifest last.
+pub fn write_map(dir: &Path, map: &MapData) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let g = &map.gaussians;
+    let semantic = match &map.semantic {
+        None => None,
+        Some(s) => {
+            let l = g.channels as usize;
+            let path = dir.join(CODEBOOK_NAME);
+            if l == 0 || s.dim == 0 || s.codebook.len() != l * s.dim {
+                return Err(Error::mismatch(
+                    &path,
+                    format!(
+                        "codebook has {} values; need L·D = {l}·{}",
+                        s.codebook.len(),
+                        s.dim
+                    ),
+                ));
+            }
+            write_npy_f32(&path, &s.codebook, l, s.dim)?;
+            Some(SemanticManifest {
+                codewords: l,
+                dim: s.dim,
+                encoder: s.encoder.clone(),
+                codebook: CODEBOOK_NAME.into(),
+            })
+        }
+    };
+    write_ply(&dir.join(PLY_NAME), map)?;
+    let manifest = Manifest {
+        format_version: FORMAT_VERSION,
+        num_gaussians: g.len(),
+        sh_degree: g.sh_degree,
+        ply: PLY_NAME.into(),
+        semantic,
+        created_by: format!("xgs {}", env!("CARGO_PKG_VERSION")),
+    };
+    let json = serde_json::to_string_pretty(&manifest).map_err(|e| Error::Config(e.to_string()))?;
+    write_atomic(&dir.join(MANIFEST_NAME), json.as_bytes())
+}
+
+/// A file named by the manifest, kept inside the map folder.
+fn member(dir: &Path, manifest: &Path, name: &str) -> Result<std::path::PathBuf> {
+    let p = Path::new(name);
+    if name.is_empty()
+        || p.is_absolute()
+        || p.components()
+            .any(|c| matches!(c, std::path::Component::ParentDir))
+    {
+        return Err(Error::invalid(
+            manifest,
+            format!("file name '{name}' must be relative, inside the map folder"),
+        ));
+    }
+    Ok(dir.join(p))
+}
+
+/// Reads a map folder written by [`write_map`], checking the manifest against the files.
+pub fn read_map(dir: &Path) -> Result<MapData> {
+    let mpath = dir.join(MANIFEST_NAME);
+    let text = std::fs::read_to_string(&mpath).map_err(|e| Error::io(&mpath, e))?;
+    let version: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| Error::corrupt(&mpath, e.to_string()))?;
+    match version.get("format_version").and_then(|v| v.as_u64()) {
+        Some(v) if v == FORMAT_VERSION as u64 => {}
+        Some(v) => {
+            return Err(Error::invalid(
+                &mpath,
+                format!("format_version {v}; this xgs reads {FORMAT_VERSION}"),
+            ));
+        }
+        None => return Err(Error::invalid(&mpath, "no format_version")),
+    }
+    let manifest: Manifest =
+        serde_json::from_value(version).map_err(|e| Error::corrupt(&mpath, e.to_string()))?;
+    let ply_path = member(dir, &mpath, &manifest.ply)?;
+    let mut map = read_ply(&ply_path)?;
+    let g = &map.gaussians;
+    if g.len() != manifest.num_gaussians || g.sh_degree != manifest.sh_degree {
+        return Err(Error::mismatch(
+            &ply_path,
+            format!(
+                "{} Gaussians of SH degree {}, manifest says {} of degree {}",
+                g.len(),
+                g.sh_degree,
+                manifest.num_gaussians,
+                manifest.sh_degree
+            ),
+        ));
+    }
+    if let Some(s) = &manifest.semantic {
+        let cpath = member(dir, &mpath, &s.codebook)?;
+        let (rows, cols, codebook) = read_npy_f32(&cpath)?;
+        if rows != s.codewords || cols != s.dim {
+            return Err(Error::mismatch(
+                &cpath,
+                format!(
+                    "codebook is {rows}×{cols}, manifest says {}×{}",
+                    s.codewords, s.dim
+                ),
+            ));
+        }
+        if g.channels as usize != s.codewords {
+            return Err(Error::mismatch(
+                &ply_path,
+                format!(
+                    "{} sem_* properties, manifest says {} codewords",
+                    g.channels, s.codewords
+                ),
+            ));
+        }
+        if codebook.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(&cpath, "non-finite codebook value"));
+        }
+        map.semantic = Some(Semantic {
+            dim: s.dim,
+            encoder: s.encoder.clone(),
+            codebook,
+        });
+    }
+    Ok(map)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,1 +1,296 @@
 //! Procedural indoor scenes with ground truth, rendered by an independent CPU ray caster.
+//!
+//! [`write_scene`] renders a [`room::Room`] along a smooth camera arc and writes it in the TUM
+//! RGB-D layout (so every TUM reader can open it) plus semantic inputs: instance maps, region
+//! maps (region id = instance id) and a per-frame feature table whose row `r` is the embedding
+//! of instance `r`'s class.
+
+pub mod embed;
+pub mod room;
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use crate::camera::Intrinsics;
+use crate::error::write_atomic;
+use crate::io::trajectory::Trajectory;
+use crate::map::write_npy_f32;
+use crate::{Error, Result};
+
+pub use embed::ClassEmbeddings;
+pub use room::{NO_INSTANCE, Room, View};
+
+/// Depth PNG units per metre (TUM's convention).
+pub const DEPTH_SCALE: f64 = 5000.0;
+
+/// What to render. Defaults are small so a scene renders in well under a second in debug.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SynthConfig {
+    pub width: u32,
+    pub height: u32,
+    pub frames: usize,
+    /// Seeds the layout, textures and random class embeddings.
+    pub seed: u64,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Radius of the camera arc around the room's vertical axis, metres.
+    pub arc_radius: f64,
+    /// Angle the arc spans, degrees.
+    pub arc_degrees: f64,
+    /// Camera height above the floor, metres.
+    pub camera_height: f64,
+    pub ceiling: bool,
+    /// Dimension of the random class embeddings (ignored with a user table).
+    pub feature_dim: usize,
+    /// Seconds between frames; the first frame is at 1.0 s.
+    pub frame_interval: f64,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig::with_size(96, 72)
+    }
+}
+
+impl SynthConfig {
+    /// Defaults for a given image size: a ~62° horizontal field of view, centred principal
+    /// point.
+    pub fn with_size(width: u32, height: u32) -> Self {
+        let f = 0.83 * width as f64;
+        SynthConfig {
+            width,
+            height,
+            frames: 24,
+            seed: 0,
+            fx: f,
+            fy: f,
+            cx: width as f64 / 2.0,
+            cy: height as f64 / 2.0,
+            arc_radius: 1.8,
+            arc_degrees: 50.0,
+            camera_height: 1.4,
+            ceiling: true,
+            feature_dim: 16,
+            frame_interval: 0.033,
+        }
+    }
+
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            width: self.width,
+            height: self.height,
+            distortion: None,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Config(format!("synth: {m}")));
+        if self.width == 0 || self.height == 0 || self.width > 8192 || self.height > 8192 {
+            return bad(format!(
+                "image size {}×{} must be 1..8192",
+                self.width, self.height
+            ));
+        }
+        if self.frames == 0 || self.frames > 100_000 {
+            return bad(format!("frames = {} must be 1..100000", self.frames));
+        }
+        let f = [
+            self.fx,
+            self.fy,
+            self.cx,
+            self.cy,
+            self.arc_radius,
+            self.arc_degrees,
+            self.camera_height,
+        ];
+        if f.iter().any(|v| !v.is_finite()) || self.fx <= 0.0 || self.fy <= 0.0 {
+            return bad("intrinsics and path parameters must be finite, focal lengths > 0".into());
+        }
+        let inside = (0.0..2.4).contains(&self.arc_radius) && self.arc_radius > 0.0;
+        if !inside || !(0.1..2.5).contains(&self.camera_height) {
+            return bad(
+                "the camera path must stay inside the room (arc_radius < 2.4, height 0.1..2.5)"
+                    .into(),
+            );
+        }
+        if self.feature_dim == 0 || !(self.frame_interval > 0.0 && self.frame_interval.is_finite())
+        {
+            return bad("feature_dim must be ≥ 1 and frame_interval > 0".into());
+        }
+        Ok(())
+    }
+
+    /// Timestamp of frame `i`, as written (6 decimals).
+    pub fn stamp(&self, i: usize) -> String {
+        format!("{:.6}", 1.0 + i as f64 * self.frame_interval)
+    }
+}
+
+/// What [`write_scene`] produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneInfo {
+    pub dir: PathBuf,
+    pub intrinsics: Intrinsics,
+    pub frames: usize,
+    /// Ground truth, camera-to-world, with the written timestamps.
+    pub trajectory: Trajectory,
+    /// Class of each instance id (index = id).
+    pub instance_classes: Vec<String>,
+    /// Distinct class names, sorted.
+    pub classes: Vec<String>,
+    pub feature_dim: usize,
+}
+
+fn png_rgb(view: &View, w: u32, h: u32, path: &Path) -> Result<Vec<u8>> {
+    let raw: Vec<u8> = view
+        .rgb
+        .iter()
+        .flat_map(|p| p.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8))
+        .collect();
+    let img =
+        image::RgbImage::from_raw(w, h, raw).ok_or_else(|| Error::invalid(path, "image size"))?;
+    encode(img, path)
+}
+
+fn png_u16(data: Vec<u16>, w: u32, h: u32, path: &Path) -> Result<Vec<u8>> {
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, data)
+        .ok_or_else(|| Error::invalid(path, "image size"))?;
+    encode(img, path)
+}
+
+fn encode<P, C>(img: image::ImageBuffer<P, C>, path: &Path) -> Result<Vec<u8>>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    let mut buf = Cursor::new(Vec::new());
+    img.write_to(&mut buf, image::ImageFormat::Png)
+        .map_err(|e| Error::invalid(path, format!("PNG encoding: {e}")))?;
+    Ok(buf.into_inner())
+}
+
+fn mkdir(p: &Path) -> Result<()> {
+    std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))
+}
+
+/// Depth in metres → TUM 16-bit units (0 stays 0 = invalid; beyond 13.1 m saturates).
+pub fn depth_to_u16(z: f64) -> u16 {
+    if z > 0.0 {
+        (z * DEPTH_SCALE).round().clamp(1.0, 65535.0) as u16
+    } else {
+        0
+    }
+}
+
+/// Renders the scene and writes it to `dir` (created if needed) in the TUM layout plus the
+/// semantic inputs. With `embeddings`, every scene class must be in the table.
+pub fn write_scene(
+    dir: &Path,
+    cfg: &SynthConfig,
+    embeddings: Option<&ClassEmbeddings>,
+) -> Result<SceneInfo> {
+    cfg.validate()?;
+    let room = Room::generate(cfg.seed, cfg.ceiling);
+    let instance_classes: Vec<String> = room.objects.iter().map(|o| o.class.clone()).collect();
+    let mut classes = instance_classes.clone();
+    classes.sort();
+    classes.dedup();
+    let generated;
+    let emb = match embeddings {
+        Some(e) => {
+            e.check_covers(&classes)?;
+            e
+        }
+        None => {
+            generated = ClassEmbeddings::random(&classes, cfg.feature_dim, cfg.seed);
+            &generated
+        }
+    };
+    let mut table = Vec::with_capacity(instance_classes.len() * emb.dim);
+    for c in &instance_classes {
+        table.extend_from_slice(
+            emb.get(c)
+                .ok_or_else(|| Error::invalid(&emb.source, format!("no embedding for '{c}'")))?,
+        );
+    }
+    for sub in [
+        "rgb",
+        "depth",
+        "instance",
+        "semantic/regions",
+        "semantic/features",
+    ] {
+        mkdir(&dir.join(sub))?;
+    }
+    let (w, h) = (cfg.width, cfg.height);
+    let mut traj = Trajectory::default();
+    let mut rgb_list = String::from("# color images\n# file: 'xgs synth'\n# timestamp filename\n");
+    let mut depth_list = String::from("# depth maps\n# file: 'xgs synth'\n# timestamp filename\n");
+    for i in 0..cfg.frames {
+        let stamp = cfg.stamp(i);
+        let pose = room::camera_pose(cfg, i);
+        let view = room::render(&room, cfg, &pose);
+        let p = dir.join(format!("rgb/{stamp}.png"));
+        write_atomic(&p, &png_rgb(&view, w, h, &p)?)?;
+        let p = dir.join(format!("depth/{stamp}.png"));
+        let depth: Vec<u16> = view.depth.iter().map(|&z| depth_to_u16(z)).collect();
+        write_atomic(&p, &png_u16(depth, w, h, &p)?)?;
+        for sub in ["instance", "semantic/regions"] {
+            let p = dir.join(format!("{sub}/{stamp}.png"));
+            write_atomic(&p, &png_u16(view.instance.clone(), w, h, &p)?)?;
+        }
+        write_npy_f32(
+            &dir.join(format!("semantic/features/{stamp}.npy")),
+            &table,
+            instance_classes.len(),
+            emb.dim,
+        )?;
+        rgb_list.push_str(&format!("{stamp} rgb/{stamp}.png\n"));
+        depth_list.push_str(&format!("{stamp} depth/{stamp}.png\n"));
+        // Parse back the printed stamp so the trajectory carries exactly the written time.
+        traj.stamps
+            .push(stamp.parse().unwrap_or(1.0 + i as f64 * cfg.frame_interval));
+        traj.poses.push(pose);
+    }
+    write_atomic(&dir.join("rgb.txt"), rgb_list.as_bytes())?;
+    write_atomic(&dir.join("depth.txt"), depth_list.as_bytes())?;
+    traj.write_tum(&dir.join("groundtruth.txt"))?;
+    let toml = format!(
+        "fx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\nwidth = {}\nheight = {}\ndepth_scale = {:?}\n",
+        cfg.fx, cfg.fy, cfg.cx, cfg.cy, w, h, DEPTH_SCALE
+    );
+    write_atomic(&dir.join("camera.toml"), toml.as_bytes())?;
+    let instances: BTreeMap<String, &str> = instance_classes
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (i.to_string(), c.as_str()))
+        .collect();
+    let json = serde_json::json!({
+        "instances": instances,
+        "classes": classes,
+        "background": NO_INSTANCE,
+        "feature_dim": emb.dim,
+    });
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Config(e.to_string()))?;
+    write_atomic(&dir.join("semantic/classes.json"), text.as_bytes())?;
+    Ok(SceneInfo {
+        dir: dir.to_path_buf(),
+        intrinsics: cfg.intrinsics(),
+        frames: cfg.frames,
+        trajectory: traj,
+        instance_classes,
+        classes,
+        feature_dim: emb.dim,
+    })
+}
+
+#[cfg(test)]
+mod tests;

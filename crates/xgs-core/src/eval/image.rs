@@ -1,0 +1,233 @@
+//! Image metrics for rendered views: PSNR (optionally masked) and SSIM.
+//!
+//! SSIM is the definition of Wang et al. 2004 as scikit-image computes it with
+//! `gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1,
+//! channel_axis=-1`: an 11×11 Gaussian window (σ = 1.5, truncated at 3.5σ, weights normalised),
+//! K1 = 0.01, K2 = 0.03, population (co)variances, per channel, averaged over R, G, B.
+//! Borders: skimage filters with reflect padding but then averages only the pixels whose window
+//! lies entirely inside the image (it crops 5 pixels on each side), so the padding never
+//! reaches the mean; we therefore compute exactly those "valid" pixels and no padding at all.
+//! Images must be at least 11×11. (The PyTorch SSIM in the 3DGS code pads with zeros and
+//! averages every pixel, which gives slightly different numbers near the borders.)
+
+use crate::{Error, Result};
+
+/// Window radius: `int(3.5·1.5 + 0.5)`, as in scipy.ndimage.
+const RADIUS: usize = 5;
+const SIGMA: f64 = 1.5;
+const C1: f64 = 0.01 * 0.01;
+const C2: f64 = 0.03 * 0.03;
+
+fn check_sizes(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Result<usize> {
+    let n = width as usize * height as usize;
+    if a.len() != n || b.len() != n {
+        return Err(Error::Config(format!(
+            "image metric: {width}×{height} needs {n} pixels, got {} and {}",
+            a.len(),
+            b.len()
+        )));
+    }
+    if n == 0 {
+        return Err(Error::Config("image metric: empty image".into()));
+    }
+    Ok(n)
+}
+
+/// Peak signal-to-noise ratio in dB for images in [0, 1] (data range 1), over the pixels where
+/// `mask` is true (all pixels without a mask). Identical images give `+∞`.
+pub fn psnr(
+    a: &[[f32; 3]],
+    b: &[[f32; 3]],
+    width: u32,
+    height: u32,
+    mask: Option<&[bool]>,
+) -> Result<f64> {
+    let n = check_sizes(a, b, width, height)?;
+    if let Some(m) = mask
+        && m.len() != n
+    {
+        return Err(Error::Config(format!(
+            "psnr: mask has {} entries, image {n} pixels",
+            m.len()
+        )));
+    }
+    let mut sse = 0.0f64;
+    let mut count = 0usize;
+    for (i, (pa, pb)) in a.iter().zip(b).enumerate() {
+        if mask.is_some_and(|m| !m[i]) {
+            continue;
+        }
+        for c in 0..3 {
+            let d = pa[c] as f64 - pb[c] as f64;
+            sse += d * d;
+        }
+        count += 3;
+    }
+    if count == 0 {
+        return Err(Error::Config("psnr: the mask selects no pixel".into()));
+    }
+    let mse = sse / count as f64;
+    if !mse.is_finite() {
+        return Err(Error::Config("psnr: non-finite pixel values".into()));
+    }
+    Ok(10.0 * (1.0 / mse).log10())
+}
+
+fn gaussian_window() -> [f64; 2 * RADIUS + 1] {
+    let mut w = [0.0; 2 * RADIUS + 1];
+    for (i, wi) in w.iter_mut().enumerate() {
+        let x = i as f64 - RADIUS as f64;
+        *wi = (-0.5 * x * x / (SIGMA * SIGMA)).exp();
+    }
+    let s: f64 = w.iter().sum();
+    w.map(|v| v / s)
+}
+
+/// Separable Gaussian filter evaluated only where the window fits: output is
+/// `(w − 10) × (h − 10)`.
+fn filter_valid(img: &[f64], w: usize, h: usize, k: &[f64]) -> Vec<f64> {
+    let ow = w - 2 * RADIUS;
+    let oh = h - 2 * RADIUS;
+    let mut tmp = vec![0.0; ow * h];
+    for y in 0..h {
+        let row = &img[y * w..(y + 1) * w];
+        for x in 0..ow {
+            tmp[y * ow + x] = k.iter().zip(&row[x..x + k.len()]).map(|(a, b)| a * b).sum();
+        }
+    }
+    let mut out = vec![0.0; ow * oh];
+    for y in 0..oh {
+        for x in 0..ow {
+            out[y * ow + x] = k
+                .iter()
+                .enumerate()
+                .map(|(j, kj)| kj * tmp[(y + j) * ow + x])
+                .sum();
+        }
+    }
+    out
+}
+
+/// Mean SSIM of two RGB images in [0, 1], averaged over the three channels (see the module
+/// comment for the exact definition and border handling).
+pub fn ssim(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Result<f64> {
+    check_sizes(a, b, width, height)?;
+    let (w, h) = (width as usize, height as usize);
+    if w < 2 * RADIUS + 1 || h < 2 * RADIUS + 1 {
+        return Err(Error::Config(format!(
+            "ssim: image {w}×{h} is smaller than the 11×11 window"
+        )));
+    }
+    let k = gaussian_window();
+    let mut total = 0.0;
+    for c in 0..3 {
+        let x: Vec<f64> = a.iter().map(|p| p[c] as f64).collect();
+        let y: Vec<f64> = b.iter().map(|p| p[c] as f64).collect();
+        let xx: Vec<f64> = x.iter().map(|v| v * v).collect();
+        let yy: Vec<f64> = y.iter().map(|v| v * v).collect();
+        let xy: Vec<f64> = x.iter().zip(&y).map(|(p, q)| p * q).collect();
+        let ux = filter_valid(&x, w, h, &k);
+        let uy = filter_valid(&y, w, h, &k);
+        let uxx = filter_valid(&xx, w, h, &k);
+        let uyy = filter_valid(&yy, w, h, &k);
+        let uxy = filter_valid(&xy, w, h, &k);
+        let mut sum = 0.0;
+        for i in 0..ux.len() {
+            let vx = uxx[i] - ux[i] * ux[i];
+            let vy = uyy[i] - uy[i] * uy[i];
+            let vxy = uxy[i] - ux[i] * uy[i];
+            let num = (2.0 * ux[i] * uy[i] + C1) * (2.0 * vxy + C2);
+            let den = (ux[i] * ux[i] + uy[i] * uy[i] + C1) * (vx + vy + C2);
+            sum += num / den;
+        }
+        total += sum / ux.len() as f64;
+    }
+    let s = total / 3.0;
+    if !s.is_finite() {
+        return Err(Error::Config("ssim: non-finite pixel values".into()));
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The two test images, by formula (f64, then stored as f32), mirrored in Python below.
+    fn images(w: usize, h: usize) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let (xf, yf) = (x as f64, y as f64);
+                let pa: [f32; 3] = std::array::from_fn(|c| {
+                    let c = c as f64;
+                    (0.5 + 0.45 * (0.31 * xf + 0.17 * yf + c).sin()) as f32
+                });
+                let pb: [f32; 3] = std::array::from_fn(|c| {
+                    let c = c as f64;
+                    let v = 0.5
+                        + 0.45 * (0.31 * xf + 0.17 * yf + c).sin()
+                        + 0.2 * (0.05 * xf * yf + 2.0 * c).cos()
+                        - 0.1;
+                    v.clamp(0.0, 1.0) as f32
+                });
+                a.push(pa);
+                b.push(pb);
+            }
+        }
+        (a, b)
+    }
+
+    /// Reference values from scikit-image 0.26.0 (numpy 2.4.6), on the same images:
+    /// ```python
+    /// import numpy as np
+    /// from skimage.metrics import structural_similarity, peak_signal_noise_ratio
+    /// w, h = 40, 32
+    /// y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    /// a = np.stack([0.5 + 0.45*np.sin(0.31*x + 0.17*y + c) for c in range(3)], -1)
+    /// b = np.stack([np.clip(0.5 + 0.45*np.sin(0.31*x + 0.17*y + c)
+    ///               + 0.2*np.cos(0.05*x*y + 2.0*c) - 0.1, 0, 1) for c in range(3)], -1)
+    /// a = a.astype(np.float32).astype(np.float64); b = b.astype(np.float32).astype(np.float64)
+    /// structural_similarity(a, b, gaussian_weights=True, sigma=1.5,
+    ///     use_sample_covariance=False, data_range=1.0, channel_axis=-1)
+    /// peak_signal_noise_ratio(a, b, data_range=1.0)
+    /// ```
+    #[test]
+    fn matches_scikit_image() {
+        let (a, b) = images(40, 32);
+        let s = ssim(&a, &b, 40, 32).unwrap();
+        let p = psnr(&a, &b, 40, 32, None).unwrap();
+        assert!((s - SKIMAGE_SSIM).abs() < 1e-5, "ssim {s}");
+        assert!((p - SKIMAGE_PSNR).abs() < 1e-5, "psnr {p}");
+    }
+    const SKIMAGE_SSIM: f64 = 0.6686337382026876;
+    const SKIMAGE_PSNR: f64 = 16.22650107694319;
+
+    #[test]
+    fn identical_and_masked() {
+        let (a, b) = images(20, 16);
+        assert!((ssim(&a, &a, 20, 16).unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(psnr(&a, &a, 20, 16, None).unwrap(), f64::INFINITY);
+        // A mask that keeps only the first row equals PSNR of that row alone.
+        let mask: Vec<bool> = (0..20 * 16).map(|i| i < 20).collect();
+        let masked = psnr(&a, &b, 20, 16, Some(&mask)).unwrap();
+        let row = psnr(&a[..20], &b[..20], 20, 1, None).unwrap();
+        assert!((masked - row).abs() < 1e-12);
+        // Pixels outside the mask do not matter.
+        let mut c = b.clone();
+        c[100] = [1.0, 0.0, 1.0];
+        assert_eq!(psnr(&a, &c, 20, 16, Some(&mask)).unwrap(), masked);
+    }
+
+    #[test]
+    fn bad_sizes_error() {
+        let (a, b) = images(20, 16);
+        assert!(psnr(&a, &b[1..], 20, 16, None).is_err());
+        assert!(psnr(&a, &b, 20, 16, Some(&[true; 3])).is_err());
+        assert!(psnr(&a, &b, 20, 16, Some(&vec![false; 320])).is_err());
+        assert!(ssim(&a[..100], &b[..100], 10, 10).is_err());
+        assert!(ssim(&a, &b, 20, 15).is_err());
+        assert!(psnr(&[], &[], 0, 0, None).is_err());
+    }
+}

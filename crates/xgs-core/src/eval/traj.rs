@@ -1,0 +1,669 @@
+//! Trajectory error as evo computes it: timestamp association, Umeyama alignment (SE(3),
+//! Sim(3) or none), the translation part of the absolute pose error (ATE) and the relative pose
+//! error (RPE) between consecutive associated poses.
+//!
+//! Every step follows evo 1.38 (`evo.core.sync`, `geometry.umeyama_alignment`,
+//! `metrics.APE/RPE`) operation by operation, so numbers agree with `evo_ape`/`evo_rpe` to
+//! rounding; the tests pin that against evo's own output on the shared TUM trajectories.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::io::trajectory::Trajectory;
+use crate::se3::Pose;
+use crate::{Error, Result};
+
+/// evo's default `max_diff` for timestamp association, in seconds.
+pub const DEFAULT_MAX_DIFF: f64 = 0.01;
+
+/// How the estimate is aligned to the reference before errors are measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Alignment {
+    /// Compare raw poses.
+    None,
+    /// Rigid Umeyama alignment (`evo -a`): RGB-D, stereo.
+    Se3,
+    /// Similarity Umeyama alignment (`evo -as`): monocular, scale unknown.
+    Sim3,
+}
+
+impl std::str::FromStr for Alignment {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "none" => Ok(Alignment::None),
+            "se3" => Ok(Alignment::Se3),
+            "sim3" => Ok(Alignment::Sim3),
+            other => Err(format!(
+                "unknown alignment '{other}' (expected se3, sim3 or none)"
+            )),
+        }
+    }
+}
+
+/// Index pairs of associated poses, in order of time.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Association {
+    pub reference: Vec<usize>,
+    pub estimate: Vec<usize>,
+}
+
+impl Association {
+    pub fn len(&self) -> usize {
+        self.reference.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.reference.is_empty()
+    }
+}
+
+/// evo's `matching_time_indices` for sorted stamps: for each stamp of `a`, the nearest stamp of
+/// `b` within `max_diff` (ties go to the earlier one).
+fn matching_time_indices(a: &[f64], b: &[f64], max_diff: f64) -> (Vec<usize>, Vec<usize>) {
+    let (mut ia, mut ib) = (Vec::new(), Vec::new());
+    let (Some(&b_first), Some(&b_last)) = (b.first(), b.last()) else {
+        return (ia, ib);
+    };
+    for (i, &t) in a.iter().enumerate() {
+        if t < b_first - max_diff || t > b_last + max_diff {
+            continue;
+        }
+        // numpy searchsorted(side="right"): first index with b[j] > t.
+        let j = b.partition_point(|&s| s <= t).min(b.len() - 1);
+        let diff_ub = b[j] - t;
+        let diff_lb = if j > 0 { t - b[j - 1] } else { f64::INFINITY };
+        let best = if diff_ub <= max_diff && diff_ub < diff_lb {
+            j
+        } else if diff_lb <= max_diff && diff_lb <= diff_ub {
+            j - 1
+        } else {
+            continue;
+        };
+        ia.push(i);
+        ib.push(best);
+    }
+    (ia, ib)
+}
+
+/// Associates two trajectories by timestamp like evo's `associate_trajectories`: every pose of
+/// the shorter trajectory is matched to the nearest pose of the longer one within `max_diff`
+/// seconds. Each pose of the shorter one is used at most once; as in evo, two poses of the
+/// shorter one may snap to the same pose of the longer one when it is denser than `2·max_diff`.
+pub fn associate(reference: &Trajectory, estimate: &Trajectory, max_diff: f64) -> Association {
+    let second_longer = estimate.len() > reference.len();
+    if second_longer {
+        let (r, e) = matching_time_indices(&reference.stamps, &estimate.stamps, max_diff);
+        Association {
+            reference: r,
+            estimate: e,
+        }
+    } else {
+        let (e, r) = matching_time_indices(&estimate.stamps, &reference.stamps, max_diff);
+        Association {
+            reference: r,
+            estimate: e,
+        }
+    }
+}
+
+/// A similarity transform `x ↦ s·R·x + t` (scale 1 for SE(3)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sim3 {
+    pub rotation: Matrix3<f64>,
+    pub translation: Vector3<f64>,
+    pub scale: f64,
+}
+
+impl Sim3 {
+    pub fn identity() -> Self {
+        Sim3 {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+            scale: 1.0,
+        }
+    }
+
+    /// Applies the transform to a camera-to-world pose the way evo's `align` does: scale the
+    /// translation, then left-multiply by the rigid part.
+    pub fn apply(&self, pose: &Pose) -> Pose {
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(self.rotation);
+        let r = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+        let t = self.rotation * (self.scale * pose.translation.vector) + self.translation;
+        Pose::from_parts(t.into(), r * pose.rotation)
+    }
+}
+
+/// Umeyama's least-squares similarity mapping points `x` onto `y` (evo's
+/// `umeyama_alignment(x, y, with_scale)`). `None` when the points are degenerate (fewer than
+/// three, collinear, or non-finite).
+pub fn umeyama(x: &[Vector3<f64>], y: &[Vector3<f64>], with_scale: bool) -> Option<Sim3> {
+    let n = x.len();
+    if n == 0 || n != y.len() {
+        return None;
+    }
+    let nf = n as f64;
+    let mean_x = x.iter().sum::<Vector3<f64>>() / nf;
+    let mean_y = y.iter().sum::<Vector3<f64>>() / nf;
+    let sigma_x = x.iter().map(|p| (p - mean_x).norm_squared()).sum::<f64>() / nf;
+    let mut cov = Matrix3::zeros();
+    for (px, py) in x.iter().zip(y) {
+        cov += (py - mean_y) * (px - mean_x).transpose();
+    }
+    cov /= nf;
+    if !cov.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let svd = nalgebra::linalg::SVD::new(cov, true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let d = svd.singular_values;
+    if d.iter().filter(|&&s| s > f64::EPSILON).count() < 2 {
+        return None;
+    }
+    let mut s = Matrix3::identity();
+    if u.determinant() * v_t.determinant() < 0.0 {
+        s[(2, 2)] = -1.0;
+    }
+    let rotation = u * s * v_t;
+    let scale = if with_scale {
+        if sigma_x.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        (d[0] * s[(0, 0)] + d[1] * s[(1, 1)] + d[2] * s[(2, 2)]) / sigma_x
+    } else {
+        1.0
+    };
+    let translation = mean_y - scale * (rotation * mean_x);
+    Some(Sim3 {
+        rotation,
+        translation,
+        scale,
+    })
+}
+
+/// evo's statistics of an error vector (population `std`, numpy's `median`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Stats {
+    pub rmse: f64,
+    pub mean: f64,
+    pub median: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+    pub sse: f64,
+    /// Number of error samples.
+    pub count: usize,
+}
+
+impl Stats {
+    /// `None` for an empty vector.
+    pub fn from_errors(errors: &[f64]) -> Option<Stats> {
+        if errors.is_empty() {
+            return None;
+        }
+        let n = errors.len() as f64;
+        let sse: f64 = errors.iter().map(|e| e * e).sum();
+        let mean = errors.iter().sum::<f64>() / n;
+        let var = errors.iter().map(|e| (e - mean) * (e - mean)).sum::<f64>() / n;
+        let mut sorted = errors.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let mid = sorted.len() / 2;
+        let median = if sorted.len() % 2 == 1 {
+            sorted[mid]
+        } else {
+            0.5 * (sorted[mid - 1] + sorted[mid])
+        };
+        Some(Stats {
+            rmse: (sse / n).sqrt(),
+            mean,
+            median,
+            std: var.sqrt(),
+            min: sorted[0],
+            max: sorted[sorted.len() - 1],
+            sse,
+            count: errors.len(),
+        })
+    }
+}
+
+/// Everything one evaluation produces.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrajEval {
+    pub alignment: Alignment,
+    /// The transform applied to the estimate (identity for [`Alignment::None`]).
+    pub transform: Sim3,
+    /// Number of associated pose pairs.
+    pub matched: usize,
+    /// Per associated pair: ‖t_ref − t_est,aligned‖ in metres.
+    pub ate_errors: Vec<f64>,
+    pub ate: Stats,
+    /// Relative translation error between consecutive associated poses (metres); `None` with
+    /// fewer than two pairs.
+    pub rpe_trans: Option<Stats>,
+    /// Relative rotation error between consecutive associated poses (degrees).
+    pub rpe_rot_deg: Option<Stats>,
+}
+
+/// Rotation angle of a unit quaternion in radians, accurate for small angles too.
+fn angle_of(q: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    2.0 * q.imag().norm().atan2(q.w.abs())
+}
+
+/// Associates, aligns and measures `estimate` against `reference`. Errors (as
+/// [`Error::Invalid`] naming `est_name`) when nothing associates or the alignment is degenerate.
+pub fn evaluate(
+    reference: &Trajectory,
+    estimate: &Trajectory,
+    alignment: Alignment,
+    max_diff: f64,
+    est_name: &Path,
+) -> Result<TrajEval> {
+    if !(max_diff >= 0.0 && max_diff.is_finite()) {
+        return Err(Error::Config(format!(
+            "max_diff must be a finite value ≥ 0, got {max_diff}"
+        )));
+    }
+    let assoc = associate(reference, estimate, max_diff);
+    if assoc.is_empty() {
+        return Err(Error::invalid(
+            est_name,
+            format!("no timestamps match the reference within {max_diff} s"),
+        ));
+    }
+    let gt: Vec<Pose> = assoc
+        .reference
+        .iter()
+        .map(|&i| reference.poses[i])
+        .collect();
+    let est: Vec<Pose> = assoc.estimate.iter().map(|&i| estimate.poses[i]).collect();
+    let transform = match alignment {
+        Alignment::None => Sim3::identity(),
+        Alignment::Se3 | Alignment::Sim3 => {
+            let x: Vec<_> = est.iter().map(|p| p.translation.vector).collect();
+            let y: Vec<_> = gt.iter().map(|p| p.translation.vector).collect();
+            umeyama(&x, &y, alignment == Alignment::Sim3).ok_or_else(|| {
+                Error::invalid(
+                    est_name,
+                    format!(
+                        "cannot align: {} associated positions are degenerate (need ≥ 3 not on a line)",
+                        assoc.len()
+                    ),
+                )
+            })?
+        }
+    };
+    let est: Vec<Pose> = est.iter().map(|p| transform.apply(p)).collect();
+    let ate_errors: Vec<f64> = gt
+        .iter()
+        .zip(&est)
+        .map(|(g, e)| (e.translation.vector - g.translation.vector).norm())
+        .collect();
+    let ate = Stats::from_errors(&ate_errors)
+        .ok_or_else(|| Error::invalid(est_name, "no associated poses"))?;
+    let (mut rpe_t, mut rpe_r) = (Vec::new(), Vec::new());
+    for k in 1..gt.len() {
+        let q_rel = gt[k - 1].inverse() * gt[k];
+        let p_rel = est[k - 1].inverse() * est[k];
+        let e = q_rel.inverse() * p_rel;
+        rpe_t.push(e.translation.vector.norm());
+        rpe_r.push(angle_of(&e.rotation).to_degrees());
+    }
+    Ok(TrajEval {
+        alignment,
+        transform,
+        matched: assoc.len(),
+        ate_errors,
+        ate,
+        rpe_trans: Stats::from_errors(&rpe_t),
+        rpe_rot_deg: Stats::from_errors(&rpe_r),
+    })
+}
+
+/// Reads a TUM trajectory for evaluation. Unlike [`Trajectory::read_tum`] it accepts repeated
+/// timestamps, because evo does and the public ground truths have some (fr2/desk repeats
+/// 1311868229.5760); decreasing timestamps are still an error.
+pub fn read_tum_for_eval(path: &Path) -> Result<Trajectory> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut traj = Trajectory::default();
+    // Each data line goes through the strict parser on its own, so syntax checks stay in one
+    // place; only the ordering rule is relaxed here.
+    for (lineno, line) in text.lines().enumerate() {
+        let trimmed = line.trim();
+        if trimmed.is_empty() || trimmed.starts_with('#') {
+            continue;
+        }
+        let one = Trajectory::parse_tum(trimmed, path).map_err(|e| match e {
+            Error::Corrupt { path, detail } => Error::Corrupt {
+                path,
+                detail: detail.replacen("line 1", &format!("line {}", lineno + 1), 1),
+            },
+            Error::Invalid { path, detail } => Error::Invalid {
+                path,
+                detail: detail.replacen("line 1", &format!("line {}", lineno + 1), 1),
+            },
+            other => other,
+        })?;
+        let (t, pose) = (one.stamps[0], one.poses[0]);
+        if let Some(&last) = traj.stamps.last()
+            && t < last
+        {
+            return Err(Error::invalid(
+                path,
+                format!("line {}: timestamp {t} before {last}", lineno + 1),
+            ));
+        }
+        traj.stamps.push(t);
+        traj.poses.push(pose);
+    }
+    if traj.is_empty() {
+        return Err(Error::invalid(path, "no poses"));
+    }
+    Ok(traj)
+}
+
+/// Reads two TUM files and evaluates; errors name the file at fault.
+pub fn evaluate_files(
+    gt: &Path,
+    est: &Path,
+    alignment: Alignment,
+    max_diff: f64,
+) -> Result<TrajEval> {
+    let reference = read_tum_for_eval(gt)?;
+    let estimate = read_tum_for_eval(est)?;
+    evaluate(&reference, &estimate, alignment, max_diff, est)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+    use std::path::PathBuf;
+
+    fn data(rel: &str) -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(rel)
+    }
+
+    fn close(got: f64, want: f64, tol: f64, what: &str) {
+        assert!((got - want).abs() < tol, "{what}: got {got}, want {want}");
+    }
+
+    fn assert_stats(s: &Stats, want: [f64; 7], tol: f64) {
+        let [rmse, mean, median, std, min, max, sse] = want;
+        close(s.rmse, rmse, tol, "rmse");
+        close(s.mean, mean, tol, "mean");
+        close(s.median, median, tol, "median");
+        close(s.std, std, tol, "std");
+        close(s.min, min, tol, "min");
+        close(s.max, max, tol, "max");
+        close(s.sse, sse, tol, "sse");
+    }
+
+    /// The README's headline number: `evo_ape tum groundtruth.txt freiburg1_xyz-rgbdslam.txt -a`
+    /// prints rmse 0.013470 (evo 1.38.1).
+    #[test]
+    fn fr1_xyz_rgbdslam_matches_evo_se3() {
+        let r = evaluate_files(
+            &data("tum_fr1_xyz/groundtruth.txt"),
+            &data("trajectories/freiburg1_xyz-rgbdslam.txt"),
+            Alignment::Se3,
+            DEFAULT_MAX_DIFF,
+        )
+        .unwrap();
+        assert!((r.ate.rmse - 0.013470).abs() < 5e-7, "rmse {}", r.ate.rmse);
+        // Full-precision values from evo 1.38.1 (Python 3.11, numpy 2.4.6) through its API, the
+        // same steps as `evo_ape tum GT EST -a` / `evo_rpe tum GT EST -a [-r angle_deg]`:
+        //   ref, est = sync.associate_trajectories(ref, est, max_diff=0.01)
+        //   est.align(ref, correct_scale=False); APE(translation_part) / RPE(delta=1 frames)
+        //   .get_all_statistics()
+        assert_eq!(r.matched, 785);
+        assert_stats(
+            &r.ate,
+            [
+                0.013470088849733695,
+                0.012024498709110232,
+                0.011183186775061079,
+                0.006070809205890624,
+                0.0009550461813178077,
+                0.03475954589500904,
+                0.14243298549148023,
+            ],
+            1e-9,
+        );
+        let rpe_t = r.rpe_trans.unwrap();
+        assert_eq!(rpe_t.count, 784);
+        assert_stats(
+            &rpe_t,
+            [
+                0.005764370848928318,
+                0.004815609470203963,
+                0.0041388577993644255,
+                0.003168260834346895,
+                0.00017106115346215636,
+                0.020865814532330103,
+                0.02605072948663607,
+            ],
+            1e-9,
+        );
+        assert_stats(
+            &r.rpe_rot_deg.unwrap(),
+            [
+                0.3536131610447985,
+                0.3003065811400405,
+                0.2621389996694454,
+                0.1867035751882509,
+                0.01693714352371137,
+                1.6332960623334538,
+                98.03313784865017,
+            ],
+            1e-7,
+        );
+    }
+
+    /// evo 1.38.1: `evo_ape tum tum_fr1_xyz/groundtruth.txt freiburg1_xyz-rgbdslam.txt` (no
+    /// alignment), full precision through the API as above.
+    #[test]
+    fn fr1_xyz_rgbdslam_matches_evo_unaligned() {
+        let r = evaluate_files(
+            &data("tum_fr1_xyz/groundtruth.txt"),
+            &data("trajectories/freiburg1_xyz-rgbdslam.txt"),
+            Alignment::None,
+            DEFAULT_MAX_DIFF,
+        )
+        .unwrap();
+        assert_stats(
+            &r.ate,
+            [
+                0.020079418378506592,
+                0.01806251843069654,
+                0.016517756173282168,
+                0.008770887660884508,
+                0.0012561023047507462,
+                0.04328943388403233,
+                0.31649868829899996,
+            ],
+            1e-9,
+        );
+    }
+
+    /// evo 1.38.1: `evo_ape tum fr2_desk_groundtruth.txt fr2_desk_ORB.txt -a --correct_scale`
+    /// prints rmse 0.006123, and `evo_rpe ... -a --correct_scale` (translation); full precision
+    /// through the API as above with `correct_scale=True`.
+    #[test]
+    fn fr2_desk_orb_matches_evo_sim3() {
+        let r = evaluate_files(
+            &data("trajectories/fr2_desk_groundtruth.txt"),
+            &data("trajectories/fr2_desk_ORB.txt"),
+            Alignment::Sim3,
+            DEFAULT_MAX_DIFF,
+        )
+        .unwrap();
+        assert_eq!(r.matched, 2174);
+        assert!((r.ate.rmse - 0.006123).abs() < 5e-7);
+        assert_stats(
+            &r.ate,
+            [
+                0.006123163030157291,
+                0.005586197318706158,
+                0.005305225075852879,
+                0.0025074937707530087,
+                0.0001897958096084112,
+                0.021476785562787627,
+                0.08151005482370602,
+            ],
+            1e-9,
+        );
+        assert_stats(
+            &r.rpe_trans.unwrap(),
+            [
+                0.0034850168908881897,
+                0.003030382999787305,
+                0.002745520871261639,
+                0.0017210815217112991,
+                0.00013944393314187028,
+                0.020907743940872473,
+                0.026391829751803215,
+            ],
+            1e-9,
+        );
+        // SE(3) on the same pair (evo 1.38.1 `-a`): rmse 0.008118977562045396.
+        let se3 = evaluate_files(
+            &data("trajectories/fr2_desk_groundtruth.txt"),
+            &data("trajectories/fr2_desk_ORB.txt"),
+            Alignment::Se3,
+            DEFAULT_MAX_DIFF,
+        )
+        .unwrap();
+        close(se3.ate.rmse, 0.008118977562045396, 1e-9, "se3 rmse");
+    }
+
+    /// A wiggly synthetic path with rotations, so alignment has a well-posed answer.
+    fn synthetic(n: usize) -> Trajectory {
+        let mut t = Trajectory::default();
+        for i in 0..n {
+            let a = i as f64 * 0.1;
+            t.stamps.push(1.0 + i as f64 * 0.033);
+            t.poses.push(Pose::from_parts(
+                Translation3::new(
+                    a.cos() * 2.0,
+                    (2.0 * a).sin(),
+                    0.3 * a + 0.1 * (3.0 * a).cos(),
+                ),
+                UnitQuaternion::from_euler_angles(0.1 * a, 0.2 * a.sin(), a),
+            ));
+        }
+        t
+    }
+
+    fn transformed(t: &Trajectory, g: &Sim3) -> Trajectory {
+        // The inverse of what evaluation applies, so the estimate must be mapped back by `g`.
+        let rinv = g.rotation.transpose();
+        let mut out = t.clone();
+        for p in &mut out.poses {
+            let tr = rinv * (p.translation.vector - g.translation) / g.scale;
+            let rot = nalgebra::UnitQuaternion::from_matrix(&rinv) * p.rotation;
+            *p = Pose::from_parts(tr.into(), rot);
+        }
+        out
+    }
+
+    #[test]
+    fn known_transforms_are_recovered_exactly() {
+        let gt = synthetic(60);
+        let r = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.9).into_inner();
+        let g = Sim3 {
+            rotation: r,
+            translation: Vector3::new(1.0, -2.0, 0.5),
+            scale: 2.5,
+        };
+        let est = transformed(&gt, &g);
+        let sim = evaluate(&gt, &est, Alignment::Sim3, 0.01, Path::new("e")).unwrap();
+        assert!(sim.ate.max < 1e-9, "{:?}", sim.ate);
+        assert!((sim.transform.scale - 2.5).abs() < 1e-9);
+        assert!((sim.transform.rotation - r).norm() < 1e-9);
+        assert!(sim.rpe_trans.unwrap().max < 1e-9);
+        assert!(sim.rpe_rot_deg.unwrap().max < 1e-6);
+        // SE(3) cannot absorb the scale; a rigid transform alone it recovers exactly.
+        let se3 = evaluate(&gt, &est, Alignment::Se3, 0.01, Path::new("e")).unwrap();
+        assert!(se3.ate.rmse > 0.1);
+        let rigid = transformed(&gt, &Sim3 { scale: 1.0, ..g });
+        let se3 = evaluate(&gt, &rigid, Alignment::Se3, 0.01, Path::new("e")).unwrap();
+        assert!(se3.ate.max < 1e-9 && (se3.transform.scale - 1.0).abs() == 0.0);
+        // Unaligned, the error is exactly the distance the transform moved each point.
+        let none = evaluate(&gt, &rigid, Alignment::None, 0.01, Path::new("e")).unwrap();
+        let want = (rigid.poses[7].translation.vector - gt.poses[7].translation.vector).norm();
+        assert!((none.ate_errors[7] - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn association_follows_evo() {
+        let mk = |stamps: &[f64]| Trajectory {
+            stamps: stamps.to_vec(),
+            poses: vec![Pose::identity(); stamps.len()],
+        };
+        let gt = mk(&[1.0, 1.01, 1.02, 1.03, 1.04, 1.05, 1.06]);
+        // 1.004 → 1.0; 1.025 is a tie between 1.02 and 1.03 → earlier; 1.2 too far.
+        let est = mk(&[0.5, 1.004, 1.025, 1.2]);
+        let a = associate(&gt, &est, 0.01);
+        assert_eq!(a.estimate, vec![1, 2]);
+        assert_eq!(a.reference, vec![0, 2]);
+        // Swapping roles gives the same pairs (the shorter one drives the search).
+        let b = associate(&est, &gt, 0.01);
+        assert_eq!(b.reference, a.estimate);
+        assert_eq!(b.estimate, a.reference);
+        let far = mk(&[10.0, 11.0, 12.0]);
+        let e = evaluate(&gt, &far, Alignment::Se3, 0.01, Path::new("est.txt")).unwrap_err();
+        assert!(
+            e.to_string().contains("est.txt") && e.to_string().contains("no timestamps"),
+            "{e}"
+        );
+        // Identity poses cannot be aligned: degenerate, an error and no panic.
+        let e = evaluate(&gt, &gt, Alignment::Sim3, 0.01, Path::new("est.txt")).unwrap_err();
+        assert!(e.to_string().contains("degenerate"), "{e}");
+        assert!(evaluate(&gt, &gt, Alignment::None, f64::NAN, Path::new("e")).is_err());
+    }
+
+    #[test]
+    fn stats_match_numpy_definitions() {
+        let s = Stats::from_errors(&[3.0, 1.0, 4.0, 2.0]).unwrap();
+        assert_eq!(
+            (s.median, s.min, s.max, s.sse, s.mean),
+            (2.5, 1.0, 4.0, 30.0, 2.5)
+        );
+        assert!((s.std - 1.25f64.sqrt()).abs() < 1e-15);
+        assert!((s.rmse - 7.5f64.sqrt()).abs() < 1e-15);
+        assert_eq!(Stats::from_errors(&[2.0, 9.0, 1.0]).unwrap().median, 2.0);
+        assert!(Stats::from_errors(&[]).is_none());
+    }
+
+    #[test]
+    fn eval_reader_accepts_repeats_rejects_bad() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.txt");
+        std::fs::write(&p, "1 0 0 0 0 0 0 1\n1 1 0 0 0 0 0 1\n2 0 0 0 0 0 0 1\n").unwrap();
+        assert_eq!(read_tum_for_eval(&p).unwrap().len(), 3);
+        for (bad, needle) in [
+            ("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", "line 2"),
+            ("# c\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 x 1\n", "line 3"),
+            ("# only a comment\n", "no poses"),
+            ("1 0 0 0 0 0 0 1\n2 0 0 nan 0 0 0 1\n", "line 2"),
+        ] {
+            std::fs::write(&p, bad).unwrap();
+            let e = read_tum_for_eval(&p).unwrap_err().to_string();
+            assert!(e.contains("t.txt") && e.contains(needle), "{e}");
+        }
+    }
+
+    #[test]
+    fn missing_files_are_named() {
+        let e = evaluate_files(
+            Path::new("/nonexistent/gt.txt"),
+            Path::new("x"),
+            Alignment::Se3,
+            0.01,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("/nonexistent/gt.txt"));
+    }
+}
