@@ -1,10 +1,16 @@
 //! The `xgs` command: a thin shell over xgs-core and xgs-raster. It parses arguments, drives
 //! progress output and maps errors to exit codes; it must not hold algorithms of its own.
 
+mod cmd;
+
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "xgs", version, about = "Perceive and think through 3D Gaussian Splatting")]
+#[command(
+    name = "xgs",
+    version,
+    about = "Perceive and think through 3D Gaussian Splatting"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -12,9 +18,31 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render a procedural room with ground truth (TUM layout + semantic inputs).
+    Synth(cmd::synth::SynthArgs),
+    /// Evaluate results against ground truth.
+    Eval(cmd::eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    match cli.command {}
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and --version go to stdout with success; usage errors are errors like any other.
+            let code = if e.use_stderr() { 1 } else { 0 };
+            let _ = e.print();
+            return std::process::ExitCode::from(code);
+        }
+    };
+    let result = match &cli.command {
+        Command::Synth(a) => cmd::synth::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }

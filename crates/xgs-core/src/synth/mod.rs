@@ -8,7 +8,6 @@
 pub mod embed;
 pub mod room;
 
-use std::collections::BTreeMap;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
@@ -59,7 +58,8 @@ impl SynthConfig {
     /// Defaults for a given image size: a ~62° horizontal field of view, centred principal
     /// point.
     pub fn with_size(width: u32, height: u32) -> Self {
-        let f = 0.83 * width as f64;
+        // Whole-pixel focal lengths keep camera.toml readable.
+        let f = (0.83 * width as f64).round().max(1.0);
         SynthConfig {
             width,
             height,
@@ -268,13 +268,9 @@ pub fn write_scene(
         cfg.fx, cfg.fy, cfg.cx, cfg.cy, w, h, DEPTH_SCALE
     );
     write_atomic(&dir.join("camera.toml"), toml.as_bytes())?;
-    let instances: BTreeMap<String, &str> = instance_classes
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (i.to_string(), c.as_str()))
-        .collect();
     let json = serde_json::json!({
-        "instances": instances,
+        // Index = instance id = region id.
+        "instances": instance_classes,
         "classes": classes,
         "background": NO_INSTANCE,
         "feature_dim": emb.dim,

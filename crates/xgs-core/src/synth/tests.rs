@@ -197,7 +197,7 @@ fn scene_files_are_written_and_read_back() {
     let classes: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("semantic/classes.json")).unwrap())
             .unwrap();
-    assert_eq!(classes["instances"]["0"], "floor");
+    assert_eq!(classes["instances"][0], "floor");
     assert!(
         classes["classes"]
             .as_array()
