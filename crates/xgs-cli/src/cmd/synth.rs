@@ -13,8 +13,10 @@ pub struct SynthArgs {
     /// Number of frames along the camera arc.
     #[arg(long, default_value_t = 24)]
     pub frames: usize,
+    /// Image width in pixels.
     #[arg(long, default_value_t = 96)]
     pub width: u32,
+    /// Image height in pixels.
     #[arg(long, default_value_t = 72)]
     pub height: u32,
     /// Seeds the layout, textures and random class embeddings.
