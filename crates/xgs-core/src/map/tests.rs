@@ -281,3 +281,81 @@ fn bad_map_folders_are_errors() {
     assert!(write_map(&d, &m).is_err());
     assert!(!d.join(MANIFEST_NAME).exists());
 }
+
+/// Seeded mutations of valid files (byte flips, truncations, digit insertions in the header)
+/// must give a map or an error, never a panic or a runaway allocation.
+#[test]
+fn mutated_plys_never_panic() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let binary = ply::ply_bytes(&map(4, 1, 3), Path::new("m.ply")).unwrap();
+    let ascii = b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n\
+        property float z\nproperty float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\n\
+        property float opacity\nproperty float scale_0\nproperty float scale_1\nproperty float scale_2\n\
+        property float rot_0\nproperty float rot_1\nproperty float rot_2\nproperty float rot_3\nend_header\n\
+        1 2 3 0 0 0 1 0 0 0 1 0 0 0\n4 5 6 0 0 0 1 0 0 0 1 0 0 0\n"
+        .to_vec();
+    assert!(read_ply_from_bytes(&ascii, Path::new("a.ply")).is_ok());
+    let mut ok = 0;
+    for i in 0..3000 {
+        let mut b = if i % 2 == 0 {
+            binary.clone()
+        } else {
+            ascii.clone()
+        };
+        let header_len = b
+            .windows(10)
+            .position(|w| w == b"end_header")
+            .unwrap_or(b.len());
+        for _ in 0..rng.random_range(1..4) {
+            match rng.random_range(0..4) {
+                0 => {
+                    let j = rng.random_range(0..b.len());
+                    b[j] = rng.random();
+                }
+                1 => b.truncate(rng.random_range(0..b.len())),
+                2 => {
+                    let j = rng.random_range(0..header_len.min(b.len()).max(1));
+                    b.insert(j.min(b.len()), b"0123456789"[rng.random_range(0..10)]);
+                }
+                _ => {
+                    let j = rng.random_range(0..header_len.min(b.len()).max(1));
+                    if j < b.len() {
+                        b.remove(j);
+                    }
+                }
+            }
+            if b.is_empty() {
+                break;
+            }
+        }
+        if read_ply_from_bytes(&b, Path::new("f.ply")).is_ok() {
+            ok += 1;
+        }
+    }
+    // Body mutations of the binary file still decode, so some inputs must succeed.
+    assert!(ok > 0);
+}
+
+#[test]
+fn npy_tables_are_validated() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.npy");
+    write_npy_f32(&p, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2, 3).unwrap();
+    assert_eq!(
+        read_npy_f32(&p).unwrap(),
+        (2, 3, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    );
+    assert!(write_npy_f32(&p, &[1.0], 2, 3).is_err());
+    let bytes = std::fs::read(&p).unwrap();
+    // Truncated data, a 1-D array, a float64 array: errors naming the file.
+    std::fs::write(&p, &bytes[..bytes.len() - 4]).unwrap();
+    assert!(read_npy_f32(&p).unwrap_err().to_string().contains("t.npy"));
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    std::fs::write(&p, text.replacen("(2, 3)", "(6,)   ", 1)).unwrap();
+    assert!(read_npy_f32(&p).unwrap_err().to_string().contains("t.npy"));
+    std::fs::write(&p, text.replacen("<f4", "<f8", 1)).unwrap();
+    assert!(read_npy_f32(&p).unwrap_err().to_string().contains("t.npy"));
+    std::fs::write(&p, text.replacen("(2, 3)", "(99999999999, 99999)", 1)).unwrap();
+    assert!(read_npy_f32(&p).is_err());
+}
