@@ -122,8 +122,9 @@ fn bad_inputs_fail_cleanly_naming_the_file() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("garbage.txt"), "{}", stderr(&o));
 
+    // A usage error: clap's own message and a failure exit (its code is clap's business).
     let o = xgs(&["eval", "traj", &gt, &gt, "--align", "affine"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert!(!o.status.success());
     assert!(stderr(&o).contains("affine"), "{}", stderr(&o));
 
     let emb = dir.path().join("emb.json");

@@ -352,12 +352,22 @@ impl Room {
         }
     }
 
+    /// Whether `p` is inside the room's box (with a little slack): floor, walls and ceiling are
+    /// planes, bounded here so that walls end at the room height when there is no ceiling.
+    fn contains(&self, p: &Point3<f64>) -> bool {
+        const SLACK: f64 = 1e-6;
+        p.x.abs() <= self.half_x + SLACK
+            && p.y.abs() <= self.half_y + SLACK
+            && (-SLACK..=self.height + SLACK).contains(&p.z)
+    }
+
     /// Nearest object along `o + t·d`.
     pub fn cast(&self, o: &Point3<f64>, d: &Vector3<f64>) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         for (i, obj) in self.objects.iter().enumerate() {
             if let Some((t, n)) = intersect(&obj.shape, o, d)
                 && best.is_none_or(|b| t < b.t)
+                && (!matches!(obj.shape, Shape::Plane { .. }) || self.contains(&(o + d * t)))
             {
                 best = Some(Hit {
                     t,

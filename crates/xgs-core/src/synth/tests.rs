@@ -295,3 +295,22 @@ fn bad_configs_and_determinism() {
     assert_eq!(a, render(&Room::generate(5, true), &cfg, &pose));
     assert_ne!(a.rgb, render(&Room::generate(6, true), &cfg, &pose).rgb);
 }
+
+#[test]
+fn without_a_ceiling_the_sky_is_background() {
+    let cfg = SynthConfig {
+        ceiling: false,
+        ..small()
+    };
+    let room = Room::generate(cfg.seed, false);
+    assert!(room.objects.iter().all(|o| o.class != "ceiling"));
+    let up = look_at(
+        Point3::new(0.0, -2.0, 1.0),
+        Point3::new(0.0, -2.0 + 1e-9, 3.0),
+    );
+    let view = render(&room, &cfg, &up);
+    let centre = (cfg.height as usize / 2) * cfg.width as usize + cfg.width as usize / 2;
+    assert_eq!(view.instance[centre], NO_INSTANCE);
+    assert_eq!(view.depth[centre], 0.0);
+    assert_eq!(depth_to_u16(view.depth[centre]), 0);
+}
