@@ -28,15 +28,29 @@ enum Command {
     Render(cmd::render::RenderArgs),
     /// Benchmarks.
     Bench(cmd::bench::BenchArgs),
+    /// Render a procedural room with ground truth (TUM layout + semantic inputs).
+    Synth(cmd::synth::SynthArgs),
+    /// Evaluate results against ground truth.
+    Eval(cmd::eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and --version go to stdout with success; usage errors are errors like any other.
+            let code = if e.use_stderr() { 1 } else { 0 };
+            let _ = e.print();
+            return std::process::ExitCode::from(code);
+        }
+    };
     let adapter = cli.adapter.as_deref();
     let result = match &cli.command {
         Command::Info => cmd::info::run(adapter),
         Command::Render(a) => cmd::render::run(a, adapter),
         Command::Bench(a) => cmd::bench::run(a, adapter),
+        Command::Synth(a) => cmd::synth::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,15 +1,41 @@
-//! One module per subcommand.
+//! One module per subcommand; each parses its own arguments and calls into xgs-core or
+//! xgs-raster.
 
 pub mod bench;
+pub mod eval;
 pub mod info;
 pub mod render;
+pub mod synth;
 
 use std::path::Path;
 
+use xgs_core::map::{MapData, write_ply};
 use xgs_raster::{Camera, Gaussians};
 
-/// Writes `g` as a 3DGS PLY and the camera beside it as `<path>.json` (gsplat_bench's format).
+/// Writes `g` as a standard 3DGS PLY and the camera beside it as `<path>.json`, in the format
+/// `gsplat_bench.py --camera` reads: world-to-camera `viewmat` (row-major 4×4), `K`, size.
 pub fn save_scene(path: &Path, g: &Gaussians, cam: &Camera) -> anyhow::Result<()> {
-    let _ = (path, g, cam);
-    anyhow::bail!("--save-scene: PLY writing is wired in with xgs-core's map module")
+    write_ply(
+        path,
+        &MapData {
+            gaussians: g.clone(),
+            semantic: None,
+        },
+    )?;
+    let r = &cam.rotation;
+    let t = &cam.translation;
+    let json = serde_json::json!({
+        "viewmat": [
+            [r[0][0], r[0][1], r[0][2], t[0]],
+            [r[1][0], r[1][1], r[1][2], t[1]],
+            [r[2][0], r[2][1], r[2][2], t[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        "K": [[cam.fx, 0.0, cam.cx], [0.0, cam.fy, cam.cy], [0.0, 0.0, 1.0]],
+        "width": cam.width,
+        "height": cam.height,
+    });
+    let cam_path = path.with_extension("json");
+    xgs_core::error::write_atomic(&cam_path, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    Ok(())
 }
