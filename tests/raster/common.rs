@@ -104,7 +104,7 @@ pub fn compare(a: &[f32], b: &[f32], tol: f32) -> (f32, f64) {
     let mut over = 0usize;
     for (x, y) in a.iter().zip(b) {
         let d = (x - y).abs();
-        if !(d <= tol) {
+        if d.is_nan() || d > tol {
             over += 1;
         }
         if d > max || d.is_nan() {

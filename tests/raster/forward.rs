@@ -233,6 +233,7 @@ fn project_kernel_matches_reference() {
         ] {
             assert!(rel(a, b) < 1e-5, "Gaussian {i} {what}: {a} vs {b}");
         }
+        #[allow(clippy::needless_range_loop)]
         for k in 0..3 {
             // Conics of thin Gaussians are large and ill-conditioned: relative tolerance 1e-3.
             assert!(
@@ -274,7 +275,7 @@ fn tile_lists_are_complete_and_depth_ordered() {
         lists.iter().map(Vec::len).sum::<usize>(),
         stats.intersections as usize
     );
-    for t in 0..tx * ty {
+    for (t, list) in lists.iter().enumerate() {
         let (x, y) = ((t % tx) as u32, (t / tx) as u32);
         let mut want: Vec<u32> = (0..g.len() as u32)
             .filter(|&i| {
@@ -289,6 +290,6 @@ fn tile_lists_are_complete_and_depth_ordered() {
             );
             da.total_cmp(&db).then(a.cmp(&b))
         });
-        assert_eq!(lists[t], want, "tile {t}");
+        assert_eq!(*list, want, "tile {t}");
     }
 }

@@ -1,10 +1,8 @@
 //! Every shader in shaders/ parses and validates with naga, behind the shared preamble (and,
 //! for the templated rasterizer, at several feature widths).
 
-use xgs_raster::layout::wgsl_preamble;
-
 fn validate(name: &str, source: &str) {
-    let full = format!("{}\n{}", wgsl_preamble(), source);
+    let full = xgs_raster::kernels::compose(source);
     let module = naga::front::wgsl::parse_str(&full)
         .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&full)));
     naga::valid::Validator::new(
@@ -28,6 +26,24 @@ fn all_shaders_validate() {
         if name == "rasterize" {
             for fv in [0, 1, 16] {
                 validate(&name, &xgs_raster::kernels::rasterize::source(fv));
+            }
+        } else if name == "rasterize_backward" {
+            use xgs_raster::kernels::rasterize_backward::{Accumulation, source};
+            for fv in [0, 3] {
+                for (subgroups, float_atomics) in
+                    [(true, true), (false, true), (true, false), (false, false)]
+                {
+                    validate(
+                        &name,
+                        &source(
+                            fv,
+                            Accumulation {
+                                subgroups,
+                                float_atomics,
+                            },
+                        ),
+                    );
+                }
             }
         } else {
             validate(&name, &std::fs::read_to_string(&path).unwrap());

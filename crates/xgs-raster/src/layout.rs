@@ -91,7 +91,8 @@ gpu_struct! {
         /// Feature channels rounded up to vec4s.
         pub feature_vec4s: u32,
         pub count_touched: u32,
-        pub _pad0: u32,
+        /// Backward only: skip every gradient the camera pose does not need (tracking).
+        pub pose_only: u32,
         pub _pad1: u32,
         pub _pad2: u32,
         pub _pad3: u32,

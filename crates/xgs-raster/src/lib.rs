@@ -20,7 +20,7 @@ pub mod scene;
 pub use wgpu;
 
 pub use gpu::{GpuContext, GpuError};
-pub use renderer::{GpuGaussians, RenderStats, Renderer};
+pub use renderer::{GpuGaussians, GpuGradients, RenderStats, Renderer};
 pub use scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, SH_C0, sh_coeffs,
 };

@@ -11,11 +11,17 @@ use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::emit_isects::{EmitBindings, EmitIsects};
 use crate::kernels::prefix_sum::{PrefixSum, storage};
 use crate::kernels::project::{Project, ProjectBindings};
+use crate::kernels::project_backward::{ProjectBackward, ProjectBackwardBindings};
 use crate::kernels::radix_sort::{RadixSort, SortScratch};
 use crate::kernels::rasterize::{Rasterize, RasterizeBindings};
+use crate::kernels::rasterize_backward::{
+    Accumulation, RasterizeBackward, RasterizeBackwardBindings,
+};
 use crate::kernels::tile_ranges::TileRanges;
 use crate::layout::{RenderParams, SortParams, Splat};
-use crate::scene::{Camera, Gaussians, RenderOptions, RenderOutput, sh_coeffs};
+use crate::scene::{
+    Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, sh_coeffs,
+};
 
 pub const TILE_SIZE: u32 = 16;
 
@@ -154,6 +160,8 @@ pub struct Renderer {
     emit: EmitIsects,
     ranges: TileRanges,
     raster: Rasterize,
+    raster_backward: RasterizeBackward,
+    project_backward: ProjectBackward,
     arena: UniformArena,
     depth_sort: SortScratch,
     tile_sort: SortScratch,
@@ -171,7 +179,15 @@ pub struct Renderer {
     last_isect_from_pixel: Grow,
     count_from_pixel: Grow,
     features_from_pixel: Grow,
+    v_rgbd_from_pixel: Grow,
+    v_alpha_from_pixel: Grow,
+    v_features_from_pixel: Grow,
+    v_splat_from_gaussian: Grow,
+    v_rgb_from_gaussian: Grow,
+    v_pose_from_workgroup: Grow,
     count_readback: wgpu::Buffer,
+    /// The uniform of the last render, reused by its backward.
+    last_params: RenderParams,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
     last: RenderStats,
     /// Which buffer of each ping-pong pair holds the results of the last render.
@@ -256,6 +272,12 @@ pub fn render_params(
 
 impl Renderer {
     pub fn new(gpu: &GpuContext) -> Renderer {
+        Self::with_accumulation(gpu, Accumulation::for_gpu(gpu))
+    }
+
+    /// A renderer whose backward accumulates gradients in a chosen way (tests of the paths an
+    /// adapter without subgroups or float atomics takes).
+    pub fn with_accumulation(gpu: &GpuContext, acc: Accumulation) -> Renderer {
         let timestamps = gpu.has_timestamps().then(|| {
             let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("render timestamps"),
@@ -279,6 +301,8 @@ impl Renderer {
             emit: EmitIsects::new(gpu),
             ranges: TileRanges::new(gpu),
             raster: Rasterize::new(),
+            raster_backward: RasterizeBackward::new(acc),
+            project_backward: ProjectBackward::new(gpu),
             arena: UniformArena::new(gpu, 1024),
             depth_sort: SortScratch::default(),
             tile_sort: SortScratch::default(),
@@ -305,6 +329,13 @@ impl Renderer {
             last_isect_from_pixel: Grow::new("last_isect_from_pixel", 4),
             count_from_pixel: Grow::new("count_from_pixel", 4),
             features_from_pixel: Grow::new("features_from_pixel", 16),
+            v_rgbd_from_pixel: Grow::new("v_rgbd_from_pixel", 16),
+            v_alpha_from_pixel: Grow::new("v_alpha_from_pixel", 4),
+            v_features_from_pixel: Grow::new("v_features_from_pixel", 16),
+            v_splat_from_gaussian: Grow::new("v_splat_from_gaussian", 32),
+            v_rgb_from_gaussian: Grow::new("v_rgb_from_gaussian", 16),
+            v_pose_from_workgroup: Grow::new("v_pose_from_workgroup", 32),
+            last_params: RenderParams::default(),
             count_readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("isect count readback"),
                 size: 4,
@@ -545,6 +576,7 @@ impl Renderer {
             out_width: params.out_width,
             out_height: params.out_height,
         };
+        self.last_params = params;
         Ok(self.last)
     }
 
@@ -645,5 +677,249 @@ impl Renderer {
                     .to_vec()
             })
             .collect())
+    }
+}
+
+/// Gradients resident on the GPU, laid out as [`GpuGaussians`] (vec4-padded where it is).
+pub struct GpuGradients {
+    pub len: u32,
+    pub sh_degree: u32,
+    pub channels: u32,
+    pub means: wgpu::Buffer,
+    pub quats: wgpu::Buffer,
+    pub log_scales: wgpu::Buffer,
+    pub opacity_logits: wgpu::Buffer,
+    pub sh: wgpu::Buffer,
+    /// Accumulated with atomics by the rasterizer backward: cleared by each backward.
+    pub features: wgpu::Buffer,
+    /// dL/dτ, τ = (ρ, θ) (6 floats of 8).
+    pub pose: wgpu::Buffer,
+}
+
+impl GpuGradients {
+    pub fn new(gpu: &GpuContext, g: &GpuGaussians) -> GpuGradients {
+        let n = g.len as u64;
+        GpuGradients {
+            len: g.len,
+            sh_degree: g.sh_degree,
+            channels: g.channels,
+            means: storage(gpu, "v_means", n * 16),
+            quats: storage(gpu, "v_quats", n * 16),
+            log_scales: storage(gpu, "v_log_scales", n * 16),
+            opacity_logits: storage(gpu, "v_opacity_logits", n * 4),
+            sh: storage(gpu, "v_sh", n * sh_coeffs(g.sh_degree) as u64 * 12),
+            features: storage(gpu, "v_features", n * g.feature_vec4s() as u64 * 16),
+            pose: storage(gpu, "v_pose", 32),
+        }
+    }
+
+    pub fn download(&self, gpu: &GpuContext) -> Result<Gradients, GpuError> {
+        let n = self.len as usize;
+        let v4 = |b: &wgpu::Buffer| gpu.read::<[f32; 4]>(b, n);
+        let c = self.channels as usize;
+        let fv = self.channels.div_ceil(4) as usize * 4;
+        let padded = gpu.read::<f32>(&self.features, n * fv)?;
+        let pose = gpu.read::<f32>(&self.pose, 6)?;
+        Ok(Gradients {
+            means: v4(&self.means)?
+                .into_iter()
+                .map(|a| [a[0], a[1], a[2]])
+                .collect(),
+            quats: v4(&self.quats)?,
+            log_scales: v4(&self.log_scales)?
+                .into_iter()
+                .map(|a| [a[0], a[1], a[2]])
+                .collect(),
+            opacity_logits: gpu.read::<f32>(&self.opacity_logits, n)?,
+            sh: gpu.read::<[f32; 3]>(&self.sh, n * sh_coeffs(self.sh_degree))?,
+            features: (0..n)
+                .flat_map(|i| padded[i * fv..i * fv + c].to_vec())
+                .collect(),
+            pose: [pose[0], pose[1], pose[2], pose[3], pose[4], pose[5]],
+        })
+    }
+}
+
+impl Renderer {
+    /// Uploads dL/d(outputs) of the last render's grid into the pixel-gradient buffers.
+    pub fn upload_output_grads(
+        &mut self,
+        g: &GpuGaussians,
+        grads: &OutputGrads,
+    ) -> Result<(), GpuError> {
+        let gpu = self.gpu.clone();
+        let px = (self.last.out_width * self.last.out_height) as usize;
+        let fv = g.feature_vec4s() as usize * 4;
+        let c = g.channels as usize;
+        let check = |name: &str, len: usize, want: usize| {
+            if len == 0 || len == want {
+                Ok(())
+            } else {
+                Err(GpuError::Input(format!(
+                    "output gradient {name}: {len} entries, expected {want}"
+                )))
+            }
+        };
+        check("rgb", grads.rgb.len(), px)?;
+        check("depth", grads.depth.len(), px)?;
+        check("alpha", grads.alpha.len(), px)?;
+        check("features", grads.features.len(), px * c)?;
+        let rgbd: Vec<[f32; 4]> = (0..px)
+            .map(|p| {
+                let rgb = grads.rgb.get(p).copied().unwrap_or([0.0; 3]);
+                [
+                    rgb[0],
+                    rgb[1],
+                    rgb[2],
+                    grads.depth.get(p).copied().unwrap_or(0.0),
+                ]
+            })
+            .collect();
+        let alpha: Vec<f32> = (0..px)
+            .map(|p| grads.alpha.get(p).copied().unwrap_or(0.0))
+            .collect();
+        let mut feats = vec![0.0f32; px * fv.max(4)];
+        if !grads.features.is_empty() {
+            for p in 0..px {
+                feats[p * fv..p * fv + c].copy_from_slice(&grads.features[p * c..(p + 1) * c]);
+            }
+        }
+        gpu.queue.write_buffer(
+            self.v_rgbd_from_pixel.ensure(&gpu, px as u64),
+            0,
+            bytemuck::cast_slice(&rgbd),
+        );
+        gpu.queue.write_buffer(
+            self.v_alpha_from_pixel.ensure(&gpu, px as u64),
+            0,
+            bytemuck::cast_slice(&alpha),
+        );
+        gpu.queue.write_buffer(
+            self.v_features_from_pixel
+                .ensure(&gpu, (px * fv.max(4) / 4) as u64),
+            0,
+            bytemuck::cast_slice(&feats),
+        );
+        Ok(())
+    }
+
+    /// Back-propagates the pixel gradients (see [`Renderer::upload_output_grads`]) through the
+    /// last render into `grads`. Must follow `render_gpu` of the same Gaussians and camera.
+    /// `pose_only` computes just dL/dτ (tracking): Gaussian gradients are left stale.
+    pub fn backward_gpu(
+        &mut self,
+        g: &GpuGaussians,
+        grads: &GpuGradients,
+        pose_only: bool,
+    ) -> Result<(), GpuError> {
+        let gpu = self.gpu.clone();
+        if g.len != self.last_params.num_gaussians || grads.len != g.len {
+            return Err(GpuError::Input(
+                "backward: Gaussians differ from the last render".into(),
+            ));
+        }
+        let n = g.len;
+        let px = (self.last.out_width * self.last.out_height) as u64;
+        let fv = g.feature_vec4s();
+        self.v_rgbd_from_pixel.ensure(&gpu, px);
+        self.v_alpha_from_pixel.ensure(&gpu, px);
+        self.v_features_from_pixel
+            .ensure(&gpu, px * fv.max(1) as u64);
+        self.v_splat_from_gaussian.ensure(&gpu, n as u64);
+        self.v_rgb_from_gaussian.ensure(&gpu, n as u64);
+        let (gx, gy) = crate::kernels::grid(ProjectBackward::workgroups(n));
+        let partials = gx * gy;
+        self.v_pose_from_workgroup.ensure(&gpu, partials as u64);
+        self.arena.reset();
+        let params = RenderParams {
+            pose_only: pose_only as u32,
+            ..self.last_params
+        };
+        let params_slot = self.arena.push(&params);
+        let reduce_slot = self.arena.push(&SortParams {
+            count: partials,
+            shift: 0,
+            num_blocks: 0,
+            _pad: 0,
+        });
+        let raster_bg = self.raster_backward.bind(
+            &gpu,
+            fv,
+            RasterizeBackwardBindings {
+                params: self.arena.binding(params_slot),
+                isect_range_from_tile: self.isect_range_from_tile.get(),
+                gaussian_from_isect: self.gaussian_from_isect[self.isect_idx].get(),
+                splats: self.splats.get(),
+                rgb_from_gaussian: self.rgb_from_gaussian.get(),
+                features: &g.features,
+                t_from_pixel: self.t_from_pixel.get(),
+                last_isect_from_pixel: self.last_isect_from_pixel.get(),
+                v_rgbd_from_pixel: self.v_rgbd_from_pixel.get(),
+                v_alpha_from_pixel: self.v_alpha_from_pixel.get(),
+                v_features_from_pixel: self.v_features_from_pixel.get(),
+                v_splat_from_gaussian: self.v_splat_from_gaussian.get(),
+                v_rgb_from_gaussian: self.v_rgb_from_gaussian.get(),
+                v_features_from_gaussian: &grads.features,
+            },
+        );
+        let project_bg = self.project_backward.bind(
+            &gpu,
+            ProjectBackwardBindings {
+                params: self.arena.binding(params_slot),
+                means: &g.means,
+                quats: &g.quats,
+                log_scales: &g.log_scales,
+                sh: &g.sh,
+                splats: self.splats.get(),
+                v_splat_from_gaussian: self.v_splat_from_gaussian.get(),
+                v_rgb_from_gaussian: self.v_rgb_from_gaussian.get(),
+                v_means: &grads.means,
+                v_quats: &grads.quats,
+                v_log_scales: &grads.log_scales,
+                v_opacity_logits: &grads.opacity_logits,
+                v_sh: &grads.sh,
+                v_pose_from_workgroup: self.v_pose_from_workgroup.get(),
+            },
+        );
+        let reduce_bg = self.project_backward.bind_reduce(
+            &gpu,
+            self.arena.binding(reduce_slot),
+            self.v_pose_from_workgroup.get(),
+            &grads.pose,
+        );
+        self.arena.upload(&gpu);
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(self.v_splat_from_gaussian.get(), 0, Some(n as u64 * 32));
+        enc.clear_buffer(self.v_rgb_from_gaussian.get(), 0, Some(n as u64 * 16));
+        enc.clear_buffer(&grads.features, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.raster_backward.dispatch(
+                &gpu,
+                &mut pass,
+                fv,
+                &raster_bg,
+                (params.tiles_x, params.tiles_y),
+            );
+            self.project_backward
+                .dispatch(&mut pass, &project_bg, &reduce_bg, n);
+        }
+        gpu.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Renders, back-propagates `grads` and reads every gradient back (tests, one-off use).
+    pub fn backward(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        grads: &OutputGrads,
+    ) -> Result<Gradients, GpuError> {
+        self.render_gpu(g, cam, opts)?;
+        self.upload_output_grads(g, grads)?;
+        let out = GpuGradients::new(&self.gpu, g);
+        self.backward_gpu(g, &out, false)?;
+        out.download(&self.gpu)
     }
 }

@@ -4,16 +4,31 @@
 pub mod emit_isects;
 pub mod prefix_sum;
 pub mod project;
+pub mod project_backward;
 pub mod radix_sort;
 pub mod rasterize;
+pub mod rasterize_backward;
 pub mod tile_ranges;
 
 use crate::gpu::GpuContext;
 use crate::layout::wgsl_preamble;
 
+/// The full WGSL of a kernel: its `enable` directives, the shared struct preamble, the rest.
+pub fn compose(source: &str) -> String {
+    let (directives, body): (Vec<&str>, Vec<&str>) = source
+        .lines()
+        .partition(|l| l.trim_start().starts_with("enable "));
+    format!(
+        "{}\n{}\n{}",
+        directives.join("\n"),
+        wgsl_preamble(),
+        body.join("\n")
+    )
+}
+
 /// Compiles `source` behind the shared struct preamble.
 pub(crate) fn shader(gpu: &GpuContext, name: &str, source: &str) -> wgpu::ShaderModule {
-    let full = format!("{}\n{}", wgsl_preamble(), source);
+    let full = compose(source);
     gpu.device
         .create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(name),

@@ -1,0 +1,172 @@
+//! Host side of `shaders/rasterize_backward.wgsl`; one pipeline per feature width, with the
+//! subgroup pre-reduction and float atomics chosen from the adapter's features.
+
+use std::collections::HashMap;
+
+use super::{bind, pipeline, shader, shader_source};
+use crate::gpu::GpuContext;
+
+/// How per-pixel gradient contributions reach the per-Gaussian sums.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Accumulation {
+    /// Sum over the subgroup first (one atomic per subgroup instead of per pixel).
+    pub subgroups: bool,
+    /// Native `atomicAdd` on f32; otherwise a compare-exchange loop on the u32 bits.
+    pub float_atomics: bool,
+}
+
+impl Accumulation {
+    pub fn for_gpu(gpu: &GpuContext) -> Self {
+        Accumulation {
+            subgroups: gpu.features.contains(wgpu::Features::SUBGROUP),
+            float_atomics: gpu.has_f32_atomics(),
+        }
+    }
+}
+
+/// The shader text for a feature width and accumulation strategy.
+pub fn source(feature_vec4s: u32, acc: Accumulation) -> String {
+    let add_fns: String = ["splat", "rgb", "feature"]
+        .iter()
+        .map(|name| {
+            let buf = match *name {
+                "splat" => "v_splat_from_gaussian",
+                "rgb" => "v_rgb_from_gaussian",
+                _ => "v_features_from_gaussian",
+            };
+            if acc.float_atomics {
+                format!("fn add_{name}(i: u32, v: f32) {{ atomicAdd(&{buf}[i], v); }}\n")
+            } else {
+                format!(
+                    "fn add_{name}(i: u32, v: f32) {{\n    var old = atomicLoad(&{buf}[i]);\n    loop {{\n        \
+                     let r = atomicCompareExchangeWeak(&{buf}[i], old, bitcast<u32>(bitcast<f32>(old) + v));\n        \
+                     if (r.exchanged) {{ break; }}\n        old = r.old_value;\n    }}\n}}\n"
+                )
+            }
+        })
+        .collect();
+    shader_source!("rasterize_backward")
+        // naga 30 exposes subgroup builtins through the SUBGROUP capability; it rejects the
+        // standard `enable subgroups;` directive as not yet implemented.
+        .replace("{{ENABLE_SUBGROUPS}}", "")
+        .replace("{{FEATURE_VEC4S}}", &feature_vec4s.to_string())
+        .replace("{{FEATURE_SLOTS}}", &feature_vec4s.max(1).to_string())
+        .replace(
+            "{{ATOMIC_F32}}",
+            if acc.float_atomics {
+                "atomic<f32>"
+            } else {
+                "atomic<u32>"
+            },
+        )
+        .replace("{{ADD_FUNCTIONS}}", &add_fns)
+        .replace("{{REDUCE}}", if acc.subgroups { "subgroupAdd" } else { "" })
+        .replace(
+            "{{SUBGROUP_ARG}}",
+            if acc.subgroups {
+                ", @builtin(subgroup_invocation_id) sg_lane: u32"
+            } else {
+                ""
+            },
+        )
+        .replace(
+            "{{LEADER}}",
+            if acc.subgroups {
+                "(sg_lane == 0u)"
+            } else {
+                "true"
+            },
+        )
+}
+
+pub struct RasterizeBackward {
+    acc: Accumulation,
+    pipelines: HashMap<u32, wgpu::ComputePipeline>,
+}
+
+pub struct RasterizeBackwardBindings<'a> {
+    pub params: wgpu::BindingResource<'a>,
+    pub isect_range_from_tile: &'a wgpu::Buffer,
+    pub gaussian_from_isect: &'a wgpu::Buffer,
+    pub splats: &'a wgpu::Buffer,
+    pub rgb_from_gaussian: &'a wgpu::Buffer,
+    pub features: &'a wgpu::Buffer,
+    pub t_from_pixel: &'a wgpu::Buffer,
+    pub last_isect_from_pixel: &'a wgpu::Buffer,
+    pub v_rgbd_from_pixel: &'a wgpu::Buffer,
+    pub v_alpha_from_pixel: &'a wgpu::Buffer,
+    pub v_features_from_pixel: &'a wgpu::Buffer,
+    pub v_splat_from_gaussian: &'a wgpu::Buffer,
+    pub v_rgb_from_gaussian: &'a wgpu::Buffer,
+    pub v_features_from_gaussian: &'a wgpu::Buffer,
+}
+
+impl RasterizeBackward {
+    pub fn new(acc: Accumulation) -> Self {
+        RasterizeBackward {
+            acc,
+            pipelines: HashMap::new(),
+        }
+    }
+
+    pub fn accumulation(&self) -> Accumulation {
+        self.acc
+    }
+
+    fn pipeline(&mut self, gpu: &GpuContext, feature_vec4s: u32) -> wgpu::ComputePipeline {
+        let acc = self.acc;
+        self.pipelines
+            .entry(feature_vec4s)
+            .or_insert_with(|| {
+                pipeline(
+                    gpu,
+                    &shader(gpu, "rasterize_backward", &source(feature_vec4s, acc)),
+                    "main",
+                )
+            })
+            .clone()
+    }
+
+    pub fn bind(
+        &mut self,
+        gpu: &GpuContext,
+        feature_vec4s: u32,
+        b: RasterizeBackwardBindings,
+    ) -> wgpu::BindGroup {
+        let p = self.pipeline(gpu, feature_vec4s);
+        bind(
+            gpu,
+            &p,
+            &[
+                b.params,
+                b.isect_range_from_tile.as_entire_binding(),
+                b.gaussian_from_isect.as_entire_binding(),
+                b.splats.as_entire_binding(),
+                b.rgb_from_gaussian.as_entire_binding(),
+                b.features.as_entire_binding(),
+                b.t_from_pixel.as_entire_binding(),
+                b.last_isect_from_pixel.as_entire_binding(),
+                b.v_rgbd_from_pixel.as_entire_binding(),
+                b.v_alpha_from_pixel.as_entire_binding(),
+                b.v_features_from_pixel.as_entire_binding(),
+                b.v_splat_from_gaussian.as_entire_binding(),
+                b.v_rgb_from_gaussian.as_entire_binding(),
+                b.v_features_from_gaussian.as_entire_binding(),
+            ],
+        )
+    }
+
+    pub fn dispatch(
+        &mut self,
+        gpu: &GpuContext,
+        pass: &mut wgpu::ComputePass,
+        feature_vec4s: u32,
+        bg: &wgpu::BindGroup,
+        tiles: (u32, u32),
+    ) {
+        let p = self.pipeline(gpu, feature_vec4s);
+        pass.set_pipeline(&p);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(tiles.0, tiles.1, 1);
+    }
+}
