@@ -121,12 +121,66 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Constants of one loss dispatch (`loss_rgbd`, `loss_features`). The term scales already
+    /// hold the weights and the normalisation (host-computed, see `kernels::loss_rgbd`), so the
+    /// shaders only multiply.
+    pub struct LossParams {
+        /// Pixels of the compact render (`out_width·out_height`).
+        pub pixels: u32,
+        /// `loss_features`: channels used, and channels rounded up to vec4s.
+        pub channels: u32,
+        pub feature_vec4s: u32,
+        /// Bit 0: read `weight_from_pixel`; bit 1: RGB uses the depth mask (`loss_rgbd`).
+        pub flags: u32,
+        /// `loss_rgbd`: `λ_rgb/(3P)`, `λ_depth/P`; `loss_features`: `λ_cos/P`, `λ_l1/(C·P)`.
+        pub scale_a: f32,
+        pub scale_b: f32,
+        /// Depth mask: rendered alpha must exceed this.
+        pub alpha_threshold: f32,
+        pub _pad: u32,
+    }
+}
+
+gpu_struct! {
+    /// Constants of one fixed-order sum of loss partials into the loss history.
+    pub struct ReduceParams {
+        pub count: u32,
+        /// Slot of `loss_history` written.
+        pub slot: u32,
+        /// Nonzero: add to the slot (a second loss term of the same iteration) instead of
+        /// overwriting it.
+        pub accumulate: u32,
+        pub _pad: u32,
+    }
+}
+
+gpu_struct! {
+    /// Constants of one Adam step over one parameter group.
+    pub struct AdamParams {
+        pub lr: f32,
+        pub beta1: f32,
+        pub beta2: f32,
+        pub eps: f32,
+        /// `1 − β1ᵗ` and `1 − β2ᵗ`, computed on the host in f64 (it knows `t`).
+        pub bias_correction1: f32,
+        pub bias_correction2: f32,
+        /// Values in the group (flat f32).
+        pub count: u32,
+        /// Nonzero: zero the gradient after reading it (the backward accumulates).
+        pub zero_grads: u32,
+    }
+}
+
 /// The WGSL preamble every kernel is compiled behind.
 pub fn wgsl_preamble() -> String {
     let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
     s.push_str(&RenderParams::wgsl());
     s.push_str(&Splat::wgsl());
     s.push_str(&SortParams::wgsl());
+    s.push_str(&LossParams::wgsl());
+    s.push_str(&ReduceParams::wgsl());
+    s.push_str(&AdamParams::wgsl());
     s.push_str("const TILE_SIZE: u32 = 16u;\nconst ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
     s
 }
@@ -166,5 +220,8 @@ mod tests {
         check::<RenderParams>("RenderParams", RenderParams::rust_offsets());
         check::<Splat>("Splat", Splat::rust_offsets());
         check::<SortParams>("SortParams", SortParams::rust_offsets());
+        check::<LossParams>("LossParams", LossParams::rust_offsets());
+        check::<ReduceParams>("ReduceParams", ReduceParams::rust_offsets());
+        check::<AdamParams>("AdamParams", AdamParams::rust_offsets());
     }
 }

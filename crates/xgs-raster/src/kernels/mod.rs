@@ -1,11 +1,15 @@
 //! One host struct per kernel, each owning the pipelines of its `shaders/<name>.wgsl` file and
 //! knowing how to bind and dispatch it. Orchestration lives in `renderer.rs`.
 
+pub mod adam;
 pub mod emit_isects;
+pub mod loss_features;
+pub mod loss_rgbd;
 pub mod prefix_sum;
 pub mod project;
 pub mod radix_sort;
 pub mod rasterize;
+pub mod reduce_sum;
 pub mod tile_ranges;
 
 use crate::gpu::GpuContext;

@@ -36,6 +36,13 @@ pub struct AdamGroup<'a> {
     pub frozen: bool,
 }
 
+/// Bias corrections `(1 − β1ᵗ, 1 − β2ᵗ)` of step `t` (1-based; 0 reads as 1), in f64. The GPU
+/// kernel takes them as uniforms, rounded to f32 once.
+pub fn bias_corrections(t: u32, cfg: &AdamConfig) -> (f64, f64) {
+    let t = t.max(1) as i32;
+    (1.0 - cfg.beta1.powi(t), 1.0 - cfg.beta2.powi(t))
+}
+
 /// One Adam step `t` (1-based, shared by all groups) over every group.
 ///
 /// `m ← β1 m + (1−β1) g`, `v ← β2 v + (1−β2) g²`,
@@ -47,9 +54,7 @@ pub fn adam_step(groups: &mut [AdamGroup<'_>], t: u32, cfg: &AdamConfig) -> Resu
         check_len("Adam m", gr.m.len(), n)?;
         check_len("Adam v", gr.v.len(), n)?;
     }
-    let t = t.max(1) as i32;
-    let bc1 = 1.0 - cfg.beta1.powi(t);
-    let bc2 = 1.0 - cfg.beta2.powi(t);
+    let (bc1, bc2) = bias_corrections(t, cfg);
     for gr in groups.iter_mut().filter(|g| !g.frozen) {
         let lr = f64::from(gr.lr);
         for (((p, &g), m), v) in gr

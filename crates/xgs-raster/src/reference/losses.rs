@@ -3,6 +3,10 @@
 //! Conventions: images are row-major, pixel-major; masks are evaluated, never differentiated;
 //! a loss with no valid pixel is 0 with a zero gradient. `|x|` has gradient `sign(x)`
 //! (0 at 0).
+//!
+//! `l1_depth` and `feature_loss` here average over the valid pixels; the GPU kernels divide by
+//! the constant pixel count instead (no extra reduction pass), and their references are
+//! [`super::loss_rgbd`] and [`super::loss_features`].
 
 /// Inputs whose sizes disagree.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -13,7 +17,7 @@ pub struct SizeError {
     pub want: usize,
 }
 
-fn check(what: &'static str, got: usize, want: usize) -> Result<(), SizeError> {
+pub(crate) fn check(what: &'static str, got: usize, want: usize) -> Result<(), SizeError> {
     if got == want {
         Ok(())
     } else {
@@ -21,7 +25,7 @@ fn check(what: &'static str, got: usize, want: usize) -> Result<(), SizeError> {
     }
 }
 
-fn sign(x: f64) -> f64 {
+pub(crate) fn sign(x: f64) -> f64 {
     if x > 0.0 {
         1.0
     } else if x < 0.0 {
@@ -126,30 +130,47 @@ pub fn feature_loss(
     let scale = 1.0 / count as f64;
     let mut value = 0.0;
     for p in (0..n).filter(|&p| valid[p]) {
-        let f = &features[p * channels..(p + 1) * channels];
-        let t = &target[p * channels..(p + 1) * channels];
-        let gr = &mut grad[p * channels..(p + 1) * channels];
-        let nf_raw = f.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let nf = nf_raw.max(COS_EPS);
-        let nt = t.iter().map(|v| v * v).sum::<f64>().sqrt().max(COS_EPS);
-        let ft: f64 = f.iter().zip(t).map(|(a, b)| a * b).sum();
-        let cos = ft / (nf * nt);
-        value += scale * (weights.cosine * (1.0 - cos));
-        let inv_c = 1.0 / channels as f64;
-        for c in 0..channels {
-            // d|f|/df = f/|f| only where the norm is not clamped.
-            let d_norm = if nf_raw > COS_EPS {
-                cos * f[c] / (nf * nf)
-            } else {
-                0.0
-            };
-            let d_cos = t[c] / (nf * nt) - d_norm;
-            let d = f[c] - t[c];
-            value += scale * weights.l1 * inv_c * d.abs();
-            gr[c] = scale * (-weights.cosine * d_cos + weights.l1 * inv_c * sign(d));
-        }
+        let span = p * channels..(p + 1) * channels;
+        value += feature_pixel(
+            &features[span.clone()],
+            &target[span.clone()],
+            weights,
+            scale,
+            &mut grad[span],
+        );
     }
     Ok((value, grad))
+}
+
+/// One pixel's feature term times `scale`: returns its value and writes its gradient.
+pub(crate) fn feature_pixel(
+    f: &[f64],
+    t: &[f64],
+    weights: FeatureLossWeights,
+    scale: f64,
+    grad: &mut [f64],
+) -> f64 {
+    let channels = f.len();
+    let nf_raw = f.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let nf = nf_raw.max(COS_EPS);
+    let nt = t.iter().map(|v| v * v).sum::<f64>().sqrt().max(COS_EPS);
+    let ft: f64 = f.iter().zip(t).map(|(a, b)| a * b).sum();
+    let cos = ft / (nf * nt);
+    let mut value = scale * (weights.cosine * (1.0 - cos));
+    let inv_c = 1.0 / channels.max(1) as f64;
+    for c in 0..channels {
+        // d|f|/df = f/|f| only where the norm is not clamped.
+        let d_norm = if nf_raw > COS_EPS {
+            cos * f[c] / (nf * nf)
+        } else {
+            0.0
+        };
+        let d_cos = t[c] / (nf * nt) - d_norm;
+        let d = f[c] - t[c];
+        value += scale * weights.l1 * inv_c * d.abs();
+        grad[c] = scale * (-weights.cosine * d_cos + weights.l1 * inv_c * sign(d));
+    }
+    value
 }
 
 /// SSIM window: 11×11 Gaussian, σ = 1.5 (3DGS's `ssim`), zero padding.

@@ -10,6 +10,8 @@
 
 pub mod adam;
 pub mod fragile;
+pub mod loss_features;
+pub mod loss_rgbd;
 pub mod losses;
 pub mod prefix_sum;
 pub mod project;
@@ -17,6 +19,7 @@ pub mod project_backward;
 pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
+pub mod reduce_sum;
 pub mod sh;
 pub mod types;
 

@@ -4,6 +4,8 @@
 //! difference ≥ 1e-3 away from 0 (checked), far beyond the FD step (1e-6). Tolerance:
 //! `|analytic − fd| ≤ 1e-6·(1 + |fd|)`.
 
+use super::super::loss_features::loss_features;
+use super::super::loss_rgbd::{LossRgbdConfig, loss_rgbd};
 use super::super::losses::{FeatureLossWeights, SizeError, feature_loss, l1_depth, l1_rgb, ssim};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
@@ -168,4 +170,106 @@ fn ssim_value_and_gradient() {
         close(&format!("grad {j}"), grad[j / 3][j % 3], *f);
     }
     assert!(ssim(&xr, &yr, w, h + 1).is_err());
+}
+
+/// `loss_rgbd` (the GPU kernel's reference): value by direct sum, every gradient by FD, masks
+/// cut pixels (invalid depth, low alpha), normalisation by the constant pixel count.
+#[test]
+fn loss_rgbd_value_gradient_and_masks() {
+    let mut rng = StdRng::seed_from_u64(5);
+    let n = 50;
+    let (x, tx) = pair(&mut rng, 4 * n);
+    let mut target: Vec<[f64; 4]> = tx
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect();
+    for p in (0..n).step_by(7) {
+        target[p][3] = if p % 2 == 0 { 0.0 } else { -1.0 };
+    }
+    let trans: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..0.6)).collect();
+    let w: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..2.0)).collect();
+    let thr = 0.6;
+    let rgbd = |v: &[f64]| -> Vec<[f64; 4]> {
+        v.chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect()
+    };
+    let mask: Vec<bool> = (0..n)
+        .map(|p| target[p][3] > 0.0 && 1.0 - trans[p] > thr)
+        .collect();
+    let valid = mask.iter().filter(|&&m| m).count();
+    assert!(valid > 5 && valid < n - 5, "mask should cut some pixels");
+    for rgb_uses_depth_mask in [false, true] {
+        let cfg = LossRgbdConfig {
+            lambda_rgb: 0.8,
+            lambda_depth: 0.3,
+            alpha_threshold: thr,
+            rgb_uses_depth_mask,
+        };
+        let (value, grad) = loss_rgbd(&rgbd(&x), &trans, &target, Some(&w), &cfg).unwrap();
+        let mut want = 0.0;
+        for p in 0..n {
+            let rgb: f64 = (0..3).map(|c| (x[4 * p + c] - target[p][c]).abs()).sum();
+            if mask[p] || !rgb_uses_depth_mask {
+                want += 0.8 * w[p] * rgb / (3 * n) as f64;
+            }
+            if mask[p] {
+                want += 0.3 * w[p] * (x[4 * p + 3] - target[p][3]).abs() / n as f64;
+            }
+        }
+        close("value", value, want);
+        let fd = fd_all(&x, |v| {
+            loss_rgbd(&rgbd(v), &trans, &target, Some(&w), &cfg)
+                .unwrap()
+                .0
+        });
+        for j in 0..4 * n {
+            close(&format!("grad {j}"), grad[j / 4][j % 4], fd[j]);
+        }
+        for p in (0..n).filter(|&p| !mask[p]) {
+            assert_eq!(grad[p][3], 0.0, "masked depth has a gradient");
+        }
+    }
+    assert!(
+        loss_rgbd(
+            &rgbd(&x),
+            &trans[1..],
+            &target,
+            None,
+            &LossRgbdConfig::default()
+        )
+        .is_err()
+    );
+}
+
+/// `loss_features` (the GPU kernel's reference): normalised by the pixel count, valid as a
+/// weight, gradient by FD.
+#[test]
+fn loss_features_matches_finite_differences_and_count_scaled_reference() {
+    let mut rng = StdRng::seed_from_u64(6);
+    let (n, ch) = (14, 7);
+    let (f, t) = pair(&mut rng, n * ch);
+    let f: Vec<f64> = f.iter().map(|v| v - 0.5).collect();
+    let t: Vec<f64> = t.iter().map(|v| v - 0.5).collect();
+    let valid_b: Vec<bool> = (0..n).map(|j| j % 3 != 1).collect();
+    let valid: Vec<f64> = valid_b.iter().map(|&v| f64::from(u8::from(v))).collect();
+    let w = FeatureLossWeights {
+        cosine: 0.6,
+        l1: 0.4,
+    };
+    let (value, grad) = loss_features(&f, &t, &valid, ch, w).unwrap();
+    // Same terms as the count-normalised feature_loss, rescaled by count / P.
+    let count = valid_b.iter().filter(|&&v| v).count() as f64;
+    let (v_mean, g_mean) = feature_loss(&f, &t, &valid_b, ch, w).unwrap();
+    close("value vs feature_loss", value, v_mean * count / n as f64);
+    let fd = fd_all(&f, |v| loss_features(v, &t, &valid, ch, w).unwrap().0);
+    for j in 0..n * ch {
+        close(&format!("grad {j}"), grad[j], fd[j]);
+        close(
+            &format!("grad {j} vs feature_loss"),
+            grad[j],
+            g_mean[j] * count / n as f64,
+        );
+    }
+    assert!(loss_features(&f, &t[1..], &valid, ch, w).is_err());
 }

@@ -1,0 +1,89 @@
+//! Host side of `shaders/reduce_sum.wgsl`: the fixed-order sum of a loss kernel's per-workgroup
+//! partials into one slot of a [`LossHistory`], so the loss value stays on the GPU and the
+//! optimiser reads it back only every few iterations. No float atomics anywhere: the same input
+//! gives a bit-identical loss on one device.
+
+use super::prefix_sum::storage;
+use super::{bind, pipeline, shader, shader_source};
+use crate::gpu::{GpuContext, GpuError};
+use crate::layout::ReduceParams;
+
+pub struct ReduceSum {
+    pipeline: wgpu::ComputePipeline,
+}
+
+impl ReduceSum {
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "reduce_sum", shader_source!("reduce_sum"));
+        ReduceSum {
+            pipeline: pipeline(gpu, &module, "main"),
+        }
+    }
+
+    /// `params` holds a [`ReduceParams`] (count, slot, accumulate).
+    pub fn bind(
+        &self,
+        gpu: &GpuContext,
+        params: wgpu::BindingResource,
+        loss_partial_from_workgroup: &wgpu::Buffer,
+        history: &LossHistory,
+    ) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &self.pipeline,
+            &[
+                params,
+                loss_partial_from_workgroup.as_entire_binding(),
+                history.buffer.as_entire_binding(),
+            ],
+        )
+    }
+
+    /// One workgroup, whatever the count.
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+}
+
+/// Uniforms summing `count` partials into the history slot of `iteration`; `accumulate` adds
+/// to the slot (a second loss term of the same iteration) instead of overwriting it.
+pub fn reduce_params(count: u32, iteration: u64, accumulate: bool) -> ReduceParams {
+    ReduceParams {
+        count,
+        slot: LossHistory::slot(iteration),
+        accumulate: u32::from(accumulate),
+        _pad: 0,
+    }
+}
+
+/// A ring of loss values on the GPU: iteration `i` writes slot `i % SLOTS`.
+pub struct LossHistory {
+    pub buffer: wgpu::Buffer,
+}
+
+impl LossHistory {
+    pub const SLOTS: u32 = 64;
+
+    /// A zeroed history.
+    pub fn new(gpu: &GpuContext) -> Self {
+        LossHistory {
+            buffer: storage(gpu, "loss_history", u64::from(Self::SLOTS) * 4),
+        }
+    }
+
+    pub fn slot(iteration: u64) -> u32 {
+        (iteration % u64::from(Self::SLOTS)) as u32
+    }
+
+    /// Every slot (blocking readback; call every few iterations, not every one).
+    pub fn read(&self, gpu: &GpuContext) -> Result<Vec<f32>, GpuError> {
+        gpu.read::<f32>(&self.buffer, Self::SLOTS as usize)
+    }
+}
+
+/// Workgroups (hence partials) of a loss kernel over `pixels` pixels.
+pub fn partial_count(pixels: u32) -> u32 {
+    pixels.div_ceil(256).max(1)
+}
