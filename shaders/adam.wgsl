@@ -1,6 +1,7 @@
 // Adam (bias-corrected, 3DGS's settings) over one parameter group of `count` flat f32 values,
 // one thread each: m ← β1 m + (1−β1) g, v ← β2 v + (1−β2) g²,
-// p ← p − lr·(m/bc1)/(sqrt(v/bc2) + ε), with bc1 = 1−β1ᵗ, bc2 = 1−β2ᵗ from the host.
+// p ← p − lr·(m/bc1)/(sqrt(v/bc2) + ε), with bc1 = 1−β1ᵗ, bc2 = 1−β2ᵗ and 1−β from the host
+// (f64, rounded once).
 // Optionally zeroes the gradient after reading it (the backward accumulates with atomics).
 // A frozen group is not dispatched. Reference: crates/xgs-raster/src/reference/adam.rs.
 
@@ -17,8 +18,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let g = grads[i];
-    let m1 = ap.beta1 * m[i] + (1.0 - ap.beta1) * g;
-    let v1 = ap.beta2 * v[i] + (1.0 - ap.beta2) * g * g;
+    let m1 = ap.beta1 * m[i] + ap.one_minus_beta1 * g;
+    let v1 = ap.beta2 * v[i] + ap.one_minus_beta2 * g * g;
     let step = ap.lr * (m1 / ap.bias_correction1) / (sqrt(v1 / ap.bias_correction2) + ap.eps);
     values[i] = values[i] - step;
     m[i] = m1;

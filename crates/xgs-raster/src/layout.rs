@@ -162,6 +162,9 @@ gpu_struct! {
         pub beta1: f32,
         pub beta2: f32,
         pub eps: f32,
+        /// `1 − β1`, `1 − β2` rounded from f64: `1.0 − 0.999` in f32 is off by 5e-5 relative.
+        pub one_minus_beta1: f32,
+        pub one_minus_beta2: f32,
         /// `1 − β1ᵗ` and `1 − β2ᵗ`, computed on the host in f64 (it knows `t`).
         pub bias_correction1: f32,
         pub bias_correction2: f32,
@@ -169,6 +172,8 @@ gpu_struct! {
         pub count: u32,
         /// Nonzero: zero the gradient after reading it (the backward accumulates).
         pub zero_grads: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
     }
 }
 

@@ -72,10 +72,14 @@ pub fn adam_params(lr: f32, t: u32, cfg: &AdamConfig, count: u32, zero_grads: bo
         beta1: cfg.beta1 as f32,
         beta2: cfg.beta2 as f32,
         eps: cfg.eps as f32,
+        one_minus_beta1: (1.0 - cfg.beta1) as f32,
+        one_minus_beta2: (1.0 - cfg.beta2) as f32,
         bias_correction1: bc1 as f32,
         bias_correction2: bc2 as f32,
         count,
         zero_grads: u32::from(zero_grads),
+        _pad0: 0,
+        _pad1: 0,
     }
 }
 
