@@ -37,7 +37,7 @@ struct RgbdCase {
     weight: Vec<f32>,
 }
 
-/// Random render and target; some depths invalid (0, negative), some pixels exactly on target
+/// Random render and target; some depths invalid (0, negative, inf, NaN), some pixels exactly on target
 /// (gradient 0), alpha kept 1e-3 away from the threshold so f32 and f64 masks agree.
 fn rgbd_case(rng: &mut StdRng, n: usize, thr: f32) -> RgbdCase {
     let mut c = RgbdCase {
@@ -62,6 +62,8 @@ fn rgbd_case(rng: &mut StdRng, n: usize, thr: f32) -> RgbdCase {
         match p % 11 {
             0 => t[3] = 0.0,
             1 => t[3] = -1.0,
+            3 => t[3] = f32::INFINITY,
+            4 => t[3] = f32::NAN,
             2 => t = r,
             _ => {}
         }
