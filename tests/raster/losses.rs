@@ -13,9 +13,11 @@ mod common;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use xgs_raster::kernels::loss_features::{FeatureLossWeights, loss_features};
-use xgs_raster::kernels::loss_rgbd::{LossRgbdConfig, loss_rgbd};
-use xgs_raster::kernels::reduce_sum::{LossHistory, ReduceSum, reduce_params};
+use xgs_raster::kernels::loss_features::{
+    self, FeatureLossWeights, LossFeatures, LossFeaturesBindings, loss_features,
+};
+use xgs_raster::kernels::loss_rgbd::{self, LossRgbd, LossRgbdBindings, LossRgbdConfig, loss_rgbd};
+use xgs_raster::kernels::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
 use xgs_raster::reference;
 use xgs_raster::wgpu;
 
@@ -88,7 +90,7 @@ fn loss_rgbd_matches_reference() {
     let gpu = common::gpu();
     let mut rng = StdRng::seed_from_u64(11);
     let thr = 0.5;
-    for n in [W * H, 1, 256, 257] {
+    for n in [W * H, 0, 1, 256, 257] {
         let c = rgbd_case(&mut rng, n, thr);
         let t64: Vec<f64> = c.t.iter().map(|&v| f64::from(v)).collect();
         let w64: Vec<f64> = c.weight.iter().map(|&v| f64::from(v)).collect();
@@ -336,4 +338,130 @@ fn reduce_sum_fills_the_loss_history() {
     }
     assert_eq!(LossHistory::slot(64), 0);
     assert_eq!(LossHistory::slot(130), 2);
+}
+
+/// `P·C` values → `P·⌈C/4⌉·4` with zero padding lanes (the GPU feature layout).
+fn pad(v: &[f32], ch: usize) -> Vec<f32> {
+    let fv = ch.div_ceil(4) * 4;
+    v.chunks_exact(ch)
+        .flat_map(|px| (0..fv).map(move |k| px.get(k).copied().unwrap_or(0.0)))
+        .collect()
+}
+
+fn storage_zeroed(gpu: &xgs_raster::GpuContext, bytes: usize) -> wgpu::Buffer {
+    storage_init(gpu, &vec![0.0f32; bytes / 4])
+}
+
+/// The optimiser's use: several iterations recorded into one submission, each summing the RGB-D
+/// and the feature loss into its history slot (the second accumulates), with no readback in
+/// between; one read of the history at the end matches the reference per iteration.
+#[test]
+fn losses_accumulate_into_the_history_without_readback() {
+    let gpu = common::gpu();
+    let mut rng = StdRng::seed_from_u64(15);
+    let (n, ch) = (W * H, 6usize);
+    let pixels = n as u32;
+    let fv = ch.div_ceil(4) * 4;
+    let rgbd_kernel = LossRgbd::new(&gpu);
+    let feature_kernel = LossFeatures::new(&gpu);
+    let reduce = ReduceSum::new(&gpu);
+    let history = LossHistory::new(&gpu);
+    let cfg = LossRgbdConfig {
+        alpha_threshold: 0.5,
+        ..LossRgbdConfig::default()
+    };
+    let weights = FeatureLossWeights {
+        cosine: 1.0,
+        l1: 0.5,
+    };
+    let first = 70u64; // slots 6, 7, 8
+    let mut keep = Vec::new();
+    let mut want = Vec::new();
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    for it in first..first + 3 {
+        let c = rgbd_case(&mut rng, n, 0.5);
+        let fc = feature_case(&mut rng, n, ch);
+        let (padded, padded_t) = (pad(&fc.f, ch), pad(&fc.t, ch));
+        let rgbd_flat: Vec<f32> = c.rgbd.iter().flatten().copied().collect();
+        let target_flat: Vec<f32> = c.target.iter().flatten().copied().collect();
+        let partials = partial_count(pixels) as usize * 4;
+        let b = [
+            storage_init(&gpu, &rgbd_flat),
+            storage_init(&gpu, &c.t),
+            storage_init(&gpu, &target_flat),
+            storage_zeroed(&gpu, n * 16),
+            storage_zeroed(&gpu, n * 4),
+            storage_zeroed(&gpu, partials),
+            storage_init(&gpu, &padded),
+            storage_init(&gpu, &padded_t),
+            storage_init(&gpu, &fc.valid),
+            storage_zeroed(&gpu, n * fv * 4),
+            storage_zeroed(&gpu, partials),
+        ];
+        let u = [
+            uniform(&gpu, &loss_rgbd::loss_params(&cfg, pixels, false)),
+            uniform(&gpu, &reduce_params(partial_count(pixels), it, false)),
+            uniform(
+                &gpu,
+                &loss_features::loss_params(weights, pixels, ch as u32),
+            ),
+            uniform(&gpu, &reduce_params(partial_count(pixels), it, true)),
+        ];
+        let bgs = [
+            rgbd_kernel.bind(
+                &gpu,
+                LossRgbdBindings {
+                    params: u[0].as_entire_binding(),
+                    rgbd_from_pixel: &b[0],
+                    t_from_pixel: &b[1],
+                    target_rgbd_from_pixel: &b[2],
+                    weight_from_pixel: None,
+                    v_rgbd_from_pixel: &b[3],
+                    v_alpha_from_pixel: &b[4],
+                    loss_partial_from_workgroup: &b[5],
+                },
+            ),
+            reduce.bind(&gpu, u[1].as_entire_binding(), &b[5], &history),
+            feature_kernel.bind(
+                &gpu,
+                LossFeaturesBindings {
+                    params: u[2].as_entire_binding(),
+                    features_from_pixel: &b[6],
+                    target_features_from_pixel: &b[7],
+                    feature_valid_from_pixel: &b[8],
+                    v_features_from_pixel: &b[9],
+                    loss_partial_from_workgroup: &b[10],
+                },
+            ),
+            reduce.bind(&gpu, u[3].as_entire_binding(), &b[10], &history),
+        ];
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            rgbd_kernel.dispatch(&mut pass, &bgs[0], pixels);
+            reduce.dispatch(&mut pass, &bgs[1]);
+            feature_kernel.dispatch(&mut pass, &bgs[2], pixels);
+            reduce.dispatch(&mut pass, &bgs[3]);
+        }
+        let f64s = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<_>>();
+        let t64 = f64s(&c.t);
+        let (l_rgbd, _) =
+            reference::loss_rgbd::loss_rgbd(&to64(&c.rgbd), &t64, &to64(&c.target), None, &cfg)
+                .unwrap();
+        let (l_feat, _) = reference::loss_features::loss_features(
+            &f64s(&fc.f),
+            &f64s(&fc.t),
+            &f64s(&fc.valid),
+            ch,
+            weights,
+        )
+        .unwrap();
+        want.push((LossHistory::slot(it) as usize, l_rgbd + l_feat));
+        keep.push((b, u, bgs));
+    }
+    gpu.queue.submit([enc.finish()]);
+    let got = history.read(&gpu).unwrap();
+    for (slot, w) in want {
+        rel_close(&format!("slot {slot}"), got[slot], w, 1e-5);
+    }
+    assert!(got[..6].iter().chain(&got[9..]).all(|&x| x == 0.0));
 }
