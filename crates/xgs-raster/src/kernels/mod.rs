@@ -1,13 +1,17 @@
 //! One host struct per kernel, each owning the pipelines of its `shaders/<name>.wgsl` file and
 //! knowing how to bind and dispatch it. Orchestration lives in `renderer.rs`.
 
+pub mod adam;
 pub mod emit_isects;
+pub mod loss_features;
+pub mod loss_rgbd;
 pub mod prefix_sum;
 pub mod project;
 pub mod project_backward;
 pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
+pub mod reduce_sum;
 pub mod tile_ranges;
 
 use crate::gpu::GpuContext;
