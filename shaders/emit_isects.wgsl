@@ -40,8 +40,12 @@ fn emit(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var i = isect_offset_from_sorted[k];
     for (var ty = r.y; ty <= r.w; ty++) {
         for (var tx = r.x; tx <= r.z; tx++) {
-            tile_from_isect[i] = ty * params.tiles_x + tx;
-            gaussian_from_isect[i] = g;
+            // Past capacity (a GPU-driven render whose buffers are too small) intersections of
+            // the farthest Gaussians are dropped; the caller sees it in the count and grows.
+            if (i < params.isect_capacity) {
+                tile_from_isect[i] = ty * params.tiles_x + tx;
+                gaussian_from_isect[i] = g;
+            }
             i++;
         }
     }

@@ -10,6 +10,7 @@
 @group(0) @binding(3) var<storage, read_write> digit_offsets: array<u32>;
 @group(0) @binding(4) var<storage, read_write> keys_out: array<u32>;
 @group(0) @binding(5) var<storage, read_write> values_out: array<u32>;
+@group(0) @binding(6) var<storage, read> dynamic_count: array<u32>;
 
 const BLOCK: u32 = 1024u;
 var<workgroup> hist: array<atomic<u32>, 16>;
@@ -19,6 +20,13 @@ var<workgroup> block_offsets: array<u32, 16>;
 
 fn block_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return wid.x + wid.y * nwg.x;
+}
+
+fn element_count() -> u32 {
+    if (sp.dynamic != 0u) {
+        return min(sp.count, dynamic_count[0]);
+    }
+    return sp.count;
 }
 
 fn digit_of(key: u32) -> u32 {
@@ -36,9 +44,10 @@ fn histogram(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) w
         atomicStore(&hist[lid], 0u);
     }
     workgroupBarrier();
+    let count = element_count();
     for (var k = 0u; k < 4u; k++) {
         let i = block * BLOCK + k * 256u + lid;
-        if (i < sp.count) {
+        if (i < count) {
             atomicAdd(&hist[digit_of(keys_in[i])], 1u);
         }
     }
@@ -72,12 +81,13 @@ fn scatter(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid
     }
     // Each thread owns 4 consecutive pairs, so thread order is input order (stability).
     let base = block * BLOCK + lid * 4u;
+    let count = element_count();
     var keys: vec4<u32>;
     var rank_in_thread: vec4<u32>;
     var lo = vec4<u32>(0u);
     var hi = vec4<u32>(0u);
     for (var k = 0u; k < 4u; k++) {
-        if (base + k < sp.count) {
+        if (base + k < count) {
             let key = keys_in[base + k];
             let d = digit_of(key);
             keys[k] = key;
@@ -104,7 +114,7 @@ fn scatter(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid
     let before_lo = lo_words[lid] - lo;
     let before_hi = hi_words[lid] - hi;
     for (var k = 0u; k < 4u; k++) {
-        if (base + k < sp.count) {
+        if (base + k < count) {
             let d = digit_of(keys[k]);
             let dst = block_offsets[d] + counter(before_lo, before_hi, d) + rank_in_thread[k];
             keys_out[dst] = keys[k];

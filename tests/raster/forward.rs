@@ -293,3 +293,27 @@ fn tile_lists_are_complete_and_depth_ordered() {
         assert_eq!(*list, want, "tile {t}");
     }
 }
+
+/// GPU-driven renders (no count readback) equal exact-sized ones while the capacity suffices;
+/// past it they drop intersections without failing, and the count tells.
+#[test]
+fn gpu_driven_render_matches_and_reports_overflow() {
+    let gpu = common::gpu();
+    let mut r = Renderer::new(&gpu);
+    let g = common::scene(400, 3, 1, 12);
+    let cam = common::camera(70, 50);
+    let gg = GpuGaussians::upload(&gpu, &g).unwrap();
+    let opts = RenderOptions::default();
+    let exact = r.render(&gg, &cam, &opts).unwrap();
+    let m = r.last_stats().intersections;
+    assert!(m > 100);
+    r.set_gpu_driven(Some(m + m / 3));
+    let driven = r.render(&gg, &cam, &opts).unwrap();
+    assert_eq!(driven, exact);
+    assert_eq!(r.read_isect_count().unwrap(), m);
+    r.set_gpu_driven(Some(m / 2));
+    let cut = r.render(&gg, &cam, &opts).unwrap();
+    assert!(cut.rgb.iter().flatten().all(|v| v.is_finite()));
+    assert_ne!(cut.rgb, exact.rgb);
+    assert!(r.read_isect_count().unwrap() > m / 2);
+}

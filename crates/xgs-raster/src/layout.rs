@@ -93,7 +93,8 @@ gpu_struct! {
         pub count_touched: u32,
         /// Backward only: skip every gradient the camera pose does not need (tracking).
         pub pose_only: u32,
-        pub _pad1: u32,
+        /// Intersections the buffers hold; emit drops any beyond it (flagged by the count).
+        pub isect_capacity: u32,
         pub _pad2: u32,
         pub _pad3: u32,
         pub _pad4: u32,
@@ -115,10 +116,13 @@ gpu_struct! {
 gpu_struct! {
     /// Size parameters of one sort / scan dispatch.
     pub struct SortParams {
+        /// Element count, or with `dynamic` the capacity bound of a count read on the GPU.
         pub count: u32,
         pub shift: u32,
         pub num_blocks: u32,
-        pub _pad: u32,
+        /// Nonzero: the element count is `min(count, dynamic_count[0])`, written by an
+        /// earlier kernel of the same submission (no readback).
+        pub dynamic: u32,
     }
 }
 

@@ -188,6 +188,9 @@ pub struct Renderer {
     count_readback: wgpu::Buffer,
     /// The uniform of the last render, reused by its backward.
     last_params: RenderParams,
+    /// GPU-driven mode: the intersection capacity (no count readback).
+    gpu_driven: Option<u32>,
+    isect_total: Option<wgpu::Buffer>,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
     last: RenderStats,
     /// Which buffer of each ping-pong pair holds the results of the last render.
@@ -336,6 +339,8 @@ impl Renderer {
             v_rgb_from_gaussian: Grow::new("v_rgb_from_gaussian", 16),
             v_pose_from_workgroup: Grow::new("v_pose_from_workgroup", 32),
             last_params: RenderParams::default(),
+            gpu_driven: None,
+            isect_total: None,
             count_readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("isect count readback"),
                 size: 4,
@@ -355,6 +360,23 @@ impl Renderer {
         }
     }
 
+    /// Makes renders GPU-driven: intersection buffers hold `capacity` entries and no count is
+    /// read back (one submission per render; kernels read the count on the GPU). Intersections
+    /// past capacity are dropped — check [`Renderer::read_isect_count`] now and then and grow.
+    /// `None` returns to exact sizing with one 4-byte readback per render.
+    pub fn set_gpu_driven(&mut self, capacity: Option<u32>) {
+        self.gpu_driven = capacity;
+    }
+
+    /// The intersection count of the last render, read back (blocking). In GPU-driven mode a
+    /// value above the capacity means intersections were dropped.
+    pub fn read_isect_count(&self) -> Result<u32, GpuError> {
+        match &self.isect_total {
+            Some(b) => Ok(self.gpu.read::<u32>(b, 1)?[0]),
+            None => Ok(0),
+        }
+    }
+
     /// Renders into the GPU output buffers without reading images back.
     pub fn render_gpu(
         &mut self,
@@ -362,7 +384,8 @@ impl Renderer {
         cam: &Camera,
         opts: &RenderOptions,
     ) -> Result<RenderStats, GpuError> {
-        let params = render_params(cam, opts, g)?;
+        let mut params = render_params(cam, opts, g)?;
+        params.isect_capacity = self.gpu_driven.unwrap_or(u32::MAX);
         let gpu = self.gpu.clone();
         let n = g.len;
         let pixels = (params.out_width * params.out_height) as u64;
@@ -408,24 +431,10 @@ impl Renderer {
             ],
             n,
             32,
+            None,
         );
         let sorted = depth_plan.result;
         self.gaussian_from_sorted_idx = sorted;
-        let scratch_isects = [
-            self.tile_from_isect[0].ensure(&gpu, 1).clone(),
-            self.gaussian_from_isect[0].ensure(&gpu, 1).clone(),
-        ];
-        let (count_bg, _) = self.emit.bind(
-            &gpu,
-            EmitBindings {
-                params: self.arena.binding(params_slot),
-                splats: self.splats.get(),
-                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
-                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
-                tile_from_isect: &scratch_isects[0],
-                gaussian_from_isect: &scratch_isects[1],
-            },
-        );
         let scan_plan = self.prefix.plan(
             &gpu,
             &mut self.arena,
@@ -434,40 +443,52 @@ impl Renderer {
             n,
         );
         let total = self.prefix.total(&self.depth_sort.scan, &scan_plan).clone();
-        self.arena.upload(&gpu);
+        self.isect_total = Some(total.clone());
 
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.write_timestamp(&mut enc, 0);
-        if n > 0 {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.project.dispatch(&mut pass, &project_bg, n);
-            self.sort.dispatch(&mut pass, &self.prefix, &depth_plan);
-            self.emit.dispatch_count(&mut pass, &count_bg, n);
-            self.prefix.dispatch(&mut pass, &scan_plan);
-        } else {
-            enc.clear_buffer(&total, 0, None);
-        }
-        self.write_timestamp(&mut enc, 1);
-        enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
-        gpu.queue.submit([enc.finish()]);
-        let m = {
-            let slice = self.count_readback.slice(..);
-            let (tx, rx) = std::sync::mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
-            gpu.wait();
-            rx.recv()
-                .map_err(|e| GpuError::Readback(e.to_string()))?
-                .map_err(|e| GpuError::Readback(e.to_string()))?;
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| GpuError::Readback(e.to_string()))?;
-            let v = u32::from_le_bytes(view[..4].try_into().unwrap_or([0; 4]));
-            drop(view);
-            self.count_readback.unmap();
-            v
+        let m = match self.gpu_driven {
+            Some(capacity) => {
+                // Sized for capacity; the count stays on the GPU.
+                self.tile_from_isect[0].ensure(&gpu, capacity as u64);
+                self.gaussian_from_isect[0].ensure(&gpu, capacity as u64);
+                self.encode_first_half(
+                    &mut enc,
+                    &project_bg,
+                    &depth_plan,
+                    &scan_plan,
+                    params_slot,
+                    &total,
+                    n,
+                );
+                self.write_timestamp(&mut enc, 1);
+                self.write_timestamp(&mut enc, 2);
+                capacity
+            }
+            None => {
+                // Exact sizing: one 4-byte readback.
+                self.tile_from_isect[0].ensure(&gpu, 1);
+                self.gaussian_from_isect[0].ensure(&gpu, 1);
+                self.encode_first_half(
+                    &mut enc,
+                    &project_bg,
+                    &depth_plan,
+                    &scan_plan,
+                    params_slot,
+                    &total,
+                    n,
+                );
+                self.write_timestamp(&mut enc, 1);
+                enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
+                self.arena.upload(&gpu);
+                gpu.queue.submit([enc.finish()]);
+                let m = self.read_count()?;
+                enc = gpu.device.create_command_encoder(&Default::default());
+                self.write_timestamp(&mut enc, 2);
+                m
+            }
         };
+        let dynamic = self.gpu_driven.is_some().then_some(&total);
 
         // Second half: emit intersections, sort them by tile, find each tile's run, blend.
         for k in 0..2 {
@@ -505,6 +526,7 @@ impl Renderer {
             ],
             m,
             tile_bits,
+            dynamic,
         );
         let isect = tile_plan.result;
         self.isect_idx = isect;
@@ -512,13 +534,14 @@ impl Renderer {
             count: m,
             shift: 0,
             num_blocks: 0,
-            _pad: 0,
+            dynamic: dynamic.is_some() as u32,
         });
         let ranges_bg = self.ranges.bind(
             &gpu,
             self.arena.binding(ranges_slot),
             self.tile_from_isect[isect].get(),
             self.isect_range_from_tile.get(),
+            dynamic,
         );
         let raster_bg = self.raster.bind(
             &gpu,
@@ -540,8 +563,6 @@ impl Renderer {
         );
         self.arena.upload(&gpu);
 
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        self.write_timestamp(&mut enc, 2);
         enc.clear_buffer(self.isect_range_from_tile.get(), 0, Some(tiles * 8));
         if opts.count_touched {
             enc.clear_buffer(
@@ -578,6 +599,59 @@ impl Renderer {
         };
         self.last_params = params;
         Ok(self.last)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn encode_first_half(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        project_bg: &wgpu::BindGroup,
+        depth_plan: &crate::kernels::radix_sort::SortPlan,
+        scan_plan: &crate::kernels::prefix_sum::ScanPlan,
+        params_slot: crate::arena::Slot,
+        total: &wgpu::Buffer,
+        n: u32,
+    ) {
+        let sorted = depth_plan.result;
+        let (count_bg, _) = self.emit.bind(
+            &self.gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: self.tile_from_isect[0].get(),
+                gaussian_from_isect: self.gaussian_from_isect[0].get(),
+            },
+        );
+        if n > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.project.dispatch(&mut pass, project_bg, n);
+            self.sort.dispatch(&mut pass, &self.prefix, depth_plan);
+            self.emit.dispatch_count(&mut pass, &count_bg, n);
+            self.prefix.dispatch(&mut pass, scan_plan);
+        } else {
+            enc.clear_buffer(total, 0, None);
+        }
+    }
+
+    fn read_count(&self) -> Result<u32, GpuError> {
+        let slice = self.count_readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.gpu.wait();
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let v = u32::from_le_bytes(view[..4].try_into().unwrap_or([0; 4]));
+        drop(view);
+        self.count_readback.unmap();
+        Ok(v)
     }
 
     /// GPU time of the last render in milliseconds (both halves, not the readback gap between
@@ -840,7 +914,7 @@ impl Renderer {
             count: partials,
             shift: 0,
             num_blocks: 0,
-            _pad: 0,
+            dynamic: 0,
         });
         let raster_bg = self.raster_backward.bind(
             &gpu,

@@ -90,7 +90,7 @@ impl PrefixSum {
                 count: c,
                 shift: 0,
                 num_blocks: c.div_ceil(BLOCK).max(1),
-                _pad: 0,
+                dynamic: 0,
             };
             slots.push((p.num_blocks, arena.push(&p)));
         }

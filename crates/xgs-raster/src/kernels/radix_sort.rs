@@ -56,6 +56,7 @@ impl RadixSort {
         values: [&wgpu::Buffer; 2],
         count: u32,
         bits: u32,
+        dynamic_count: Option<&wgpu::Buffer>,
     ) -> SortPlan {
         let blocks = count.div_ceil(BLOCK).max(1);
         let entries = 16 * blocks as u64;
@@ -79,9 +80,11 @@ impl RadixSort {
                 count,
                 shift: p * BITS_PER_PASS,
                 num_blocks: blocks,
-                _pad: 0,
+                dynamic: dynamic_count.is_some() as u32,
             };
             let slot = arena.push(&params);
+            // Unread when not dynamic; any read-only buffer of this dispatch will do.
+            let dynamic = dynamic_count.unwrap_or(keys[src]);
             let histogram = bind_numbered(
                 gpu,
                 &self.histogram,
@@ -89,6 +92,7 @@ impl RadixSort {
                     (0, arena.binding(slot)),
                     (1, keys[src].as_entire_binding()),
                     (3, offsets.as_entire_binding()),
+                    (6, dynamic.as_entire_binding()),
                 ],
             );
             let scan = prefix.plan(gpu, arena, &mut scratch.scan, &offsets, 16 * blocks);
@@ -102,6 +106,7 @@ impl RadixSort {
                     offsets.as_entire_binding(),
                     keys[dst].as_entire_binding(),
                     values[dst].as_entire_binding(),
+                    dynamic.as_entire_binding(),
                 ],
             );
             passes.push(Pass {
@@ -165,6 +170,7 @@ pub fn sort_pairs(
         [&v[0], &v[1]],
         n,
         bits,
+        None,
     );
     arena.upload(gpu);
     let mut enc = gpu.device.create_command_encoder(&Default::default());

@@ -21,6 +21,7 @@ impl TileRanges {
         sort_params: wgpu::BindingResource,
         tile_from_isect: &wgpu::Buffer,
         isect_range_from_tile: &wgpu::Buffer,
+        dynamic_count: Option<&wgpu::Buffer>,
     ) -> wgpu::BindGroup {
         bind(
             gpu,
@@ -29,6 +30,7 @@ impl TileRanges {
                 sort_params,
                 tile_from_isect.as_entire_binding(),
                 isect_range_from_tile.as_entire_binding(),
+                dynamic_count.unwrap_or(tile_from_isect).as_entire_binding(),
             ],
         )
     }
