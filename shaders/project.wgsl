@@ -13,6 +13,7 @@
 @group(0) @binding(8) var<storage, read_write> rgb_from_gaussian: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read_write> depth_key_from_gaussian: array<u32>;
 @group(0) @binding(10) var<storage, read_write> gaussian_from_key: array<u32>;
+@group(0) @binding(11) var<storage, read> camera: CameraPose;
 
 const SH_C0: f32 = 0.28209479177387814;
 const SH_C1: f32 = 0.4886025119029199;
@@ -93,7 +94,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let p = vec3<f32>(mean.x, mean.y, mean.z);
-    let pc = (params.view * vec4<f32>(p, 1.0)).xyz;
+    let pc = (camera.view * vec4<f32>(p, 1.0)).xyz;
     if (!(pc.z >= params.near && pc.z <= params.far)) {
         cull(i);
         return;
@@ -118,7 +119,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let s = exp(log_scale.xyz);
     let m = mat3x3<f32>(rq[0] * s.x, rq[1] * s.y, rq[2] * s.z);
     let sigma = m * transpose(m);
-    let view3 = mat3x3<f32>(params.view[0].xyz, params.view[1].xyz, params.view[2].xyz);
+    let view3 = mat3x3<f32>(camera.view[0].xyz, camera.view[1].xyz, camera.view[2].xyz);
     let sigma_c = view3 * sigma * transpose(view3);
 
     // Projection Jacobian with the view-frustum clamp of 3DGS / gsplat.
@@ -161,7 +162,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let tile_lo = vec2<u32>(lo) / TILE_SIZE;
     let tile_hi = vec2<u32>(hi) / TILE_SIZE;
 
-    let cam = params.cam_center.xyz;
+    let cam = camera.center.xyz;
     let dir = normalize(p - cam);
     let rgb = max(eval_sh(i, dir) + 0.5, vec3<f32>(0.0));
 

@@ -9,6 +9,7 @@
 @group(0) @binding(1) var<storage, read> means: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> quats: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> log_scales: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> camera: CameraPose;
 @group(0) @binding(5) var<storage, read> sh: array<f32>;
 @group(0) @binding(6) var<storage, read> splats: array<Splat>;
 @group(0) @binding(7) var<storage, read> v_splat_from_gaussian: array<f32>;
@@ -86,8 +87,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (visible) {
         // Recompute the forward intermediates (cheaper than storing them).
         let p = means[i].xyz;
-        let view3 = mat3x3<f32>(params.view[0].xyz, params.view[1].xyz, params.view[2].xyz);
-        let pc = (params.view * vec4<f32>(p, 1.0)).xyz;
+        let view3 = mat3x3<f32>(camera.view[0].xyz, camera.view[1].xyz, camera.view[2].xyz);
+        let pc = (camera.view * vec4<f32>(p, 1.0)).xyz;
         let raw = quats[i];
         let qn = length(raw);
         let q = raw / qn;
@@ -155,7 +156,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
 
         // Colour: SH coefficients and the view direction.
-        let view = p - params.cam_center.xyz;
+        let view = p - camera.center.xyz;
         let view_len = length(view);
         let dir = view / view_len;
         let k = (params.sh_degree + 1u) * (params.sh_degree + 1u);

@@ -61,10 +61,6 @@ macro_rules! gpu_struct {
 gpu_struct! {
     /// Per-render constants, one uniform for every kernel of the pipeline.
     pub struct RenderParams {
-        /// World-to-camera, column-major (WGSL's `mat4x4` convention).
-        pub view: [[f32; 4]; 4],
-        /// Camera centre in world coordinates (w unused), for SH view directions.
-        pub cam_center: [f32; 4],
         /// Background colour (a unused).
         pub background: [f32; 4],
         pub fx: f32,
@@ -98,6 +94,17 @@ gpu_struct! {
         pub _pad2: u32,
         pub _pad3: u32,
         pub _pad4: u32,
+    }
+}
+
+gpu_struct! {
+    /// The camera pose, in a storage buffer of its own so kernels can update it on the GPU
+    /// (tracking composes pose steps without a readback).
+    pub struct CameraPose {
+        /// World-to-camera, column-major (WGSL's `mat4x4` convention).
+        pub view: [[f32; 4]; 4],
+        /// Camera centre in world coordinates (w unused), for SH view directions.
+        pub center: [f32; 4],
     }
 }
 
@@ -186,6 +193,7 @@ gpu_struct! {
 pub fn wgsl_preamble() -> String {
     let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
     s.push_str(&RenderParams::wgsl());
+    s.push_str(&CameraPose::wgsl());
     s.push_str(&Splat::wgsl());
     s.push_str(&SortParams::wgsl());
     s.push_str(&LossParams::wgsl());
@@ -228,6 +236,7 @@ mod tests {
     #[test]
     fn layouts_agree() {
         check::<RenderParams>("RenderParams", RenderParams::rust_offsets());
+        check::<CameraPose>("CameraPose", CameraPose::rust_offsets());
         check::<Splat>("Splat", Splat::rust_offsets());
         check::<SortParams>("SortParams", SortParams::rust_offsets());
         check::<LossParams>("LossParams", LossParams::rust_offsets());

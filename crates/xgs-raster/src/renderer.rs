@@ -18,7 +18,7 @@ use crate::kernels::rasterize_backward::{
     Accumulation, RasterizeBackward, RasterizeBackwardBindings,
 };
 use crate::kernels::tile_ranges::TileRanges;
-use crate::layout::{RenderParams, SortParams, Splat};
+use crate::layout::{CameraPose, RenderParams, SortParams, Splat};
 use crate::scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, sh_coeffs,
 };
@@ -191,11 +191,38 @@ pub struct Renderer {
     /// GPU-driven mode: the intersection capacity (no count readback).
     gpu_driven: Option<u32>,
     isect_total: Option<wgpu::Buffer>,
+    /// The pose of renders given a `Camera` (written per render).
+    own_pose: wgpu::Buffer,
+    /// The pose buffer the last render read (its backward reads the same).
+    last_pose: Option<wgpu::Buffer>,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
     last: RenderStats,
     /// Which buffer of each ping-pong pair holds the results of the last render.
     gaussian_from_sorted_idx: usize,
     isect_idx: usize,
+}
+
+/// The camera's pose as the kernels read it.
+pub fn camera_pose(cam: &Camera) -> CameraPose {
+    let r = &cam.rotation;
+    let t = &cam.translation;
+    let c = cam.center();
+    CameraPose {
+        view: [
+            [r[0][0], r[1][0], r[2][0], 0.0],
+            [r[0][1], r[1][1], r[2][1], 0.0],
+            [r[0][2], r[1][2], r[2][2], 0.0],
+            [t[0], t[1], t[2], 1.0],
+        ],
+        center: [c[0], c[1], c[2], 0.0],
+    }
+}
+
+/// A GPU buffer holding a [`CameraPose`], for renders whose pose kernels update on the GPU.
+pub fn pose_buffer(gpu: &GpuContext, cam: &Camera) -> wgpu::Buffer {
+    let b = storage(gpu, "camera pose", std::mem::size_of::<CameraPose>() as u64);
+    gpu.queue.write_buffer(&b, 0, bytemuck::bytes_of(&camera_pose(cam)));
+    b
 }
 
 /// The camera and options as the kernels' uniform.
@@ -235,15 +262,7 @@ pub fn render_params(
         return Err(GpuError::Input("non-finite camera pose".into()));
     }
     let (ow, oh) = opts.output_size(cam);
-    let c = cam.center();
     Ok(RenderParams {
-        view: [
-            [r[0][0], r[1][0], r[2][0], 0.0],
-            [r[0][1], r[1][1], r[2][1], 0.0],
-            [r[0][2], r[1][2], r[2][2], 0.0],
-            [t[0], t[1], t[2], 1.0],
-        ],
-        cam_center: [c[0], c[1], c[2], 0.0],
         background: [
             opts.background[0],
             opts.background[1],
@@ -341,6 +360,8 @@ impl Renderer {
             last_params: RenderParams::default(),
             gpu_driven: None,
             isect_total: None,
+            own_pose: storage(gpu, "camera pose", std::mem::size_of::<CameraPose>() as u64),
+            last_pose: None,
             count_readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("isect count readback"),
                 size: 4,
@@ -384,6 +405,22 @@ impl Renderer {
         cam: &Camera,
         opts: &RenderOptions,
     ) -> Result<RenderStats, GpuError> {
+        self.gpu.queue.write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        let pose = self.own_pose.clone();
+        self.render_gpu_posed(g, cam, opts, &pose)
+    }
+
+    /// As [`Renderer::render_gpu`], with the pose read from `pose` (a [`CameraPose`] buffer, e.g.
+    /// updated on the GPU by tracking) instead of `cam`'s rotation and translation; `cam`
+    /// still gives intrinsics, size and clip planes.
+    pub fn render_gpu_posed(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+    ) -> Result<RenderStats, GpuError> {
+        self.last_pose = Some(pose.clone());
         let mut params = render_params(cam, opts, g)?;
         params.isect_capacity = self.gpu_driven.unwrap_or(u32::MAX);
         let gpu = self.gpu.clone();
@@ -417,6 +454,7 @@ impl Renderer {
                 rgb_from_gaussian: self.rgb_from_gaussian.get(),
                 depth_key_from_gaussian: self.depth_keys[0].get(),
                 gaussian_from_key: self.gaussian_from_key[0].get(),
+                camera: pose,
             },
         );
         let depth_plan = self.sort.plan(
@@ -895,6 +933,7 @@ impl Renderer {
         let n = g.len;
         let px = (self.last.out_width * self.last.out_height) as u64;
         let fv = g.feature_vec4s();
+        let pose = self.last_pose.clone().unwrap_or_else(|| self.own_pose.clone());
         self.v_rgbd_from_pixel.ensure(&gpu, px);
         self.v_alpha_from_pixel.ensure(&gpu, px);
         self.v_features_from_pixel
@@ -943,6 +982,7 @@ impl Renderer {
                 means: &g.means,
                 quats: &g.quats,
                 log_scales: &g.log_scales,
+                camera: &pose,
                 sh: &g.sh,
                 splats: self.splats.get(),
                 v_splat_from_gaussian: self.v_splat_from_gaussian.get(),

@@ -19,6 +19,7 @@ pub struct ProjectBindings<'a> {
     pub rgb_from_gaussian: &'a wgpu::Buffer,
     pub depth_key_from_gaussian: &'a wgpu::Buffer,
     pub gaussian_from_key: &'a wgpu::Buffer,
+    pub camera: &'a wgpu::Buffer,
 }
 
 impl Project {
@@ -45,6 +46,7 @@ impl Project {
                 b.rgb_from_gaussian.as_entire_binding(),
                 b.depth_key_from_gaussian.as_entire_binding(),
                 b.gaussian_from_key.as_entire_binding(),
+            b.camera.as_entire_binding(),
             ],
         )
     }

@@ -13,6 +13,7 @@ pub struct ProjectBackwardBindings<'a> {
     pub means: &'a wgpu::Buffer,
     pub quats: &'a wgpu::Buffer,
     pub log_scales: &'a wgpu::Buffer,
+    pub camera: &'a wgpu::Buffer,
     pub sh: &'a wgpu::Buffer,
     pub splats: &'a wgpu::Buffer,
     pub v_splat_from_gaussian: &'a wgpu::Buffer,
@@ -35,7 +36,6 @@ impl ProjectBackward {
     }
 
     pub fn bind(&self, gpu: &GpuContext, b: ProjectBackwardBindings) -> wgpu::BindGroup {
-        // Binding 4 is unused: the opacity comes from the splat.
         bind_numbered(
             gpu,
             &self.main,
@@ -44,6 +44,7 @@ impl ProjectBackward {
                 (1, b.means.as_entire_binding()),
                 (2, b.quats.as_entire_binding()),
                 (3, b.log_scales.as_entire_binding()),
+                (4, b.camera.as_entire_binding()),
                 (5, b.sh.as_entire_binding()),
                 (6, b.splats.as_entire_binding()),
                 (7, b.v_splat_from_gaussian.as_entire_binding()),
