@@ -221,7 +221,8 @@ pub fn camera_pose(cam: &Camera) -> CameraPose {
 /// A GPU buffer holding a [`CameraPose`], for renders whose pose kernels update on the GPU.
 pub fn pose_buffer(gpu: &GpuContext, cam: &Camera) -> wgpu::Buffer {
     let b = storage(gpu, "camera pose", std::mem::size_of::<CameraPose>() as u64);
-    gpu.queue.write_buffer(&b, 0, bytemuck::bytes_of(&camera_pose(cam)));
+    gpu.queue
+        .write_buffer(&b, 0, bytemuck::bytes_of(&camera_pose(cam)));
     b
 }
 
@@ -304,15 +305,16 @@ impl Renderer {
             let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("render timestamps"),
                 ty: wgpu::QueryType::Timestamp,
-                count: 4,
+                count: 6,
             });
             let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("timestamp resolve"),
-                size: 32,
+                // Forward at 0, backward at 256 (resolve offsets must be 256-aligned).
+                size: 512,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             });
-            let host = storage(gpu, "timestamp copy", 32);
+            let host = storage(gpu, "timestamp copy", 48);
             (qs, resolve, host)
         });
         Renderer {
@@ -405,7 +407,9 @@ impl Renderer {
         cam: &Camera,
         opts: &RenderOptions,
     ) -> Result<RenderStats, GpuError> {
-        self.gpu.queue.write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        self.gpu
+            .queue
+            .write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
         let pose = self.own_pose.clone();
         self.render_gpu_posed(g, cam, opts, &pose)
     }
@@ -698,10 +702,20 @@ impl Renderer {
         let Some((_, _, host)) = &self.timestamps else {
             return Ok(None);
         };
-        let t = self.gpu.read::<u64>(host, 4)?;
+        let t = self.gpu.read::<u64>(host, 6)?;
         let period = self.gpu.queue.get_timestamp_period() as f64;
         let ns = (t[1].wrapping_sub(t[0]) + t[3].wrapping_sub(t[2])) as f64 * period;
         Ok(Some(ns * 1e-6))
+    }
+
+    /// GPU time of the last backward in milliseconds, when the adapter has timestamp queries.
+    pub fn last_backward_gpu_ms(&self) -> Result<Option<f64>, GpuError> {
+        let Some((_, _, host)) = &self.timestamps else {
+            return Ok(None);
+        };
+        let t = self.gpu.read::<u64>(host, 6)?;
+        let period = self.gpu.queue.get_timestamp_period() as f64;
+        Ok(Some(t[5].wrapping_sub(t[4]) as f64 * period * 1e-6))
     }
 
     /// Renders and reads every output back.
@@ -933,7 +947,10 @@ impl Renderer {
         let n = g.len;
         let px = (self.last.out_width * self.last.out_height) as u64;
         let fv = g.feature_vec4s();
-        let pose = self.last_pose.clone().unwrap_or_else(|| self.own_pose.clone());
+        let pose = self
+            .last_pose
+            .clone()
+            .unwrap_or_else(|| self.own_pose.clone());
         self.v_rgbd_from_pixel.ensure(&gpu, px);
         self.v_alpha_from_pixel.ensure(&gpu, px);
         self.v_features_from_pixel
@@ -1003,6 +1020,7 @@ impl Renderer {
         );
         self.arena.upload(&gpu);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.write_timestamp(&mut enc, 4);
         enc.clear_buffer(self.v_splat_from_gaussian.get(), 0, Some(n as u64 * 32));
         enc.clear_buffer(self.v_rgb_from_gaussian.get(), 0, Some(n as u64 * 16));
         enc.clear_buffer(&grads.features, 0, None);
@@ -1017,6 +1035,11 @@ impl Renderer {
             );
             self.project_backward
                 .dispatch(&mut pass, &project_bg, &reduce_bg, n);
+        }
+        self.write_timestamp(&mut enc, 5);
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.resolve_query_set(qs, 4..6, resolve, 256);
+            enc.copy_buffer_to_buffer(resolve, 256, host, 32, 16);
         }
         gpu.queue.submit([enc.finish()]);
         Ok(())

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use xgs_raster::random::{bench_camera, random_gaussians};
-use xgs_raster::{GpuContext, GpuGaussians, RenderOptions, Renderer};
+use xgs_raster::{GpuContext, GpuGaussians, GpuGradients, OutputGrads, RenderOptions, Renderer};
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
@@ -41,41 +41,41 @@ pub struct RasterArgs {
     pub save_scene: Option<std::path::PathBuf>,
 }
 
-/// Median GPU milliseconds (timestamp queries) and median wall milliseconds of `reps` renders.
+/// Median GPU milliseconds (timestamp queries) and median wall milliseconds of `reps` runs of
+/// `f`, which returns the GPU time of one run when the adapter can measure it.
 fn time(
-    r: &mut Renderer,
-    g: &GpuGaussians,
-    opts: &RenderOptions,
+    gpu: &GpuContext,
     warmup: usize,
     reps: usize,
-) -> anyhow::Result<(Option<f64>, f64, u32)> {
-    let cam = bench_camera();
+    mut f: impl FnMut() -> anyhow::Result<Option<f64>>,
+) -> anyhow::Result<(Option<f64>, f64)> {
     for _ in 0..warmup {
-        r.render_gpu(g, &cam, opts)?;
+        f()?;
     }
-    r.gpu.wait();
+    gpu.wait();
     let mut gpu_ms = Vec::new();
     let mut wall_ms = Vec::new();
-    let mut isects = 0;
     for _ in 0..reps {
         let t0 = Instant::now();
-        isects = r.render_gpu(g, &cam, opts)?.intersections;
-        r.gpu.wait();
+        let g = f()?;
+        gpu.wait();
         wall_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        if let Some(ms) = r.last_gpu_ms()? {
-            gpu_ms.push(ms);
-        }
+        gpu_ms.extend(g);
     }
     let median = |v: &mut Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
     };
-    let gpu = if gpu_ms.is_empty() {
-        None
-    } else {
+    let g = if gpu_ms.len() == reps {
         Some(median(&mut gpu_ms))
+    } else {
+        None
     };
-    Ok((gpu, median(&mut wall_ms), isects))
+    Ok((g, median(&mut wall_ms)))
+}
+
+fn fmt(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into())
 }
 
 pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
@@ -95,8 +95,14 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     }
     let mut r = Renderer::new(&gpu);
     println!(
-        "{:>9} {:>4} {:>10} {:>10} {:>8} {:>10}  {}",
-        "N", "ch", "gpu ms", "wall ms", "FPS", "isects", "grid: speed-up vs s=1 (ideal s²)"
+        "Renders are GPU-driven (no readback; capacity = 1.25 × the intersections of a first exact render)."
+    );
+    println!(
+        "gpu = timestamp queries around the kernels; wall = submit to idle, as an application sees it."
+    );
+    println!(
+        "{:>9} {:>3} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9}  grid fwd (gpu ms, speed-up vs s=1, % of s²)",
+        "N", "ch", "fwd gpu", "fwd wall", "fwd+bwd g", "fwd+bwd w", "pose bwd g", "isects"
     );
     for (i, &n) in a.sizes.iter().enumerate() {
         for &ch in &a.channels {
@@ -108,30 +114,73 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                 }
             }
             let g = GpuGaussians::upload(&gpu, &host)?;
-            let (gms, wms, isects) = time(&mut r, &g, &RenderOptions::default(), a.warmup, a.reps)?;
-            let base = gms.unwrap_or(wms);
+            r.set_gpu_driven(None);
+            let isects = r
+                .render_gpu(&g, &cam, &RenderOptions::default())?
+                .intersections;
+            r.set_gpu_driven(Some(isects + isects / 4 + 1024));
+            let full = RenderOptions::default();
+            let (fg, fw) = time(&gpu, a.warmup, a.reps, || {
+                r.render_gpu(&g, &cam, &full)?;
+                Ok(r.last_gpu_ms()?)
+            })?;
+            // Backward: random dL/d(outputs), uploaded once.
+            r.render_gpu(&g, &cam, &full)?;
+            let px = (cam.width * cam.height) as usize;
+            let grads = random_output_grads(px, ch as usize);
+            r.upload_output_grads(&g, &grads)?;
+            let out = GpuGradients::new(&gpu, &g);
+            let (bg, bw) = time(&gpu, a.warmup, a.reps, || {
+                r.render_gpu(&g, &cam, &full)?;
+                r.backward_gpu(&g, &out, false)?;
+                Ok(r.last_gpu_ms()?
+                    .zip(r.last_backward_gpu_ms()?)
+                    .map(|(f, b)| f + b))
+            })?;
+            let (pg, _) = time(&gpu, a.warmup, a.reps, || {
+                r.render_gpu(&g, &cam, &full)?;
+                r.backward_gpu(&g, &out, true)?;
+                Ok(r.last_backward_gpu_ms()?)
+            })?;
+            let base = fg.unwrap_or(fw);
             let mut grid = String::new();
             for &s in &a.strides {
                 let opts = RenderOptions::grid(s, s / 2, s / 3);
-                let (sg, sw, _) = time(&mut r, &g, &opts, a.warmup, a.reps)?;
+                let (sg, sw) = time(&gpu, a.warmup, a.reps, || {
+                    r.render_gpu(&g, &cam, &opts)?;
+                    Ok(r.last_gpu_ms()?)
+                })?;
                 let t = sg.unwrap_or(sw);
                 grid.push_str(&format!(
-                    " s={s}: {:.3} ms ×{:.1} ({:.0}%)",
-                    t,
+                    " s={s}: {t:.3} ×{:.1} ({:.0}%)",
                     base / t,
                     100.0 * base / t / (s * s) as f64
                 ));
             }
             println!(
-                "{:>9} {:>4} {:>10} {:>10.3} {:>8.0} {:>10} {grid}",
+                "{:>9} {:>3} {:>9} {:>9.3} {:>10} {:>10.3} {:>10} {:>9} {grid}",
                 n,
                 ch,
-                gms.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into()),
-                wms,
-                1e3 / base,
-                isects,
+                fmt(fg),
+                fw,
+                fmt(bg),
+                bw,
+                fmt(pg),
+                isects
             );
         }
     }
     Ok(())
+}
+
+fn random_output_grads(px: usize, channels: usize) -> OutputGrads {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let mut v = || rng.random_range(-1e-3f32..1e-3);
+    OutputGrads {
+        rgb: (0..px).map(|_| [v(), v(), v()]).collect(),
+        depth: (0..px).map(|_| v()).collect(),
+        alpha: (0..px).map(|_| v()).collect(),
+        features: (0..px * channels).map(|_| v()).collect(),
+    }
 }

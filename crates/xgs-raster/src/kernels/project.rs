@@ -46,7 +46,7 @@ impl Project {
                 b.rgb_from_gaussian.as_entire_binding(),
                 b.depth_key_from_gaussian.as_entire_binding(),
                 b.gaussian_from_key.as_entire_binding(),
-            b.camera.as_entire_binding(),
+                b.camera.as_entire_binding(),
             ],
         )
     }
