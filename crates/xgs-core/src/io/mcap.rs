@@ -1,0 +1,452 @@
+//! MCAP (ROS 2) sequences: colour frames in stamp order with depth and ground truth
+//! associated by nearest header stamp.
+//!
+//! Opening makes one streaming index pass (topics, stamps, poses, the first CameraInfo; no
+//! pixels kept), chooses topics by schema and image encoding unless options name them, then a
+//! background thread re-reads the file and decodes frames a little ahead of the consumer. An
+//! ambiguous choice is an [`Error::Invalid`] that lists the candidates and names the option
+//! to set. Ground truth from TF takes the transform of one child frame as camera-to-world,
+//! without composing a TF tree.
+
+mod index;
+mod pixels;
+mod stream;
+#[cfg(test)]
+mod tests;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, sync_channel};
+
+use index::{Kind, Source, TopicIndex, Track};
+use pixels::ImageRole;
+use stream::{Planned, Worker};
+
+use crate::camera::Intrinsics;
+use crate::io::frame::{Frame, Layout, Sequence};
+use crate::{Error, Result};
+
+/// Which topics to read; `None` chooses automatically where that is unambiguous.
+#[derive(Clone, Debug, PartialEq)]
+pub struct McapOptions {
+    pub rgb_topic: Option<String>,
+    pub depth_topic: Option<String>,
+    pub camera_info_topic: Option<String>,
+    /// A `PoseStamped` or `TFMessage` topic with ground truth.
+    pub pose_topic: Option<String>,
+    /// For TF ground truth: the child frame whose transform is the camera pose.
+    pub tf_child_frame: Option<String>,
+    /// Largest stamp difference (seconds) for associating depth and ground truth to colour.
+    pub max_dt: f64,
+}
+
+impl Default for McapOptions {
+    fn default() -> Self {
+        McapOptions {
+            rgb_topic: None,
+            depth_topic: None,
+            camera_info_topic: None,
+            pose_topic: None,
+            tf_child_frame: None,
+            max_dt: 0.02,
+        }
+    }
+}
+
+/// The topics a sequence reads, for messages.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct McapSelection {
+    pub rgb: String,
+    pub depth: Option<String>,
+    pub camera_info: String,
+    pub pose: Option<String>,
+    pub tf_child_frame: Option<String>,
+}
+
+/// Frames of an MCAP file, decoded lazily (see the module docs).
+pub struct McapSequence {
+    intrinsics: Intrinsics,
+    selection: McapSelection,
+    len: usize,
+    rx: Receiver<Result<Frame>>,
+    yielded: usize,
+    done: bool,
+    name: PathBuf,
+}
+
+/// Opens an MCAP file as a sequence.
+pub fn open_mcap(path: &Path, opts: &McapOptions) -> Result<McapSequence> {
+    McapSequence::open(Source::File(path.to_path_buf()), path, opts)
+}
+
+/// `(topic, schema name, message count)` of every topic with messages, sorted by topic.
+pub fn list_topics(path: &Path) -> Result<Vec<(String, String, u64)>> {
+    index::counts(&Source::File(path.to_path_buf()), path)
+}
+
+impl McapSequence {
+    /// Reads an MCAP held in memory; `name` only names it in errors and frames.
+    pub fn from_bytes(
+        bytes: impl Into<Arc<[u8]>>,
+        name: &Path,
+        opts: &McapOptions,
+    ) -> Result<McapSequence> {
+        McapSequence::open(Source::Bytes(bytes.into()), name, opts)
+    }
+
+    pub fn selection(&self) -> &McapSelection {
+        &self.selection
+    }
+
+    fn open(src: Source, name: &Path, opts: &McapOptions) -> Result<McapSequence> {
+        if !(opts.max_dt.is_finite() && opts.max_dt >= 0.0) {
+            return Err(Error::Config(format!(
+                "mcap max_dt must be a non-negative number, got {}",
+                opts.max_dt
+            )));
+        }
+        let topics = index::build(&src, name)?;
+        let sel = Selector {
+            name,
+            topics: &topics,
+        };
+        let rgb = sel.rgb(opts)?;
+        let depth = sel.depth(opts)?;
+        let info = sel.camera_info(opts, &rgb.topic)?;
+        let (pose, child, track) = sel.ground_truth(opts)?;
+        for t in [Some(rgb), depth, Some(info), pose].into_iter().flatten() {
+            if let Some(e) = &t.error {
+                return Err(Error::corrupt(name, format!("topic {}: {e}", t.topic)));
+            }
+        }
+        let intrinsics = intrinsics(name, info)?;
+        let plan: Vec<Planned> = rgb
+            .images
+            .iter()
+            .map(|&(stamp, ordinal)| Planned {
+                stamp,
+                rgb: ordinal,
+                depth: depth.and_then(|d| {
+                    let i = stream::nearest(&d.images, stamp, opts.max_dt)?;
+                    d.images.get(i).map(|&(_, o)| o)
+                }),
+                gt: track.and_then(|tr| stream::pose_at(tr, stamp, opts.max_dt)),
+            })
+            .collect();
+        let selection = McapSelection {
+            rgb: rgb.topic.clone(),
+            depth: depth.map(|d| d.topic.clone()),
+            camera_info: info.topic.clone(),
+            pose: pose.map(|p| p.topic.clone()),
+            tf_child_frame: child,
+        };
+        let len = plan.len();
+        let worker = Worker {
+            src,
+            name: name.to_path_buf(),
+            rgb_topic: rgb.topic.clone(),
+            rgb_kind: rgb.kind,
+            depth_topic: selection.depth.clone(),
+            depth_kind: depth.map_or(Kind::Other, |d| d.kind),
+            intrinsics,
+            plan,
+        };
+        // Two frames of prefetch: decoding overlaps the consumer without holding much.
+        let (tx, rx) = sync_channel(2);
+        std::thread::Builder::new()
+            .name("xgs-mcap".into())
+            .spawn(move || worker.run(tx))
+            .map_err(|e| Error::io(name, e))?;
+        Ok(McapSequence {
+            intrinsics,
+            selection,
+            len,
+            rx,
+            yielded: 0,
+            done: false,
+            name: name.to_path_buf(),
+        })
+    }
+}
+
+impl Iterator for McapSequence {
+    type Item = Result<Frame>;
+
+    fn next(&mut self) -> Option<Result<Frame>> {
+        if self.done {
+            return None;
+        }
+        match self.rx.recv() {
+            Ok(item) => {
+                self.yielded += 1;
+                self.done = item.is_err() || self.yielded == self.len;
+                Some(item)
+            }
+            Err(_) => {
+                self.done = true;
+                (self.yielded < self.len).then(|| {
+                    Err(Error::corrupt(
+                        &self.name,
+                        format!(
+                            "decoder stopped after {} of {} frames",
+                            self.yielded, self.len
+                        ),
+                    ))
+                })
+            }
+        }
+    }
+}
+
+impl Sequence for McapSequence {
+    fn intrinsics(&self) -> &Intrinsics {
+        &self.intrinsics
+    }
+    fn layout(&self) -> Layout {
+        Layout::Mcap
+    }
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.len)
+    }
+}
+
+fn intrinsics(name: &Path, info: &TopicIndex) -> Result<Intrinsics> {
+    let ci = info.camera_info.as_ref().ok_or_else(|| {
+        Error::invalid(
+            name,
+            format!("CameraInfo topic {} has no messages", info.topic),
+        )
+    })?;
+    let k = ci.k;
+    let (fx, fy, cx, cy) = (k[0], k[4], k[2], k[5]);
+    if ![fx, fy, cx, cy].iter().all(|v| v.is_finite())
+        || fx <= 0.0
+        || fy <= 0.0
+        || ci.width == 0
+        || ci.height == 0
+    {
+        return Err(Error::invalid(
+            name,
+            format!(
+                "{}: unusable CameraInfo (fx {fx}, fy {fy}, cx {cx}, cy {cy}, {}x{})",
+                info.topic, ci.width, ci.height
+            ),
+        ));
+    }
+    let model = ci.distortion_model.as_str();
+    let distortion = if ci.d.iter().all(|&v| v == 0.0) {
+        None
+    } else if ci.d.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            name,
+            format!("{}: non-finite distortion", info.topic),
+        ));
+    } else if model == "plumb_bob"
+        || (model == "rational_polynomial" && ci.d.iter().skip(5).all(|&v| v == 0.0))
+    {
+        let mut d = [0.0; 5];
+        d.iter_mut().zip(&ci.d).for_each(|(o, &v)| *o = v);
+        Some(d)
+    } else {
+        return Err(Error::invalid(
+            name,
+            format!(
+                "{}: distortion model '{model}' with D = {:?} is not supported (plumb_bob only)",
+                info.topic, ci.d
+            ),
+        ));
+    };
+    Ok(Intrinsics {
+        fx,
+        fy,
+        cx,
+        cy,
+        width: ci.width,
+        height: ci.height,
+        distortion,
+    })
+}
+
+/// Topic choice over the index; every refusal lists what was there.
+struct Selector<'a> {
+    name: &'a Path,
+    topics: &'a BTreeMap<String, TopicIndex>,
+}
+
+fn list(ts: &[&TopicIndex]) -> String {
+    if ts.is_empty() {
+        return "none".into();
+    }
+    ts.iter()
+        .map(|t| format!("{} ({}, {} msgs)", t.topic, t.schema, t.count))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl<'a> Selector<'a> {
+    fn all(&self) -> Vec<&'a TopicIndex> {
+        self.topics.values().collect()
+    }
+    fn filter(&self, f: impl Fn(&TopicIndex) -> bool) -> Vec<&'a TopicIndex> {
+        self.topics.values().filter(|t| f(t)).collect()
+    }
+
+    /// The named topic (checked with `ok`), else the only candidate, else an error.
+    fn pick(
+        &self,
+        what: &str,
+        option: &str,
+        explicit: Option<&str>,
+        ok: impl Fn(&TopicIndex) -> bool,
+        candidates: Vec<&'a TopicIndex>,
+    ) -> Result<Option<&'a TopicIndex>> {
+        if let Some(want) = explicit {
+            return match self.topics.get(want) {
+                Some(t) if ok(t) => Ok(Some(t)),
+                Some(t) => Err(Error::invalid(
+                    self.name,
+                    format!("topic {want} ({}) is not a {what} topic", t.schema),
+                )),
+                None => Err(Error::invalid(
+                    self.name,
+                    format!(
+                        "{what} topic {want} not in the file; {what} topics: {}",
+                        list(&self.filter(ok))
+                    ),
+                )),
+            };
+        }
+        match candidates.as_slice() {
+            [] => Ok(None),
+            [one] => Ok(Some(one)),
+            many => Err(Error::invalid(
+                self.name,
+                format!(
+                    "several {what} topics: {}; choose one with {option}",
+                    list(many)
+                ),
+            )),
+        }
+    }
+
+    fn rgb(&self, o: &McapOptions) -> Result<&'a TopicIndex> {
+        let colour = self.filter(|t| t.kind.is_image() && t.role == Some(ImageRole::Color));
+        self.pick("colour image", "rgb_topic (--rgb-topic)", o.rgb_topic.as_deref(), |t| t.kind.is_image(), colour)?
+            .ok_or_else(|| {
+                Error::invalid(
+                    self.name,
+                    format!(
+                        "no colour image topic (sensor_msgs/msg/Image or CompressedImage, CDR); topics: {}",
+                        list(&self.all())
+                    ),
+                )
+            })
+    }
+
+    fn depth(&self, o: &McapOptions) -> Result<Option<&'a TopicIndex>> {
+        let depth = self.filter(|t| t.kind.is_image() && t.role == Some(ImageRole::Depth));
+        self.pick(
+            "depth image",
+            "depth_topic (--depth-topic)",
+            o.depth_topic.as_deref(),
+            |t| t.kind.is_image(),
+            depth,
+        )
+    }
+
+    fn camera_info(&self, o: &McapOptions, rgb_topic: &str) -> Result<&'a TopicIndex> {
+        let is_info = |t: &TopicIndex| t.kind == Kind::CameraInfo;
+        let mut cands = self.filter(is_info);
+        // ROS convention: `<ns>/camera_info` sits beside `<ns>/image_raw[/compressed]`.
+        let beside: Vec<_> = cands
+            .iter()
+            .copied()
+            .filter(|t| {
+                t.topic
+                    .rsplit_once('/')
+                    .is_some_and(|(ns, _)| rgb_topic.starts_with(&format!("{ns}/")))
+            })
+            .collect();
+        if beside.len() == 1 {
+            cands = beside;
+        }
+        self.pick(
+            "CameraInfo",
+            "camera_info_topic (--camera-info-topic)",
+            o.camera_info_topic.as_deref(),
+            is_info,
+            cands,
+        )?
+        .ok_or_else(|| {
+            Error::invalid(
+                self.name,
+                format!(
+                    "no sensor_msgs/msg/CameraInfo topic, so no intrinsics; topics: {}",
+                    list(&self.all())
+                ),
+            )
+        })
+    }
+
+    /// The ground-truth topic, the TF child frame used, and the pose track.
+    #[allow(clippy::type_complexity)]
+    fn ground_truth(
+        &self,
+        o: &McapOptions,
+    ) -> Result<(Option<&'a TopicIndex>, Option<String>, Option<&'a Track>)> {
+        let is_gt = |t: &TopicIndex| matches!(t.kind, Kind::PoseStamped | Kind::Tf);
+        let cands = match &o.tf_child_frame {
+            Some(c) => self.filter(|t| t.kind == Kind::Tf && t.tf.contains_key(c)),
+            None => self.filter(|t| t.kind == Kind::PoseStamped),
+        };
+        let Some(t) = self.pick(
+            "pose",
+            "pose_topic (--pose-topic)",
+            o.pose_topic.as_deref(),
+            is_gt,
+            cands,
+        )?
+        else {
+            if let Some(c) = &o.tf_child_frame {
+                return Err(Error::invalid(
+                    self.name,
+                    format!(
+                        "no TF topic has child frame '{c}'; TF topics: {}",
+                        list(&self.filter(|t| t.kind == Kind::Tf))
+                    ),
+                ));
+            }
+            return Ok((None, None, None));
+        };
+        if t.kind == Kind::PoseStamped {
+            return Ok((Some(t), None, Some(&t.poses)));
+        }
+        let frames = || t.tf.keys().cloned().collect::<Vec<_>>().join(", ");
+        let child = match (&o.tf_child_frame, t.tf.len()) {
+            (Some(c), _) => c.clone(),
+            (None, 1) => t.tf.keys().next().cloned().unwrap_or_default(),
+            (None, _) => {
+                return Err(Error::invalid(
+                    self.name,
+                    format!(
+                        "TF topic {} has child frames [{}]; choose the camera with tf_child_frame (--tf-child-frame)",
+                        t.topic,
+                        frames()
+                    ),
+                ));
+            }
+        };
+        match t.tf.get(&child) {
+            Some(track) => Ok((Some(t), Some(child), Some(track))),
+            None => Err(Error::invalid(
+                self.name,
+                format!(
+                    "TF topic {} has no child frame '{child}' (it has [{}])",
+                    t.topic,
+                    frames()
+                ),
+            )),
+        }
+    }
+}
