@@ -8,8 +8,9 @@
 //! to set. Ground truth from TF takes the transform of one child frame as camera-to-world,
 //! without composing a TF tree.
 
+mod guard;
 mod index;
-mod pixels;
+pub mod pixels;
 mod stream;
 #[cfg(test)]
 mod tests;

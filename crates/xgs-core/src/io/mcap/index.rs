@@ -7,10 +7,10 @@ use std::io::{BufReader, Cursor, Read};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use ::mcap::io::MessageReader;
 use ::mcap::sans_io::LinearReaderOptions;
 use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 
+use super::guard::GuardedReader;
 use super::pixels::{ImageRole, compressed_role, raw_role};
 use crate::io::cdr::{self, CdrError, Header, RosCameraInfo, RosPose};
 use crate::se3::Pose;
@@ -23,7 +23,7 @@ pub(crate) enum Source {
     Bytes(Arc<[u8]>),
 }
 
-pub(crate) type Messages = MessageReader<Box<dyn Read + Send>>;
+pub(crate) type Messages = GuardedReader;
 
 impl Source {
     pub fn messages(&self) -> Result<Messages> {
@@ -41,11 +41,11 @@ impl Source {
             .unwrap_or(usize::MAX)
             .clamp(1 << 20, 1 << 30);
         let opts = LinearReaderOptions::default().with_record_length_limit(limit);
-        Ok(MessageReader::new_with_options(read, opts))
+        Ok(GuardedReader::new(read, opts))
     }
 }
 
-pub(crate) fn mcap_err(name: &Path, e: ::mcap::McapError) -> Error {
+pub(crate) fn mcap_err(name: &Path, e: String) -> Error {
     Error::corrupt(name, format!("MCAP: {e}"))
 }
 

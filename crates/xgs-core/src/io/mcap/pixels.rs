@@ -99,8 +99,10 @@ pub fn raw_to_rgb(img: &RosImage) -> Result<RgbImage, String> {
             ));
         }
     };
+    // Sized only after `rows` has checked the dimensions against the data actually there.
+    let rows = rows(img, bpp as u32)?;
     let mut out = Vec::with_capacity(img.width as usize * img.height as usize * 3);
-    for row in rows(img, bpp as u32)? {
+    for row in rows {
         for px in row.chunks_exact(bpp) {
             out.extend_from_slice(&[px[r], px[g], px[b]]);
         }
@@ -113,7 +115,7 @@ pub fn raw_to_rgb(img: &RosImage) -> Result<RgbImage, String> {
 pub fn raw_to_depth(img: &RosImage) -> Result<DepthImage, String> {
     let enc = img.encoding.to_ascii_lowercase();
     let be = img.is_bigendian;
-    let mut data = Vec::with_capacity(img.width as usize * img.height as usize);
+    let mut data = Vec::new();
     match enc.as_str() {
         "16uc1" | "mono16" => {
             for row in rows(img, 2)? {
@@ -161,6 +163,8 @@ fn decode_bytes(data: &[u8]) -> Result<DynamicImage, String> {
     let mut limits = Limits::default();
     limits.max_image_width = Some(MAX_SIDE);
     limits.max_image_height = Some(MAX_SIDE);
+    // Room for an 8K RGB frame; a forged header must not make every decode a 512 MiB one.
+    limits.max_alloc = Some(128 << 20);
     reader.limits(limits);
     reader.decode().map_err(|e| format!("image decode: {e}"))
 }

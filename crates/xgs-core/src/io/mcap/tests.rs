@@ -613,3 +613,67 @@ fn write_fuzz_seeds() {
     )
     .unwrap();
 }
+
+#[test]
+fn forged_image_sizes_are_errors_without_allocation() {
+    use crate::io::cdr::{Header, RosCompressedImage, RosImage};
+    let data = [0u8; 64];
+    let raw = |w, h, step, enc: &str| RosImage {
+        header: Header::default(),
+        height: h,
+        width: w,
+        encoding: enc.into(),
+        is_bigendian: false,
+        step,
+        data: &data,
+    };
+    for (w, h, step) in [
+        (u32::MAX, u32::MAX, u32::MAX),
+        (16000, 16000, 48000),
+        (4, 4, 2),
+        (0, 4, 12),
+    ] {
+        assert!(
+            pixels::raw_to_rgb(&raw(w, h, step, "rgb8")).is_err(),
+            "{w}x{h} step {step}"
+        );
+        assert!(
+            pixels::raw_to_depth(&raw(w, h, step, "16UC1")).is_err(),
+            "{w}x{h} step {step}"
+        );
+    }
+    assert!(
+        pixels::raw_to_rgb(&raw(2, 2, 6, "yuv422"))
+            .unwrap_err()
+            .contains("yuv422")
+    );
+    // A forged PNG header claiming 16384x16384 RGB (768 MiB): refused, not decoded.
+    let mut png = encode_with(image::RgbImage::new(1, 1).into(), image::ImageFormat::Png);
+    png[16..20].copy_from_slice(&16384u32.to_be_bytes());
+    png[20..24].copy_from_slice(&16384u32.to_be_bytes());
+    let c = RosCompressedImage {
+        header: Header::default(),
+        format: "png".into(),
+        data: &png,
+    };
+    assert!(pixels::compressed_to_rgb(&c).is_err());
+}
+
+/// Regression (fuzz `mcap_reader`, oom-2f497127): a schema name length of 0x9f9f9f9f in a
+/// small file made the mcap crate reserve 2.6 GiB; the guard now refuses it before parsing.
+#[test]
+fn forged_string_length_in_a_record_is_corrupt() {
+    for chunked in [false, true] {
+        let mut bytes = rgbd_bag(chunked);
+        let name = b"sensor_msgs/msg/CameraInfo";
+        let at = bytes.windows(name.len()).position(|w| w == name).unwrap();
+        bytes[at - 4..at].copy_from_slice(&0x9f9f_9f9fu32.to_le_bytes());
+        let e = McapSequence::from_bytes(bytes, Path::new("forged.mcap"), &opts())
+            .err()
+            .unwrap();
+        assert!(matches!(e, Error::Corrupt { .. }), "{e}");
+        if !chunked {
+            assert!(e.to_string().contains("length field past its end"), "{e}");
+        }
+    }
+}
