@@ -8,6 +8,8 @@
 //! to set. Ground truth from TF takes the transform of one child frame as camera-to-world,
 //! without composing a TF tree.
 
+#[cfg(test)]
+mod bad_input;
 mod guard;
 mod index;
 pub mod pixels;
