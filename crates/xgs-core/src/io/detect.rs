@@ -117,6 +117,25 @@ pub fn detect_layout(path: &Path) -> Result<Layout> {
     ))
 }
 
+/// The .mcap file itself, or the one .mcap file inside a folder.
+fn mcap_file(path: &Path) -> Result<std::path::PathBuf> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let entries = std::fs::read_dir(path).map_err(|e| Error::io(path, e))?;
+    let mut found: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        n => Err(Error::invalid(
+            path,
+            format!("expected one .mcap file, found {n}"),
+        )),
+    }
+}
+
 /// Opens the sequence at `path` with the reader its layout calls for.
 pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence>> {
     opts.validate()?;
@@ -125,9 +144,11 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
         Layout::Replica => Box::new(replica::open(path, opts)?),
         Layout::ScanNet => Box::new(scannet::open(path, opts)?),
         Layout::Generic => Box::new(generic::open(path, opts)?),
-        // MCAP: io/mcap.rs (another engineer) provides the reader; wire `mcap::open(path, opts)`
-        // in here at merge.
-        Layout::Mcap => return Err(Error::invalid(path, "MCAP support is wired in at merge")),
+        // Topics are chosen automatically (the reader says which flag to set when ambiguous).
+        Layout::Mcap => Box::new(super::mcap::open_mcap(
+            &mcap_file(path)?,
+            &super::mcap::McapOptions::default(),
+        )?),
         Layout::Synthetic => {
             return Err(Error::invalid(
                 path,

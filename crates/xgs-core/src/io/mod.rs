@@ -6,12 +6,14 @@
 //! (`prior/`) and semantic inputs (`semantic/`) beside any layout are attached per frame.
 
 pub mod camera_toml;
+pub mod cdr;
 pub mod detect;
 pub mod frame;
 pub mod generic;
 pub mod images;
 pub mod loader;
 pub mod matrix;
+pub mod mcap;
 pub mod prefetch;
 pub mod prior;
 pub mod replica;
