@@ -12,6 +12,7 @@ pub(crate) mod arena;
 pub mod gpu;
 pub mod kernels;
 pub mod layout;
+pub mod optim;
 pub mod random;
 pub mod reference;
 pub mod renderer;

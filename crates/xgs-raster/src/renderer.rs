@@ -144,6 +144,14 @@ impl Grow {
     }
 }
 
+pub(crate) struct PixelBuffers<'a> {
+    pub rgbd: &'a wgpu::Buffer,
+    pub t: &'a wgpu::Buffer,
+    pub v_rgbd: &'a wgpu::Buffer,
+    pub v_alpha: &'a wgpu::Buffer,
+    pub v_features: &'a wgpu::Buffer,
+}
+
 /// Statistics of the last render.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderStats {
@@ -391,6 +399,22 @@ impl Renderer {
         self.gpu_driven = capacity;
     }
 
+    /// The capacity of GPU-driven renders, if they are.
+    pub fn gpu_driven_capacity(&self) -> Option<u32> {
+        self.gpu_driven
+    }
+
+    /// The per-pixel buffers of the last render and its pixel gradients (for loss kernels).
+    pub(crate) fn pixel_buffers(&self) -> PixelBuffers<'_> {
+        PixelBuffers {
+            rgbd: self.rgbd_from_pixel.get(),
+            t: self.t_from_pixel.get(),
+            v_rgbd: self.v_rgbd_from_pixel.get(),
+            v_alpha: self.v_alpha_from_pixel.get(),
+            v_features: self.v_features_from_pixel.get(),
+        }
+    }
+
     /// The intersection count of the last render, read back (blocking). In GPU-driven mode a
     /// value above the capacity means intersections were dropped.
     pub fn read_isect_count(&self) -> Result<u32, GpuError> {
@@ -543,6 +567,10 @@ impl Renderer {
         self.last_isect_from_pixel.ensure(&gpu, pixels);
         self.count_from_pixel.ensure(&gpu, pixels);
         self.features_from_pixel
+            .ensure(&gpu, pixels * fv.max(1) as u64);
+        self.v_rgbd_from_pixel.ensure(&gpu, pixels);
+        self.v_alpha_from_pixel.ensure(&gpu, pixels);
+        self.v_features_from_pixel
             .ensure(&gpu, pixels * fv.max(1) as u64);
         let (_, emit_bg) = self.emit.bind(
             &gpu,

@@ -5,6 +5,7 @@ pub mod adam;
 pub mod emit_isects;
 pub mod loss_features;
 pub mod loss_rgbd;
+pub mod pose_update;
 pub mod prefix_sum;
 pub mod project;
 pub mod project_backward;

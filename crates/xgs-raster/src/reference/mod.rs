@@ -13,6 +13,7 @@ pub mod fragile;
 pub mod loss_features;
 pub mod loss_rgbd;
 pub mod losses;
+pub mod pose_update;
 pub mod prefix_sum;
 pub mod project;
 pub mod project_backward;

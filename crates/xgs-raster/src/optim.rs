@@ -1,0 +1,363 @@
+//! Optimisation on the GPU: iterations of render → loss → backward → Adam with no CPU readback
+//! in between (the loss lands in a history ring the caller reads every few iterations).
+//!
+//! Two kinds of step, the two halves of SLAM:
+//! - [`Optimizer::step_gaussians`]: the Gaussians' parameters, camera fixed (mapping);
+//! - [`Optimizer::step_pose`]: the camera pose in a GPU [`CameraPose`] buffer, Gaussians fixed
+//!   (tracking): pose-only backward, Adam on τ, then `pose_update` composes `exp(τ)` in place.
+//!
+//! Renders run GPU-driven (see [`Renderer::set_gpu_driven`]); the capacity is sized from one
+//! exact render at construction and re-checked by [`Optimizer::sync`].
+
+use crate::arena::UniformArena;
+use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::adam::{Adam, AdamState, ParamGroup};
+use crate::kernels::loss_rgbd::{LossRgbd, LossRgbdBindings, loss_params};
+use crate::kernels::pose_update::PoseUpdate;
+use crate::kernels::prefix_sum::storage;
+use crate::kernels::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
+use crate::layout::CameraPose;
+use crate::reference::adam::AdamConfig;
+use crate::reference::loss_rgbd::LossRgbdConfig;
+use crate::renderer::{GpuGaussians, GpuGradients, Renderer, camera_pose};
+use crate::scene::{Camera, RenderOptions, sh_coeffs};
+
+/// A target image on the GPU: RGB and depth (metres, ≤ 0 = invalid) per output pixel.
+pub struct Target {
+    pub width: u32,
+    pub height: u32,
+    pub rgbd: wgpu::Buffer,
+}
+
+impl Target {
+    pub fn upload(
+        gpu: &GpuContext,
+        width: u32,
+        height: u32,
+        rgb: &[[f32; 3]],
+        depth: &[f32],
+    ) -> Result<Target, GpuError> {
+        let px = (width * height) as usize;
+        if rgb.len() != px || depth.len() != px {
+            return Err(GpuError::Input(format!(
+                "target {width}×{height}: {} colours and {} depths",
+                rgb.len(),
+                depth.len()
+            )));
+        }
+        let data: Vec<[f32; 4]> = rgb
+            .iter()
+            .zip(depth)
+            .map(|(c, d)| [c[0], c[1], c[2], *d])
+            .collect();
+        let rgbd = storage(gpu, "target_rgbd_from_pixel", px as u64 * 16);
+        gpu.queue
+            .write_buffer(&rgbd, 0, bytemuck::cast_slice(&data));
+        Ok(Target {
+            width,
+            height,
+            rgbd,
+        })
+    }
+}
+
+/// Per-group learning rates; `None` freezes the group.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LearningRates {
+    pub means: Option<f32>,
+    pub quats: Option<f32>,
+    pub log_scales: Option<f32>,
+    pub opacity_logits: Option<f32>,
+    pub sh: Option<f32>,
+    pub features: Option<f32>,
+}
+
+impl Default for LearningRates {
+    /// 3DGS's rates (position at MonoGS's SLAM scale), features frozen.
+    fn default() -> Self {
+        LearningRates {
+            means: Some(1.6e-4),
+            quats: Some(1e-3),
+            log_scales: Some(5e-3),
+            opacity_logits: Some(5e-2),
+            sh: Some(2.5e-3),
+            features: None,
+        }
+    }
+}
+
+pub struct Optimizer {
+    pub renderer: Renderer,
+    grads: GpuGradients,
+    /// Adam moments of means, quats, log_scales, opacity_logits, sh, features.
+    states: [AdamState; 6],
+    pose_state: AdamState,
+    tau: wgpu::Buffer,
+    loss: LossRgbd,
+    reduce: ReduceSum,
+    adam: Adam,
+    pose_update: PoseUpdate,
+    history: LossHistory,
+    partials: wgpu::Buffer,
+    arena: UniformArena,
+    adam_cfg: AdamConfig,
+    gaussian_steps: u32,
+    pose_steps: u32,
+    iteration: u64,
+}
+
+impl Optimizer {
+    /// An optimiser for `g` seen by `cam` with `opts` (the render used to size buffers).
+    pub fn new(
+        gpu: &GpuContext,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<Optimizer, GpuError> {
+        let mut renderer = Renderer::new(gpu);
+        let isects = renderer.render_gpu(g, cam, opts)?.intersections;
+        renderer.set_gpu_driven(Some(isects * 2 + 4096));
+        let (w, h) = opts.output_size(cam);
+        let n = g.len;
+        let fv = g.feature_vec4s();
+        Ok(Optimizer {
+            grads: GpuGradients::new(gpu, g),
+            states: [
+                AdamState::new(gpu, n * 4),
+                AdamState::new(gpu, n * 4),
+                AdamState::new(gpu, n * 4),
+                AdamState::new(gpu, n),
+                AdamState::new(gpu, n * sh_coeffs(g.sh_degree) as u32 * 3),
+                AdamState::new(gpu, n * fv * 4),
+            ],
+            pose_state: AdamState::new(gpu, 6),
+            tau: storage(gpu, "tau", 32),
+            loss: LossRgbd::new(gpu),
+            reduce: ReduceSum::new(gpu),
+            adam: Adam::new(gpu),
+            pose_update: PoseUpdate::new(gpu),
+            history: LossHistory::new(gpu),
+            partials: storage(
+                gpu,
+                "loss_partial_from_workgroup",
+                partial_count(w * h) as u64 * 4,
+            ),
+            arena: UniformArena::new(gpu, 16),
+            adam_cfg: AdamConfig::default(),
+            gaussian_steps: 0,
+            pose_steps: 0,
+            iteration: 0,
+            renderer,
+        })
+    }
+
+    /// Loss → loss value into the history → (backward follows).
+    fn encode_loss(&mut self, target: &Target, cfg: &LossRgbdConfig) -> Result<(), GpuError> {
+        let gpu = self.renderer.gpu.clone();
+        let stats = self.renderer.last_stats();
+        if (stats.out_width, stats.out_height) != (target.width, target.height) {
+            return Err(GpuError::Input(format!(
+                "target is {}×{}, render is {}×{}",
+                target.width, target.height, stats.out_width, stats.out_height
+            )));
+        }
+        let px = target.width * target.height;
+        self.arena.reset();
+        let lp = self.arena.push(&loss_params(cfg, px, false));
+        let rp = self
+            .arena
+            .push(&reduce_params(partial_count(px), self.iteration, false));
+        let bufs = self.renderer.pixel_buffers();
+        let loss_bg = self.loss.bind(
+            &gpu,
+            LossRgbdBindings {
+                params: self.arena.binding(lp),
+                rgbd_from_pixel: bufs.rgbd,
+                t_from_pixel: bufs.t,
+                target_rgbd_from_pixel: &target.rgbd,
+                weight_from_pixel: None,
+                v_rgbd_from_pixel: bufs.v_rgbd,
+                v_alpha_from_pixel: bufs.v_alpha,
+                loss_partial_from_workgroup: &self.partials,
+            },
+        );
+        let reduce_bg =
+            self.reduce
+                .bind(&gpu, self.arena.binding(rp), &self.partials, &self.history);
+        self.arena.upload(&gpu);
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        // An RGB-D loss leaves the feature channels untouched: their gradient is zero.
+        enc.clear_buffer(bufs.v_features, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.loss.dispatch(&mut pass, &loss_bg, px);
+            self.reduce.dispatch(&mut pass, &reduce_bg);
+        }
+        gpu.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// One mapping iteration: every unfrozen Gaussian group takes an Adam step.
+    pub fn step_gaussians(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        target: &Target,
+        loss: &LossRgbdConfig,
+        lr: &LearningRates,
+    ) -> Result<(), GpuError> {
+        self.renderer.render_gpu(g, cam, opts)?;
+        self.encode_loss(target, loss)?;
+        self.renderer.backward_gpu(g, &self.grads, false)?;
+        self.gaussian_steps += 1;
+        let gr = &self.grads;
+        let groups = [
+            (&g.means, &gr.means, lr.means),
+            (&g.quats, &gr.quats, lr.quats),
+            (&g.log_scales, &gr.log_scales, lr.log_scales),
+            (&g.opacity_logits, &gr.opacity_logits, lr.opacity_logits),
+            (&g.sh, &gr.sh, lr.sh),
+            (&g.features, &gr.features, lr.features),
+        ];
+        let groups: Vec<ParamGroup> = groups
+            .iter()
+            .zip(&self.states)
+            .filter(|(_, s)| s.len > 0)
+            .map(|(&(values, grads, lr), state)| ParamGroup {
+                values,
+                grads,
+                state,
+                lr: lr.unwrap_or(0.0),
+                frozen: lr.is_none(),
+            })
+            .collect();
+        let gpu = self.renderer.gpu.clone();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.adam.step(
+            &gpu,
+            &mut enc,
+            &groups,
+            self.gaussian_steps,
+            &self.adam_cfg,
+            false,
+        )?;
+        gpu.queue.submit([enc.finish()]);
+        self.iteration += 1;
+        Ok(())
+    }
+
+    /// A pose buffer initialised from `cam`'s pose, for [`Optimizer::step_pose`].
+    pub fn pose_buffer(&self, cam: &Camera) -> wgpu::Buffer {
+        crate::renderer::pose_buffer(&self.renderer.gpu, cam)
+    }
+
+    /// Restarts the pose's Adam moments (a new frame to track).
+    pub fn reset_pose_state(&mut self) {
+        self.pose_state.reset(&self.renderer.gpu);
+        self.pose_steps = 0;
+    }
+
+    /// One tracking iteration: render from `pose`, pose-only backward, Adam on τ, compose.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_pose(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+        target: &Target,
+        loss: &LossRgbdConfig,
+        lr: f32,
+    ) -> Result<(), GpuError> {
+        self.renderer.render_gpu_posed(g, cam, opts, pose)?;
+        self.encode_loss(target, loss)?;
+        self.renderer.backward_gpu(g, &self.grads, true)?;
+        self.pose_steps += 1;
+        let gpu = self.renderer.gpu.clone();
+        let group = ParamGroup {
+            values: &self.tau,
+            grads: &self.grads.pose,
+            state: &self.pose_state,
+            lr,
+            frozen: false,
+        };
+        let update_bg = self.pose_update.bind(&gpu, pose, &self.tau);
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.adam.step(
+            &gpu,
+            &mut enc,
+            &[group],
+            self.pose_steps,
+            &self.adam_cfg,
+            false,
+        )?;
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.pose_update.dispatch(&mut pass, &update_bg);
+        }
+        gpu.queue.submit([enc.finish()]);
+        self.iteration += 1;
+        Ok(())
+    }
+
+    /// Iterations run so far (the loss of iteration `i` is in history slot `i % 64`).
+    pub fn iterations(&self) -> u64 {
+        self.iteration
+    }
+
+    /// Reads the loss history back: the losses of the last `min(iterations, 64)` iterations,
+    /// oldest first. Also grows the intersection capacity if a render overflowed it.
+    pub fn sync(&mut self) -> Result<Vec<f32>, GpuError> {
+        let gpu = self.renderer.gpu.clone();
+        let ring = self.history.read(&gpu)?;
+        let count = self.renderer.read_isect_count()?;
+        let cap = self.renderer.gpu_driven_capacity().unwrap_or(u32::MAX);
+        if count > cap {
+            self.renderer.set_gpu_driven(Some(count * 2));
+        }
+        let n = self.iteration.min(LossHistory::SLOTS as u64);
+        Ok((self.iteration - n..self.iteration)
+            .map(|i| ring[LossHistory::slot(i) as usize])
+            .collect())
+    }
+
+    /// Reads a pose buffer back as (row-major rotation, translation) of world-to-camera.
+    pub fn read_pose(&self, pose: &wgpu::Buffer) -> Result<([[f32; 3]; 3], [f32; 3]), GpuError> {
+        let p = self.renderer.gpu.read::<CameraPose>(pose, 1)?[0];
+        let v = p.view;
+        let r = [
+            [v[0][0], v[1][0], v[2][0]],
+            [v[0][1], v[1][1], v[2][1]],
+            [v[0][2], v[1][2], v[2][2]],
+        ];
+        Ok((r, [v[3][0], v[3][1], v[3][2]]))
+    }
+
+    /// Applies `T ← exp(τ)·T` to a pose buffer with the `pose_update` kernel and reads it back
+    /// (for tests of that kernel; tracking never reads back).
+    pub fn apply_pose_step(
+        &self,
+        pose: &wgpu::Buffer,
+        tau: [f32; 6],
+    ) -> Result<([[f32; 3]; 3], [f32; 3]), GpuError> {
+        let gpu = &self.renderer.gpu;
+        let mut t8 = [0.0f32; 8];
+        t8[..6].copy_from_slice(&tau);
+        gpu.queue
+            .write_buffer(&self.tau, 0, bytemuck::cast_slice(&t8));
+        let bg = self.pose_update.bind(gpu, pose, &self.tau);
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.pose_update.dispatch(&mut pass, &bg);
+        }
+        gpu.queue.submit([enc.finish()]);
+        self.read_pose(pose)
+    }
+
+    /// The camera pose as this module's kernels read it (for callers writing pose buffers).
+    pub fn camera_pose(cam: &Camera) -> CameraPose {
+        camera_pose(cam)
+    }
+}
