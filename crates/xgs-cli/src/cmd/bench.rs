@@ -104,6 +104,7 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         "{:>9} {:>3} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9}  grid fwd (gpu ms, speed-up vs s=1, % of s²)",
         "N", "ch", "fwd gpu", "fwd wall", "fwd+bwd g", "fwd+bwd w", "pose bwd g", "isects"
     );
+    let mut iterations: Vec<(usize, (f64, f64))> = Vec::new();
     for (i, &n) in a.sizes.iter().enumerate() {
         for &ch in &a.channels {
             let host = random_gaussians(n, ch, a.log_scale, &cam, 7 + n as u64);
@@ -168,9 +169,54 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                 fmt(pg),
                 isects
             );
+            if ch == 0 {
+                iterations.push((n, optimiser_iterations(&gpu, &g, &cam, a)?));
+            }
         }
     }
+    println!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):");
+    for (n, (track, map)) in iterations {
+        println!(
+            "{n:>9}  tracking iteration {track:.3} ms   mapping iteration (all groups) {map:.3} ms"
+        );
+    }
     Ok(())
+}
+
+/// Wall ms of one tracking iteration (render + loss + pose-only backward + Adam on τ + pose
+/// update) and one mapping iteration (render + loss + full backward + Adam on every group).
+fn optimiser_iterations(
+    gpu: &GpuContext,
+    g: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    a: &RasterArgs,
+) -> anyhow::Result<(f64, f64)> {
+    use xgs_raster::optim::{LearningRates, Optimizer, Target};
+    use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
+    let opts = RenderOptions::default();
+    let mut opt = Optimizer::new(gpu, g, cam, &opts)?;
+    let px = (cam.width * cam.height) as usize;
+    let target = Target::upload(
+        gpu,
+        cam.width,
+        cam.height,
+        &vec![[0.5; 3]; px],
+        &vec![3.0; px],
+    )?;
+    let loss = LossRgbdConfig::default();
+    let pose = opt.pose_buffer(cam);
+    let (_, track) = time(gpu, a.warmup, a.reps, || {
+        opt.step_pose(g, cam, &opts, &pose, &target, &loss, 1e-4)?;
+        Ok(None)
+    })?;
+    // Mapping steps change the Gaussians: work on a copy.
+    let copy = GpuGaussians::upload(gpu, &g.download(gpu)?)?;
+    let lr = LearningRates::default();
+    let (_, map) = time(gpu, a.warmup, a.reps, || {
+        opt.step_gaussians(&copy, cam, &opts, &target, &loss, &lr)?;
+        Ok(None)
+    })?;
+    Ok((track, map))
 }
 
 fn random_output_grads(px: usize, channels: usize) -> OutputGrads {
