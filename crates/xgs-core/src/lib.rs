@@ -12,6 +12,7 @@ pub mod eval;
 pub mod io;
 pub mod map;
 pub mod se3;
+pub mod slam;
 pub mod synth;
 
 pub use error::{Error, Result};

@@ -1,0 +1,331 @@
+//! `SlamConfig`: every knob of the Perceiver's SLAM loop, with the defaults of the X-GS paper
+//! (§ implementation details) and, where the paper is silent, MonoGS's `base_config.yaml`.
+//!
+//! The TOML form is what `xgs config` prints and what `xgs run --config` reads. Unknown keys are
+//! rejected (a typo must not silently fall back to a default) and every value is range-checked,
+//! the error naming the key, so a bad config fails before any GPU work starts.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// What the sequence supplies for geometry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Sensor depth.
+    Rgbd,
+    /// RGB with a VFM prior (depth and/or poses from files).
+    RgbPrior,
+    /// RGB only, MonoGS-style initialisation.
+    Rgb,
+}
+
+/// How insertion thins out the selected pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sampling {
+    /// Every `downsample`-th pixel in rows and columns.
+    Stride,
+    /// A seeded random subset of `1 / downsample²` of the selected pixels.
+    Random,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingConfig {
+    /// Adam iterations per frame (issue: up to 100).
+    pub iterations: u32,
+    /// Adam learning rate of the rotation part θ of τ (MonoGS `cam_rot_delta`).
+    pub lr_rotation: f64,
+    /// Adam learning rate of the translation part ρ of τ (MonoGS `cam_trans_delta`).
+    pub lr_translation: f64,
+    /// Stop when ‖τ update‖ falls below this.
+    pub convergence: f64,
+    /// Weight of L1(RGB) in the RGB-D loss.
+    pub rgb_weight: f64,
+    /// Weight of L1(depth) in the RGB-D loss.
+    pub depth_weight: f64,
+    /// Only pixels whose rendered alpha exceeds this enter the tracking loss.
+    pub alpha_threshold: f64,
+    /// Weight of L1(prior depth) in RGB + prior mode (paper: 0.05).
+    pub prior_depth_weight: f64,
+    /// Optimise a per-frame affine exposure (a, b).
+    pub exposure: bool,
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        TrackingConfig {
+            iterations: 100,
+            lr_rotation: 0.003,
+            lr_translation: 0.001,
+            convergence: 1e-4,
+            rgb_weight: 0.9,
+            depth_weight: 0.1,
+            alpha_threshold: 0.95,
+            prior_depth_weight: 0.05,
+            exposure: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KeyframeConfig {
+    /// Sliding window size N_win (paper: 8).
+    pub window: usize,
+    /// A new keyframe needs covisibility (IoU) with the last one below this (MonoGS `kf_overlap`).
+    pub overlap: f64,
+    /// A window keyframe whose overlap coefficient with the new one is ≤ this is evicted first
+    /// (MonoGS `kf_cutoff`).
+    pub cutoff: f64,
+    /// Translation, as a fraction of the median depth, that forces a keyframe (MonoGS `kf_translation`).
+    pub translation_factor: f64,
+    /// Translation fraction below which low overlap alone does not make a keyframe
+    /// (MonoGS `kf_min_translation`).
+    pub min_translation_factor: f64,
+    /// Frames since the last keyframe before a new one may be taken (MonoGS `kf_interval`).
+    pub min_interval: usize,
+    /// The newest keyframes never evicted (MonoGS `N_dont_touch`, counting the new one).
+    pub protected: usize,
+}
+
+impl Default for KeyframeConfig {
+    fn default() -> Self {
+        KeyframeConfig {
+            window: 8,
+            overlap: 0.9,
+            cutoff: 0.3,
+            translation_factor: 0.08,
+            min_translation_factor: 0.05,
+            min_interval: 5,
+            protected: 2,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MappingConfig {
+    /// Geometric/photometric iterations per keyframe (paper: 150).
+    pub iterations: u32,
+    /// Semantic-only iterations that follow (paper: 50).
+    pub semantic_iterations: u32,
+    /// Random older keyframes optimised with the window each iteration.
+    pub random_older: usize,
+    /// Learning-rate factor of the Gaussian positions (paper: 0.2).
+    pub position_lr_scale: f64,
+    /// Linear downsample factor of insertion: stride, or keep 1/d² at random.
+    pub insert_downsample: u32,
+    pub insert_sampling: Sampling,
+    /// Pixels whose rendered alpha is below this are "thin" and get new Gaussians.
+    pub thin_alpha: f64,
+    /// Pixels whose |rendered − observed depth| exceeds this fraction of the observed depth too.
+    pub insert_depth_error: f64,
+    /// Occluder pruning: remove Gaussians more than this fraction in front of the observed depth
+    /// (paper: 10%).
+    pub occluder_margin: f64,
+    /// Prune Gaussians whose opacity falls below this.
+    pub prune_opacity: f64,
+    /// Prune Gaussians whose largest scale exceeds this fraction of the scene extent.
+    pub prune_max_scale: f64,
+    /// Weight of the isotropic regulariser.
+    pub isotropic_weight: f64,
+    /// Refine the poses of window keyframes jointly with the map.
+    pub refine_poses: bool,
+}
+
+impl Default for MappingConfig {
+    fn default() -> Self {
+        MappingConfig {
+            iterations: 150,
+            semantic_iterations: 50,
+            random_older: 2,
+            position_lr_scale: 0.2,
+            insert_downsample: 4,
+            insert_sampling: Sampling::Stride,
+            thin_alpha: 0.5,
+            insert_depth_error: 0.1,
+            occluder_margin: 0.10,
+            prune_opacity: 0.005,
+            prune_max_scale: 0.1,
+            isotropic_weight: 10.0,
+            refine_poses: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Keyframes rendered into `renders/` (GT | render | depth).
+    pub renders: usize,
+    /// Write a checkpoint every K keyframes (0 = never).
+    pub checkpoint_every: usize,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig {
+            renders: 4,
+            checkpoint_every: 10,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlamConfig {
+    pub mode: Mode,
+    pub tracking: TrackingConfig,
+    pub keyframes: KeyframeConfig,
+    pub mapping: MappingConfig,
+    pub output: OutputConfig,
+    /// End-of-run colour refinement iterations (MonoGS: 26000; 0 = off).
+    pub color_refinement_iterations: u32,
+    /// Seed of every random choice (insertion subsets, older keyframes).
+    pub seed: u64,
+}
+
+impl Default for SlamConfig {
+    fn default() -> Self {
+        SlamConfig {
+            mode: Mode::Rgbd,
+            tracking: TrackingConfig::default(),
+            keyframes: KeyframeConfig::default(),
+            mapping: MappingConfig::default(),
+            output: OutputConfig::default(),
+            color_refinement_iterations: 26_000,
+            seed: 0,
+        }
+    }
+}
+
+impl SlamConfig {
+    /// Parses and validates TOML; `path` names the source in errors.
+    pub fn from_toml_str_at(text: &str, path: &Path) -> Result<Self> {
+        let cfg: SlamConfig =
+            toml::from_str(text).map_err(|e| Error::corrupt(path, e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Parses and validates TOML from a string (errors name `<string>`).
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        Self::from_toml_str_at(text, Path::new("<string>"))
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str_at(&text, path).map_err(|e| match e {
+            // Range errors carry the key; say which file it came from too.
+            Error::Config(m) => Error::Config(format!("{}: {m}", path.display())),
+            other => other,
+        })
+    }
+
+    /// The TOML `xgs config` prints; parses back to the same config.
+    pub fn to_toml_string(&self) -> String {
+        // Every field is a plain number, bool or unit enum: serialisation cannot fail.
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// A stable 64-bit FNV-1a hash of the canonical TOML, as 16 hex digits: a checkpoint
+    /// records it so a resumed run can tell it is running under a different config.
+    pub fn hash_hex(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in self.to_toml_string().bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
+    /// Range checks; the error names the offending key.
+    pub fn validate(&self) -> Result<()> {
+        let t = &self.tracking;
+        let k = &self.keyframes;
+        let m = &self.mapping;
+        positive("tracking.lr_rotation", t.lr_rotation)?;
+        positive("tracking.lr_translation", t.lr_translation)?;
+        positive("tracking.convergence", t.convergence)?;
+        non_negative("tracking.rgb_weight", t.rgb_weight)?;
+        non_negative("tracking.depth_weight", t.depth_weight)?;
+        if t.rgb_weight + t.depth_weight <= 0.0 {
+            return Err(Error::Config(
+                "tracking.rgb_weight + tracking.depth_weight must be > 0".into(),
+            ));
+        }
+        unit("tracking.alpha_threshold", t.alpha_threshold)?;
+        non_negative("tracking.prior_depth_weight", t.prior_depth_weight)?;
+        at_least("tracking.iterations", t.iterations as usize, 1)?;
+        at_least("keyframes.window", k.window, 1)?;
+        unit("keyframes.overlap", k.overlap)?;
+        unit("keyframes.cutoff", k.cutoff)?;
+        positive("keyframes.translation_factor", k.translation_factor)?;
+        non_negative("keyframes.min_translation_factor", k.min_translation_factor)?;
+        if k.protected == 0 || k.protected > k.window {
+            return Err(Error::Config(format!(
+                "keyframes.protected = {} must be in 1..=keyframes.window = {}",
+                k.protected, k.window
+            )));
+        }
+        positive("mapping.position_lr_scale", m.position_lr_scale)?;
+        at_least("mapping.insert_downsample", m.insert_downsample as usize, 1)?;
+        unit("mapping.thin_alpha", m.thin_alpha)?;
+        positive("mapping.insert_depth_error", m.insert_depth_error)?;
+        if !(m.occluder_margin.is_finite() && (0.0..1.0).contains(&m.occluder_margin)) {
+            return Err(Error::Config(format!(
+                "mapping.occluder_margin = {} must be in [0, 1)",
+                m.occluder_margin
+            )));
+        }
+        if !(m.prune_opacity.is_finite() && (0.0..1.0).contains(&m.prune_opacity)) {
+            return Err(Error::Config(format!(
+                "mapping.prune_opacity = {} must be in [0, 1)",
+                m.prune_opacity
+            )));
+        }
+        positive("mapping.prune_max_scale", m.prune_max_scale)?;
+        non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
+        Ok(())
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Config(format!(
+            "{key} = {v} must be positive and finite"
+        )))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Config(format!("{key} = {v} must be finite and ≥ 0")))
+    }
+}
+
+fn unit(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::Config(format!("{key} = {v} must be in [0, 1]")))
+    }
+}
+
+fn at_least(key: &str, v: usize, min: usize) -> Result<()> {
+    if v >= min {
+        Ok(())
+    } else {
+        Err(Error::Config(format!("{key} = {v} must be ≥ {min}")))
+    }
+}

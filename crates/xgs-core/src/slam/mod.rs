@@ -1,0 +1,13 @@
+//! The CPU side of the Perceiver's SLAM loop: its configuration, the keyframe policy, Gaussian
+//! insertion and pruning rules, the run outputs and checkpoints.
+//!
+//! Nothing here touches the GPU: the tracking/mapping loop on xgs-raster calls these with the
+//! data the rasterizer hands back (touched counts, rendered alpha and depth) and gets back
+//! decisions, new Gaussians and files.
+
+pub mod config;
+
+pub use config::{Mode, Sampling, SlamConfig};
+
+#[cfg(test)]
+mod config_tests;
