@@ -27,8 +27,10 @@ fn defaults_are_the_papers() {
 
 #[test]
 fn toml_round_trip() {
-    let mut c = SlamConfig::default();
-    c.mode = Mode::RgbPrior;
+    let mut c = SlamConfig {
+        mode: Mode::RgbPrior,
+        ..Default::default()
+    };
     c.keyframes.window = 5;
     c.mapping.insert_sampling = Sampling::Random;
     c.tracking.exposure = false;
