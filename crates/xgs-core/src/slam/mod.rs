@@ -6,8 +6,11 @@
 //! decisions, new Gaussians and files.
 
 pub mod config;
+pub mod keyframes;
 
 pub use config::{Mode, Sampling, SlamConfig};
 
 #[cfg(test)]
 mod config_tests;
+#[cfg(test)]
+mod keyframes_tests;
