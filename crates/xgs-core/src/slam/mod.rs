@@ -6,11 +6,14 @@
 //! decisions, new Gaussians and files.
 
 pub mod config;
+pub mod insert;
 pub mod keyframes;
 
 pub use config::{Mode, Sampling, SlamConfig};
 
 #[cfg(test)]
 mod config_tests;
+#[cfg(test)]
+mod insert_tests;
 #[cfg(test)]
 mod keyframes_tests;
