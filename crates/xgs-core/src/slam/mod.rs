@@ -8,6 +8,8 @@
 pub mod config;
 pub mod insert;
 pub mod keyframes;
+pub mod outputs;
+pub mod report;
 
 pub use config::{Mode, Sampling, SlamConfig};
 
@@ -17,3 +19,5 @@ mod config_tests;
 mod insert_tests;
 #[cfg(test)]
 mod keyframes_tests;
+#[cfg(test)]
+mod outputs_tests;
