@@ -5,6 +5,7 @@
 //! data the rasterizer hands back (touched counts, rendered alpha and depth) and gets back
 //! decisions, new Gaussians and files.
 
+pub mod checkpoint;
 pub mod config;
 pub mod insert;
 pub mod keyframes;
@@ -13,6 +14,8 @@ pub mod report;
 
 pub use config::{Mode, Sampling, SlamConfig};
 
+#[cfg(test)]
+mod checkpoint_tests;
 #[cfg(test)]
 mod config_tests;
 #[cfg(test)]

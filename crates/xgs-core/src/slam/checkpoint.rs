@@ -1,0 +1,280 @@
+//! Checkpoints for `xgs run --resume DIR`: everything a killed run needs to continue, in
+//! `DIR/checkpoint/`.
+//!
+//! The folder holds the map (`map/`, the standard map format), `trajectory.txt` (TUM, frames
+//! tracked so far), `keyframes.txt` (every keyframe so far), `touched.bin` (the window's
+//! per-Gaussian touched counts, so covisibility works right after resuming) and `state.json`
+//! (format version, frame to resume from, config hash, the window, the metrics so far).
+//! It is written into `checkpoint.tmp/` and swapped in by renames, so `checkpoint/` is always
+//! a complete checkpoint; a crash between the two renames leaves `checkpoint.old/`, which
+//! [`read_checkpoint`] falls back to.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::config::{KeyframeConfig, SlamConfig};
+use super::keyframes::{Keyframe, KeyframeWindow};
+use super::outputs::{KeyframeRecord, Metrics, keyframes_to_string, read_keyframes};
+use crate::error::write_atomic;
+use crate::io::trajectory::Trajectory;
+use crate::map::{MapData, read_map, write_map};
+use crate::se3::Pose;
+use crate::{Error, Result};
+
+/// The `state.json` version this build writes and reads.
+pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+const TMP_DIR: &str = "checkpoint.tmp";
+const OLD_DIR: &str = "checkpoint.old";
+const STATE: &str = "state.json";
+const MAP: &str = "map";
+const TRAJ: &str = "trajectory.txt";
+const KFS: &str = "keyframes.txt";
+const TOUCHED: &str = "touched.bin";
+
+/// A resumable run state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    pub map: MapData,
+    /// Poses of frames `0..next_frame` that were tracked.
+    pub trajectory: Trajectory,
+    /// Window keyframes, newest first, with their touched counts.
+    pub window: Vec<Keyframe>,
+    /// Every keyframe so far, in insertion order.
+    pub keyframes: Vec<KeyframeRecord>,
+    /// The first frame the resumed run processes.
+    pub next_frame: usize,
+    /// [`SlamConfig::hash_hex`] of the config the run used.
+    pub config_hash: String,
+    pub metrics: Metrics,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WindowEntry {
+    frame: usize,
+    stamp: f64,
+    /// `tx ty tz qx qy qz qw`, camera-to-world (TUM order).
+    pose: [f64; 7],
+    touched: usize,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct State {
+    format_version: u32,
+    next_frame: usize,
+    config_hash: String,
+    trajectory_len: usize,
+    window: Vec<WindowEntry>,
+    metrics: Metrics,
+    created_by: String,
+}
+
+fn pose_to_array(p: &Pose) -> [f64; 7] {
+    let t = p.translation.vector;
+    let q = p.rotation.quaternion();
+    [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
+}
+
+fn pose_from_array(a: &[f64; 7], path: &Path) -> Result<Pose> {
+    let q = nalgebra::Quaternion::new(a[6], a[3], a[4], a[5]);
+    if a.iter().any(|x| !x.is_finite()) || q.norm() <= 1e-6 {
+        return Err(Error::invalid(path, format!("bad window pose {a:?}")));
+    }
+    Ok(Pose::from_parts(
+        nalgebra::Translation3::new(a[0], a[1], a[2]),
+        nalgebra::UnitQuaternion::from_quaternion(q),
+    ))
+}
+
+impl Checkpoint {
+    /// Rebuilds the keyframe window under `cfg`.
+    pub fn keyframe_window(&self, cfg: &KeyframeConfig) -> KeyframeWindow {
+        let history = self.keyframes.iter().map(|k| k.frame).collect();
+        KeyframeWindow::restore(cfg, self.window.clone(), history)
+    }
+
+    /// Errors ([`Error::Mismatch`] naming `state.json`) when `cfg` is not the config the
+    /// checkpoint was written under.
+    pub fn check_config(&self, dir: &Path, cfg: &SlamConfig) -> Result<()> {
+        let h = cfg.hash_hex();
+        if h == self.config_hash {
+            Ok(())
+        } else {
+            Err(Error::mismatch(
+                dir.join(CHECKPOINT_DIR).join(STATE),
+                format!(
+                    "written under config {}, resuming with {h}",
+                    self.config_hash
+                ),
+            ))
+        }
+    }
+}
+
+fn write_touched(path: &Path, window: &[Keyframe]) -> Result<()> {
+    let mut b = Vec::new();
+    for k in window {
+        b.extend_from_slice(&(k.touched.len() as u64).to_le_bytes());
+        for c in &k.touched {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    write_atomic(path, &b)
+}
+
+fn read_touched(path: &Path, lens: &[usize]) -> Result<Vec<Vec<u32>>> {
+    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let mut rest = b.as_slice();
+    let mut out = Vec::with_capacity(lens.len());
+    for (i, &want) in lens.iter().enumerate() {
+        let bad = |d: String| Error::corrupt(path, format!("keyframe {i}: {d}"));
+        let (head, tail) = rest
+            .split_first_chunk::<8>()
+            .ok_or_else(|| bad("truncated length".into()))?;
+        let n = u64::from_le_bytes(*head) as usize;
+        if n != want {
+            return Err(bad(format!("{n} counts, state.json says {want}")));
+        }
+        let bytes = n
+            .checked_mul(4)
+            .filter(|&m| m <= tail.len())
+            .ok_or_else(|| bad("truncated counts".into()))?;
+        let (data, tail) = tail.split_at(bytes);
+        out.push(
+            data.chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+        );
+        rest = tail;
+    }
+    if !rest.is_empty() {
+        return Err(Error::corrupt(
+            path,
+            format!("{} trailing bytes", rest.len()),
+        ));
+    }
+    Ok(out)
+}
+
+/// Writes `ck` to `dir/checkpoint/` (through `checkpoint.tmp/` and renames).
+pub fn write_checkpoint(dir: &Path, ck: &Checkpoint) -> Result<()> {
+    let tmp = dir.join(TMP_DIR);
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    write_map(&tmp.join(MAP), &ck.map)?;
+    let traj_path = tmp.join(TRAJ);
+    write_atomic(&traj_path, ck.trajectory.to_tum_string().as_bytes())?;
+    write_atomic(
+        &tmp.join(KFS),
+        keyframes_to_string(&ck.keyframes).as_bytes(),
+    )?;
+    write_touched(&tmp.join(TOUCHED), &ck.window)?;
+    let state = State {
+        format_version: CHECKPOINT_VERSION,
+        next_frame: ck.next_frame,
+        config_hash: ck.config_hash.clone(),
+        trajectory_len: ck.trajectory.len(),
+        window: ck
+            .window
+            .iter()
+            .map(|k| WindowEntry {
+                frame: k.frame,
+                stamp: k.stamp,
+                pose: pose_to_array(&k.pose),
+                touched: k.touched.len(),
+            })
+            .collect(),
+        metrics: ck.metrics.clone(),
+        created_by: format!("xgs {}", env!("CARGO_PKG_VERSION")),
+    };
+    let json = serde_json::to_string_pretty(&state).map_err(|e| Error::Config(e.to_string()))?;
+    // state.json last: a folder with it is complete.
+    write_atomic(&tmp.join(STATE), json.as_bytes())?;
+
+    let (cur, old) = (dir.join(CHECKPOINT_DIR), dir.join(OLD_DIR));
+    if old.exists() {
+        std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+    }
+    if cur.exists() {
+        std::fs::rename(&cur, &old).map_err(|e| Error::io(&cur, e))?;
+    }
+    std::fs::rename(&tmp, &cur).map_err(|e| Error::io(&cur, e))?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+    }
+    Ok(())
+}
+
+/// The checkpoint folder `read_checkpoint` would read, if any.
+pub fn checkpoint_path(dir: &Path) -> Option<PathBuf> {
+    [CHECKPOINT_DIR, OLD_DIR]
+        .iter()
+        .map(|n| dir.join(n))
+        .find(|p| p.join(STATE).is_file())
+}
+
+/// Reads and validates the checkpoint in `dir` (the run's output folder).
+pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
+    let ck = checkpoint_path(dir).unwrap_or_else(|| dir.join(CHECKPOINT_DIR));
+    let state_path = ck.join(STATE);
+    let text = std::fs::read_to_string(&state_path).map_err(|e| Error::io(&state_path, e))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| Error::corrupt(&state_path, e.to_string()))?;
+    match value.get("format_version").and_then(|v| v.as_u64()) {
+        Some(v) if v == CHECKPOINT_VERSION as u64 => {}
+        Some(v) => {
+            return Err(Error::invalid(
+                &state_path,
+                format!("checkpoint format version {v}; this build reads {CHECKPOINT_VERSION}"),
+            ));
+        }
+        None => return Err(Error::corrupt(&state_path, "no format_version")),
+    }
+    let state: State =
+        serde_json::from_value(value).map_err(|e| Error::corrupt(&state_path, e.to_string()))?;
+
+    let map = read_map(&ck.join(MAP))?;
+    let traj_path = ck.join(TRAJ);
+    let traj_text = std::fs::read_to_string(&traj_path).map_err(|e| Error::io(&traj_path, e))?;
+    let trajectory = if state.trajectory_len == 0 {
+        Trajectory::default()
+    } else {
+        Trajectory::parse_tum(&traj_text, &traj_path)?
+    };
+    if trajectory.len() != state.trajectory_len {
+        return Err(Error::mismatch(
+            &traj_path,
+            format!(
+                "{} poses, state.json says {}",
+                trajectory.len(),
+                state.trajectory_len
+            ),
+        ));
+    }
+    let keyframes = read_keyframes(&ck.join(KFS))?;
+    let lens: Vec<usize> = state.window.iter().map(|w| w.touched).collect();
+    let touched = read_touched(&ck.join(TOUCHED), &lens)?;
+    let mut window = Vec::with_capacity(state.window.len());
+    for (w, t) in state.window.iter().zip(touched) {
+        window.push(Keyframe {
+            frame: w.frame,
+            stamp: w.stamp,
+            pose: pose_from_array(&w.pose, &state_path)?,
+            touched: t,
+        });
+    }
+    Ok(Checkpoint {
+        map,
+        trajectory,
+        window,
+        keyframes,
+        next_frame: state.next_frame,
+        config_hash: state.config_hash,
+        metrics: state.metrics,
+    })
+}
