@@ -42,6 +42,25 @@ pub fn overlap_min(a: &[u32], b: &[u32]) -> f64 {
     if d == 0 { 0.0 } else { i as f64 / d as f64 }
 }
 
+/// MonoGS `get_median_depth`: the median of the rendered depth over pixels with depth > 0
+/// and rendered alpha > `min_alpha` (MonoGS: 0.95), `None` when no pixel qualifies. `depth` and
+/// `alpha` are `RenderOutput::depth` / `::alpha` of the same render.
+pub fn median_depth(depth: &[f32], alpha: &[f32], min_alpha: f32) -> Option<f64> {
+    let mut v: Vec<f32> = depth
+        .iter()
+        .zip(alpha)
+        .filter(|&(&d, &a)| d.is_finite() && d > 0.0 && a > min_alpha)
+        .map(|(&d, _)| d)
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    let mid = (v.len() - 1) / 2;
+    // The lower median, as torch.median returns.
+    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(*m as f64)
+}
+
 /// MonoGS `is_keyframe`: a keyframe when the camera moved more than `translation_factor` ×
 /// median depth from the last keyframe, or when covisibility (IoU) dropped below `overlap`
 /// and it moved at least `min_translation_factor` × median depth.

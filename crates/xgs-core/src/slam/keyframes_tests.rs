@@ -214,3 +214,14 @@ fn random_older_are_distinct_and_outside_the_window() {
     );
     assert_eq!(w.pick_random_older(100, &mut rng).len(), 7);
 }
+
+#[test]
+fn median_depth_over_opaque_valid_pixels() {
+    let depth = [5.0, 1.0, 3.0, 0.0, 2.0, f32::NAN, 100.0];
+    let alpha = [1.0, 1.0, 1.0, 1.0, 0.99, 1.0, 0.5];
+    // Qualifying: 5, 1, 3, 2 -> lower median 2.
+    assert_eq!(median_depth(&depth, &alpha, 0.95), Some(2.0));
+    assert_eq!(median_depth(&depth[..3], &alpha[..3], 0.95), Some(3.0));
+    assert_eq!(median_depth(&depth, &[0.0; 7], 0.95), None);
+    assert_eq!(median_depth(&[], &[], 0.95), None);
+}
