@@ -189,7 +189,7 @@ pub fn write_checkpoint(dir: &Path, ck: &Checkpoint) -> Result<()> {
                 touched: k.touched.len(),
             })
             .collect(),
-        metrics: ck.metrics.clone(),
+        metrics: ck.metrics.sanitized(),
         created_by: format!("xgs {}", env!("CARGO_PKG_VERSION")),
     };
     let json = serde_json::to_string_pretty(&state).map_err(|e| Error::Config(e.to_string()))?;

@@ -120,6 +120,14 @@ fn round_trip_and_overwrite() {
     let e = back.check_config(tmp.path(), &other).unwrap_err();
     assert!(matches!(e, Error::Mismatch { .. }) && e.to_string().contains("state.json"));
 
+    // Non-finite metrics are stored as absent rather than making state.json unreadable.
+    let mut nan = sample();
+    nan.metrics.fps = f64::NAN;
+    nan.metrics.psnr = Some(f64::INFINITY);
+    write_checkpoint(tmp.path(), &nan).unwrap();
+    let m = read_checkpoint(tmp.path()).unwrap().metrics;
+    assert_eq!((m.fps, m.psnr), (0.0, None));
+
     // A second checkpoint replaces the first and leaves no temporary folders behind.
     let mut ck2 = sample();
     ck2.next_frame = 20;

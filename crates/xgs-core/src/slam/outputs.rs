@@ -70,7 +70,7 @@ impl Metrics {
     }
 
     /// Non-finite numbers do not survive JSON (they become `null`); store them as absent/0.
-    fn sanitized(&self) -> Metrics {
+    pub fn sanitized(&self) -> Metrics {
         let opt = |v: Option<f64>| v.filter(|x| x.is_finite());
         let mut m = self.clone();
         m.ate_rmse_m = opt(m.ate_rmse_m);
