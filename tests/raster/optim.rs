@@ -186,7 +186,7 @@ fn pose_update_matches_reference() {
     let opt_scene = wall(10, 5);
     let cam = camera();
     let g = GpuGaussians::upload(&gpu, &opt_scene).unwrap();
-    let mut opt = Optimizer::new(&gpu, &g, &cam, &RenderOptions::default()).unwrap();
+    let opt = Optimizer::new(&gpu, &g, &cam, &RenderOptions::default()).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(9);
     let mut start = cam;
     let (r0, t0) = reference::pose_update::pose_update(

@@ -377,8 +377,9 @@ fn detection_and_options() {
     std::fs::write(bag.join("run.mcap"), b"").unwrap();
     assert_eq!(detect_layout(&bag).unwrap(), Layout::Mcap);
     assert_eq!(detect_layout(&bag.join("run.mcap")).unwrap(), Layout::Mcap);
+    // The folder opens its one file with the MCAP reader: an empty file is corrupt, named.
     let e = open_sequence(&bag, &OpenOptions::default()).err().unwrap();
-    assert!(matches!(e, Error::Invalid { .. }) && e.to_string().contains("MCAP"));
+    assert!(e.to_string().contains("run.mcap"), "{e}");
     std::fs::write(bag.join("other.mcap"), b"").unwrap();
     assert!(detect_layout(&bag).is_err());
     // Bad options are config errors.
