@@ -159,8 +159,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         cull(i);
         return;
     }
-    let tile_lo = vec2<u32>(lo) / TILE_SIZE;
-    let tile_hi = vec2<u32>(hi) / TILE_SIZE;
+    let tile_lo = vec2<u32>(lo) / params.tile_size;
+    let tile_hi = vec2<u32>(hi) / params.tile_size;
 
     let cam = camera.center.xyz;
     let dir = normalize(p - cam);

@@ -6,6 +6,9 @@
 
 const FEATURE_VEC4S: u32 = {{FEATURE_VEC4S}}u;
 const FEATURE_SLOTS: u32 = {{FEATURE_SLOTS}}u;
+// Tile side and batch size (= threads per workgroup), substituted by the host.
+const TILE: u32 = {{TILE}}u;
+const BATCH: u32 = {{BATCH}}u;
 
 @group(0) @binding(0) var<uniform> params: RenderParams;
 @group(0) @binding(1) var<storage, read> isect_range_from_tile: array<vec2<u32>>;
@@ -20,19 +23,19 @@ const FEATURE_SLOTS: u32 = {{FEATURE_SLOTS}}u;
 @group(0) @binding(10) var<storage, read_write> features_from_pixel: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> touched_from_gaussian: array<atomic<u32>>;
 
-var<workgroup> batch_xy_opacity_depth: array<vec4<f32>, 256>;
-var<workgroup> batch_conic_gaussian: array<vec4<f32>, 256>;
-var<workgroup> batch_touched: array<atomic<u32>, 256>;
+var<workgroup> batch_xy_opacity_depth: array<vec4<f32>, BATCH>;
+var<workgroup> batch_conic_gaussian: array<vec4<f32>, BATCH>;
+var<workgroup> batch_touched: array<atomic<u32>, BATCH>;
 var<workgroup> tile_range: vec2<u32>;
 var<workgroup> done_count: atomic<u32>;
 var<workgroup> all_done: u32;
 
-@compute @workgroup_size(16, 16)
-fn main(@builtin(local_invocation_id) lid3: vec3<u32>, @builtin(local_invocation_index) lid: u32,
-        @builtin(workgroup_id) wid: vec3<u32>) {
+@compute @workgroup_size(BATCH)
+fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let lid3 = vec2<u32>(lid % TILE, lid / TILE);
     let tile = wid.x + wid.y * params.tiles_x;
-    let n = wid.x * TILE_SIZE + lid3.x;
-    let m = wid.y * TILE_SIZE + lid3.y;
+    let n = wid.x * TILE + lid3.x;
+    let m = wid.y * TILE + lid3.y;
     let inside = n < params.out_width && m < params.out_height;
     let px = vec2<f32>(f32(params.offset_x + n * params.stride) + 0.5,
                        f32(params.offset_y + m * params.stride) + 0.5);
@@ -53,17 +56,17 @@ fn main(@builtin(local_invocation_id) lid3: vec3<u32>, @builtin(local_invocation
     var count = 0u;
     var last = 0u;
     let total = range.y - range.x;
-    let batches = (total + 255u) / 256u;
+    let batches = (total + BATCH - 1u) / BATCH;
     for (var b = 0u; b < batches; b++) {
         workgroupBarrier();
         if (lid == 0u) {
             all_done = atomicLoad(&done_count);
         }
-        if (workgroupUniformLoad(&all_done) == 256u) {
+        if (workgroupUniformLoad(&all_done) == BATCH) {
             break;
         }
-        let start = range.x + b * 256u;
-        let n_batch = min(256u, range.y - start);
+        let start = range.x + b * BATCH;
+        let n_batch = min(BATCH, range.y - start);
         if (lid < n_batch) {
             let g = gaussian_from_isect[start + lid];
             let s = splats[g];

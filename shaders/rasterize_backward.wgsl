@@ -10,6 +10,8 @@
 
 const FEATURE_VEC4S: u32 = {{FEATURE_VEC4S}}u;
 const FEATURE_SLOTS: u32 = {{FEATURE_SLOTS}}u;
+const TILE: u32 = {{TILE}}u;
+const BATCH: u32 = {{BATCH}}u;
 
 @group(0) @binding(0) var<uniform> params: RenderParams;
 @group(0) @binding(1) var<storage, read> isect_range_from_tile: array<vec2<u32>>;
@@ -29,8 +31,8 @@ const FEATURE_SLOTS: u32 = {{FEATURE_SLOTS}}u;
 // Per Gaussian: d features, FEATURE_VEC4S·4 floats.
 @group(0) @binding(13) var<storage, read_write> v_features_from_gaussian: array<{{ATOMIC_F32}}>;
 
-var<workgroup> batch_xy_opacity_depth: array<vec4<f32>, 256>;
-var<workgroup> batch_conic_gaussian: array<vec4<f32>, 256>;
+var<workgroup> batch_xy_opacity_depth: array<vec4<f32>, BATCH>;
+var<workgroup> batch_conic_gaussian: array<vec4<f32>, BATCH>;
 var<workgroup> tile_range: vec2<u32>;
 var<workgroup> tile_last: atomic<u32>;
 var<workgroup> tile_end: u32;
@@ -38,12 +40,12 @@ var<workgroup> tile_end: u32;
 {{ADD_FUNCTIONS}}
 
 // One-dimensional workgroup: subgroup builtins need it.
-@compute @workgroup_size(256)
+@compute @workgroup_size(BATCH)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>{{SUBGROUP_ARG}}) {
-    let lid3 = vec2<u32>(lid % TILE_SIZE, lid / TILE_SIZE);
+    let lid3 = vec2<u32>(lid % TILE, lid / TILE);
     let tile = wid.x + wid.y * params.tiles_x;
-    let n = wid.x * TILE_SIZE + lid3.x;
-    let m = wid.y * TILE_SIZE + lid3.y;
+    let n = wid.x * TILE + lid3.x;
+    let m = wid.y * TILE + lid3.y;
     let inside = n < params.out_width && m < params.out_height;
     let pix = m * params.out_width + n;
     let px = vec2<f32>(f32(params.offset_x + n * params.stride) + 0.5,
@@ -84,11 +86,11 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     var acc_rgb = vec3<f32>(0.0);
     var acc_depth = 0.0;
     var acc_feat: array<vec4<f32>, FEATURE_SLOTS>;
-    let batches = (end - range.x + 255u) / 256u;
+    let batches = (end - range.x + BATCH - 1u) / BATCH;
     for (var b = 0u; b < batches; b++) {
         workgroupBarrier();
-        let batch_end = end - b * 256u;
-        let batch_start = max(range.x, batch_end - min(batch_end, 256u));
+        let batch_end = end - b * BATCH;
+        let batch_start = max(range.x, batch_end - min(batch_end, BATCH));
         let n_batch = batch_end - batch_start;
         if (lid < n_batch) {
             let g = gaussian_from_isect[batch_start + lid];

@@ -25,7 +25,9 @@ fn all_shaders_validate() {
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         if name == "rasterize" {
             for fv in [0, 1, 16] {
-                validate(&name, &xgs_raster::kernels::rasterize::source(fv));
+                for tile in [4, 8, 16] {
+                    validate(&name, &xgs_raster::kernels::rasterize::source(fv, tile));
+                }
             }
         } else if name == "rasterize_backward" {
             use xgs_raster::kernels::rasterize_backward::{Accumulation, source};
@@ -37,6 +39,7 @@ fn all_shaders_validate() {
                         &name,
                         &source(
                             fv,
+                            16,
                             Accumulation {
                                 subgroups,
                                 float_atomics,

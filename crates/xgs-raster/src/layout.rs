@@ -91,7 +91,9 @@ gpu_struct! {
         pub pose_only: u32,
         /// Intersections the buffers hold; emit drops any beyond it (flagged by the count).
         pub isect_capacity: u32,
-        pub _pad2: u32,
+        /// Side of an output tile in output pixels (16 for full renders, smaller for grids so a
+        /// tile keeps covering a small image region).
+        pub tile_size: u32,
         pub _pad3: u32,
         pub _pad4: u32,
     }
@@ -199,7 +201,7 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&LossParams::wgsl());
     s.push_str(&ReduceParams::wgsl());
     s.push_str(&AdamParams::wgsl());
-    s.push_str("const TILE_SIZE: u32 = 16u;\nconst ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
+    s.push_str("const ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
     s
 }
 

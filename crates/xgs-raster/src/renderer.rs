@@ -23,7 +23,16 @@ use crate::scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, sh_coeffs,
 };
 
-pub const TILE_SIZE: u32 = 16;
+/// Output tile side for a grid stride: 16 output pixels for a full render; smaller for grids,
+/// so that a tile still covers a small image region and its Gaussian list stays short (a
+/// 16×16-sample tile of stride 8 would span 128×128 pixels and serialise most of the work).
+pub fn tile_size(stride: u32) -> u32 {
+    match stride {
+        0 | 1 => 16,
+        2 => 8,
+        _ => 4,
+    }
+}
 
 /// Gaussians resident on the GPU, padded to vec4s where the kernels read vectors.
 pub struct GpuGaussians {
@@ -291,8 +300,9 @@ pub fn render_params(
         offset_y: opts.offset[0],
         out_width: ow,
         out_height: oh,
-        tiles_x: ow.div_ceil(TILE_SIZE),
-        tiles_y: oh.div_ceil(TILE_SIZE),
+        tiles_x: ow.div_ceil(tile_size(opts.stride)),
+        tiles_y: oh.div_ceil(tile_size(opts.stride)),
+        tile_size: tile_size(opts.stride),
         num_gaussians: g.len,
         sh_degree: g.sh_degree,
         feature_vec4s: g.feature_vec4s(),
@@ -616,6 +626,7 @@ impl Renderer {
         let raster_bg = self.raster.bind(
             &gpu,
             fv,
+            params.tile_size,
             RasterizeBindings {
                 params: self.arena.binding(params_slot),
                 isect_range_from_tile: self.isect_range_from_tile.get(),
@@ -652,6 +663,7 @@ impl Renderer {
                 &gpu,
                 &mut pass,
                 fv,
+                params.tile_size,
                 &raster_bg,
                 (params.tiles_x, params.tiles_y),
             );
@@ -1003,6 +1015,7 @@ impl Renderer {
         let raster_bg = self.raster_backward.bind(
             &gpu,
             fv,
+            params.tile_size,
             RasterizeBackwardBindings {
                 params: self.arena.binding(params_slot),
                 isect_range_from_tile: self.isect_range_from_tile.get(),
@@ -1058,6 +1071,7 @@ impl Renderer {
                 &gpu,
                 &mut pass,
                 fv,
+                params.tile_size,
                 &raster_bg,
                 (params.tiles_x, params.tiles_y),
             );

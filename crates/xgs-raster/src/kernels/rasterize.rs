@@ -7,7 +7,7 @@ use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 pub struct Rasterize {
-    pipelines: HashMap<u32, wgpu::ComputePipeline>,
+    pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
 pub struct RasterizeBindings<'a> {
@@ -25,9 +25,11 @@ pub struct RasterizeBindings<'a> {
     pub touched_from_gaussian: &'a wgpu::Buffer,
 }
 
-/// The shader text for a feature width of `feature_vec4s` vec4s.
-pub fn source(feature_vec4s: u32) -> String {
+/// The shader text for a feature width of `feature_vec4s` vec4s and `tile`×`tile` tiles.
+pub fn source(feature_vec4s: u32, tile: u32) -> String {
     shader_source!("rasterize")
+        .replace("{{TILE}}", &tile.to_string())
+        .replace("{{BATCH}}", &(tile * tile).to_string())
         .replace("{{FEATURE_VEC4S}}", &feature_vec4s.to_string())
         .replace("{{FEATURE_SLOTS}}", &feature_vec4s.max(1).to_string())
 }
@@ -39,20 +41,28 @@ impl Rasterize {
         }
     }
 
-    fn pipeline(&mut self, gpu: &GpuContext, feature_vec4s: u32) -> &wgpu::ComputePipeline {
-        self.pipelines.entry(feature_vec4s).or_insert_with(|| {
-            let module = shader(gpu, "rasterize", &source(feature_vec4s));
-            pipeline(gpu, &module, "main")
-        })
+    fn pipeline(
+        &mut self,
+        gpu: &GpuContext,
+        feature_vec4s: u32,
+        tile: u32,
+    ) -> &wgpu::ComputePipeline {
+        self.pipelines
+            .entry((feature_vec4s, tile))
+            .or_insert_with(|| {
+                let module = shader(gpu, "rasterize", &source(feature_vec4s, tile));
+                pipeline(gpu, &module, "main")
+            })
     }
 
     pub fn bind(
         &mut self,
         gpu: &GpuContext,
         feature_vec4s: u32,
+        tile: u32,
         b: RasterizeBindings,
     ) -> wgpu::BindGroup {
-        let pipeline = self.pipeline(gpu, feature_vec4s).clone();
+        let pipeline = self.pipeline(gpu, feature_vec4s, tile).clone();
         bind(
             gpu,
             &pipeline,
@@ -79,10 +89,11 @@ impl Rasterize {
         gpu: &GpuContext,
         pass: &mut wgpu::ComputePass,
         feature_vec4s: u32,
+        tile: u32,
         bg: &wgpu::BindGroup,
         tiles: (u32, u32),
     ) {
-        let pipeline = self.pipeline(gpu, feature_vec4s);
+        let pipeline = self.pipeline(gpu, feature_vec4s, tile);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, bg, &[]);
         pass.dispatch_workgroups(tiles.0, tiles.1, 1);

@@ -25,7 +25,7 @@ impl Accumulation {
 }
 
 /// The shader text for a feature width and accumulation strategy.
-pub fn source(feature_vec4s: u32, acc: Accumulation) -> String {
+pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
     let add_fns: String = ["splat", "rgb", "feature"]
         .iter()
         .map(|name| {
@@ -46,6 +46,8 @@ pub fn source(feature_vec4s: u32, acc: Accumulation) -> String {
         })
         .collect();
     shader_source!("rasterize_backward")
+        .replace("{{TILE}}", &tile.to_string())
+        .replace("{{BATCH}}", &(tile * tile).to_string())
         // naga 30 exposes subgroup builtins through the SUBGROUP capability; it rejects the
         // standard `enable subgroups;` directive as not yet implemented.
         .replace("{{ENABLE_SUBGROUPS}}", "")
@@ -81,7 +83,7 @@ pub fn source(feature_vec4s: u32, acc: Accumulation) -> String {
 
 pub struct RasterizeBackward {
     acc: Accumulation,
-    pipelines: HashMap<u32, wgpu::ComputePipeline>,
+    pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
 pub struct RasterizeBackwardBindings<'a> {
@@ -113,14 +115,19 @@ impl RasterizeBackward {
         self.acc
     }
 
-    fn pipeline(&mut self, gpu: &GpuContext, feature_vec4s: u32) -> wgpu::ComputePipeline {
+    fn pipeline(
+        &mut self,
+        gpu: &GpuContext,
+        feature_vec4s: u32,
+        tile: u32,
+    ) -> wgpu::ComputePipeline {
         let acc = self.acc;
         self.pipelines
-            .entry(feature_vec4s)
+            .entry((feature_vec4s, tile))
             .or_insert_with(|| {
                 pipeline(
                     gpu,
-                    &shader(gpu, "rasterize_backward", &source(feature_vec4s, acc)),
+                    &shader(gpu, "rasterize_backward", &source(feature_vec4s, tile, acc)),
                     "main",
                 )
             })
@@ -131,9 +138,10 @@ impl RasterizeBackward {
         &mut self,
         gpu: &GpuContext,
         feature_vec4s: u32,
+        tile: u32,
         b: RasterizeBackwardBindings,
     ) -> wgpu::BindGroup {
-        let p = self.pipeline(gpu, feature_vec4s);
+        let p = self.pipeline(gpu, feature_vec4s, tile);
         bind(
             gpu,
             &p,
@@ -161,10 +169,11 @@ impl RasterizeBackward {
         gpu: &GpuContext,
         pass: &mut wgpu::ComputePass,
         feature_vec4s: u32,
+        tile: u32,
         bg: &wgpu::BindGroup,
         tiles: (u32, u32),
     ) {
-        let p = self.pipeline(gpu, feature_vec4s);
+        let p = self.pipeline(gpu, feature_vec4s, tile);
         pass.set_pipeline(&p);
         pass.set_bind_group(0, bg, &[]);
         pass.dispatch_workgroups(tiles.0, tiles.1, 1);
