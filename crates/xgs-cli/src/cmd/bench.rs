@@ -107,11 +107,12 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     for (i, &n) in a.sizes.iter().enumerate() {
         for &ch in &a.channels {
             let host = random_gaussians(n, ch, a.log_scale, &cam, 7 + n as u64);
-            if i == 0 && ch == a.channels[0] {
-                if let Some(path) = &a.save_scene {
-                    crate::cmd::save_scene(path, &host, &cam)?;
-                    println!("saved scene: {} (+ .json camera)", path.display());
-                }
+            if i == 0
+                && ch == a.channels[0]
+                && let Some(path) = &a.save_scene
+            {
+                crate::cmd::save_scene(path, &host, &cam)?;
+                println!("saved scene: {} (+ .json camera)", path.display());
             }
             let g = GpuGaussians::upload(&gpu, &host)?;
             r.set_gpu_driven(None);
