@@ -147,7 +147,10 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
         // Topics are chosen automatically (the reader says which flag to set when ambiguous).
         Layout::Mcap => Box::new(super::mcap::open_mcap(
             &mcap_file(path)?,
-            &super::mcap::McapOptions::default(),
+            &super::mcap::McapOptions {
+                undistort: opts.undistort,
+                ..Default::default()
+            },
         )?),
         Layout::Synthetic => {
             return Err(Error::invalid(

@@ -378,7 +378,11 @@ fn detection_and_options() {
     assert_eq!(detect_layout(&bag).unwrap(), Layout::Mcap);
     assert_eq!(detect_layout(&bag.join("run.mcap")).unwrap(), Layout::Mcap);
     let e = open_sequence(&bag, &OpenOptions::default()).err().unwrap();
-    assert!(matches!(e, Error::Invalid { .. }) && e.to_string().contains("MCAP"));
+    // Detection hands the folder's one file to the MCAP reader, which finds it empty.
+    assert!(
+        matches!(e, Error::Corrupt { .. }) && e.to_string().contains("run.mcap"),
+        "{e:?}"
+    );
     std::fs::write(bag.join("other.mcap"), b"").unwrap();
     assert!(detect_layout(&bag).is_err());
     // Bad options are config errors.

@@ -5,8 +5,10 @@
 //! pixels kept), chooses topics by schema and image encoding unless options name them, then a
 //! background thread re-reads the file and decodes frames a little ahead of the consumer. An
 //! ambiguous choice is an [`Error::Invalid`] that lists the candidates and names the option
-//! to set. Ground truth from TF takes the transform of one child frame as camera-to-world,
-//! without composing a TF tree.
+//! to set. With plumb_bob distortion in CameraInfo, colour (bilinear) and depth (nearest) are
+//! undistorted to the same camera matrix unless [`McapOptions::undistort`] is off. Ground
+//! truth from TF takes the transform of one child frame as camera-to-world, without composing
+//! a TF tree.
 
 #[cfg(test)]
 mod bad_input;
@@ -16,6 +18,8 @@ pub mod pixels;
 mod stream;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod undistort_tests;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -42,6 +46,9 @@ pub struct McapOptions {
     pub tf_child_frame: Option<String>,
     /// Largest stamp difference (seconds) for associating depth and ground truth to colour.
     pub max_dt: f64,
+    /// Undistort colour (bilinear) and depth (nearest) when CameraInfo has distortion; the
+    /// sequence then reports the pinhole camera. Off: frames and intrinsics keep the distortion.
+    pub undistort: bool,
 }
 
 impl Default for McapOptions {
@@ -53,6 +60,7 @@ impl Default for McapOptions {
             pose_topic: None,
             tf_child_frame: None,
             max_dt: 0.02,
+            undistort: true,
         }
     }
 }
@@ -123,7 +131,10 @@ impl McapSequence {
                 return Err(Error::corrupt(name, format!("topic {}: {e}", t.topic)));
             }
         }
-        let intrinsics = intrinsics(name, info)?;
+        let raw = intrinsics(name, info)?;
+        let undistort = opts.undistort && raw.has_distortion();
+        // The frames carry the camera they are delivered in.
+        let intrinsics = if undistort { raw.pinhole() } else { raw };
         let plan: Vec<Planned> = rgb
             .images
             .iter()
@@ -152,7 +163,8 @@ impl McapSequence {
             rgb_kind: rgb.kind,
             depth_topic: selection.depth.clone(),
             depth_kind: depth.map_or(Kind::Other, |d| d.kind),
-            intrinsics,
+            intrinsics: raw,
+            undistort,
             plan,
         };
         // Two frames of prefetch: decoding overlaps the consumer without holding much.

@@ -10,7 +10,7 @@ use std::sync::mpsc::SyncSender;
 
 use super::index::{Kind, Messages, Source, Track, mcap_err};
 use super::pixels;
-use crate::camera::Intrinsics;
+use crate::camera::{Intrinsics, Undistorter};
 use crate::io::cdr;
 use crate::io::frame::{DepthImage, Frame};
 use crate::se3::Pose;
@@ -67,7 +67,10 @@ pub(crate) struct Worker {
     pub rgb_kind: Kind,
     pub depth_topic: Option<String>,
     pub depth_kind: Kind,
+    /// The camera as recorded, distortion included.
     pub intrinsics: Intrinsics,
+    /// Remove the distortion of `intrinsics` from colour and depth.
+    pub undistort: bool,
     pub plan: Vec<Planned>,
 }
 
@@ -133,8 +136,11 @@ impl Worker {
             wanted,
             held: HashMap::new(),
         };
+        let mut remap = None;
         for (index, p) in self.plan.iter().enumerate() {
-            let frame = self.frame(&mut pending, index, p);
+            let frame = self
+                .frame(&mut pending, index, p)
+                .and_then(|f| self.undistorted(f, &mut remap));
             let failed = frame.is_err();
             if tx.send(frame).is_err() || failed {
                 return;
@@ -199,6 +205,24 @@ impl Worker {
             semantic: None,
             source: name.clone(),
         })
+    }
+
+    /// Removes the lens distortion when asked to. The remap table is built at the first frame,
+    /// after its size matched CameraInfo: its size then follows pixels that really exist, not
+    /// a forged width × height (8 bytes a pixel, up to `MAX_SIDE`² of them).
+    fn undistorted(&self, mut f: Frame, remap: &mut Option<Undistorter>) -> Result<Frame> {
+        if !self.undistort {
+            return Ok(f);
+        }
+        let u = match remap {
+            Some(u) => u,
+            None => remap.insert(Undistorter::new(&self.intrinsics, &self.name)?),
+        };
+        f.rgb = u.undistort_rgb(&f.rgb, &self.name)?;
+        if let Some(d) = &f.depth {
+            f.depth = Some(u.undistort_depth(d, &self.name)?);
+        }
+        Ok(f)
     }
 
     fn depth(&self, data: &[u8]) -> std::result::Result<DepthImage, String> {

@@ -103,8 +103,13 @@ pub(super) fn collect(seq: McapSequence) -> Vec<Frame> {
     seq.map(|f| f.unwrap()).collect()
 }
 
+/// These tests check the recorded pixels as decoded, so they keep the (small) distortion of
+/// [`info_msg`]; `undistort_tests` covers undistortion with the default options.
 pub(super) fn opts() -> McapOptions {
-    McapOptions::default()
+    McapOptions {
+        undistort: false,
+        ..McapOptions::default()
+    }
 }
 
 /// rgb8 + 16UC1 + CameraInfo + PoseStamped, depth written before colour (out of order),
