@@ -359,3 +359,19 @@ fn npy_tables_are_validated() {
     std::fs::write(&p, text.replacen("(2, 3)", "(99999999999, 99999)", 1)).unwrap();
     assert!(read_npy_f32(&p).is_err());
 }
+
+/// Not a check: writes seed PLY files for the `ply_reader` fuzz target when `XGS_FUZZ_SEEDS`
+/// names a folder (see fuzz/README.md). Small, so they fit libFuzzer's 4 KiB default max_len.
+#[test]
+#[ignore]
+fn write_fuzz_seeds() {
+    let Ok(dir) = std::env::var("XGS_FUZZ_SEEDS") else {
+        return;
+    };
+    let dir = Path::new(&dir).join("ply_reader");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (n, degree, channels) in [(2, 0, 0), (1, 1, 3), (1, 3, 0)] {
+        let bytes = ply::ply_bytes(&map(n, degree, channels), Path::new("seed.ply")).unwrap();
+        std::fs::write(dir.join(format!("n{n}_sh{degree}_c{channels}.ply")), bytes).unwrap();
+    }
+}
