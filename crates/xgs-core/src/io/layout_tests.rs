@@ -377,9 +377,12 @@ fn detection_and_options() {
     std::fs::write(bag.join("run.mcap"), b"").unwrap();
     assert_eq!(detect_layout(&bag).unwrap(), Layout::Mcap);
     assert_eq!(detect_layout(&bag.join("run.mcap")).unwrap(), Layout::Mcap);
-    // The folder opens its one file with the MCAP reader: an empty file is corrupt, named.
     let e = open_sequence(&bag, &OpenOptions::default()).err().unwrap();
-    assert!(e.to_string().contains("run.mcap"), "{e}");
+    // Detection hands the folder's one file to the MCAP reader, which finds it empty.
+    assert!(
+        matches!(e, Error::Corrupt { .. }) && e.to_string().contains("run.mcap"),
+        "{e:?}"
+    );
     std::fs::write(bag.join("other.mcap"), b"").unwrap();
     assert!(detect_layout(&bag).is_err());
     // Bad options are config errors.
