@@ -52,7 +52,9 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     var t = 1.0;
     var rgb = vec3<f32>(0.0);
     var depth = 0.0;
-    var feat: array<vec4<f32>, FEATURE_SLOTS>;
+    // One named accumulator per vec4 (host-generated): registers, never an indexed array
+    // the compiler might spill to local memory.
+{{FEAT_DECL}}
     var count = 0u;
     var last = 0u;
     let total = range.y - range.x;
@@ -99,9 +101,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             let g = bitcast<u32>(cg.w);
             rgb += w * rgb_from_gaussian[g].xyz;
             depth += w * xo.w;
-            for (var f = 0u; f < FEATURE_VEC4S; f++) {
-                feat[f] += w * features[g * FEATURE_VEC4S + f];
-            }
+{{FEAT_ACCUM}}
             t = next_t;
             count += 1u;
             last = start + j + 1u;
@@ -125,8 +125,6 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         t_from_pixel[pix] = t;
         last_isect_from_pixel[pix] = last;
         count_from_pixel[pix] = count;
-        for (var f = 0u; f < FEATURE_VEC4S; f++) {
-            features_from_pixel[pix * FEATURE_VEC4S + f] = feat[f];
-        }
+{{FEAT_STORE}}
     }
 }

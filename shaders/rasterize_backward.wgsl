@@ -60,7 +60,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     var v_rgb = vec3<f32>(0.0);
     var v_depth = 0.0;
     var v_alpha_out = 0.0;
-    var v_feat: array<vec4<f32>, FEATURE_SLOTS>;
+{{VFEAT_DECL}}
     if (inside) {
         last = last_isect_from_pixel[pix];
         t_final = t_from_pixel[pix];
@@ -68,9 +68,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         v_rgb = v.xyz;
         v_depth = v.w;
         v_alpha_out = v_alpha_from_pixel[pix];
-        for (var f = 0u; f < FEATURE_VEC4S; f++) {
-            v_feat[f] = v_features_from_pixel[pix * FEATURE_VEC4S + f];
-        }
+{{VFEAT_LOAD}}
         atomicMax(&tile_last, last);
     }
     workgroupBarrier();
@@ -85,7 +83,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     var t = t_final;
     var acc_rgb = vec3<f32>(0.0);
     var acc_depth = 0.0;
-    var acc_feat: array<vec4<f32>, FEATURE_SLOTS>;
+{{ACC_DECL}}
     let batches = (end - range.x + BATCH - 1u) / BATCH;
     for (var b = 0u; b < batches; b++) {
         workgroupBarrier();
@@ -122,11 +120,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
                 w = alpha * t_before;
                 let c = rgb_from_gaussian[g].xyz;
                 var v_a = t_before * (dot(c - acc_rgb, v_rgb) + (xo.w - acc_depth) * v_depth);
-                for (var f = 0u; f < FEATURE_VEC4S; f++) {
-                    let fj = features[g * FEATURE_VEC4S + f];
-                    v_a += t_before * dot(fj - acc_feat[f], v_feat[f]);
-                    acc_feat[f] = alpha * fj + one_minus * acc_feat[f];
-                }
+{{ACC_UPDATE}}
                 v_a += v_final * t_final / one_minus;
                 acc_rgb = alpha * c + one_minus * acc_rgb;
                 acc_depth = alpha * xo.w + one_minus * acc_depth;
@@ -163,16 +157,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
                     add_rgb(g * 4u + 1u, s_rgb.y);
                     add_rgb(g * 4u + 2u, s_rgb.z);
                 }
-                for (var f = 0u; f < FEATURE_VEC4S; f++) {
-                    let s_f = {{REDUCE}}(w * v_feat[f]);
-                    if ({{LEADER}} && any > 0.0) {
-                        let base = (g * FEATURE_VEC4S + f) * 4u;
-                        add_feature(base + 0u, s_f.x);
-                        add_feature(base + 1u, s_f.y);
-                        add_feature(base + 2u, s_f.z);
-                        add_feature(base + 3u, s_f.w);
-                    }
-                }
+{{FEAT_GRADS}}
             }
         }
     }

@@ -27,7 +27,26 @@ pub struct RasterizeBindings<'a> {
 
 /// The shader text for a feature width of `feature_vec4s` vec4s and `tile`×`tile` tiles.
 pub fn source(feature_vec4s: u32, tile: u32) -> String {
+    let each = |f: &dyn Fn(u32) -> String| (0..feature_vec4s).map(f).collect::<Vec<_>>().join("\n");
+    let decl = each(&|k| format!("    var feat{k} = vec4<f32>(0.0);"));
+    let accum = if feature_vec4s == 0 {
+        String::new()
+    } else {
+        format!(
+            "            let fbase = g * FEATURE_VEC4S;\n{}",
+            each(&|k| format!("            feat{k} += w * features[fbase + {k}u];"))
+        )
+    };
+    let store = if feature_vec4s == 0 {
+        // Never runs; keeps both feature bindings in the pipeline's layout.
+        "        if (FEATURE_VEC4S > 0u) { features_from_pixel[pix] = features[0]; }".to_string()
+    } else {
+        each(&|k| format!("        features_from_pixel[pix * FEATURE_VEC4S + {k}u] = feat{k};"))
+    };
     shader_source!("rasterize")
+        .replace("{{FEAT_DECL}}", &decl)
+        .replace("{{FEAT_ACCUM}}", &accum)
+        .replace("{{FEAT_STORE}}", &store)
         .replace("{{TILE}}", &tile.to_string())
         .replace("{{BATCH}}", &(tile * tile).to_string())
         .replace("{{FEATURE_VEC4S}}", &feature_vec4s.to_string())

@@ -45,7 +45,42 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
             }
         })
         .collect();
+    // Feature code is unrolled into named vec4 variables (registers, not an indexed array).
+    let each = |sep: &str, f: &dyn Fn(u32) -> String| {
+        (0..feature_vec4s).map(f).collect::<Vec<_>>().join(sep)
+    };
+    let vfeat_decl = each("\n", &|k| format!("    var v_feat{k} = vec4<f32>(0.0);"));
+    let vfeat_load = each("\n", &|k| {
+        format!("        v_feat{k} = v_features_from_pixel[pix * FEATURE_VEC4S + {k}u];")
+    });
+    let acc_decl = each("\n", &|k| format!("    var acc_feat{k} = vec4<f32>(0.0);"));
+    let acc_update = if feature_vec4s == 0 {
+        // Never runs; keeps the feature bindings in the pipeline's layout.
+        "                if (FEATURE_VEC4S > 0u) { v_a += features[0].x + v_features_from_pixel[0].x; }".to_string()
+    } else {
+        format!(
+            "                let fbase = g * FEATURE_VEC4S;\n{}",
+            each("\n", &|k| format!(
+                "                let f{k} = features[fbase + {k}u];\n                v_a += t_before * dot(f{k} - acc_feat{k}, v_feat{k});\n                acc_feat{k} = alpha * f{k} + one_minus * acc_feat{k};"
+            ))
+        )
+    };
+    let feat_grads = each("\n", &|k| {
+        format!(
+            "                let s_f{k} = {{{{REDUCE}}}}(w * v_feat{k});\n                if ({{{{LEADER}}}} && any > 0.0) {{\n                    let base{k} = (g * FEATURE_VEC4S + {k}u) * 4u;\n                    add_feature(base{k}, s_f{k}.x);\n                    add_feature(base{k} + 1u, s_f{k}.y);\n                    add_feature(base{k} + 2u, s_f{k}.z);\n                    add_feature(base{k} + 3u, s_f{k}.w);\n                }}"
+        )
+    });
+    let feat_grads = if feature_vec4s == 0 {
+        "                if (FEATURE_VEC4S > 0u) { add_feature(0u, 0.0); }".to_string()
+    } else {
+        feat_grads
+    };
     shader_source!("rasterize_backward")
+        .replace("{{VFEAT_DECL}}", &vfeat_decl)
+        .replace("{{VFEAT_LOAD}}", &vfeat_load)
+        .replace("{{ACC_DECL}}", &acc_decl)
+        .replace("{{ACC_UPDATE}}", &acc_update)
+        .replace("{{FEAT_GRADS}}", &feat_grads)
         .replace("{{TILE}}", &tile.to_string())
         .replace("{{BATCH}}", &(tile * tile).to_string())
         // naga 30 exposes subgroup builtins through the SUBGROUP capability; it rejects the
