@@ -133,31 +133,34 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
                     v_conic = v_power * vec3<f32>(-0.5 * d.x * d.x, -d.x * d.y, -0.5 * d.y * d.y);
                 }
             }
-            // Sum over the subgroup (identity without subgroups), one atomic per leader.
-            let s_xy = {{REDUCE}}(v_xy);
-            let s_conic = {{REDUCE}}(v_conic);
-            let s_o = {{REDUCE}}(v_opacity);
-            let s_z = {{REDUCE}}(v_z);
-            let any = {{REDUCE}}(select(0.0, 1.0, contributes));
-            if ({{LEADER}} && any > 0.0) {
-                add_splat(g * 8u + 0u, s_xy.x);
-                add_splat(g * 8u + 1u, s_xy.y);
-                add_splat(g * 8u + 2u, s_conic.x);
-                add_splat(g * 8u + 3u, s_conic.y);
-                add_splat(g * 8u + 4u, s_conic.z);
-                add_splat(g * 8u + 6u, s_z);
+            // Sum over the subgroup (identity without subgroups), one atomic per leader; a
+            // subgroup none of whose pixels this Gaussian touched skips all of it (the branch
+            // is uniform across the subgroup, so the sums inside stay valid).
+            if ({{ANY}}(contributes)) {
+                let s_xy = {{REDUCE}}(v_xy);
+                let s_conic = {{REDUCE}}(v_conic);
+                let s_z = {{REDUCE}}(v_z);
+                let s_o = {{REDUCE}}(v_opacity);
+                if ({{LEADER}}) {
+                    add_splat(g * 8u + 0u, s_xy.x);
+                    add_splat(g * 8u + 1u, s_xy.y);
+                    add_splat(g * 8u + 2u, s_conic.x);
+                    add_splat(g * 8u + 3u, s_conic.y);
+                    add_splat(g * 8u + 4u, s_conic.z);
+                    add_splat(g * 8u + 6u, s_z);
+                    if (params.pose_only == 0u) {
+                        add_splat(g * 8u + 5u, s_o);
+                    }
+                }
                 if (params.pose_only == 0u) {
-                    add_splat(g * 8u + 5u, s_o);
-                }
-            }
-            if (params.pose_only == 0u) {
-                let s_rgb = {{REDUCE}}(w * v_rgb);
-                if ({{LEADER}} && any > 0.0) {
-                    add_rgb(g * 4u + 0u, s_rgb.x);
-                    add_rgb(g * 4u + 1u, s_rgb.y);
-                    add_rgb(g * 4u + 2u, s_rgb.z);
-                }
+                    let s_rgb = {{REDUCE}}(w * v_rgb);
+                    if ({{LEADER}}) {
+                        add_rgb(g * 4u + 0u, s_rgb.x);
+                        add_rgb(g * 4u + 1u, s_rgb.y);
+                        add_rgb(g * 4u + 2u, s_rgb.z);
+                    }
 {{FEAT_GRADS}}
+                }
             }
         }
     }

@@ -67,7 +67,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
     };
     let feat_grads = each("\n", &|k| {
         format!(
-            "                let s_f{k} = {{{{REDUCE}}}}(w * v_feat{k});\n                if ({{{{LEADER}}}} && any > 0.0) {{\n                    let base{k} = (g * FEATURE_VEC4S + {k}u) * 4u;\n                    add_feature(base{k}, s_f{k}.x);\n                    add_feature(base{k} + 1u, s_f{k}.y);\n                    add_feature(base{k} + 2u, s_f{k}.z);\n                    add_feature(base{k} + 3u, s_f{k}.w);\n                }}"
+            "                let s_f{k} = {{{{REDUCE}}}}(w * v_feat{k});\n                if ({{{{LEADER}}}}) {{\n                    let base{k} = (g * FEATURE_VEC4S + {k}u) * 4u;\n                    add_feature(base{k}, s_f{k}.x);\n                    add_feature(base{k} + 1u, s_f{k}.y);\n                    add_feature(base{k} + 2u, s_f{k}.z);\n                    add_feature(base{k} + 3u, s_f{k}.w);\n                }}"
         )
     });
     let feat_grads = if feature_vec4s == 0 {
@@ -114,6 +114,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
                 "true"
             },
         )
+        .replace("{{ANY}}", if acc.subgroups { "subgroupAny" } else { "" })
 }
 
 pub struct RasterizeBackward {
