@@ -523,47 +523,33 @@ impl Renderer {
 
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.write_timestamp(&mut enc, 0);
+        // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
+        // 4-byte readback of the count between the halves.
+        let first_size = self.gpu_driven.unwrap_or(1) as u64;
+        self.tile_from_isect[0].ensure(&gpu, first_size);
+        self.gaussian_from_isect[0].ensure(&gpu, first_size);
+        self.encode_first_half(
+            &mut enc,
+            &project_bg,
+            &depth_plan,
+            &scan_plan,
+            params_slot,
+            &total,
+            n,
+        );
+        self.write_timestamp(&mut enc, 1);
         let m = match self.gpu_driven {
-            Some(capacity) => {
-                // Sized for capacity; the count stays on the GPU.
-                self.tile_from_isect[0].ensure(&gpu, capacity as u64);
-                self.gaussian_from_isect[0].ensure(&gpu, capacity as u64);
-                self.encode_first_half(
-                    &mut enc,
-                    &project_bg,
-                    &depth_plan,
-                    &scan_plan,
-                    params_slot,
-                    &total,
-                    n,
-                );
-                self.write_timestamp(&mut enc, 1);
-                self.write_timestamp(&mut enc, 2);
-                capacity
-            }
+            Some(capacity) => capacity,
             None => {
-                // Exact sizing: one 4-byte readback.
-                self.tile_from_isect[0].ensure(&gpu, 1);
-                self.gaussian_from_isect[0].ensure(&gpu, 1);
-                self.encode_first_half(
-                    &mut enc,
-                    &project_bg,
-                    &depth_plan,
-                    &scan_plan,
-                    params_slot,
-                    &total,
-                    n,
-                );
-                self.write_timestamp(&mut enc, 1);
                 enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
                 self.arena.upload(&gpu);
                 gpu.queue.submit([enc.finish()]);
                 let m = self.read_count()?;
                 enc = gpu.device.create_command_encoder(&Default::default());
-                self.write_timestamp(&mut enc, 2);
                 m
             }
         };
+        self.write_timestamp(&mut enc, 2);
         let dynamic = self.gpu_driven.is_some().then_some(&total);
 
         // Second half: emit intersections, sort them by tile, find each tile's run, blend.
