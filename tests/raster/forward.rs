@@ -258,8 +258,10 @@ fn project_kernel_matches_reference() {
     assert_eq!(lost.count(), 0);
 }
 
-/// Binning, the tile sort and the tile ranges together: every tile's list is exactly the
-/// Gaussians whose box (from the GPU's own splat) overlaps the tile, in (depth, index) order.
+/// Binning, the tile sort and the tile ranges together against their references
+/// (`reference::emit_isects`, `reference::radix_sort`, `reference::tile_ranges`), fed the GPU's
+/// own splats: every tile's list is exactly the Gaussians whose box overlaps the tile, in
+/// (depth, index) order.
 #[test]
 fn tile_lists_are_complete_and_depth_ordered() {
     let gpu = common::gpu();
@@ -269,28 +271,30 @@ fn tile_lists_are_complete_and_depth_ordered() {
     let gg = GpuGaussians::upload(&gpu, &g).unwrap();
     let stats = r.render_gpu(&gg, &cam, &RenderOptions::default()).unwrap();
     let (splats, _) = r.read_projection(&gg).unwrap();
-    let (tx, ty) = (150usize.div_ceil(16), 90usize.div_ceil(16));
-    let lists = r.read_tile_lists(tx * ty).unwrap();
-    assert_eq!(
-        lists.iter().map(Vec::len).sum::<usize>(),
-        stats.intersections as usize
-    );
+    let (tx, ty) = (150u32.div_ceil(16), 90u32.div_ceil(16));
+    let tiles = (tx * ty) as usize;
+    let lists = r.read_tile_lists(tiles).unwrap();
+    let mut order: Vec<u32> = (0..g.len() as u32).collect();
+    order.sort_by(|&a, &b| {
+        let (da, db) = (
+            splats[a as usize].xy_depth_opacity[2],
+            splats[b as usize].xy_depth_opacity[2],
+        );
+        da.total_cmp(&db).then(a.cmp(&b))
+    });
+    let rects: Vec<[u32; 4]> = splats.iter().map(|s| s.tile_rect).collect();
+    let (tile_keys, gaussians) = reference::emit_isects::emit_isects(&rects, &order, tx);
+    assert_eq!(tile_keys.len(), stats.intersections as usize);
+    let (sorted_tiles, sorted_gaussians) =
+        reference::radix_sort::radix_sort(&tile_keys, &gaussians, 32);
+    let ranges = reference::tile_ranges::tile_ranges(&sorted_tiles, tiles);
     for (t, list) in lists.iter().enumerate() {
-        let (x, y) = ((t % tx) as u32, (t / tx) as u32);
-        let mut want: Vec<u32> = (0..g.len() as u32)
-            .filter(|&i| {
-                let r = splats[i as usize].tile_rect;
-                r[0] <= x && x <= r[2] && r[1] <= y && y <= r[3]
-            })
-            .collect();
-        want.sort_by(|&a, &b| {
-            let (da, db) = (
-                splats[a as usize].xy_depth_opacity[2],
-                splats[b as usize].xy_depth_opacity[2],
-            );
-            da.total_cmp(&db).then(a.cmp(&b))
-        });
-        assert_eq!(*list, want, "tile {t}");
+        let [a, b] = ranges[t];
+        assert_eq!(
+            list.as_slice(),
+            &sorted_gaussians[a as usize..b as usize],
+            "tile {t}"
+        );
     }
 }
 

@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod emit_isects;
 pub mod fragile;
 pub mod loss_features;
 pub mod loss_rgbd;
@@ -22,6 +23,7 @@ pub mod rasterize;
 pub mod rasterize_backward;
 pub mod reduce_sum;
 pub mod sh;
+pub mod tile_ranges;
 pub mod types;
 
 #[cfg(test)]
