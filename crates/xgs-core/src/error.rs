@@ -28,6 +28,9 @@ pub enum Error {
     /// A bad configuration value (not tied to one file).
     #[error("config: {0}")]
     Config(String),
+    /// The GPU failed (no adapter, a device loss, a readback).
+    #[error("GPU: {0}")]
+    Gpu(#[from] xgs_raster::GpuError),
 }
 
 fn fmt_detail(d: &str) -> String {
@@ -82,7 +85,7 @@ impl Error {
             | Error::Mismatch { path, .. }
             | Error::Invalid { path, .. }
             | Error::Io { path, .. } => Some(path),
-            Error::Config(_) => None,
+            Error::Config(_) | Error::Gpu(_) => None,
         }
     }
 }

@@ -11,6 +11,7 @@ pub mod error;
 pub mod eval;
 pub mod io;
 pub mod map;
+pub mod perceiver;
 pub mod se3;
 pub mod slam;
 pub mod synth;

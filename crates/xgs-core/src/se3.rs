@@ -200,7 +200,9 @@ pub fn from_gpu_extrinsics(rotation: &[[f32; 3]; 3], translation: &[f32; 3]) -> 
 }
 
 /// A GPU camera looking from `camera_to_world` with pinhole `intrinsics` (distortion is ignored:
-/// frames reach the GPU already undistorted).
+/// frames reach the GPU already undistorted). The principal point moves by +0.5 px: here pixel
+/// centres are at integers (OpenCV), in the rasterizer at `n + 0.5`, so pixel `(u, v)` of an
+/// image and of a render look along the same ray.
 pub fn to_gpu_camera(
     camera_to_world: &Pose,
     intrinsics: &crate::camera::Intrinsics,
@@ -213,8 +215,8 @@ pub fn to_gpu_camera(
         translation,
         fx: intrinsics.fx as f32,
         fy: intrinsics.fy as f32,
-        cx: intrinsics.cx as f32,
-        cy: intrinsics.cy as f32,
+        cx: (intrinsics.cx + 0.5) as f32,
+        cy: (intrinsics.cy + 0.5) as f32,
         width: intrinsics.width,
         height: intrinsics.height,
         near,

@@ -216,4 +216,6 @@ fn gpu_extrinsics_map_world_points_into_camera() {
         [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     );
     assert_eq!((cam.fy, cam.width, cam.far), (501.0, 640, 100.0));
+    // Integer pixel centres (OpenCV) become the rasterizer's n + 0.5.
+    assert_eq!((cam.cx, cam.cy), (320.5, 240.5));
 }

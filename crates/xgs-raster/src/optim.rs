@@ -151,6 +151,44 @@ impl Optimizer {
         })
     }
 
+    /// Re-sizes the optimiser for a map whose Gaussians changed (insertion, pruning): new
+    /// gradient buffers and Adam moments (zeroed — indices no longer mean the same Gaussians,
+    /// and MonoGS too restarts the moments of a densified map), and the intersection capacity
+    /// re-measured with one exact render from `cam`.
+    pub fn resize(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<(), GpuError> {
+        let gpu = self.renderer.gpu.clone();
+        let n = g.len;
+        self.renderer.set_gpu_driven(None);
+        let isects = self.renderer.render_gpu(g, cam, opts)?.intersections;
+        self.renderer.set_gpu_driven(Some(isects * 2 + 4096));
+        self.grads = GpuGradients::new(&gpu, g);
+        let fv = g.feature_vec4s();
+        self.states = [
+            AdamState::new(&gpu, n * 4),
+            AdamState::new(&gpu, n * 4),
+            AdamState::new(&gpu, n * 4),
+            AdamState::new(&gpu, n),
+            AdamState::new(&gpu, n * sh_coeffs(g.sh_degree) as u32 * 3),
+            AdamState::new(&gpu, n * fv * 4),
+        ];
+        self.gaussian_steps = 0;
+        Ok(())
+    }
+
+    /// Gaussians the optimiser is sized for.
+    pub fn len(&self) -> u32 {
+        self.grads.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.grads.len == 0
+    }
+
     /// Loss → loss value into the history → (backward follows).
     fn encode_loss(&mut self, target: &Target, cfg: &LossRgbdConfig) -> Result<(), GpuError> {
         let gpu = self.renderer.gpu.clone();
@@ -252,10 +290,22 @@ impl Optimizer {
         crate::renderer::pose_buffer(&self.renderer.gpu, cam)
     }
 
-    /// Restarts the pose's Adam moments (a new frame to track).
-    pub fn reset_pose_state(&mut self) {
+    /// Restarts the pose's Adam moments (a new frame to track) and sets the rotation step
+    /// scale: Adam's learning rate moves the translation, `rotation_scale ×` it the rotation
+    /// (`pose_update` reads the scale from τ's 7th float).
+    pub fn reset_pose_state(&mut self, rotation_scale: f32) {
         self.pose_state.reset(&self.renderer.gpu);
         self.pose_steps = 0;
+        let t8 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rotation_scale, 0.0f32];
+        self.renderer
+            .gpu
+            .queue
+            .write_buffer(&self.tau, 0, bytemuck::cast_slice(&t8));
+    }
+
+    /// The norm of the last pose step `pose_update` applied (blocking readback of 4 bytes).
+    pub fn last_pose_step(&self) -> Result<f32, GpuError> {
+        Ok(self.renderer.gpu.read::<f32>(&self.tau, 8)?[7])
     }
 
     /// One tracking iteration: render from `pose`, pose-only backward, Adam on τ, compose.

@@ -89,6 +89,30 @@ impl GpuGaussians {
         })
     }
 
+    /// A copy made on the GPU (no host round trip): how mapping hands tracking a frozen
+    /// snapshot of the map it keeps optimising.
+    pub fn duplicate(&self, gpu: &GpuContext) -> GpuGaussians {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let mut copy = |b: &wgpu::Buffer| {
+            let out = storage(gpu, "gaussians snapshot", b.size());
+            enc.copy_buffer_to_buffer(b, 0, &out, 0, b.size());
+            out
+        };
+        let g = GpuGaussians {
+            len: self.len,
+            sh_degree: self.sh_degree,
+            channels: self.channels,
+            means: copy(&self.means),
+            quats: copy(&self.quats),
+            log_scales: copy(&self.log_scales),
+            opacity_logits: copy(&self.opacity_logits),
+            sh: copy(&self.sh),
+            features: copy(&self.features),
+        };
+        gpu.queue.submit([enc.finish()]);
+        g
+    }
+
     /// Reads the Gaussians back (for saving maps and tests).
     pub fn download(&self, gpu: &GpuContext) -> Result<Gaussians, GpuError> {
         let n = self.len as usize;

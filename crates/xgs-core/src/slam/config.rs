@@ -188,6 +188,8 @@ pub struct SlamConfig {
     pub color_refinement_iterations: u32,
     /// Seed of every random choice (insertion subsets, older keyframes).
     pub seed: u64,
+    /// Map on a second thread while tracking goes on (off: deterministic, one thread).
+    pub parallel: bool,
 }
 
 impl Default for SlamConfig {
@@ -200,6 +202,7 @@ impl Default for SlamConfig {
             output: OutputConfig::default(),
             color_refinement_iterations: 26_000,
             seed: 0,
+            parallel: true,
         }
     }
 }

@@ -1,0 +1,157 @@
+//! What one frame gives the optimisers: linear RGB in [0, 1], the depth that drives geometry in
+//! this mode (sensor, prior, or none), and the exposure correction that maps the camera's
+//! colours onto the map's.
+//!
+//! Exposure follows MonoGS's affine model `observed ≈ a · rendered + b` (one `a`, `b` per frame
+//! over all channels). Instead of optimising (a, b) inside the tracking loss it is fitted in
+//! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
+//! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
+
+use crate::io::{DepthImage, Frame};
+use crate::slam::Mode;
+use crate::{Error, Result};
+
+/// Affine exposure `observed ≈ a · rendered + b`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exposure {
+    pub a: f32,
+    pub b: f32,
+}
+
+impl Default for Exposure {
+    fn default() -> Self {
+        Exposure { a: 1.0, b: 0.0 }
+    }
+}
+
+impl Exposure {
+    /// The observed colour mapped into the map's radiometry.
+    pub fn correct(&self, c: [f32; 3]) -> [f32; 3] {
+        c.map(|v| (v - self.b) / self.a)
+    }
+
+    /// Least-squares `(a, b)` with `observed ≈ a · rendered + b` over the pixels in `mask`;
+    /// the identity when fewer than `min_pixels` qualify or the fit is degenerate, and `a`
+    /// clamped to [0.5, 2] (an exposure change larger than a stop between frames is a
+    /// tracking failure, not lighting).
+    pub fn fit(
+        rendered: &[[f32; 3]],
+        observed: &[[f32; 3]],
+        mask: &[bool],
+        min_pixels: usize,
+    ) -> Exposure {
+        let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        for ((r, o), &m) in rendered.iter().zip(observed).zip(mask) {
+            if !m {
+                continue;
+            }
+            for c in 0..3 {
+                let (x, y) = (r[c] as f64, o[c] as f64);
+                n += 1.0;
+                sx += x;
+                sy += y;
+                sxx += x * x;
+                sxy += x * y;
+            }
+        }
+        let var = sxx - sx * sx / n.max(1.0);
+        if n < (3 * min_pixels) as f64 || !(var > 1e-9 * n) {
+            return Exposure::default();
+        }
+        let a = ((sxy - sx * sy / n) / var).clamp(0.5, 2.0);
+        let b = (sy - a * sx) / n;
+        if a.is_finite() && b.is_finite() {
+            Exposure {
+                a: a as f32,
+                b: b as f32,
+            }
+        } else {
+            Exposure::default()
+        }
+    }
+}
+
+/// A frame as the optimisers see it.
+pub struct PreparedFrame {
+    pub index: usize,
+    pub stamp: f64,
+    pub rgb: image::RgbImage,
+    /// The observed colours in [0, 1], before exposure correction.
+    pub colour: Vec<[f32; 3]>,
+    /// Geometry depth of this mode: sensor (RGB-D), prior (RGB + prior), none (RGB).
+    pub depth: Option<DepthImage>,
+    /// The prior's camera-to-world pose, when it has one.
+    pub prior_pose: Option<crate::se3::Pose>,
+    pub gt_pose: Option<crate::se3::Pose>,
+}
+
+impl PreparedFrame {
+    /// Checks the frame against the sequence's size and picks the depth for `mode`.
+    pub fn new(frame: Frame, width: u32, height: u32, mode: Mode) -> Result<PreparedFrame> {
+        let src = frame.source.clone();
+        if frame.rgb.width() != width || frame.rgb.height() != height {
+            return Err(Error::mismatch(
+                &src,
+                format!(
+                    "frame is {}×{}, the sequence's camera {width}×{height}",
+                    frame.rgb.width(),
+                    frame.rgb.height()
+                ),
+            ));
+        }
+        let prior = frame.prior.as_ref();
+        let depth = match mode {
+            Mode::Rgbd => Some(frame.depth.clone().ok_or_else(|| {
+                Error::missing(
+                    &src,
+                    "mode rgbd needs a depth image for every frame (use mode rgb_prior or rgb)",
+                )
+            })?),
+            Mode::RgbPrior => prior.and_then(|p| p.depth.clone()),
+            Mode::Rgb => None,
+        };
+        if mode == Mode::RgbPrior && depth.is_none() && prior.and_then(|p| p.pose).is_none() {
+            return Err(Error::missing(
+                &src,
+                "mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
+            ));
+        }
+        if let Some(d) = &depth {
+            if d.width != width || d.height != height {
+                return Err(Error::mismatch(
+                    &src,
+                    format!("depth is {}×{}, RGB {width}×{height}", d.width, d.height),
+                ));
+            }
+            if d.data.iter().any(|z| z.is_nan() || *z < 0.0) {
+                return Err(Error::invalid(&src, "depth has NaN or negative values"));
+            }
+        }
+        let colour = frame
+            .rgb
+            .pixels()
+            .map(|p| p.0.map(|c| c as f32 / 255.0))
+            .collect();
+        Ok(PreparedFrame {
+            index: frame.index,
+            stamp: frame.timestamp,
+            colour,
+            depth,
+            prior_pose: prior.and_then(|p| p.pose),
+            gt_pose: frame.gt_pose,
+            rgb: frame.rgb,
+        })
+    }
+
+    /// The GPU target: exposure-corrected colour and depth (0 = invalid). In RGB-only mode the
+    /// depth channel is 1 everywhere so the loss's depth mask reduces to the alpha mask (its
+    /// weight is 0 there).
+    pub fn target_data(&self, exposure: &Exposure) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let rgb = self.colour.iter().map(|&c| exposure.correct(c)).collect();
+        let depth = match &self.depth {
+            Some(d) => d.data.clone(),
+            None => vec![1.0; self.colour.len()],
+        };
+        (rgb, depth)
+    }
+}

@@ -1,0 +1,502 @@
+//! Mapping: per new keyframe, grow and prune the map on the CPU, then optimise it on the GPU
+//! over the keyframe window (plus a few random older keyframes), and publish a frozen snapshot
+//! for tracking.
+//!
+//! Map edits (occluder/opacity/size pruning, insertion where the map is thin) happen once per
+//! keyframe on a host copy — a few megabytes, negligible next to the 150 iterations that
+//! follow. Each iteration optimises one keyframe: every other iteration the newest (its new
+//! Gaussians need the most work), in between the others in turn, so a window of 8 + 2 costs
+//! 150 renders rather than MonoGS's 1500.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use xgs_raster::optim::{LearningRates, Optimizer, Target};
+use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
+use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
+
+use super::frame::Exposure;
+use super::{MapSnapshot, gpu_camera};
+use crate::camera::Intrinsics;
+use crate::io::DepthImage;
+use crate::se3::Pose;
+use crate::slam::insert::{
+    InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask,
+};
+use crate::slam::keyframes::{Keyframe, KeyframeWindow};
+use crate::slam::outputs::Metrics;
+use crate::slam::{Mode, SlamConfig};
+use crate::{Error, Result};
+
+/// The depth assumed for unseen pixels in RGB-only mode before the map says otherwise (MonoGS's
+/// monocular initialisation also starts from a constant depth).
+const RGB_ONLY_INITIAL_DEPTH: f32 = 2.0;
+
+/// Base learning rate of Gaussian positions (metres per step) before `position_lr_scale`.
+const POSITION_LR: f32 = 1.6e-3;
+
+/// What mapping keeps of a keyframe (on the host: older keyframes stay optimisable).
+#[derive(Clone, Debug)]
+pub struct StoredKeyframe {
+    pub frame: usize,
+    pub stamp: f64,
+    /// Camera-to-world.
+    pub pose: Pose,
+    pub rgb: image::RgbImage,
+    /// Geometry depth of the mode (sensor / prior), `None` in RGB-only mode.
+    pub depth: Option<DepthImage>,
+    pub exposure: Exposure,
+    /// Touched counts of the tracker's render, for the window's first covisibility test.
+    pub touched: Vec<u32>,
+    /// Named in errors.
+    pub source: std::path::PathBuf,
+}
+
+impl StoredKeyframe {
+    fn target_data(&self) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let rgb = self
+            .rgb
+            .pixels()
+            .map(|p| self.exposure.correct(p.0.map(|c| c as f32 / 255.0)))
+            .collect();
+        let depth = match &self.depth {
+            Some(d) => d.data.clone(),
+            None => vec![0.0; (self.rgb.width() * self.rgb.height()) as usize],
+        };
+        (rgb, depth)
+    }
+}
+
+pub struct Mapper {
+    gpu: GpuContext,
+    cfg: SlamConfig,
+    intrinsics: Intrinsics,
+    map: Option<GpuGaussians>,
+    opt: Option<Optimizer>,
+    /// Renders with readback (insertion masks, touched counts), outside the optimiser's
+    /// GPU-driven renderer.
+    renderer: Renderer,
+    window: KeyframeWindow,
+    keyframes: BTreeMap<usize, StoredKeyframe>,
+    targets: HashMap<usize, Target>,
+    rng: StdRng,
+    version: u64,
+    /// Scene size for the oversized-Gaussian test, fixed at the first keyframe.
+    extent: Option<f64>,
+    pub timings: Metrics,
+    pub gaussians_inserted: usize,
+    pub gaussians_pruned: usize,
+}
+
+impl Mapper {
+    pub fn new(gpu: &GpuContext, intrinsics: &Intrinsics, cfg: &SlamConfig) -> Mapper {
+        Mapper {
+            gpu: gpu.clone(),
+            cfg: cfg.clone(),
+            intrinsics: intrinsics.clone(),
+            map: None,
+            opt: None,
+            renderer: Renderer::new(gpu),
+            window: KeyframeWindow::new(&cfg.keyframes),
+            keyframes: BTreeMap::new(),
+            targets: HashMap::new(),
+            rng: StdRng::seed_from_u64(cfg.seed),
+            version: 0,
+            extent: None,
+            timings: Metrics::default(),
+            gaussians_inserted: 0,
+            gaussians_pruned: 0,
+        }
+    }
+
+    /// Restores the state of a checkpoint: the map, the window (touched counts included) and
+    /// the keyframes whose images the caller re-read from the sequence.
+    pub fn restore(
+        &mut self,
+        map: &Gaussians,
+        window: KeyframeWindow,
+        keyframes: Vec<StoredKeyframe>,
+    ) -> Result<Arc<MapSnapshot>> {
+        self.window = window;
+        for kf in keyframes {
+            self.keyframes.insert(kf.frame, kf);
+        }
+        self.extent = self.keyframes.values().next().map(|k| self.extent_from(k));
+        self.install(map)?;
+        self.snapshot()
+    }
+
+    /// The mapping loss of this mode: L1 colour everywhere, L1 depth where the depth is valid.
+    pub fn loss_config(&self) -> LossRgbdConfig {
+        let t = &self.cfg.tracking;
+        let (lambda_rgb, lambda_depth) = match self.cfg.mode {
+            Mode::Rgbd => (t.rgb_weight, t.depth_weight),
+            Mode::RgbPrior => (1.0, t.prior_depth_weight),
+            Mode::Rgb => (1.0, 0.0),
+        };
+        LossRgbdConfig {
+            lambda_rgb,
+            lambda_depth,
+            alpha_threshold: 0.0,
+            rgb_uses_depth_mask: false,
+        }
+    }
+
+    fn learning_rates(&self) -> LearningRates {
+        LearningRates {
+            means: Some(POSITION_LR * self.cfg.mapping.position_lr_scale as f32),
+            ..LearningRates::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.map.as_ref().map_or(0, |g| g.len as usize)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn window(&self) -> &KeyframeWindow {
+        &self.window
+    }
+
+    pub fn keyframes(&self) -> &BTreeMap<usize, StoredKeyframe> {
+        &self.keyframes
+    }
+
+    fn extent_from(&self, kf: &StoredKeyframe) -> f64 {
+        let median = kf
+            .depth
+            .as_ref()
+            .and_then(|d| {
+                let mut v: Vec<f32> = d.data.iter().copied().filter(|z| *z > 0.0).collect();
+                if v.is_empty() {
+                    return None;
+                }
+                let mid = v.len() / 2;
+                let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+                Some(*m as f64)
+            })
+            .unwrap_or(RGB_ONLY_INITIAL_DEPTH as f64);
+        2.0 * median
+    }
+
+    fn camera(&self, pose: &Pose) -> xgs_raster::Camera {
+        gpu_camera(pose, &self.intrinsics)
+    }
+
+    /// Renders the current map from `pose` with every output read back.
+    fn render_at(&mut self, pose: &Pose, touched: bool) -> Result<Option<RenderOutput>> {
+        let cam = self.camera(pose);
+        let Some(g) = &self.map else {
+            return Ok(None);
+        };
+        let opts = RenderOptions {
+            count_touched: touched,
+            ..Default::default()
+        };
+        Ok(Some(self.renderer.render(g, &cam, &opts)?))
+    }
+
+    fn download(&self) -> Result<Gaussians> {
+        match &self.map {
+            Some(g) => Ok(g.download(&self.gpu)?),
+            None => Ok(Gaussians::default()),
+        }
+    }
+
+    /// The current map on the host.
+    pub fn gaussians(&self) -> Result<Gaussians> {
+        self.download()
+    }
+
+    fn install(&mut self, g: &Gaussians) -> Result<()> {
+        self.version += 1;
+        if g.is_empty() {
+            self.map = None;
+            return Ok(());
+        }
+        let gpu_g = GpuGaussians::upload(&self.gpu, g)?;
+        let newest = self
+            .window
+            .newest()
+            .map(|k| k.pose)
+            .unwrap_or_else(Pose::identity);
+        let cam = self.camera(&newest);
+        let opts = RenderOptions::default();
+        match &mut self.opt {
+            None => self.opt = Some(Optimizer::new(&self.gpu, &gpu_g, &cam, &opts)?),
+            Some(o) => o.resize(&gpu_g, &cam, &opts)?,
+        }
+        self.map = Some(gpu_g);
+        Ok(())
+    }
+
+    /// Depth for insertion in RGB-only mode: the map's where it is opaque, else its median
+    /// (or the initial guess on an empty map).
+    fn guessed_depth(rendered: Option<&RenderOutput>, w: u32, h: u32) -> DepthImage {
+        let n = (w * h) as usize;
+        let Some(r) = rendered else {
+            return DepthImage {
+                width: w,
+                height: h,
+                data: vec![RGB_ONLY_INITIAL_DEPTH; n],
+            };
+        };
+        let own: Vec<Option<f32>> = r
+            .depth
+            .iter()
+            .zip(&r.alpha)
+            .map(|(&d, &a)| (a > 0.5 && d > 0.0).then(|| d / a))
+            .collect();
+        let mut known: Vec<f32> = own.iter().flatten().copied().collect();
+        let fill = if known.is_empty() {
+            RGB_ONLY_INITIAL_DEPTH
+        } else {
+            let mid = known.len() / 2;
+            *known.select_nth_unstable_by(mid, f32::total_cmp).1
+        };
+        DepthImage {
+            width: w,
+            height: h,
+            data: own.into_iter().map(|d| d.unwrap_or(fill)).collect(),
+        }
+    }
+
+    /// Adds a keyframe: prune, insert, optimise, and return the snapshot tracking uses next.
+    pub fn add_keyframe(&mut self, kf: StoredKeyframe) -> Result<Arc<MapSnapshot>> {
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        if self.extent.is_none() {
+            self.extent = Some(self.extent_from(&kf));
+        }
+        let rendered = self.render_at(&kf.pose, true)?;
+
+        // Pruning: occluders in front of the new observation, near-transparent, oversized.
+        let t0 = Instant::now();
+        let mut g = self.download()?;
+        let n_old = g.len();
+        let extent = self.extent.unwrap_or(1.0);
+        let mut remove = prune_mask(
+            &g.opacity_logits,
+            &g.log_scales,
+            (self.cfg.mapping.prune_max_scale * extent) as f32,
+            self.cfg.mapping.prune_opacity as f32,
+        );
+        if let (Some(depth), Some(r)) = (&kf.depth, &rendered) {
+            let (gz, obs) = centre_depths(&g.means, &self.intrinsics, &kf.pose, depth);
+            let occ = occluder_mask(&gz, &obs, self.cfg.mapping.occluder_margin as f32);
+            for (i, o) in occ.iter().enumerate() {
+                remove[i] |= *o && r.touched.get(i).is_some_and(|&c| c > 0);
+            }
+        }
+        let keep: Vec<bool> = remove.iter().map(|r| !r).collect();
+        compact(&mut g, &keep)?;
+        self.window.compact(&keep);
+        self.gaussians_pruned += n_old - g.len();
+        self.timings.add_time("pruning", ms(t0));
+
+        // Insertion where the map is thin.
+        let t0 = Instant::now();
+        let guessed;
+        let depth = match &kf.depth {
+            Some(d) => d,
+            None => {
+                guessed = Self::guessed_depth(rendered.as_ref(), w, h);
+                &guessed
+            }
+        };
+        let input = InsertInput {
+            rgb: &kf.rgb,
+            depth,
+            intrinsics: &self.intrinsics,
+            camera_to_world: &kf.pose,
+            rendered: rendered.as_ref().map(|r| (&r.alpha[..], &r.depth[..])),
+            source: &kf.source,
+        };
+        let seed = self.cfg.seed ^ (kf.frame as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        self.gaussians_inserted += back_project(&input, &self.cfg.mapping, seed, &mut g)?;
+        self.timings.add_time("insertion", ms(t0));
+        if g.is_empty() {
+            return Err(Error::invalid(
+                &kf.source,
+                "the first keyframe has no valid depth to start a map from",
+            ));
+        }
+
+        let frame = kf.frame;
+        let touched = kf.touched.clone();
+        let keyframe = Keyframe {
+            frame,
+            stamp: kf.stamp,
+            pose: kf.pose,
+            touched,
+        };
+        self.keyframes.insert(frame, kf);
+        for gone in self.window.insert(keyframe) {
+            self.targets.remove(&gone.frame);
+        }
+        self.install(&g)?;
+        self.optimise(self.cfg.mapping.iterations)?;
+        self.refresh_touched()?;
+        self.snapshot()
+    }
+
+    fn target(&mut self, frame: usize) -> Result<&Target> {
+        if !self.targets.contains_key(&frame) {
+            let kf = self
+                .keyframes
+                .get(&frame)
+                .ok_or_else(|| Error::Config(format!("keyframe {frame} is not stored")))?;
+            let (rgb, depth) = kf.target_data();
+            let t = Target::upload(
+                &self.gpu,
+                self.intrinsics.width,
+                self.intrinsics.height,
+                &rgb,
+                &depth,
+            )?;
+            self.targets.insert(frame, t);
+        }
+        Ok(&self.targets[&frame])
+    }
+
+    /// `iterations` mapping steps over the window and `random_older` older keyframes.
+    pub fn optimise(&mut self, iterations: u32) -> Result<()> {
+        let window = self.window.frames();
+        let Some(&newest) = window.first() else {
+            return Ok(());
+        };
+        let older = self
+            .window
+            .pick_random_older(self.cfg.mapping.random_older, &mut self.rng);
+        let others: Vec<usize> = window[1..].iter().chain(&older).copied().collect();
+        self.schedule(iterations, newest, &others)?;
+        for f in older {
+            self.targets.remove(&f);
+        }
+        Ok(())
+    }
+
+    /// End-of-run colour refinement: every keyframe in turn, positions frozen (MonoGS refines
+    /// colour only after the run).
+    pub fn refine_colour(&mut self, iterations: u32) -> Result<()> {
+        let all: Vec<usize> = self.keyframes.keys().copied().collect();
+        if all.is_empty() || iterations == 0 {
+            return Ok(());
+        }
+        let loss = self.loss_config();
+        let lr = LearningRates {
+            means: None,
+            ..self.learning_rates()
+        };
+        for i in 0..iterations as usize {
+            let f = all[i % all.len()];
+            self.step(f, &loss, &lr)?;
+            if all.len() > 16 {
+                self.targets.remove(&f);
+            }
+        }
+        self.sync()?;
+        Ok(())
+    }
+
+    fn schedule(&mut self, iterations: u32, newest: usize, others: &[usize]) -> Result<()> {
+        let loss = self.loss_config();
+        let lr = self.learning_rates();
+        for i in 0..iterations as usize {
+            let f = if i % 2 == 0 || others.is_empty() {
+                newest
+            } else {
+                others[(i / 2) % others.len()]
+            };
+            self.step(f, &loss, &lr)?;
+        }
+        self.sync()?;
+        if let Some(opt) = &self.opt {
+            if let Some(f) = opt.renderer.last_gpu_ms()? {
+                self.timings.add_time("mapping_fwd", f);
+            }
+            if let Some(b) = opt.renderer.last_backward_gpu_ms()? {
+                self.timings.add_time("mapping_bwd", b);
+            }
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, frame: usize, loss: &LossRgbdConfig, lr: &LearningRates) -> Result<()> {
+        let pose = self.keyframes[&frame].pose;
+        let cam = self.camera(&pose);
+        self.target(frame)?;
+        let (Some(g), Some(opt)) = (&self.map, &mut self.opt) else {
+            return Ok(());
+        };
+        let target = &self.targets[&frame];
+        opt.step_gaussians(g, &cam, &RenderOptions::default(), target, loss, lr)?;
+        Ok(())
+    }
+
+    fn sync(&mut self) -> Result<()> {
+        if let Some(opt) = &mut self.opt {
+            opt.sync()?;
+        }
+        Ok(())
+    }
+
+    /// Re-renders the window's keyframes for their touched counts (covisibility and eviction
+    /// need them against the current map's indices).
+    fn refresh_touched(&mut self) -> Result<()> {
+        let frames: Vec<(usize, Pose)> = self
+            .window
+            .keyframes()
+            .iter()
+            .map(|k| (k.frame, k.pose))
+            .collect();
+        for (f, pose) in frames {
+            if let Some(r) = self.render_at(&pose, true)? {
+                self.window.set_touched(f, r.touched);
+            }
+        }
+        Ok(())
+    }
+
+    /// A frozen copy of the map and the window for tracking (made on the GPU).
+    pub fn snapshot(&self) -> Result<Arc<MapSnapshot>> {
+        let g = self
+            .map
+            .as_ref()
+            .ok_or_else(|| Error::Config("snapshot of an empty map".into()))?;
+        if self.window.is_empty() {
+            return Err(Error::Config("snapshot without keyframes".into()));
+        }
+        Ok(Arc::new(MapSnapshot {
+            gaussians: g.duplicate(&self.gpu),
+            version: self.version,
+            window: self.window.clone(),
+        }))
+    }
+
+    /// Renders keyframe `frame` from its pose (evaluation, `renders/`).
+    pub fn render_keyframe(&mut self, frame: usize) -> Result<Option<RenderOutput>> {
+        let pose = match self.keyframes.get(&frame) {
+            Some(k) => k.pose,
+            None => return Ok(None),
+        };
+        self.render_at(&pose, false)
+    }
+
+    /// Source path of a keyframe, for error messages.
+    pub fn source(&self, frame: usize) -> &Path {
+        self.keyframes
+            .get(&frame)
+            .map_or(Path::new("<keyframe>"), |k| k.source.as_path())
+    }
+}
+
+fn ms(t0: Instant) -> f64 {
+    t0.elapsed().as_secs_f64() * 1e3
+}
