@@ -191,6 +191,18 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Constants of one `isotropic` dispatch (the scale regulariser's gradient).
+    pub struct IsotropicParams {
+        /// Gaussians, one thread each.
+        pub count: u32,
+        /// λ of `L_iso = λ/(3N) Σ_i Σ_j |s_ij − s̄_i|` (N = `count`).
+        pub weight: f32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+    }
+}
+
 /// The WGSL preamble every kernel is compiled behind.
 pub fn wgsl_preamble() -> String {
     let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
@@ -201,6 +213,7 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&LossParams::wgsl());
     s.push_str(&ReduceParams::wgsl());
     s.push_str(&AdamParams::wgsl());
+    s.push_str(&IsotropicParams::wgsl());
     s.push_str("const ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
     s
 }
@@ -244,5 +257,6 @@ mod tests {
         check::<LossParams>("LossParams", LossParams::rust_offsets());
         check::<ReduceParams>("ReduceParams", ReduceParams::rust_offsets());
         check::<AdamParams>("AdamParams", AdamParams::rust_offsets());
+        check::<IsotropicParams>("IsotropicParams", IsotropicParams::rust_offsets());
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod emit_isects;
+pub mod isotropic;
 pub mod loss_features;
 pub mod loss_rgbd;
 pub mod pose_update;

@@ -11,6 +11,7 @@
 pub mod adam;
 pub mod emit_isects;
 pub mod fragile;
+pub mod isotropic;
 pub mod loss_features;
 pub mod loss_rgbd;
 pub mod losses;
