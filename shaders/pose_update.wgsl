@@ -1,10 +1,14 @@
-// Applies a pose step on the GPU: T_cw ← exp(τ)·T_cw, then τ ← 0, so the next tracking
-// iteration's gradient is again taken at τ = 0 (as MonoGS does) and nothing is read back.
-// The rotation is re-orthonormalised each step so f32 drift cannot build up.
-// Reference: crates/xgs-raster/src/reference/pose_update.rs.
+// Applies a pose step on the GPU: T_cw ← exp((ρ, k·θ))·T_cw, then (ρ, θ) ← 0, so the next
+// tracking iteration's gradient is again taken at τ = 0 (as MonoGS does) and nothing is read
+// back. The rotation is re-orthonormalised each step so f32 drift cannot build up.
+// τ buffer (8 floats): [0..3] ρ, [3..6] θ (zeroed here); [6] the rotation scale k, an input
+// kept as it is (0 or negative reads as 1, so callers writing zeros get the plain step; it
+// lets one Adam learning rate serve translation, lr, and rotation, k·lr); [7] an output: the
+// applied step's norm ‖(ρ, k·θ)‖, for the tracker's convergence test.
+// Reference: crates/xgs-raster/src/reference/pose_update.rs (pose_update_scaled).
 
 @group(0) @binding(0) var<storage, read_write> camera: CameraPose;
-// τ = (ρ, θ) in the first 6 of 8 floats.
+// (ρ, θ, k, ‖step‖): see the header.
 @group(0) @binding(1) var<storage, read_write> tau: array<f32>;
 
 fn skew(v: vec3<f32>) -> mat3x3<f32> {
@@ -15,7 +19,9 @@ fn skew(v: vec3<f32>) -> mat3x3<f32> {
 @compute @workgroup_size(1)
 fn main() {
     let rho = vec3<f32>(tau[0], tau[1], tau[2]);
-    let theta = vec3<f32>(tau[3], tau[4], tau[5]);
+    let k_in = tau[6];
+    let scale = select(1.0, k_in, k_in > 0.0);
+    let theta = scale * vec3<f32>(tau[3], tau[4], tau[5]);
     let t2 = dot(theta, theta);
     let t1 = sqrt(t2);
     // sinθ/θ, (1 − cosθ)/θ², (θ − sinθ)/θ³ — by series near 0.
@@ -41,6 +47,7 @@ fn main() {
     camera.view = mat4x4<f32>(vec4<f32>(c0, 0.0), vec4<f32>(c1, 0.0), vec4<f32>(c2, 0.0), vec4<f32>(t_new, 1.0));
     let r = mat3x3<f32>(c0, c1, c2);
     camera.center = vec4<f32>(-(transpose(r) * t_new), 0.0);
+    tau[7] = sqrt(dot(rho, rho) + t2);
     for (var i = 0u; i < 6u; i++) {
         tau[i] = 0.0;
     }

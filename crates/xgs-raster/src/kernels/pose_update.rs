@@ -1,4 +1,8 @@
-//! Host side of `shaders/pose_update.wgsl`.
+//! Host side of `shaders/pose_update.wgsl`: `T_cw ← exp((ρ, k·θ))·T_cw` on the GPU.
+//!
+//! The τ buffer holds 8 floats: `(ρ, θ)` in `[0..6]` (zeroed by the kernel), the rotation scale
+//! `k` in `[6]` (kept; 0 or negative means 1) and, written by the kernel, the applied step's
+//! norm `‖(ρ, k·θ)‖` in `[7]` (see [`crate::reference::pose_update::pose_update_scaled`]).
 
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
@@ -15,7 +19,8 @@ impl PoseUpdate {
         }
     }
 
-    /// `camera`: a [`crate::layout::CameraPose`] buffer; `tau`: 8 floats, (ρ, θ) first.
+    /// `camera`: a [`crate::layout::CameraPose`] buffer; `tau`: 8 floats, laid out as the
+    /// module's header says.
     pub fn bind(
         &self,
         gpu: &GpuContext,
