@@ -1,5 +1,6 @@
 //! CPU reference of every kernel, in f64: the ground truth the GPU kernels are tested against.
-//! One module per kernel, named as the kernel's `.wgsl` file and host struct.
+//! One module per kernel, named as the kernel's `.wgsl` file and host struct; [`exposure`] is a
+//! CPU-only helper with no kernel behind it.
 //!
 //! [`render`] / [`render_backward`] take the f32 scene types the GPU takes; the `_f64`
 //! variants take their f64 mirrors ([`types`]) so finite differences see no f32 rounding.
@@ -10,6 +11,7 @@
 
 pub mod adam;
 pub mod emit_isects;
+pub mod exposure;
 pub mod fragile;
 pub mod isotropic;
 pub mod loss_features;
