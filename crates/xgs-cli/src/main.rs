@@ -22,6 +22,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Online SLAM over a sequence (default: the built-in synthetic scene).
+    Run(cmd::run::RunArgs),
+    /// Print the default SLAM configuration (TOML, for `xgs run --config`).
+    Config(cmd::run::ConfigArgs),
     /// List GPU adapters with the features and limits xgs uses.
     Info,
     /// Render a built-in scene to PNGs (a GPU smoke test).
@@ -46,6 +50,8 @@ fn main() -> std::process::ExitCode {
     };
     let adapter = cli.adapter.as_deref();
     let result = match &cli.command {
+        Command::Run(a) => cmd::run::run(a, adapter),
+        Command::Config(a) => cmd::run::config(a),
         Command::Info => cmd::info::run(adapter),
         Command::Render(a) => cmd::render::run(a, adapter),
         Command::Bench(a) => cmd::bench::run(a, adapter),

@@ -12,6 +12,7 @@
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::{Adam, AdamState, ParamGroup};
+use crate::kernels::isotropic::Isotropic;
 use crate::kernels::loss_rgbd::{LossRgbd, LossRgbdBindings, loss_params};
 use crate::kernels::pose_update::PoseUpdate;
 use crate::kernels::prefix_sum::storage;
@@ -96,6 +97,8 @@ pub struct Optimizer {
     loss: LossRgbd,
     reduce: ReduceSum,
     adam: Adam,
+    isotropic: Isotropic,
+    isotropic_weight: f32,
     pose_update: PoseUpdate,
     history: LossHistory,
     partials: wgpu::Buffer,
@@ -135,6 +138,8 @@ impl Optimizer {
             loss: LossRgbd::new(gpu),
             reduce: ReduceSum::new(gpu),
             adam: Adam::new(gpu),
+            isotropic: Isotropic::new(gpu),
+            isotropic_weight: 0.0,
             pose_update: PoseUpdate::new(gpu),
             history: LossHistory::new(gpu),
             partials: storage(
@@ -178,6 +183,11 @@ impl Optimizer {
         ];
         self.gaussian_steps = 0;
         Ok(())
+    }
+
+    /// Weight of the isotropic scale regulariser mapping steps add (MonoGS: 10; default 0).
+    pub fn set_isotropic_weight(&mut self, weight: f32) {
+        self.isotropic_weight = weight;
     }
 
     /// Gaussians the optimiser is sized for.
@@ -272,6 +282,16 @@ impl Optimizer {
             .collect();
         let gpu = self.renderer.gpu.clone();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
+        if lr.log_scales.is_some() {
+            self.isotropic.encode(
+                &gpu,
+                &mut enc,
+                &g.log_scales,
+                &gr.log_scales,
+                g.len,
+                self.isotropic_weight,
+            )?;
+        }
         self.adam.step(
             &gpu,
             &mut enc,

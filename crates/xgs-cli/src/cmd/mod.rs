@@ -5,6 +5,7 @@ pub mod bench;
 pub mod eval;
 pub mod info;
 pub mod render;
+pub mod run;
 pub mod synth;
 
 use std::path::Path;

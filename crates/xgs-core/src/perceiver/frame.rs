@@ -7,6 +7,8 @@
 //! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
 //! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
 
+use xgs_raster::reference::exposure::fit_affine;
+
 use crate::io::{DepthImage, Frame};
 use crate::slam::Mode;
 use crate::{Error, Result};
@@ -30,43 +32,21 @@ impl Exposure {
         c.map(|v| (v - self.b) / self.a)
     }
 
-    /// Least-squares `(a, b)` with `observed ≈ a · rendered + b` over the pixels in `mask`;
-    /// the identity when fewer than `min_pixels` qualify or the fit is degenerate, and `a`
-    /// clamped to [0.5, 2] (an exposure change larger than a stop between frames is a
-    /// tracking failure, not lighting).
+    /// Least-squares `(a, b)` with `observed ≈ a · rendered + b` over the pixels in `mask`
+    /// (`a` clamped to [0.5, 2]: a change larger than a stop between frames is a tracking
+    /// failure, not lighting); the identity when fewer than `min_pixels` qualify.
     pub fn fit(
         rendered: &[[f32; 3]],
         observed: &[[f32; 3]],
         mask: &[bool],
         min_pixels: usize,
     ) -> Exposure {
-        let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0f64, 0f64, 0f64, 0f64, 0f64);
-        for ((r, o), &m) in rendered.iter().zip(observed).zip(mask) {
-            if !m {
-                continue;
-            }
-            for c in 0..3 {
-                let (x, y) = (r[c] as f64, o[c] as f64);
-                n += 1.0;
-                sx += x;
-                sy += y;
-                sxx += x * x;
-                sxy += x * y;
-            }
-        }
-        let var = sxx - sx * sx / n.max(1.0);
-        if n < (3 * min_pixels) as f64 || !(var > 1e-9 * n) {
+        if mask.iter().filter(|&&m| m).count() < min_pixels.max(1) {
             return Exposure::default();
         }
-        let a = ((sxy - sx * sy / n) / var).clamp(0.5, 2.0);
-        let b = (sy - a * sx) / n;
-        if a.is_finite() && b.is_finite() {
-            Exposure {
-                a: a as f32,
-                b: b as f32,
-            }
-        } else {
-            Exposure::default()
+        match fit_affine(rendered, observed, Some(mask)) {
+            Ok((a, b)) => Exposure { a, b },
+            Err(_) => Exposure::default(),
         }
     }
 }

@@ -230,7 +230,11 @@ impl Mapper {
         let cam = self.camera(&newest);
         let opts = RenderOptions::default();
         match &mut self.opt {
-            None => self.opt = Some(Optimizer::new(&self.gpu, &gpu_g, &cam, &opts)?),
+            None => {
+                let mut o = Optimizer::new(&self.gpu, &gpu_g, &cam, &opts)?;
+                o.set_isotropic_weight(self.cfg.mapping.isotropic_weight as f32);
+                self.opt = Some(o);
+            }
             Some(o) => o.resize(&gpu_g, &cam, &opts)?,
         }
         self.map = Some(gpu_g);
@@ -340,8 +344,13 @@ impl Mapper {
         for gone in self.window.insert(keyframe) {
             self.targets.remove(&gone.frame);
         }
+        let iterations = if self.window.history().len() == 1 {
+            self.cfg.mapping.initial_iterations
+        } else {
+            self.cfg.mapping.iterations
+        };
         self.install(&g)?;
-        self.optimise(self.cfg.mapping.iterations)?;
+        self.optimise(iterations)?;
         self.refresh_touched()?;
         self.snapshot()
     }

@@ -242,11 +242,13 @@ impl Perceiver {
     }
 
     /// The initial pose of the next frame: the prior's relative motion when this and the
-    /// previous frame have prior poses, else constant velocity.
-    fn initial_pose(&self, prior: Option<&Pose>) -> Pose {
+    /// previous frame have prior poses, else constant velocity (the first frame: below).
+    fn initial_pose(&self, prior: Option<&Pose>, gt: Option<&Pose>) -> Pose {
         let poses = &self.trajectory.poses;
         let Some(last) = poses.last() else {
-            return Pose::identity();
+            // As MonoGS: the first frame anchors the map in the ground truth's frame when there
+            // is one (so the trajectory plots over it unaligned), else at the origin.
+            return gt.copied().unwrap_or_else(Pose::identity);
         };
         if let (Some(p), Some(Some(prev_p))) = (prior, self.prior_poses.last()) {
             return last * (prev_p.inverse() * p);
@@ -271,7 +273,7 @@ impl Perceiver {
             // Nothing to track against until the first keyframe is mapped.
             self.settle()?;
         }
-        let init = self.initial_pose(f.prior_pose.as_ref());
+        let init = self.initial_pose(f.prior_pose.as_ref(), f.gt_pose.as_ref());
         let t0 = Instant::now();
         let tracked = match &self.map {
             Some(map) => Some(self.tracker.track(map, &f, &init, self.exposure)?),

@@ -112,6 +112,9 @@ impl Default for KeyframeConfig {
 pub struct MappingConfig {
     /// Geometric/photometric iterations per keyframe (paper: 150).
     pub iterations: u32,
+    /// Iterations on the first keyframe, which starts the map from nothing (MonoGS
+    /// `init_itr_num`: 1050).
+    pub initial_iterations: u32,
     /// Semantic-only iterations that follow (paper: 50).
     pub semantic_iterations: u32,
     /// Random older keyframes optimised with the window each iteration.
@@ -142,6 +145,7 @@ impl Default for MappingConfig {
     fn default() -> Self {
         MappingConfig {
             iterations: 150,
+            initial_iterations: 1050,
             semantic_iterations: 50,
             random_older: 2,
             position_lr_scale: 0.2,

@@ -67,8 +67,9 @@ impl SynthConfig {
             seed: 0,
             fx: f,
             fy: f,
-            cx: width as f64 / 2.0,
-            cy: height as f64 / 2.0,
+            // OpenCV's convention (integer pixel centres): the image centre is (w − 1) / 2.
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
             arc_radius: 1.8,
             arc_degrees: 50.0,
             camera_height: 1.4,

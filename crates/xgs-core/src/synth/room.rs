@@ -5,8 +5,9 @@
 //! ground truth for it.
 //!
 //! World frame: z up, floor at z = 0. Camera frame: OpenCV (x right, y down, z forward); the
-//! ray of pixel (row m, column n) goes through its centre `(n + 0.5, m + 0.5)`, the convention
-//! of xgs-raster.
+//! ray of pixel (row m, column n) goes through `((n − cx)/fx, (m − cy)/fy, 1)`: integer pixel
+//! centres, the convention of [`crate::camera::Intrinsics`] and of real datasets' calibrations
+//! (`se3::to_gpu_camera` shifts it by half a pixel for the rasterizer).
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
@@ -441,8 +442,8 @@ pub fn render(room: &Room, cfg: &SynthConfig, pose: &Pose) -> View {
         for n in 0..w {
             // z component 1 in the camera frame, so the ray parameter is the z-depth.
             let dc = Vector3::new(
-                (n as f64 + 0.5 - cfg.cx) / cfg.fx,
-                (m as f64 + 0.5 - cfg.cy) / cfg.fy,
+                (n as f64 - cfg.cx) / cfg.fx,
+                (m as f64 - cfg.cy) / cfg.fy,
                 1.0,
             );
             let d = pose.rotation * dc;

@@ -39,8 +39,8 @@ fn floor_depth_matches_the_analytic_plane() {
             floor += 1;
             let z = view.depth[i];
             let pc = Vector3::new(
-                (n as f64 + 0.5 - cfg.cx) / cfg.fx * z,
-                (m as f64 + 0.5 - cfg.cy) / cfg.fy * z,
+                (n as f64 - cfg.cx) / cfg.fx * z,
+                (m as f64 - cfg.cy) / cfg.fy * z,
                 z,
             );
             let pw = pose * Point3::from(pc);
@@ -140,7 +140,7 @@ fn scene_files_are_written_and_read_back() {
     }
     let toml = std::fs::read_to_string(d.join("camera.toml")).unwrap();
     let want = format!(
-        "fx = {:?}\nfy = {:?}\ncx = 24.0\ncy = 18.0\nwidth = 48\nheight = 36\ndepth_scale = 5000.0\n",
+        "fx = {:?}\nfy = {:?}\ncx = 23.5\ncy = 17.5\nwidth = 48\nheight = 36\ndepth_scale = 5000.0\n",
         cfg.fx, cfg.fy
     );
     assert_eq!(toml, want);
