@@ -10,6 +10,7 @@ pub mod config;
 pub mod insert;
 pub mod keyframes;
 pub mod outputs;
+pub mod renders;
 pub mod report;
 
 pub use config::{Mode, Sampling, SlamConfig};
