@@ -295,7 +295,7 @@ pub fn decode_tf_message(data: &[u8]) -> CdrResult<Vec<RosTransform>> {
         .collect()
 }
 
-#[cfg(test)]
+// Not test-only: the synthetic scene exports MCAP sequences with it.
 pub(crate) mod encode;
 
 #[cfg(test)]

@@ -1,9 +1,10 @@
 //! Opening a sequence without being told its layout: look at what the folder holds, pick the
 //! reader, and pass it the shared [`OpenOptions`].
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::io::camera_toml::FILE_NAME as CAMERA_TOML;
+use crate::io::mcap::McapTopics;
 use crate::io::{Layout, Sequence, generic, replica, scannet, tum};
 use crate::{Error, Result};
 
@@ -18,6 +19,9 @@ pub struct OpenOptions {
     pub depth_scale: Option<f64>,
     /// Attach `prior/` contents when present.
     pub load_priors: bool,
+    /// Where the priors are: `None` = `<root>/prior` (used when present); a folder given here
+    /// must exist, so a sequence in a read-only place can take priors written elsewhere.
+    pub prior_dir: Option<PathBuf>,
     /// Attach `semantic/` contents when present.
     pub load_semantics: bool,
     /// Seconds within which timestamps are associated (TUM depth/ground truth, prior poses).
@@ -27,6 +31,8 @@ pub struct OpenOptions {
     /// Undistort images when the camera has distortion (else frames keep it, and the
     /// sequence's intrinsics report it).
     pub undistort: bool,
+    /// Topic choices for MCAP sequences (`None` = chosen automatically).
+    pub mcap_topics: McapTopics,
 }
 
 impl Default for OpenOptions {
@@ -36,10 +42,12 @@ impl Default for OpenOptions {
             stride: 1,
             depth_scale: None,
             load_priors: true,
+            prior_dir: None,
             load_semantics: true,
             max_dt: 0.02,
             prefetch: crate::io::prefetch::DEFAULT_DEPTH,
             undistort: true,
+            mcap_topics: McapTopics::default(),
         }
     }
 }
@@ -144,14 +152,34 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
         Layout::Replica => Box::new(replica::open(path, opts)?),
         Layout::ScanNet => Box::new(scannet::open(path, opts)?),
         Layout::Generic => Box::new(generic::open(path, opts)?),
-        // Topics are chosen automatically (the reader says which flag to set when ambiguous).
-        Layout::Mcap => Box::new(super::mcap::open_mcap(
-            &mcap_file(path)?,
-            &super::mcap::McapOptions {
-                undistort: opts.undistort,
-                ..Default::default()
-            },
-        )?),
+        // Unnamed topics are chosen automatically (the reader says which option to set when
+        // that is ambiguous).
+        Layout::Mcap => {
+            if let (true, Some(dir)) = (opts.load_priors, &opts.prior_dir) {
+                return Err(Error::invalid(
+                    dir,
+                    format!(
+                        "prior folder given for {}, but the MCAP reader attaches no priors",
+                        path.display()
+                    ),
+                ));
+            }
+            let t = opts.mcap_topics.clone();
+            Box::new(super::mcap::open_mcap(
+                &mcap_file(path)?,
+                &super::mcap::McapOptions {
+                    rgb_topic: t.rgb_topic,
+                    depth_topic: t.depth_topic,
+                    camera_info_topic: t.camera_info_topic,
+                    pose_topic: t.pose_topic,
+                    tf_child_frame: t.tf_child_frame,
+                    max_dt: opts.max_dt,
+                    undistort: opts.undistort,
+                    stride: opts.stride,
+                    max_frames: opts.max_frames,
+                },
+            )?)
+        }
         Layout::Synthetic => {
             return Err(Error::invalid(
                 path,

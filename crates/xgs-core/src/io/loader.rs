@@ -61,7 +61,10 @@ impl FrameLoader {
             None
         };
         let prior = if opts.load_priors {
-            PriorSource::open(root, prior_depth_scale, opts.max_dt)?
+            match &opts.prior_dir {
+                Some(dir) => Some(PriorSource::at(dir, prior_depth_scale, opts.max_dt)?),
+                None => PriorSource::open(root, prior_depth_scale, opts.max_dt)?,
+            }
         } else {
             None
         };

@@ -49,6 +49,10 @@ pub struct McapOptions {
     /// Undistort colour (bilinear) and depth (nearest) when CameraInfo has distortion; the
     /// sequence then reports the pinhole camera. Off: frames and intrinsics keep the distortion.
     pub undistort: bool,
+    /// Read every k-th colour frame (≥ 1), in stamp order.
+    pub stride: usize,
+    /// Stop after this many frames (after `stride`).
+    pub max_frames: Option<usize>,
 }
 
 impl Default for McapOptions {
@@ -61,8 +65,20 @@ impl Default for McapOptions {
             tf_child_frame: None,
             max_dt: 0.02,
             undistort: true,
+            stride: 1,
+            max_frames: None,
         }
     }
+}
+
+/// Topic choices [`crate::io::OpenOptions`] passes on to the MCAP reader (see [`McapOptions`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct McapTopics {
+    pub rgb_topic: Option<String>,
+    pub depth_topic: Option<String>,
+    pub camera_info_topic: Option<String>,
+    pub pose_topic: Option<String>,
+    pub tf_child_frame: Option<String>,
 }
 
 /// The topics a sequence reads, for messages.
@@ -117,6 +133,12 @@ impl McapSequence {
                 opts.max_dt
             )));
         }
+        if opts.stride == 0 {
+            return Err(Error::Config("mcap stride must be at least 1".into()));
+        }
+        if opts.max_frames == Some(0) {
+            return Err(Error::Config("mcap max_frames must be at least 1".into()));
+        }
         let topics = index::build(&src, name)?;
         let sel = Selector {
             name,
@@ -147,6 +169,9 @@ impl McapSequence {
                 }),
                 gt: track.and_then(|tr| stream::pose_at(tr, stamp, opts.max_dt)),
             })
+            // Skipped frames are left out of the plan, so their messages are never held.
+            .step_by(opts.stride)
+            .take(opts.max_frames.unwrap_or(usize::MAX))
             .collect();
         let selection = McapSelection {
             rgb: rgb.topic.clone(),

@@ -38,18 +38,28 @@ impl PriorSource {
         if !dir.is_dir() {
             return Ok(None);
         }
+        Self::at(&dir, png_scale, max_dt).map(Some)
+    }
+
+    /// Priors in the folder `dir` itself (laid out like `<root>/prior`), which must exist:
+    /// it was named on purpose, so its absence is an error naming it, not "no priors".
+    pub fn at(dir: &Path, png_scale: f64, max_dt: f64) -> Result<PriorSource> {
+        if !dir.is_dir() {
+            return Err(Error::missing(dir, "prior folder (OpenOptions::prior_dir)"));
+        }
+        let dir = dir.to_path_buf();
         let poses_path = dir.join("poses.txt");
         let poses = if poses_path.is_file() {
             Some(Trajectory::read_tum(&poses_path)?)
         } else {
             None
         };
-        Ok(Some(PriorSource {
+        Ok(PriorSource {
             dir,
             png_scale,
             poses,
             max_dt,
-        }))
+        })
     }
 
     /// The prior of the frame whose RGB file has `stem`, checked against the RGB size.

@@ -6,6 +6,8 @@
 //! of instance `r`'s class.
 
 pub mod embed;
+pub mod export;
+pub mod prior_sim;
 pub mod room;
 
 use std::io::Cursor;
@@ -18,6 +20,7 @@ use crate::map::write_npy_f32;
 use crate::{Error, Result};
 
 pub use embed::ClassEmbeddings;
+pub use export::{write_scene_as, write_scene_as_with};
 pub use room::{NO_INSTANCE, Room, View};
 
 /// Depth PNG units per metre (TUM's convention).

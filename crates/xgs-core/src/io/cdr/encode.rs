@@ -1,5 +1,6 @@
-//! Test-only CDR encoder, the mirror of [`super::CdrReader`], so tests can write the ROS 2
-//! messages the reader must decode (with the same XCDR1 alignment, either byte order).
+//! CDR encoder, the mirror of [`super::CdrReader`], so tests can write the ROS 2 messages the
+//! reader must decode (with the same XCDR1 alignment, either byte order) and the synthetic
+//! scene can be exported as an MCAP recording.
 
 pub(crate) struct CdrWriter {
     buf: Vec<u8>,
@@ -84,6 +85,7 @@ pub fn image(
 }
 
 /// `sensor_msgs/msg/CompressedImage`.
+#[cfg(test)]
 pub fn compressed_image(stamp: f64, format: &str, data: &[u8]) -> Vec<u8> {
     let mut c = CdrWriter::new(false);
     c.header(stamp, "camera");
@@ -126,6 +128,7 @@ pub fn pose_stamped(stamp: f64, t: [f64; 3], q: [f64; 4]) -> Vec<u8> {
 }
 
 /// `tf2_msgs/msg/TFMessage` with one transform per `(child, t, q)`.
+#[cfg(test)]
 pub fn tf_message(stamp: f64, transforms: &[(&str, [f64; 3], [f64; 4])]) -> Vec<u8> {
     let mut c = CdrWriter::new(false);
     c.u32(transforms.len() as u32);
