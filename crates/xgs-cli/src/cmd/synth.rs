@@ -15,7 +15,8 @@ Layouts (--layout):
   scannet  SensReader export: color/N.png, depth/N.png (mm), pose/N.txt, intrinsic/
   generic  rgb/<stamp>.png, depth/<stamp>.png (5000 units/m), groundtruth.txt, camera.toml
   mcap     synth.mcap: rgb8 + 32FC1 depth Images, CameraInfo, PoseStamped ground truth
-All but mcap also get semantic/ (region maps = instance ids, per-frame feature tables).
+All get semantic/ (region maps = instance ids, per-frame feature tables), keyed by RGB stem
+(mcap: the colour stamp with 6 decimals).
 
 Simulated priors (for testing the prior pathway without a foundation model):
   xgs synth prior SEQ --out PRIOR_DIR [--scale 1.05] [--noise 0.02] [--pose-noise-m 0]
@@ -80,7 +81,7 @@ impl From<LayoutArg> for Layout {
 
 #[derive(clap::Subcommand, Debug)]
 pub enum SynthAction {
-    /// Write SIMULATED depth and pose priors for an existing sequence (any layout but MCAP).
+    /// Write SIMULATED depth and pose priors for an existing sequence (any layout).
     Prior(PriorArgs),
 }
 

@@ -155,18 +155,24 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
         // Unnamed topics are chosen automatically (the reader says which option to set when
         // that is ambiguous).
         Layout::Mcap => {
-            if let (true, Some(dir)) = (opts.load_priors, &opts.prior_dir) {
-                return Err(Error::invalid(
-                    dir,
-                    format!(
-                        "prior folder given for {}, but the MCAP reader attaches no priors",
-                        path.display()
-                    ),
-                ));
-            }
+            let file = mcap_file(path)?;
+            // Side inputs live beside the recording, as they do beside a folder layout.
+            let root = if path.is_dir() {
+                path.to_path_buf()
+            } else {
+                file.parent().map(Path::to_path_buf).unwrap_or_default()
+            };
+            let beside = |on: bool, name: &str| {
+                let d = root.join(name);
+                (on && d.is_dir()).then_some(d)
+            };
+            let prior_dir = match &opts.prior_dir {
+                Some(d) if opts.load_priors => Some(d.clone()),
+                _ => beside(opts.load_priors, "prior"),
+            };
             let t = opts.mcap_topics.clone();
             Box::new(super::mcap::open_mcap(
-                &mcap_file(path)?,
+                &file,
                 &super::mcap::McapOptions {
                     rgb_topic: t.rgb_topic,
                     depth_topic: t.depth_topic,
@@ -177,6 +183,8 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
                     undistort: opts.undistort,
                     stride: opts.stride,
                     max_frames: opts.max_frames,
+                    prior_dir,
+                    semantic_dir: beside(opts.load_semantics, "semantic"),
                 },
             )?)
         }

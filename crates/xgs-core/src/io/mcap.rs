@@ -8,13 +8,16 @@
 //! to set. With plumb_bob distortion in CameraInfo, colour (bilinear) and depth (nearest) are
 //! undistorted to the same camera matrix unless [`McapOptions::undistort`] is off. Ground
 //! truth from TF takes the transform of one child frame as camera-to-world, without composing
-//! a TF tree.
+//! a TF tree. Priors and semantic inputs come from folders named in the options, keyed by
+//! [`frame_stem`] (the colour stamp), and go through the same undistortion as depth.
 
 #[cfg(test)]
 mod bad_input;
 mod guard;
 mod index;
 pub mod pixels;
+#[cfg(test)]
+mod side_inputs_tests;
 mod stream;
 #[cfg(test)]
 mod tests;
@@ -32,6 +35,8 @@ use stream::{Planned, Worker};
 
 use crate::camera::Intrinsics;
 use crate::io::frame::{Frame, Layout, Sequence};
+use crate::io::prior::{DEFAULT_PRIOR_DEPTH_SCALE, PriorSource};
+use crate::io::semantic::SemanticSource;
 use crate::{Error, Result};
 
 /// Which topics to read; `None` chooses automatically where that is unambiguous.
@@ -53,6 +58,18 @@ pub struct McapOptions {
     pub stride: usize,
     /// Stop after this many frames (after `stride`).
     pub max_frames: Option<usize>,
+    /// A prior folder (laid out like `io/prior.rs`'s `prior/`) whose files are keyed by
+    /// [`frame_stem`]; it must exist.
+    pub prior_dir: Option<PathBuf>,
+    /// A folder laid out like `io/semantic.rs`'s `semantic/`, keyed by [`frame_stem`]; it must
+    /// exist.
+    pub semantic_dir: Option<PathBuf>,
+}
+
+/// The file stem a frame's prior and semantic files have beside an MCAP recording (which has
+/// no file per frame): its colour stamp with 6 decimals, as in TUM file names.
+pub fn frame_stem(stamp: f64) -> String {
+    format!("{stamp:.6}")
 }
 
 impl Default for McapOptions {
@@ -67,6 +84,8 @@ impl Default for McapOptions {
             undistort: true,
             stride: 1,
             max_frames: None,
+            prior_dir: None,
+            semantic_dir: None,
         }
     }
 }
@@ -181,6 +200,14 @@ impl McapSequence {
             tf_child_frame: child,
         };
         let len = plan.len();
+        let prior = match &opts.prior_dir {
+            Some(d) => Some(PriorSource::at(d, DEFAULT_PRIOR_DEPTH_SCALE, opts.max_dt)?),
+            None => None,
+        };
+        let semantic = match &opts.semantic_dir {
+            Some(d) => Some(SemanticSource::at(d)?),
+            None => None,
+        };
         let worker = Worker {
             src,
             name: name.to_path_buf(),
@@ -191,6 +218,8 @@ impl McapSequence {
             intrinsics: raw,
             undistort,
             plan,
+            prior,
+            semantic,
         };
         // Two frames of prefetch: decoding overlaps the consumer without holding much.
         let (tx, rx) = sync_channel(2);

@@ -29,6 +29,17 @@ impl SemanticSource {
         dir.is_dir().then_some(SemanticSource { dir })
     }
 
+    /// Semantic inputs in the folder `dir` itself (laid out like `<root>/semantic`), which was
+    /// named on purpose and so must exist.
+    pub fn at(dir: &Path) -> Result<SemanticSource> {
+        if !dir.is_dir() {
+            return Err(Error::missing(dir, "semantic folder"));
+        }
+        Ok(SemanticSource {
+            dir: dir.to_path_buf(),
+        })
+    }
+
     /// The semantic input of the frame whose RGB file has `stem`, checked against the RGB size.
     pub fn load(
         &self,

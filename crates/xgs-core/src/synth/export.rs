@@ -14,8 +14,8 @@
 //! - MCAP: `synth.mcap` with rgb8 colour, 32FC1 depth (metres, unquantised), CameraInfo and
 //!   PoseStamped ground truth, header stamps = TUM stamps.
 //!
-//! The folder layouts also get `semantic/` (regions = instance ids, per-frame feature tables)
-//! keyed by their RGB stems; the MCAP reader attaches no semantics, so MCAP gets none.
+//! Every layout also gets `semantic/` (regions = instance ids, per-frame feature tables) keyed
+//! by its RGB stems (for MCAP: `io::mcap::frame_stem`, the colour stamp).
 //! Replica and ScanNet have no clock: their timestamps (and the returned trajectory's) are
 //! frame numbers.
 
@@ -73,7 +73,7 @@ pub fn write_scene_as_with(
     let sem = Semantics::new(&room, cfg, embeddings)?;
     mkdir(dir)?;
     let trajectory = if layout == Layout::Mcap {
-        write_mcap(dir, cfg, &room)?
+        write_mcap(dir, cfg, &room, &sem)?
     } else {
         write_folder(dir, cfg, &room, layout, &sem)?
     };
@@ -314,10 +314,13 @@ fn header_stamp(t: f64) -> f64 {
 
 /// The MCAP recording, written to a temporary name and renamed when complete (too large to
 /// hold in memory for `write_atomic`).
-fn write_mcap(dir: &Path, cfg: &SynthConfig, room: &Room) -> Result<Trajectory> {
+fn write_mcap(dir: &Path, cfg: &SynthConfig, room: &Room, sem: &Semantics) -> Result<Trajectory> {
+    for sub in ["semantic/regions", "semantic/features"] {
+        mkdir(&dir.join(sub))?;
+    }
     let path = dir.join(MCAP_FILE);
     let tmp = dir.join(format!(".{MCAP_FILE}.tmp{}", std::process::id()));
-    let result = write_mcap_to(&tmp, &path, cfg, room).and_then(|traj| {
+    let result = write_mcap_to(&tmp, &path, cfg, room, sem).and_then(|traj| {
         std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
         Ok(traj)
     });
@@ -327,8 +330,15 @@ fn write_mcap(dir: &Path, cfg: &SynthConfig, room: &Room) -> Result<Trajectory> 
     result
 }
 
-fn write_mcap_to(tmp: &Path, path: &Path, cfg: &SynthConfig, room: &Room) -> Result<Trajectory> {
+fn write_mcap_to(
+    tmp: &Path,
+    path: &Path,
+    cfg: &SynthConfig,
+    room: &Room,
+    sem: &Semantics,
+) -> Result<Trajectory> {
     let (w, h) = (cfg.width, cfg.height);
+    let dir = path.parent().unwrap_or(Path::new("."));
     let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
     let err = |e: ::mcap::McapError| Error::invalid(path, format!("MCAP writing: {e}"));
     let mut out = ::mcap::WriteOptions::new()
@@ -399,9 +409,11 @@ fn write_mcap_to(tmp: &Path, path: &Path, cfg: &SynthConfig, room: &Room) -> Res
             t,
             &encode::pose_stamped(t, pose.translation.vector.into(), [q.i, q.j, q.k, q.w]),
         )?;
+        sem.write_frame(dir, &crate::io::mcap::frame_stem(t), &view, cfg)?;
         traj.stamps.push(t);
         traj.poses.push(pose);
     }
+    sem.write_classes(dir)?;
     out.finish().map_err(err)?;
     let mut inner = out.into_inner();
     inner.flush().map_err(|e| Error::io(tmp, e))?;

@@ -60,12 +60,8 @@ fn check_layout(layout: Layout, step: f64) {
         assert_pose_eq(&gt, &t.gt_pose.unwrap(), &format!("{layout} frame {i}"));
         assert_pose_eq(&info.trajectory.poses[i], &gt, "SceneInfo trajectory");
         assert!((info.trajectory.stamps[i] - f.timestamp).abs() < 1e-9);
-        if layout == Layout::Mcap {
-            assert!(f.semantic.is_none());
-        } else {
-            assert_eq!(f.semantic, t.semantic, "{layout} frame {i}: semantics");
-            assert!(f.semantic.is_some());
-        }
+        assert_eq!(f.semantic, t.semantic, "{layout} frame {i}: semantics");
+        assert!(f.semantic.is_some());
     }
 }
 

@@ -3,8 +3,8 @@
 //! ground truth with the same scale error on translation plus noise. Nothing here predicts
 //! anything; every folder written says so in `SIMULATED.txt`.
 //!
-//! The folder follows `io/prior.rs`: `depth/<rgb stem>.exr` (float32 metres) and `poses.txt`
-//! (TUM, on the sequence's clock). Depth is simulated from the images as stored (the sequence
+//! The folder follows `io/prior.rs`: `depth/<rgb stem>.exr` (float32 metres; for MCAP the stem
+//! is `io::mcap::frame_stem`, the colour stamp) and `poses.txt` (TUM, on the sequence's clock). Depth is simulated from the images as stored (the sequence
 //! is opened without undistortion), because the reader remaps priors exactly as it remaps the
 //! stored depth; simulating from undistorted depth would undistort twice.
 
@@ -156,12 +156,7 @@ pub fn write_simulated_prior_with(
         ..opts.clone()
     };
     let frames = open_sequence(seq, &opts)?;
-    if frames.layout() == Layout::Mcap {
-        return Err(Error::invalid(
-            seq,
-            "the MCAP reader attaches no priors, so none are simulated for it",
-        ));
-    }
+    let mcap = frames.layout() == Layout::Mcap;
     let depth_dir = out_prior_dir.join("depth");
     std::fs::create_dir_all(&depth_dir).map_err(|e| Error::io(&depth_dir, e))?;
     let mut rng = StdRng::seed_from_u64(cfg.seed);
@@ -178,11 +173,15 @@ pub fn write_simulated_prior_with(
             continue;
         };
         if let Some(d) = &prior.depth {
-            let stem = frame
-                .source
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .ok_or_else(|| Error::invalid(&frame.source, "RGB file has no name"))?;
+            let stem = if mcap {
+                crate::io::mcap::frame_stem(frame.timestamp)
+            } else {
+                frame
+                    .source
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .ok_or_else(|| Error::invalid(&frame.source, "RGB file has no name"))?
+            };
             let path = depth_dir.join(format!("{stem}.exr"));
             write_atomic(&path, &exr_bytes(d, &path)?)?;
             summary.depth_maps += 1;

@@ -1,5 +1,5 @@
 //! Simulated priors: statistics of one frame, the write → `open_sequence(prior_dir)` round trip
-//! on every folder layout and on the real fr1/xyz excerpt (distorted camera), and bad input.
+//! on every layout and on the real fr1/xyz excerpt (distorted camera), and bad input.
 
 use std::path::PathBuf;
 
@@ -138,7 +138,7 @@ fn pose_is_scaled_ground_truth_plus_noise() {
 }
 
 #[test]
-fn round_trip_through_prior_dir_on_every_folder_layout() {
+fn round_trip_through_prior_dir_on_every_layout() {
     let cfg = SimPriorConfig {
         pose_noise_m: 0.01,
         pose_noise_rad: 0.01,
@@ -259,11 +259,11 @@ fn bad_prior_dir_and_bad_inputs_name_the_problem() {
     }
     let mcap = root.path().join("mcap");
     scene(&mcap, Layout::Mcap);
-    let e = write_simulated_prior(&mcap, &root.path().join("p"), &SimPriorConfig::default())
-        .unwrap_err();
-    assert!(matches!(e, Error::Invalid { .. }), "{e}");
+    let e = open_sequence(&mcap, &with_prior(&missing)).err().unwrap();
+    assert!(matches!(e, Error::Missing { .. }), "{e}");
+    assert!(e.to_string().contains("no/such/prior"), "{e}");
     let e = open_sequence(&mcap, &with_prior(&bad)).err().unwrap();
-    assert!(e.to_string().contains("MCAP"), "{e}");
+    assert!(e.to_string().contains("bad/poses.txt"), "{e}");
     let e = write_simulated_prior(&missing, &root.path().join("p"), &SimPriorConfig::default())
         .unwrap_err();
     assert!(e.to_string().contains("no/such/prior"), "{e}");

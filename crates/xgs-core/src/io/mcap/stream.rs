@@ -13,6 +13,8 @@ use super::pixels;
 use crate::camera::{Intrinsics, Undistorter};
 use crate::io::cdr;
 use crate::io::frame::{DepthImage, Frame};
+use crate::io::prior::PriorSource;
+use crate::io::semantic::SemanticSource;
 use crate::se3::Pose;
 use crate::{Error, Result};
 
@@ -72,6 +74,8 @@ pub(crate) struct Worker {
     /// Remove the distortion of `intrinsics` from colour and depth.
     pub undistort: bool,
     pub plan: Vec<Planned>,
+    pub prior: Option<PriorSource>,
+    pub semantic: Option<SemanticSource>,
 }
 
 /// Raw messages read ahead of need, by ordinal, with how many frames still want each.
@@ -140,7 +144,8 @@ impl Worker {
         for (index, p) in self.plan.iter().enumerate() {
             let frame = self
                 .frame(&mut pending, index, p)
-                .and_then(|f| self.undistorted(f, &mut remap));
+                .and_then(|f| self.undistorted(f, &mut remap))
+                .and_then(|f| self.with_side_inputs(f, remap.as_ref()));
             let failed = frame.is_err();
             if tx.send(frame).is_err() || failed {
                 return;
@@ -221,6 +226,19 @@ impl Worker {
         f.rgb = u.undistort_rgb(&f.rgb, &self.name)?;
         if let Some(d) = &f.depth {
             f.depth = Some(u.undistort_depth(d, &self.name)?);
+        }
+        Ok(f)
+    }
+
+    /// Attaches the prior and semantic input of the frame's stem, remapped like its depth.
+    fn with_side_inputs(&self, mut f: Frame, remap: Option<&Undistorter>) -> Result<Frame> {
+        let stem = super::frame_stem(f.timestamp);
+        let size = (self.intrinsics.width, self.intrinsics.height);
+        if let Some(p) = &self.prior {
+            f.prior = p.load(&stem, f.timestamp, size, remap)?;
+        }
+        if let Some(s) = &self.semantic {
+            f.semantic = s.load(&stem, size, remap)?;
         }
         Ok(f)
     }
