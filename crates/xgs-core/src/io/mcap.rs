@@ -16,6 +16,7 @@ mod bad_input;
 mod guard;
 mod index;
 pub mod pixels;
+mod select;
 #[cfg(test)]
 mod side_inputs_tests;
 mod stream;
@@ -24,13 +25,12 @@ mod tests;
 #[cfg(test)]
 mod undistort_tests;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, sync_channel};
 
-use index::{Kind, Source, TopicIndex, Track};
-use pixels::ImageRole;
+use index::{Kind, Source, TopicIndex};
+use select::Selector;
 use stream::{Planned, Worker};
 
 use crate::camera::Intrinsics;
@@ -335,187 +335,4 @@ fn intrinsics(name: &Path, info: &TopicIndex) -> Result<Intrinsics> {
         height: ci.height,
         distortion,
     })
-}
-
-/// Topic choice over the index; every refusal lists what was there.
-struct Selector<'a> {
-    name: &'a Path,
-    topics: &'a BTreeMap<String, TopicIndex>,
-}
-
-fn list(ts: &[&TopicIndex]) -> String {
-    if ts.is_empty() {
-        return "none".into();
-    }
-    ts.iter()
-        .map(|t| format!("{} ({}, {} msgs)", t.topic, t.schema, t.count))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-impl<'a> Selector<'a> {
-    fn all(&self) -> Vec<&'a TopicIndex> {
-        self.topics.values().collect()
-    }
-    fn filter(&self, f: impl Fn(&TopicIndex) -> bool) -> Vec<&'a TopicIndex> {
-        self.topics.values().filter(|t| f(t)).collect()
-    }
-
-    /// The named topic (checked with `ok`), else the only candidate, else an error.
-    fn pick(
-        &self,
-        what: &str,
-        option: &str,
-        explicit: Option<&str>,
-        ok: impl Fn(&TopicIndex) -> bool,
-        candidates: Vec<&'a TopicIndex>,
-    ) -> Result<Option<&'a TopicIndex>> {
-        if let Some(want) = explicit {
-            return match self.topics.get(want) {
-                Some(t) if ok(t) => Ok(Some(t)),
-                Some(t) => Err(Error::invalid(
-                    self.name,
-                    format!("topic {want} ({}) is not a {what} topic", t.schema),
-                )),
-                None => Err(Error::invalid(
-                    self.name,
-                    format!(
-                        "{what} topic {want} not in the file; {what} topics: {}",
-                        list(&self.filter(ok))
-                    ),
-                )),
-            };
-        }
-        match candidates.as_slice() {
-            [] => Ok(None),
-            [one] => Ok(Some(one)),
-            many => Err(Error::invalid(
-                self.name,
-                format!(
-                    "several {what} topics: {}; choose one with {option}",
-                    list(many)
-                ),
-            )),
-        }
-    }
-
-    fn rgb(&self, o: &McapOptions) -> Result<&'a TopicIndex> {
-        let colour = self.filter(|t| t.kind.is_image() && t.role == Some(ImageRole::Color));
-        self.pick("colour image", "rgb_topic (--rgb-topic)", o.rgb_topic.as_deref(), |t| t.kind.is_image(), colour)?
-            .ok_or_else(|| {
-                Error::invalid(
-                    self.name,
-                    format!(
-                        "no colour image topic (sensor_msgs/msg/Image or CompressedImage, CDR); topics: {}",
-                        list(&self.all())
-                    ),
-                )
-            })
-    }
-
-    fn depth(&self, o: &McapOptions) -> Result<Option<&'a TopicIndex>> {
-        let depth = self.filter(|t| t.kind.is_image() && t.role == Some(ImageRole::Depth));
-        self.pick(
-            "depth image",
-            "depth_topic (--depth-topic)",
-            o.depth_topic.as_deref(),
-            |t| t.kind.is_image(),
-            depth,
-        )
-    }
-
-    fn camera_info(&self, o: &McapOptions, rgb_topic: &str) -> Result<&'a TopicIndex> {
-        let is_info = |t: &TopicIndex| t.kind == Kind::CameraInfo;
-        let mut cands = self.filter(is_info);
-        // ROS convention: `<ns>/camera_info` sits beside `<ns>/image_raw[/compressed]`.
-        let beside: Vec<_> = cands
-            .iter()
-            .copied()
-            .filter(|t| {
-                t.topic
-                    .rsplit_once('/')
-                    .is_some_and(|(ns, _)| rgb_topic.starts_with(&format!("{ns}/")))
-            })
-            .collect();
-        if beside.len() == 1 {
-            cands = beside;
-        }
-        self.pick(
-            "CameraInfo",
-            "camera_info_topic (--camera-info-topic)",
-            o.camera_info_topic.as_deref(),
-            is_info,
-            cands,
-        )?
-        .ok_or_else(|| {
-            Error::invalid(
-                self.name,
-                format!(
-                    "no sensor_msgs/msg/CameraInfo topic, so no intrinsics; topics: {}",
-                    list(&self.all())
-                ),
-            )
-        })
-    }
-
-    /// The ground-truth topic, the TF child frame used, and the pose track.
-    #[allow(clippy::type_complexity)]
-    fn ground_truth(
-        &self,
-        o: &McapOptions,
-    ) -> Result<(Option<&'a TopicIndex>, Option<String>, Option<&'a Track>)> {
-        let is_gt = |t: &TopicIndex| matches!(t.kind, Kind::PoseStamped | Kind::Tf);
-        let cands = match &o.tf_child_frame {
-            Some(c) => self.filter(|t| t.kind == Kind::Tf && t.tf.contains_key(c)),
-            None => self.filter(|t| t.kind == Kind::PoseStamped),
-        };
-        let Some(t) = self.pick(
-            "pose",
-            "pose_topic (--pose-topic)",
-            o.pose_topic.as_deref(),
-            is_gt,
-            cands,
-        )?
-        else {
-            if let Some(c) = &o.tf_child_frame {
-                return Err(Error::invalid(
-                    self.name,
-                    format!(
-                        "no TF topic has child frame '{c}'; TF topics: {}",
-                        list(&self.filter(|t| t.kind == Kind::Tf))
-                    ),
-                ));
-            }
-            return Ok((None, None, None));
-        };
-        if t.kind == Kind::PoseStamped {
-            return Ok((Some(t), None, Some(&t.poses)));
-        }
-        let frames = || t.tf.keys().cloned().collect::<Vec<_>>().join(", ");
-        let child = match (&o.tf_child_frame, t.tf.len()) {
-            (Some(c), _) => c.clone(),
-            (None, 1) => t.tf.keys().next().cloned().unwrap_or_default(),
-            (None, _) => {
-                return Err(Error::invalid(
-                    self.name,
-                    format!(
-                        "TF topic {} has child frames [{}]; choose the camera with tf_child_frame (--tf-child-frame)",
-                        t.topic,
-                        frames()
-                    ),
-                ));
-            }
-        };
-        match t.tf.get(&child) {
-            Some(track) => Ok((Some(t), Some(child), Some(track))),
-            None => Err(Error::invalid(
-                self.name,
-                format!(
-                    "TF topic {} has no child frame '{child}' (it has [{}])",
-                    t.topic,
-                    frames()
-                ),
-            )),
-        }
-    }
 }
