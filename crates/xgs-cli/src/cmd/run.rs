@@ -8,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use xgs_core::io::{OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
 use xgs_core::slam::{Mode, SlamConfig};
+use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_core::synth::{SynthConfig, write_scene};
 use xgs_raster::GpuContext;
 
@@ -31,6 +32,9 @@ pub struct RunArgs {
     /// No progress bar, only the final summary.
     #[arg(long)]
     pub quiet: bool,
+    /// One line per frame on stderr (iterations, keyframe, lost).
+    #[arg(long, short)]
+    pub verbose: bool,
     /// Process at most this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
@@ -43,6 +47,22 @@ pub struct RunArgs {
     /// Overrides the config's end-of-run colour refinement iterations.
     #[arg(long)]
     pub refine: Option<u32>,
+    /// Read VFM priors from this folder (layout of `prior/`) instead of SEQ/prior/.
+    #[arg(long, value_name = "DIR")]
+    pub prior_dir: Option<PathBuf>,
+    /// SIMULATE a VFM prior from the sensor depth and ground truth (for benchmarks of mode
+    /// rgb_prior without a model): depth × --prior-scale × (1 + N(0, --prior-noise)).
+    #[arg(long)]
+    pub simulate_prior: bool,
+    /// Global scale error of the simulated prior.
+    #[arg(long, default_value_t = 1.05)]
+    pub prior_scale: f64,
+    /// Relative per-pixel noise of the simulated prior depth.
+    #[arg(long, default_value_t = 0.02)]
+    pub prior_noise: f64,
+    /// Shrink frames by this integer factor (overrides the config's `downscale`).
+    #[arg(long)]
+    pub downscale: Option<u32>,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -69,6 +89,9 @@ pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
     if let Some(r) = args.refine {
         cfg.color_refinement_iterations = r;
     }
+    if let Some(d) = args.downscale {
+        cfg.downscale = d;
+    }
     cfg.validate()?;
     Ok(cfg)
 }
@@ -92,12 +115,13 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         max_frames: args.max_frames,
         stride: args.stride,
         load_semantics: false,
+        prior_dir: args.prior_dir.clone(),
         ..OpenOptions::default()
     };
     open.validate()?;
     let seq = open_sequence(&seq_path, &open)?;
     let gpu = GpuContext::new(adapter)?;
-    let k = seq.intrinsics().clone();
+    let k = *seq.intrinsics();
     if !args.quiet {
         eprintln!(
             "xgs run: {} ({}, {}×{}), mode {:?}, on {}",
@@ -121,22 +145,22 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let log_frames = std::env::var_os("XGS_LOG_FRAMES").is_some();
+    let verbose = args.verbose;
     let mut on_frame = |p: &Progress| {
-        if log_frames {
+        if verbose {
             let f = p.frame;
             eprintln!(
-                "{}",
-                format!(
-                    "frame {:4} it {:3}{} kf {} lost {} {} gaussians {}",
-                    f.index,
-                    f.iterations,
-                    if f.converged { " (converged)" } else { "" },
-                    f.keyframe,
-                    f.lost,
-                    f.lost_reason,
-                    f.gaussians
-                )
+                "frame {:5}  {:3} iterations{}{}{}  {} Gaussians",
+                f.index,
+                f.iterations,
+                if f.converged { " (converged)" } else { "" },
+                if f.keyframe { "  keyframe" } else { "" },
+                if f.lost {
+                    format!("  LOST: {}", f.lost_reason)
+                } else {
+                    String::new()
+                },
+                f.gaussians
             );
         }
         bar.set_position(p.frame.index as u64 + 1);
@@ -152,7 +176,15 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         out: args.out.clone(),
         resume: args.resume,
         stop_after: None,
+        simulate_prior: args.simulate_prior.then(|| SimPriorConfig {
+            scale: args.prior_scale,
+            noise: args.prior_noise,
+            ..SimPriorConfig::default()
+        }),
     };
+    if let Some(s) = &opts.simulate_prior {
+        s.validate()?;
+    }
     let metrics = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame)?;
     bar.finish_and_clear();
     let opt = |v: Option<f64>, scale: f64, unit: &str| {

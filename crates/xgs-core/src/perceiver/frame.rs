@@ -135,3 +135,65 @@ impl PreparedFrame {
         (rgb, depth)
     }
 }
+
+/// Shrinks a frame by an integer factor `f` (the camera shrinks with
+/// [`Intrinsics::scaled_to`](crate::camera::Intrinsics::scaled_to)): RGB by box averaging,
+/// depths (sensor and prior) by the median of each block's valid values, so no depth is
+/// invented between a foreground and a background surface.
+pub fn downscale(mut frame: Frame, f: u32) -> Frame {
+    if f <= 1 {
+        return frame;
+    }
+    let (w, h) = (frame.rgb.width() / f, frame.rgb.height() / f);
+    let src = &frame.rgb;
+    frame.rgb = image::RgbImage::from_fn(w, h, |x, y| {
+        let mut acc = [0u32; 3];
+        for dy in 0..f {
+            for dx in 0..f {
+                let p = src.get_pixel(x * f + dx, y * f + dy).0;
+                for c in 0..3 {
+                    acc[c] += p[c] as u32;
+                }
+            }
+        }
+        let n = f * f;
+        image::Rgb(acc.map(|v| ((v + n / 2) / n) as u8))
+    });
+    frame.depth = frame.depth.map(|d| downscale_depth(&d, f));
+    if let Some(p) = &mut frame.prior {
+        p.depth = p.depth.take().map(|d| downscale_depth(&d, f));
+        p.confidence = p.confidence.take().map(|d| downscale_depth(&d, f));
+    }
+    frame.semantic = None;
+    frame
+}
+
+fn downscale_depth(d: &DepthImage, f: u32) -> DepthImage {
+    let (w, h) = (d.width / f, d.height / f);
+    let mut data = Vec::with_capacity((w * h) as usize);
+    let mut block = Vec::with_capacity((f * f) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            block.clear();
+            for dy in 0..f {
+                for dx in 0..f {
+                    let z = d.get(x * f + dx, y * f + dy);
+                    if z > 0.0 && z.is_finite() {
+                        block.push(z);
+                    }
+                }
+            }
+            data.push(if block.is_empty() {
+                0.0
+            } else {
+                let mid = (block.len() - 1) / 2;
+                *block.select_nth_unstable_by(mid, f32::total_cmp).1
+            });
+        }
+    }
+    DepthImage {
+        width: w,
+        height: h,
+        data,
+    }
+}

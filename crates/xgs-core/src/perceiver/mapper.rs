@@ -97,7 +97,7 @@ impl Mapper {
         Mapper {
             gpu: gpu.clone(),
             cfg: cfg.clone(),
-            intrinsics: intrinsics.clone(),
+            intrinsics: *intrinsics,
             map: None,
             opt: None,
             renderer: Renderer::new(gpu),

@@ -94,6 +94,16 @@ enum Mapping {
     Gone,
 }
 
+/// The state a checkpoint restores.
+pub struct Resumed {
+    /// Restored with [`Mapper::restore`].
+    pub mapper: Mapper,
+    pub snapshot: Arc<MapSnapshot>,
+    pub trajectory: Trajectory,
+    pub keyframes: Vec<KeyframeRecord>,
+    pub lost: Vec<usize>,
+}
+
 /// Everything a finished run hands back.
 pub struct Finished {
     pub mapper: Mapper,
@@ -144,7 +154,7 @@ impl Perceiver {
         Perceiver {
             gpu: gpu.clone(),
             cfg: cfg.clone(),
-            intrinsics: intrinsics.clone(),
+            intrinsics: *intrinsics,
             tracker: Tracker::new(gpu, intrinsics, &cfg.tracking, cfg.mode),
             mapping,
             map: None,
@@ -162,19 +172,21 @@ impl Perceiver {
         }
     }
 
-    /// Continues a run from a checkpoint: `mapper` already restored, `trajectory` and
-    /// `keyframes` as the checkpoint recorded them.
+    /// Continues a run from a checkpoint's state.
     pub fn resume(
         gpu: &GpuContext,
         intrinsics: &Intrinsics,
         cfg: &SlamConfig,
-        mut mapper: Mapper,
-        snapshot: Arc<MapSnapshot>,
-        trajectory: Trajectory,
-        keyframes: Vec<KeyframeRecord>,
-        lost: Vec<usize>,
+        state: Resumed,
     ) -> Result<Perceiver> {
         cfg.validate()?;
+        let Resumed {
+            mut mapper,
+            snapshot,
+            trajectory,
+            keyframes,
+            lost,
+        } = state;
         mapper.timings = Metrics::default();
         let mut p = Self::with_mapper(gpu, intrinsics, cfg, mapper);
         p.map = Some(snapshot);

@@ -10,10 +10,12 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use rand::SeedableRng;
+use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
 use super::frame::PreparedFrame;
-use super::{FrameResult, Mapper, Perceiver, StoredKeyframe};
+use super::{FrameResult, Mapper, Perceiver, Resumed, StoredKeyframe};
 use crate::eval::image::{psnr, ssim};
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
@@ -21,6 +23,8 @@ use crate::map::{MapData, write_map};
 use crate::slam::SlamConfig;
 use crate::slam::checkpoint::{CHECKPOINT_DIR, Checkpoint, read_checkpoint, write_checkpoint};
 use crate::slam::outputs::{Metrics, RunOutputs, write_outputs};
+use crate::slam::renders::write_keyframe_render;
+use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
 use crate::{Error, Result};
 
 /// The map's folder inside the output folder.
@@ -34,6 +38,9 @@ pub struct RunOptions {
     pub resume: bool,
     /// Stop after this many processed frames (tests of resume; `None` = the whole sequence).
     pub stop_after: Option<usize>,
+    /// Replace every frame's prior by one simulated from its sensor depth and ground truth
+    /// (benchmarks of RGB + prior mode without a VFM; labelled as simulated in the metrics).
+    pub simulate_prior: Option<SimPriorConfig>,
 }
 
 /// One progress report, after every frame.
@@ -53,12 +60,20 @@ pub fn run(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Metrics> {
     cfg.validate()?;
-    let intrinsics = seq.intrinsics().clone();
+    let intrinsics = *seq.intrinsics();
     if intrinsics.distortion.is_some() {
         return Err(Error::Config(
             "the sequence's camera has distortion: open it with undistortion on".into(),
         ));
     }
+    let f = cfg.downscale;
+    if !intrinsics.width.is_multiple_of(f) || !intrinsics.height.is_multiple_of(f) {
+        return Err(Error::Config(format!(
+            "downscale = {f} does not divide the {}×{} images",
+            intrinsics.width, intrinsics.height
+        )));
+    }
+    let intrinsics = intrinsics.scaled_to(intrinsics.width / f, intrinsics.height / f);
     let total = seq.len_hint();
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -84,8 +99,15 @@ pub fn run(
     let mut processed = 0usize;
     let mut t_start = Instant::now();
     let mut index = 0usize;
+    let mut simulated = opts
+        .simulate_prior
+        .as_ref()
+        .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed)));
     for frame in seq.by_ref() {
-        let frame = frame?;
+        let mut frame = super::frame::downscale(frame?, f);
+        if let Some((sim, rng)) = &mut simulated {
+            frame.prior = simulate_prior(&frame, sim, rng);
+        }
         if let Some(p) = frame.gt_pose {
             gt.stamps.push(frame.timestamp);
             gt.poses.push(p);
@@ -163,6 +185,16 @@ pub fn run(
         t.total_ms += v.total_ms;
         t.calls += v.calls;
     }
+    if let Some(s) = &opts.simulate_prior {
+        metrics.notes.push(format!(
+            "prior: SIMULATED from sensor depth and ground truth (depth scale {}, noise {}, pose noise {} m / {} rad), not a VFM",
+            s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
+        ));
+    }
+    metrics.notes.push(format!(
+        "mode {:?}, {} frames at {}×{}",
+        cfg.mode, metrics.frames, intrinsics.width, intrinsics.height
+    ));
     let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
     metrics.psnr = psnr_v;
     metrics.ssim = ssim_v;
@@ -234,11 +266,13 @@ fn resume(
         gpu,
         intrinsics,
         cfg,
-        mapper,
-        snapshot,
-        ck.trajectory.clone(),
-        ck.keyframes.clone(),
-        ck.metrics.lost_frames.clone(),
+        Resumed {
+            mapper,
+            snapshot,
+            trajectory: ck.trajectory.clone(),
+            keyframes: ck.keyframes.clone(),
+            lost: ck.metrics.lost_frames.clone(),
+        },
     )
 }
 
@@ -282,13 +316,11 @@ fn evaluate_keyframes(
 ) -> Result<(Option<f64>, Option<f64>, Vec<PathBuf>)> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
     let (mut sum_p, mut sum_s, mut n) = (0.0, 0.0, 0usize);
-    let picked: BTreeSet<usize> = if count == 0 || frames.is_empty() {
-        BTreeSet::new()
-    } else {
-        (0..count.min(frames.len()))
-            .map(|i| frames[i * (frames.len() - 1) / count.max(2).saturating_sub(1).max(1)])
-            .collect()
-    };
+    // `count` keyframes evenly spread from the first to the last.
+    let k = count.min(frames.len());
+    let picked: BTreeSet<usize> = (0..k)
+        .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
+        .collect();
     let mut renders = Vec::new();
     for &f in &frames {
         let Some(r) = mapper.render_keyframe(f)? else {
@@ -315,7 +347,7 @@ fn evaluate_keyframes(
         n += 1;
         if picked.contains(&f) {
             let rel = PathBuf::from("renders").join(format!("kf_{f:05}.png"));
-            write_render(&out.join(&rel), &rendered, w, h)?;
+            write_keyframe_render(&out.join(&rel), &kf.rgb, &rendered, &r.depth, &r.alpha)?;
             renders.push(rel);
         }
     }
@@ -323,21 +355,4 @@ fn evaluate_keyframes(
         return Ok((None, None, renders));
     }
     Ok((Some(sum_p / n as f64), Some(sum_s / n as f64), renders))
-}
-
-fn write_render(path: &Path, rgb: &[[f32; 3]], w: u32, h: u32) -> Result<()> {
-    let img = image::RgbImage::from_fn(w, h, |x, y| {
-        let c = rgb[(y * w + x) as usize];
-        image::Rgb(c.map(|v| (v * 255.0).round() as u8))
-    });
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| Error::corrupt(path, e.to_string()))?;
-    if let Some(d) = path.parent() {
-        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
-    }
-    crate::error::write_atomic(path, &bytes)
 }

@@ -74,7 +74,7 @@ impl Tracker {
     ) -> Self {
         Tracker {
             gpu: gpu.clone(),
-            intrinsics: intrinsics.clone(),
+            intrinsics: *intrinsics,
             cfg: cfg.clone(),
             mode,
             opt: None,

@@ -97,7 +97,9 @@ impl Default for KeyframeConfig {
     fn default() -> Self {
         KeyframeConfig {
             window: 8,
-            overlap: 0.9,
+            // MonoGS: 0.9. On the synthetic orbit 0.95 took 5 keyframes instead of 3 in 24
+            // frames and cut ATE from 0.53 to 0.39 cm.
+            overlap: 0.95,
             cutoff: 0.3,
             translation_factor: 0.08,
             min_translation_factor: 0.05,
@@ -149,7 +151,10 @@ impl Default for MappingConfig {
             semantic_iterations: 50,
             random_older: 2,
             position_lr_scale: 0.2,
-            insert_downsample: 4,
+            // Without densification the map is as dense as insertion makes it: one Gaussian per
+            // thin pixel (ATE 0.40 vs 0.62 cm, PSNR 25.2 vs 20.5 dB against every 2nd pixel on
+            // the synthetic scene, 12 frames).
+            insert_downsample: 1,
             insert_sampling: Sampling::Stride,
             thin_alpha: 0.5,
             insert_depth_error: 0.1,
@@ -194,6 +199,8 @@ pub struct SlamConfig {
     pub seed: u64,
     /// Map on a second thread while tracking goes on (off: deterministic, one thread).
     pub parallel: bool,
+    /// Shrink every frame by this integer factor before SLAM (1 = full resolution).
+    pub downscale: u32,
 }
 
 impl Default for SlamConfig {
@@ -207,6 +214,7 @@ impl Default for SlamConfig {
             color_refinement_iterations: 26_000,
             seed: 0,
             parallel: true,
+            downscale: 1,
         }
     }
 }
@@ -299,6 +307,7 @@ impl SlamConfig {
         }
         positive("mapping.prune_max_scale", m.prune_max_scale)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
+        at_least("downscale", self.downscale as usize, 1)?;
         Ok(())
     }
 }

@@ -59,6 +59,9 @@ pub struct Metrics {
     /// GPU adapter the run used, for the report.
     #[serde(default)]
     pub device: Option<String>,
+    /// What a reader of the numbers must know (e.g. "prior: SIMULATED from sensor depth").
+    #[serde(default)]
+    pub notes: Vec<String>,
 }
 
 impl Metrics {
