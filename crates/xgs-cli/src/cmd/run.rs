@@ -127,8 +127,8 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             "xgs run: {} ({}, {}×{}), mode {:?}, on {}",
             seq_path.display(),
             seq.layout(),
-            k.width,
-            k.height,
+            k.width / cfg.downscale.max(1),
+            k.height / cfg.downscale.max(1),
             cfg.mode,
             gpu.info.name
         );

@@ -15,6 +15,9 @@ pub mod mapper;
 pub mod run;
 pub mod tracker;
 
+#[cfg(test)]
+mod frame_tests;
+
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;

@@ -117,7 +117,8 @@ pub struct MappingConfig {
     /// Iterations on the first keyframe, which starts the map from nothing (MonoGS
     /// `init_itr_num`: 1050).
     pub initial_iterations: u32,
-    /// Semantic-only iterations that follow (paper: 50).
+    /// Semantic-only iterations that follow (paper: 50); used by the semantic phase, which is
+    /// not built yet.
     pub semantic_iterations: u32,
     /// Random older keyframes optimised with the window each iteration.
     pub random_older: usize,
@@ -139,7 +140,8 @@ pub struct MappingConfig {
     pub prune_max_scale: f64,
     /// Weight of the isotropic regulariser.
     pub isotropic_weight: f64,
-    /// Refine the poses of window keyframes jointly with the map.
+    /// Refine the poses of window keyframes jointly with the map. Not implemented yet: `true`
+    /// is refused by `validate` rather than silently ignored.
     pub refine_poses: bool,
 }
 
@@ -162,7 +164,7 @@ impl Default for MappingConfig {
             prune_opacity: 0.005,
             prune_max_scale: 0.1,
             isotropic_weight: 10.0,
-            refine_poses: true,
+            refine_poses: false,
         }
     }
 }
@@ -193,7 +195,9 @@ pub struct SlamConfig {
     pub keyframes: KeyframeConfig,
     pub mapping: MappingConfig,
     pub output: OutputConfig,
-    /// End-of-run colour refinement iterations (MonoGS: 26000; 0 = off).
+    /// End-of-run colour refinement iterations (0 = off). MonoGS runs 26000 after 2000-frame
+    /// Replica sequences; runs here are often short, and 1000 (about 1 s on an H100 at 640×480)
+    /// is the default.
     pub color_refinement_iterations: u32,
     /// Seed of every random choice (insertion subsets, older keyframes).
     pub seed: u64,
@@ -211,7 +215,7 @@ impl Default for SlamConfig {
             keyframes: KeyframeConfig::default(),
             mapping: MappingConfig::default(),
             output: OutputConfig::default(),
-            color_refinement_iterations: 26_000,
+            color_refinement_iterations: 1000,
             seed: 0,
             parallel: true,
             downscale: 1,
@@ -308,6 +312,12 @@ impl SlamConfig {
         positive("mapping.prune_max_scale", m.prune_max_scale)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
         at_least("downscale", self.downscale as usize, 1)?;
+        if m.refine_poses {
+            return Err(Error::Config(
+                "mapping.refine_poses = true is not implemented yet (keyframe poses stay as tracked)"
+                    .into(),
+            ));
+        }
         Ok(())
     }
 }

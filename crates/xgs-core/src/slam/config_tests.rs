@@ -14,15 +14,26 @@ fn defaults_are_the_papers() {
     assert_eq!(c.tracking.prior_depth_weight, 0.05);
     assert!(c.tracking.exposure);
     assert_eq!(c.keyframes.window, 8);
-    assert_eq!(c.keyframes.overlap, 0.9);
+    // Measured better than MonoGS's 0.9 on the synthetic orbit (see the field's comment).
+    assert_eq!(c.keyframes.overlap, 0.95);
     assert_eq!(c.keyframes.translation_factor, 0.08);
     assert_eq!(c.mapping.iterations, 150);
+    assert_eq!(c.mapping.initial_iterations, 1050);
+    assert!(!c.mapping.refine_poses);
     assert_eq!(c.mapping.semantic_iterations, 50);
     assert_eq!(c.mapping.random_older, 2);
     assert_eq!(c.mapping.position_lr_scale, 0.2);
     assert_eq!(c.mapping.occluder_margin, 0.10);
     assert_eq!(c.mapping.prune_opacity, 0.005);
     assert!(c.validate().is_ok());
+}
+
+#[test]
+fn unimplemented_pose_refinement_is_refused() {
+    let mut c = SlamConfig::default();
+    c.mapping.refine_poses = true;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("refine_poses"), "{e}");
 }
 
 #[test]
