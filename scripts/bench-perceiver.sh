@@ -32,6 +32,7 @@ PY
 run rgbd "$@"
 run rgbd-sequential --sequential "$@"
 run rgbd-insert2 --config <(printf '[mapping]\ninsert_downsample = 2\n') "$@"
+run rgbd-track-stride2 --config <(printf '[tracking]\nstride = 2\n') "$@"
 run rgb-prior-simulated --mode rgb_prior --simulate-prior "$@"
 run rgb-only --mode rgb "$@"
 head -1 "$out/rgbd/metrics.json" >/dev/null && grep -h '"device"' "$out/rgbd/metrics.json"

@@ -109,7 +109,9 @@ impl Tracker {
     ) -> Result<Tracked> {
         let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
-        let opts = RenderOptions::default();
+        let s = self.cfg.stride.max(1);
+        // A centred grid: the same pixels every iteration, so Adam sees one loss.
+        let opts = RenderOptions::grid(s, s / 2, s / 2);
         match &mut self.opt {
             None => self.opt = Some(Optimizer::new(&self.gpu, g, &cam, &opts)?),
             Some(o) if self.sized_for != map.version => o.resize(g, &cam, &opts)?,
@@ -119,13 +121,8 @@ impl Tracker {
         let loss = self.loss_config();
         let opt = self.opt.as_mut().expect("created above");
         let (rgb, depth) = frame.target_data(&exposure);
-        let target = Target::upload(
-            &self.gpu,
-            self.intrinsics.width,
-            self.intrinsics.height,
-            &rgb,
-            &depth,
-        )?;
+        let (rgb, depth, tw, th) = on_grid(rgb, depth, &opts, &cam);
+        let target = Target::upload(&self.gpu, tw, th, &rgb, &depth)?;
         let lr = self.cfg.lr_translation as f32;
         opt.reset_pose_state((self.cfg.lr_rotation / self.cfg.lr_translation) as f32);
         let pose_buf = opt.pose_buffer(&cam);
@@ -147,14 +144,19 @@ impl Tracker {
         let mut pose = from_gpu_extrinsics(&r, &t);
 
         let final_cam = gpu_camera(&pose, &self.intrinsics);
+        // Exactly sized: the optimiser's GPU-driven capacity fits its (grid) renders only.
+        let capacity = opt.renderer.gpu_driven_capacity();
+        opt.renderer.set_gpu_driven(None);
         let out = opt.renderer.render(
             g,
             &final_cam,
             &RenderOptions {
                 count_touched: true,
-                ..opts
+                ..RenderOptions::default()
             },
-        )?;
+        );
+        opt.renderer.set_gpu_driven(capacity);
+        let out = out?;
         let visible = out.touched.iter().filter(|&&c| c > 0).count();
         let mask: Vec<bool> = out
             .alpha
@@ -217,4 +219,29 @@ fn median(v: &VecDeque<f32>) -> Option<f32> {
     let mut s: Vec<f32> = v.iter().copied().collect();
     s.sort_by(f32::total_cmp);
     Some(s[(s.len() - 1) / 2])
+}
+
+/// The target pixels a grid render of `opts` shades, compacted as the render is.
+fn on_grid(
+    rgb: Vec<[f32; 3]>,
+    depth: Vec<f32>,
+    opts: &RenderOptions,
+    cam: &xgs_raster::Camera,
+) -> (Vec<[f32; 3]>, Vec<f32>, u32, u32) {
+    let (ow, oh) = opts.output_size(cam);
+    if opts.stride <= 1 {
+        return (rgb, depth, ow, oh);
+    }
+    let w = cam.width as usize;
+    let s = opts.stride as usize;
+    let (o_h, o_w) = (opts.offset[0] as usize, opts.offset[1] as usize);
+    let idx: Vec<usize> = (0..oh as usize)
+        .flat_map(|m| (0..ow as usize).map(move |n| (o_h + m * s) * w + o_w + n * s))
+        .collect();
+    (
+        idx.iter().map(|&i| rgb[i]).collect(),
+        idx.iter().map(|&i| depth[i]).collect(),
+        ow,
+        oh,
+    )
 }

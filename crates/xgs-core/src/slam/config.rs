@@ -54,6 +54,9 @@ pub struct TrackingConfig {
     pub prior_depth_weight: f64,
     /// Optimise a per-frame affine exposure (a, b).
     pub exposure: bool,
+    /// Track on every `stride`-th pixel of every `stride`-th row (the rasterizer's grid mode;
+    /// 1 = every pixel, the paper's setting).
+    pub stride: u32,
 }
 
 impl Default for TrackingConfig {
@@ -68,6 +71,7 @@ impl Default for TrackingConfig {
             alpha_threshold: 0.95,
             prior_depth_weight: 0.05,
             exposure: true,
+            stride: 1,
         }
     }
 }
@@ -282,6 +286,12 @@ impl SlamConfig {
         unit("tracking.alpha_threshold", t.alpha_threshold)?;
         non_negative("tracking.prior_depth_weight", t.prior_depth_weight)?;
         at_least("tracking.iterations", t.iterations as usize, 1)?;
+        if !(1..=8).contains(&t.stride) {
+            return Err(Error::Config(format!(
+                "tracking.stride = {} must be in 1..=8",
+                t.stride
+            )));
+        }
         at_least("keyframes.window", k.window, 1)?;
         unit("keyframes.overlap", k.overlap)?;
         unit("keyframes.cutoff", k.cutoff)?;
