@@ -51,6 +51,16 @@ impl Exposure {
     }
 }
 
+/// `(λ_rgb, λ_depth)` of the tracking and mapping losses in `mode`: the RGB-D weights, or
+/// photometric + the prior-depth weight, or photometric alone.
+pub fn loss_weights(cfg: &crate::slam::config::TrackingConfig, mode: Mode) -> (f64, f64) {
+    match mode {
+        Mode::Rgbd => (cfg.rgb_weight, cfg.depth_weight),
+        Mode::RgbPrior => (1.0, cfg.prior_depth_weight),
+        Mode::Rgb => (1.0, 0.0),
+    }
+}
+
 /// A frame as the optimisers see it.
 pub struct PreparedFrame {
     pub index: usize,

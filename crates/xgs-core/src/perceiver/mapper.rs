@@ -19,17 +19,17 @@ use xgs_raster::optim::{LearningRates, Optimizer, Target};
 use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
-use super::frame::Exposure;
+use super::frame::{Exposure, loss_weights};
 use super::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
 use crate::io::DepthImage;
 use crate::se3::Pose;
+use crate::slam::SlamConfig;
 use crate::slam::insert::{
     InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask,
 };
 use crate::slam::keyframes::{Keyframe, KeyframeWindow};
 use crate::slam::outputs::Metrics;
-use crate::slam::{Mode, SlamConfig};
 use crate::{Error, Result};
 
 /// The depth assumed for unseen pixels in RGB-only mode before the map says otherwise (MonoGS's
@@ -132,12 +132,7 @@ impl Mapper {
 
     /// The mapping loss of this mode: L1 colour everywhere, L1 depth where the depth is valid.
     pub fn loss_config(&self) -> LossRgbdConfig {
-        let t = &self.cfg.tracking;
-        let (lambda_rgb, lambda_depth) = match self.cfg.mode {
-            Mode::Rgbd => (t.rgb_weight, t.depth_weight),
-            Mode::RgbPrior => (1.0, t.prior_depth_weight),
-            Mode::Rgb => (1.0, 0.0),
-        };
+        let (lambda_rgb, lambda_depth) = loss_weights(&self.cfg.tracking, self.cfg.mode);
         LossRgbdConfig {
             lambda_rgb,
             lambda_depth,

@@ -14,7 +14,7 @@ use xgs_raster::optim::{Optimizer, Target};
 use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{GpuContext, RenderOptions};
 
-use super::frame::{Exposure, PreparedFrame};
+use super::frame::{Exposure, PreparedFrame, loss_weights};
 use super::{MapSnapshot, gpu_camera};
 use crate::Result;
 use crate::camera::Intrinsics;
@@ -85,16 +85,11 @@ impl Tracker {
 
     /// The tracking loss of this mode (the weights; masks on rendered alpha).
     pub fn loss_config(&self) -> LossRgbdConfig {
-        let c = &self.cfg;
-        let (lambda_rgb, lambda_depth) = match self.mode {
-            Mode::Rgbd => (c.rgb_weight, c.depth_weight),
-            Mode::RgbPrior => (1.0, c.prior_depth_weight),
-            Mode::Rgb => (1.0, 0.0),
-        };
+        let (lambda_rgb, lambda_depth) = loss_weights(&self.cfg, self.mode);
         LossRgbdConfig {
             lambda_rgb,
             lambda_depth,
-            alpha_threshold: c.alpha_threshold,
+            alpha_threshold: self.cfg.alpha_threshold,
             rgb_uses_depth_mask: true,
         }
     }

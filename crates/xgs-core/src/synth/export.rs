@@ -122,17 +122,21 @@ fn intrinsic_matrix(cfg: &SynthConfig) -> String {
     )
 }
 
-/// Class table and per-instance features, as `write_scene` builds them.
-struct Semantics {
-    instance_classes: Vec<String>,
-    classes: Vec<String>,
-    dim: usize,
+/// Class table and per-instance features of a room (every export and `write_scene`).
+pub(crate) struct Semantics {
+    pub(crate) instance_classes: Vec<String>,
+    pub(crate) classes: Vec<String>,
+    pub(crate) dim: usize,
     /// Row r = the embedding of instance r's class.
-    table: Vec<f32>,
+    pub(crate) table: Vec<f32>,
 }
 
 impl Semantics {
-    fn new(room: &Room, cfg: &SynthConfig, user: Option<&ClassEmbeddings>) -> Result<Semantics> {
+    pub(crate) fn new(
+        room: &Room,
+        cfg: &SynthConfig,
+        user: Option<&ClassEmbeddings>,
+    ) -> Result<Semantics> {
         let instance_classes: Vec<String> = room.objects.iter().map(|o| o.class.clone()).collect();
         let mut classes = instance_classes.clone();
         classes.sort();

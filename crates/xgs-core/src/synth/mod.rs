@@ -203,28 +203,12 @@ pub fn write_scene(
 ) -> Result<SceneInfo> {
     cfg.validate()?;
     let room = Room::generate(cfg.seed, cfg.ceiling);
-    let instance_classes: Vec<String> = room.objects.iter().map(|o| o.class.clone()).collect();
-    let mut classes = instance_classes.clone();
-    classes.sort();
-    classes.dedup();
-    let generated;
-    let emb = match embeddings {
-        Some(e) => {
-            e.check_covers(&classes)?;
-            e
-        }
-        None => {
-            generated = ClassEmbeddings::random(&classes, cfg.feature_dim, cfg.seed);
-            &generated
-        }
-    };
-    let mut table = Vec::with_capacity(instance_classes.len() * emb.dim);
-    for c in &instance_classes {
-        table.extend_from_slice(
-            emb.get(c)
-                .ok_or_else(|| Error::invalid(&emb.source, format!("no embedding for '{c}'")))?,
-        );
-    }
+    let export::Semantics {
+        instance_classes,
+        classes,
+        dim,
+        table,
+    } = export::Semantics::new(&room, cfg, embeddings)?;
     for sub in [
         "rgb",
         "depth",
@@ -255,7 +239,7 @@ pub fn write_scene(
             &dir.join(format!("semantic/features/{stamp}.npy")),
             &table,
             instance_classes.len(),
-            emb.dim,
+            dim,
         )?;
         rgb_list.push_str(&format!("{stamp} rgb/{stamp}.png\n"));
         depth_list.push_str(&format!("{stamp} depth/{stamp}.png\n"));
@@ -277,7 +261,7 @@ pub fn write_scene(
         "instances": instance_classes,
         "classes": classes,
         "background": NO_INSTANCE,
-        "feature_dim": emb.dim,
+        "feature_dim": dim,
     });
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Config(e.to_string()))?;
     write_atomic(&dir.join("semantic/classes.json"), text.as_bytes())?;
@@ -288,7 +272,7 @@ pub fn write_scene(
         trajectory: traj,
         instance_classes,
         classes,
-        feature_dim: emb.dim,
+        feature_dim: dim,
     })
 }
 
