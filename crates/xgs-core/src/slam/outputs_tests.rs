@@ -211,3 +211,15 @@ fn bad_keyframes_and_metrics_files_name_the_file() {
         Err(crate::Error::Missing { .. })
     ));
 }
+
+#[test]
+fn report_shows_the_metrics_notes_escaped() {
+    let mut m = Metrics::default();
+    m.notes
+        .push("prior: SIMULATED <from sensor depth>".to_string());
+    let html = super::report::report_html(&traj(3, 0.0), None, &m, &[]);
+    assert!(
+        html.contains("<li>prior: SIMULATED &lt;from sensor depth&gt;</li>"),
+        "{html}"
+    );
+}

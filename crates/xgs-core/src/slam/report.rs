@@ -171,7 +171,7 @@ pub fn report_html(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>xgs run report</title>\
 <style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}\
 td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}th{background:#eee}td:first-child{text-align:left}\
-img{max-width:100%;display:block;margin:.5em 0}</style></head><body>\n<h1>xgs run report</h1>\n",
+img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixelated}.notes{color:#a40}</style></head><body>\n<h1>xgs run report</h1>\n",
     );
     if let Some(d) = &m.device {
         let _ = writeln!(h, "<p>Device: {}</p>", escape(d));
@@ -207,7 +207,15 @@ img{max-width:100%;display:block;margin:.5em 0}</style></head><body>\n<h1>xgs ru
     for (k, v) in rows {
         let _ = writeln!(h, "<tr><td>{k}</td><td>{v}</td></tr>");
     }
-    h.push_str("</table>\n<h2>Time per component</h2>\n<table><tr><th>Component</th><th>Total (ms)</th><th>Calls</th><th>Mean (ms)</th></tr>\n");
+    h.push_str("</table>\n");
+    if !m.notes.is_empty() {
+        h.push_str("<ul class=\"notes\">\n");
+        for n in &m.notes {
+            let _ = writeln!(h, "<li>{}</li>", escape(n));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("<h2>Time per component</h2>\n<table><tr><th>Component</th><th>Total (ms)</th><th>Calls</th><th>Mean (ms)</th></tr>\n");
     let known = COMPONENTS.iter().map(|c| c.to_string());
     let extra = m
         .timings_ms
