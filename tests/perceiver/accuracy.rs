@@ -1,0 +1,55 @@
+//! Accuracy of the Perceiver on the synthetic scene (96×72, 20 frames, RGB-D, sequential, no
+//! colour refinement): the trajectory error and the keyframe PSNR stay within measured bounds,
+//! and every output file is present and parses back.
+
+mod common;
+
+use common::*;
+use xgs_core::io::Layout;
+use xgs_core::io::trajectory::Trajectory;
+use xgs_core::slam::Mode;
+use xgs_core::slam::outputs::read_metrics;
+use xgs_core::synth::SynthConfig;
+
+#[test]
+fn rgbd_synthetic_accuracy() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(
+        &tmp.path().join("seq"),
+        &SynthConfig::default(),
+        Layout::Tum,
+    );
+    let out = tmp.path().join("out");
+    let mut cfg = xgs_core::slam::SlamConfig {
+        mode: Mode::Rgbd,
+        parallel: false,
+        color_refinement_iterations: 0,
+        ..Default::default()
+    };
+    cfg.mapping.initial_iterations = INITIAL_ITERATIONS;
+    let m = run_seq(&gpu, &seq, &open_opts(20), &cfg, &run_opts(&out)).unwrap();
+
+    assert_eq!(check_outputs(&out), 20);
+    let traj = Trajectory::read_tum(&out.join("trajectory.txt")).unwrap();
+    assert!(
+        traj.stamps.windows(2).all(|w| w[0] < w[1]),
+        "stamps not increasing"
+    );
+    let written = read_metrics(&out.join("metrics.json")).unwrap();
+    assert_eq!(written.ate_rmse_m, m.ate_rmse_m);
+    assert!(m.lost_frames.is_empty(), "lost frames {:?}", m.lost_frames);
+
+    let ate = m.ate_rmse_m.expect("the synthetic scene has ground truth");
+    assert!(ate <= 0.005, "ATE {:.3} cm > 0.5 cm", ate * 100.0);
+    let psnr = m.psnr.expect("keyframes were evaluated");
+    assert!(psnr >= PSNR_MIN_DB, "PSNR {psnr:.2} dB < {PSNR_MIN_DB} dB");
+    let ssim = m.ssim.expect("keyframes were evaluated");
+    assert!(ssim > 0.0 && ssim <= 1.0, "SSIM {ssim}");
+}
+
+// The default (MonoGS's 1050): the 0.5 cm bound is the target, measured 0.43 cm with it.
+const INITIAL_ITERATIONS: u32 = 1050;
+// Measured 22.53 dB mean keyframe PSNR (4 keyframes, no colour refinement); 1.5 dB below that
+// leaves room for lavapipe/GPU float differences while still catching a map that lost detail.
+const PSNR_MIN_DB: f64 = 21.0;

@@ -1,0 +1,153 @@
+//! Shared helpers of the Perceiver tests: the GPU (a test FAILS without an adapter, CI must
+//! never pass by skipping the GPU), the fast smoke-test configuration, synthetic scenes and a
+//! run wrapper that reports its wall time.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use xgs_core::io::{Layout, OpenOptions, open_sequence};
+use xgs_core::perceiver::run::{RunOptions, run};
+use xgs_core::slam::outputs::Metrics;
+use xgs_core::slam::{Mode, SlamConfig};
+use xgs_core::synth::export::write_scene_as;
+use xgs_core::synth::{SynthConfig, write_scene};
+use xgs_raster::GpuContext;
+
+pub fn gpu() -> GpuContext {
+    match GpuContext::new(None) {
+        Ok(g) => {
+            eprintln!("adapter: {}", g.describe());
+            g
+        }
+        Err(e) => panic!("GPU tests need an adapter (lavapipe on CI): {e}"),
+    }
+}
+
+/// `<repo>/../shared/data`, where tests read real data (never copied into the repo).
+pub fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+}
+
+/// Few iterations everywhere: a 6-frame 48×36 run takes seconds on lavapipe. Sequential, so
+/// runs are deterministic.
+pub fn fast_config(mode: Mode) -> SlamConfig {
+    let mut cfg = SlamConfig {
+        mode,
+        parallel: false,
+        color_refinement_iterations: 20,
+        ..SlamConfig::default()
+    };
+    cfg.tracking.iterations = 30;
+    cfg.mapping.iterations = 30;
+    cfg.mapping.initial_iterations = 100;
+    cfg
+}
+
+/// The small smoke-test scene: 48×36, 24 frames over the default arc (fewer frames would make
+/// the per-frame motion too large to track).
+pub fn small_scene() -> SynthConfig {
+    SynthConfig {
+        frames: 24,
+        ..SynthConfig::with_size(48, 36)
+    }
+}
+
+/// Writes `synth` in `layout` into `dir`; returns the path `open_sequence` takes.
+pub fn write_layout(dir: &Path, synth: &SynthConfig, layout: Layout) -> PathBuf {
+    match layout {
+        Layout::Tum => write_scene(dir, synth, None).expect("synthetic TUM scene"),
+        other => write_scene_as(dir, synth, other).expect("synthetic scene"),
+    };
+    dir.to_path_buf()
+}
+
+pub fn open_opts(max_frames: usize) -> OpenOptions {
+    OpenOptions {
+        max_frames: Some(max_frames),
+        load_semantics: false,
+        ..OpenOptions::default()
+    }
+}
+
+/// Runs the Perceiver over `seq` into `out`, printing the wall time and the metrics.
+pub fn run_seq(
+    gpu: &GpuContext,
+    seq: &Path,
+    open: &OpenOptions,
+    cfg: &SlamConfig,
+    opts: &RunOptions,
+) -> xgs_core::Result<Metrics> {
+    let t = Instant::now();
+    let s = open_sequence(seq, open)?;
+    let r = run(gpu, s, cfg, opts, &mut |_| {});
+    match &r {
+        Ok(m) => eprintln!(
+            "{}: {:.1} s, {} frames, {} keyframes, {} Gaussians, ATE {:?} m, PSNR {:?} dB, lost {:?}",
+            seq.display(),
+            t.elapsed().as_secs_f64(),
+            m.frames,
+            m.keyframes,
+            m.gaussians,
+            m.ate_rmse_m,
+            m.psnr,
+            m.lost_frames
+        ),
+        Err(e) => eprintln!(
+            "{}: error after {:.1} s: {e}",
+            seq.display(),
+            t.elapsed().as_secs_f64()
+        ),
+    }
+    r
+}
+
+pub fn run_opts(out: &Path) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        ..RunOptions::default()
+    }
+}
+
+/// Every output of a finished run exists and parses; returns the trajectory's pose count.
+pub fn check_outputs(out: &Path) -> usize {
+    use xgs_core::io::trajectory::Trajectory;
+    use xgs_core::slam::outputs::{read_keyframes, read_metrics};
+    let traj = Trajectory::read_tum(&out.join("trajectory.txt")).expect("trajectory.txt");
+    let kfs = read_keyframes(&out.join("keyframes.txt")).expect("keyframes.txt");
+    assert!(!kfs.is_empty(), "no keyframes");
+    let map = xgs_core::map::read_map(&out.join("map")).expect("map/");
+    assert!(!map.gaussians.is_empty(), "empty map");
+    let m = read_metrics(&out.join("metrics.json")).expect("metrics.json");
+    assert_eq!(m.frames, traj.poses.len());
+    assert_eq!(m.keyframes, kfs.len());
+    assert_eq!(m.gaussians, map.gaussians.len());
+    let html = std::fs::read_to_string(out.join("report.html")).expect("report.html");
+    assert!(
+        html.starts_with("<!DOCTYPE html>"),
+        "report.html is not HTML"
+    );
+    let renders = std::fs::read_dir(out.join("renders"))
+        .expect("renders/")
+        .count();
+    assert!(renders > 0, "no renders");
+    traj.poses.len()
+}
+
+/// The ATE of a tracker that never moves (every pose = the first ground-truth pose): a yardstick
+/// for the smoke-test configurations, whose few iterations leave centimetre-level errors.
+pub fn standing_still_ate(seq: &Path, open: &OpenOptions) -> f64 {
+    use xgs_core::io::trajectory::Trajectory;
+    let mut gt = Trajectory::default();
+    for f in open_sequence(seq, open).expect("sequence opens") {
+        let f = f.expect("frame reads");
+        gt.stamps.push(f.timestamp);
+        gt.poses.push(f.gt_pose.expect("ground truth"));
+    }
+    let still = Trajectory {
+        stamps: gt.stamps.clone(),
+        poses: vec![gt.poses[0]; gt.poses.len()],
+    };
+    xgs_core::slam::outputs::ate_rmse(&gt, &still).expect("ATE of the still trajectory")
+}
