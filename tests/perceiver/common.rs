@@ -135,19 +135,17 @@ pub fn check_outputs(out: &Path) -> usize {
     traj.poses.len()
 }
 
-/// The ATE of a tracker that never moves (every pose = the first ground-truth pose): a yardstick
-/// for the smoke-test configurations, whose few iterations leave centimetre-level errors.
+/// The ATE of a tracker that never moves: every estimate at one point, which at best aligns to
+/// the centroid of the ground-truth positions (SE(3) alignment itself is degenerate for it), so
+/// the RMS spread of those positions. A yardstick for the smoke-test configurations, whose few
+/// iterations leave centimetre-level errors.
 pub fn standing_still_ate(seq: &Path, open: &OpenOptions) -> f64 {
-    use xgs_core::io::trajectory::Trajectory;
-    let mut gt = Trajectory::default();
+    let mut pos = Vec::new();
     for f in open_sequence(seq, open).expect("sequence opens") {
         let f = f.expect("frame reads");
-        gt.stamps.push(f.timestamp);
-        gt.poses.push(f.gt_pose.expect("ground truth"));
+        pos.push(f.gt_pose.expect("ground truth").translation.vector);
     }
-    let still = Trajectory {
-        stamps: gt.stamps.clone(),
-        poses: vec![gt.poses[0]; gt.poses.len()],
-    };
-    xgs_core::slam::outputs::ate_rmse(&gt, &still).expect("ATE of the still trajectory")
+    let n = pos.len() as f64;
+    let mean = pos.iter().sum::<nalgebra::Vector3<f64>>() / n;
+    (pos.iter().map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt()
 }
