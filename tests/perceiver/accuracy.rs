@@ -48,8 +48,9 @@ fn rgbd_synthetic_accuracy() {
     assert!(ssim > 0.0 && ssim <= 1.0, "SSIM {ssim}");
 }
 
-// The default (MonoGS's 1050): the 0.5 cm bound is the target, measured 0.43 cm with it.
-const INITIAL_ITERATIONS: u32 = 1050;
-// Measured 22.53 dB mean keyframe PSNR (4 keyframes, no colour refinement); 1.5 dB below that
+// MonoGS's 1050 on the first keyframe gave ATE 0.434 cm, 22.53 dB in 560 s of CPU on lavapipe;
+// 400 gives 0.439 cm, 22.49 dB in 415 s, so the test uses 400.
+const INITIAL_ITERATIONS: u32 = 400;
+// Measured 22.49 dB mean keyframe PSNR (4 keyframes, no colour refinement); 1.5 dB below that
 // leaves room for lavapipe/GPU float differences while still catching a map that lost detail.
 const PSNR_MIN_DB: f64 = 21.0;

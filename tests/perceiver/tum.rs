@@ -16,8 +16,8 @@ fn tum_fr1_xyz_rgbd() {
     let mut cfg = fast_config(Mode::Rgbd);
     cfg.downscale = 4;
     cfg.tracking.iterations = TRACKING_ITERATIONS;
-    cfg.mapping.iterations = 50;
-    cfg.mapping.initial_iterations = 300;
+    cfg.mapping.iterations = 30;
+    cfg.mapping.initial_iterations = 200;
     cfg.color_refinement_iterations = 0;
     let m = run_seq(&gpu, &seq, &open_opts(FRAMES), &cfg, &run_opts(&out)).unwrap();
 
@@ -37,8 +37,9 @@ fn tum_fr1_xyz_rgbd() {
 }
 
 const FRAMES: usize = 15;
-const TRACKING_ITERATIONS: u32 = 60;
-// Measured 0.54 cm (2 keyframes, lavapipe) on this span with this config; twice that leaves
+const TRACKING_ITERATIONS: u32 = 40;
+// Measured 0.57 cm (2 keyframes, lavapipe, 342 s of CPU; 0.54 cm with 60/50/300 iterations in
+// 517 s) on this span with this config; about twice that leaves
 // room for float differences between devices while still failing a drifting tracker. For
 // scale: RGBD-SLAM v2 gets 0.72 cm on fr1/xyz at full resolution.
-const ATE_MAX_M: f64 = 0.011;
+const ATE_MAX_M: f64 = 0.012;
