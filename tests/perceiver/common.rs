@@ -31,7 +31,7 @@ pub fn data_dir() -> PathBuf {
 }
 
 /// Few iterations everywhere: a 6-frame 48×36 run takes seconds on lavapipe. Sequential, so
-/// runs are deterministic.
+/// tracking and mapping never interleave (float atomics still vary the last bits).
 pub fn fast_config(mode: Mode) -> SlamConfig {
     let mut cfg = SlamConfig {
         mode,

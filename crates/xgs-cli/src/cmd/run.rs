@@ -120,8 +120,18 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     };
     open.validate()?;
     let seq = open_sequence(&seq_path, &open)?;
-    let gpu = GpuContext::new(adapter)?;
     let k = *seq.intrinsics();
+    let f = cfg.downscale.max(1);
+    // Checked again by the run; here so a bad flag fails before the GPU is opened.
+    if !k.width.is_multiple_of(f) || !k.height.is_multiple_of(f) {
+        anyhow::bail!(
+            "--downscale {f} does not divide the {}×{} images of {}",
+            k.width,
+            k.height,
+            seq_path.display()
+        );
+    }
+    let gpu = GpuContext::new(adapter)?;
     if !args.quiet {
         eprintln!(
             "xgs run: {} ({}, {}×{}), mode {:?}, on {}",

@@ -92,18 +92,18 @@ impl PreparedFrame {
         let prior = frame.prior.as_ref();
         let depth = match mode {
             Mode::Rgbd => Some(frame.depth.clone().ok_or_else(|| {
-                Error::missing(
+                Error::invalid(
                     &src,
-                    "mode rgbd needs a depth image for every frame (use mode rgb_prior or rgb)",
+                    "this frame has no depth image, and mode rgbd needs one for every frame (use mode rgb_prior or rgb)",
                 )
             })?),
             Mode::RgbPrior => prior.and_then(|p| p.depth.clone()),
             Mode::Rgb => None,
         };
         if mode == Mode::RgbPrior && depth.is_none() && prior.and_then(|p| p.pose).is_none() {
-            return Err(Error::missing(
+            return Err(Error::invalid(
                 &src,
-                "mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
+                "this frame has no prior, and mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
             ));
         }
         if let Some(d) = &depth {

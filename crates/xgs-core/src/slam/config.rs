@@ -205,7 +205,8 @@ pub struct SlamConfig {
     pub color_refinement_iterations: u32,
     /// Seed of every random choice (insertion subsets, older keyframes).
     pub seed: u64,
-    /// Map on a second thread while tracking goes on (off: deterministic, one thread).
+    /// Map on a second thread while tracking goes on (off: one thread, no interleaving between
+    /// tracking and mapping; float atomics in the backward still vary the last bits run to run).
     pub parallel: bool,
     /// Shrink every frame by this integer factor before SLAM (1 = full resolution).
     pub downscale: u32,
