@@ -229,3 +229,16 @@ fn pose_update_matches_reference() {
         }
     }
 }
+
+#[test]
+fn a_target_is_rewritten_in_place_and_checks_its_size() {
+    let gpu = common::gpu();
+    let t = Target::upload(&gpu, 2, 1, &[[0.1; 3], [0.2; 3]], &[1.0, 2.0]).unwrap();
+    t.write(&gpu, &[[0.5, 0.6, 0.7], [0.8, 0.9, 1.0]], &[3.0, 0.0])
+        .unwrap();
+    let got = gpu.read::<[f32; 4]>(&t.rgbd, 2).unwrap();
+    assert_eq!(got, vec![[0.5, 0.6, 0.7, 3.0], [0.8, 0.9, 1.0, 0.0]]);
+    let e = t.write(&gpu, &[[0.0; 3]], &[1.0]).unwrap_err().to_string();
+    assert!(e.contains("2×1") && e.contains("1 colours"), "{e}");
+    assert!(Target::upload(&gpu, 3, 1, &[[0.0; 3]], &[1.0]).is_err());
+}

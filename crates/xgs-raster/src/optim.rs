@@ -38,10 +38,23 @@ impl Target {
         rgb: &[[f32; 3]],
         depth: &[f32],
     ) -> Result<Target, GpuError> {
-        let px = (width * height) as usize;
+        let t = Target {
+            width,
+            height,
+            rgbd: storage(gpu, "target_rgbd_from_pixel", (width * height) as u64 * 16),
+        };
+        t.write(gpu, rgb, depth)?;
+        Ok(t)
+    }
+
+    /// Overwrites the target in place (a new frame of the same size: no new buffer).
+    pub fn write(&self, gpu: &GpuContext, rgb: &[[f32; 3]], depth: &[f32]) -> Result<(), GpuError> {
+        let px = (self.width * self.height) as usize;
         if rgb.len() != px || depth.len() != px {
             return Err(GpuError::Input(format!(
-                "target {width}×{height}: {} colours and {} depths",
+                "target {}×{}: {} colours and {} depths",
+                self.width,
+                self.height,
                 rgb.len(),
                 depth.len()
             )));
@@ -51,14 +64,9 @@ impl Target {
             .zip(depth)
             .map(|(c, d)| [c[0], c[1], c[2], *d])
             .collect();
-        let rgbd = storage(gpu, "target_rgbd_from_pixel", px as u64 * 16);
         gpu.queue
-            .write_buffer(&rgbd, 0, bytemuck::cast_slice(&data));
-        Ok(Target {
-            width,
-            height,
-            rgbd,
-        })
+            .write_buffer(&self.rgbd, 0, bytemuck::cast_slice(&data));
+        Ok(())
     }
 }
 

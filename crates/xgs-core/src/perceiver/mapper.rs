@@ -9,7 +9,6 @@
 //! 150 renders rather than MonoGS's 1500.
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -154,10 +153,6 @@ impl Mapper {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
-    }
-
-    pub fn window(&self) -> &KeyframeWindow {
-        &self.window
     }
 
     pub fn keyframes(&self) -> &BTreeMap<usize, StoredKeyframe> {
@@ -491,13 +486,6 @@ impl Mapper {
             None => return Ok(None),
         };
         self.render_at(&pose, false)
-    }
-
-    /// Source path of a keyframe, for error messages.
-    pub fn source(&self, frame: usize) -> &Path {
-        self.keyframes
-            .get(&frame)
-            .map_or(Path::new("<keyframe>"), |k| k.source.as_path())
     }
 }
 

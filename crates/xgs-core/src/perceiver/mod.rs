@@ -115,8 +115,6 @@ pub struct Finished {
     pub lost: Vec<usize>,
     /// Tracking's timers (mapping's are in `mapper.timings`).
     pub timings: Metrics,
-    /// Exposure of every frame, in order.
-    pub exposures: Vec<Exposure>,
 }
 
 pub struct Perceiver {
@@ -132,7 +130,6 @@ pub struct Perceiver {
     keyframes: Vec<KeyframeRecord>,
     lost: Vec<usize>,
     exposure: Exposure,
-    exposures: Vec<Exposure>,
     timings: Metrics,
 }
 
@@ -170,7 +167,6 @@ impl Perceiver {
             keyframes: Vec::new(),
             lost: Vec::new(),
             exposure: Exposure::default(),
-            exposures: Vec::new(),
             timings: Metrics::default(),
         }
     }
@@ -194,7 +190,6 @@ impl Perceiver {
         let mut p = Self::with_mapper(gpu, intrinsics, cfg, mapper);
         p.map = Some(snapshot);
         p.prior_poses = vec![None; trajectory.poses.len()];
-        p.exposures = vec![Exposure::default(); trajectory.poses.len()];
         p.trajectory = trajectory;
         p.keyframes = keyframes;
         p.lost = lost;
@@ -341,7 +336,6 @@ impl Perceiver {
         self.trajectory.stamps.push(f.stamp);
         self.trajectory.poses.push(pose);
         self.prior_poses.push(f.prior_pose);
-        self.exposures.push(self.exposure);
         if keyframe {
             self.keyframes.push(KeyframeRecord {
                 frame: index,
@@ -414,7 +408,6 @@ impl Perceiver {
             keyframes: self.keyframes,
             lost: self.lost,
             timings: self.timings,
-            exposures: self.exposures,
         })
     }
 }

@@ -192,8 +192,13 @@ pub fn run(
         ));
     }
     metrics.notes.push(format!(
-        "mode {:?}, {} frames at {}×{}",
-        cfg.mode, metrics.frames, intrinsics.width, intrinsics.height
+        "mode {:?}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
+        cfg.mode,
+        metrics.frames,
+        intrinsics.width,
+        intrinsics.height,
+        mapper.gaussians_inserted,
+        mapper.gaussians_pruned
     ));
     let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
     metrics.psnr = psnr_v;

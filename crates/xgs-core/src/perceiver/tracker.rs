@@ -62,6 +62,8 @@ pub struct Tracker {
     opt: Option<Optimizer>,
     /// The map version `opt` is sized for.
     sized_for: u64,
+    /// The frame's target, rewritten in place every frame.
+    target: Option<Target>,
     recent_losses: VecDeque<f32>,
 }
 
@@ -79,6 +81,7 @@ impl Tracker {
             mode,
             opt: None,
             sized_for: u64::MAX,
+            target: None,
             recent_losses: VecDeque::new(),
         }
     }
@@ -117,13 +120,20 @@ impl Tracker {
         let opt = self.opt.as_mut().expect("created above");
         let (rgb, depth) = frame.target_data(&exposure);
         let (rgb, depth, tw, th) = on_grid(rgb, depth, &opts, &cam);
-        let target = Target::upload(&self.gpu, tw, th, &rgb, &depth)?;
+        let target = match self.target.take() {
+            Some(t) if (t.width, t.height) == (tw, th) => {
+                t.write(&self.gpu, &rgb, &depth)?;
+                t
+            }
+            _ => Target::upload(&self.gpu, tw, th, &rgb, &depth)?,
+        };
+        let target = &*self.target.insert(target);
         let lr = self.cfg.lr_translation as f32;
         opt.reset_pose_state((self.cfg.lr_rotation / self.cfg.lr_translation) as f32);
         let pose_buf = opt.pose_buffer(&cam);
         let (mut iterations, mut converged) = (0, false);
         while iterations < self.cfg.iterations {
-            opt.step_pose(g, &cam, &opts, &pose_buf, &target, &loss, lr)?;
+            opt.step_pose(g, &cam, &opts, &pose_buf, target, &loss, lr)?;
             iterations += 1;
             if iterations % CHECK_EVERY == 0 && opt.last_pose_step()? < self.cfg.convergence as f32
             {
