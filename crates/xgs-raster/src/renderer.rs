@@ -746,26 +746,27 @@ impl Renderer {
         Ok(v)
     }
 
-    /// GPU time of the last render in milliseconds (both halves, not the readback gap between
-    /// them), when the adapter has timestamp queries.
-    pub fn last_gpu_ms(&self) -> Result<Option<f64>, GpuError> {
+    /// GPU times of the last render and of the last backward in milliseconds (the render's
+    /// two halves, not the readback gap between them), with one readback, when the adapter
+    /// has timestamp queries.
+    pub fn last_gpu_times(&self) -> Result<Option<(f64, f64)>, GpuError> {
         let Some((_, _, host)) = &self.timestamps else {
             return Ok(None);
         };
         let t = self.gpu.read::<u64>(host, 6)?;
-        let period = self.gpu.queue.get_timestamp_period() as f64;
-        let ns = (t[1].wrapping_sub(t[0]) + t[3].wrapping_sub(t[2])) as f64 * period;
-        Ok(Some(ns * 1e-6))
+        let ms = self.gpu.queue.get_timestamp_period() as f64 * 1e-6;
+        let fwd = (t[1].wrapping_sub(t[0]) + t[3].wrapping_sub(t[2])) as f64 * ms;
+        Ok(Some((fwd, t[5].wrapping_sub(t[4]) as f64 * ms)))
     }
 
-    /// GPU time of the last backward in milliseconds, when the adapter has timestamp queries.
+    /// GPU time of the last render in milliseconds (see [`Renderer::last_gpu_times`]).
+    pub fn last_gpu_ms(&self) -> Result<Option<f64>, GpuError> {
+        Ok(self.last_gpu_times()?.map(|t| t.0))
+    }
+
+    /// GPU time of the last backward in milliseconds (see [`Renderer::last_gpu_times`]).
     pub fn last_backward_gpu_ms(&self) -> Result<Option<f64>, GpuError> {
-        let Some((_, _, host)) = &self.timestamps else {
-            return Ok(None);
-        };
-        let t = self.gpu.read::<u64>(host, 6)?;
-        let period = self.gpu.queue.get_timestamp_period() as f64;
-        Ok(Some(t[5].wrapping_sub(t[4]) as f64 * period * 1e-6))
+        Ok(self.last_gpu_times()?.map(|t| t.1))
     }
 
     /// Renders and reads every output back.

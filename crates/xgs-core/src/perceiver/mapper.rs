@@ -416,13 +416,11 @@ impl Mapper {
             self.step(f, &loss, &lr)?;
         }
         self.sync()?;
-        if let Some(opt) = &self.opt {
-            if let Some(f) = opt.renderer.last_gpu_ms()? {
-                self.timings.add_time("mapping_fwd", f);
-            }
-            if let Some(b) = opt.renderer.last_backward_gpu_ms()? {
-                self.timings.add_time("mapping_bwd", b);
-            }
+        if let Some(opt) = &self.opt
+            && let Some((f, b)) = opt.renderer.last_gpu_times()?
+        {
+            self.timings.add_time("mapping_fwd", f);
+            self.timings.add_time("mapping_bwd", b);
         }
         Ok(())
     }

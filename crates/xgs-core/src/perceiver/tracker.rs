@@ -143,8 +143,8 @@ impl Tracker {
         }
         let losses = opt.sync()?;
         let last_loss = losses.last().copied().unwrap_or(f32::NAN);
-        let fwd_ms = opt.renderer.last_gpu_ms()?;
-        let bwd_ms = opt.renderer.last_backward_gpu_ms()?;
+        let times = opt.renderer.last_gpu_times()?;
+        let (fwd_ms, bwd_ms) = (times.map(|t| t.0), times.map(|t| t.1));
         let (r, t) = opt.read_pose(&pose_buf)?;
         let mut pose = from_gpu_extrinsics(&r, &t);
 
