@@ -14,7 +14,7 @@ use xgs_raster::Gaussians;
 use crate::error::write_atomic;
 use crate::{Error, Result};
 
-pub use ply::{read_ply, read_ply_from_bytes, write_ply};
+pub use ply::{PlyOptions, read_ply, read_ply_from_bytes, write_ply, write_ply_with};
 
 /// The manifest version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
@@ -24,6 +24,8 @@ pub const DEFAULT_CODEWORDS: usize = 64;
 pub const PLY_NAME: &str = "map.ply";
 pub const MANIFEST_NAME: &str = "map.json";
 pub const CODEBOOK_NAME: &str = "codebook.npy";
+/// The convention `map.json` states for the map and the run's trajectories.
+pub const COORDINATES: &str = "world frame of the run's first camera pose (the ground truth's when the sequence has it); poses camera-to-world; camera axes OpenCV (x right, y down, z forward); metres";
 
 /// The semantic side of a map: per-Gaussian codebook logits live in `Gaussians::features`
 /// (`channels` = L); this is the codebook that turns them into D-dimensional embeddings.
@@ -57,6 +59,9 @@ pub struct SemanticManifest {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     pub format_version: u32,
+    /// How to read positions and poses: [`COORDINATES`].
+    #[serde(default)]
+    pub coordinates: String,
     pub num_gaussians: usize,
     pub sh_degree: u32,
     pub ply: String,
@@ -132,6 +137,11 @@ pub fn read_npy_f32(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
 /// Writes `map.ply`, `codebook.npy` (with semantics) and `map.json` into `dir` (created if
 /// needed), each atomically, the manifest last.
 pub fn write_map(dir: &Path, map: &MapData) -> Result<()> {
+    write_map_with(dir, map, &PlyOptions::default())
+}
+
+/// [`write_map`] with PLY options.
+pub fn write_map_with(dir: &Path, map: &MapData, ply: &PlyOptions) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let g = &map.gaussians;
     let semantic = match &map.semantic {
@@ -158,9 +168,10 @@ pub fn write_map(dir: &Path, map: &MapData) -> Result<()> {
             })
         }
     };
-    write_ply(&dir.join(PLY_NAME), map)?;
+    write_ply_with(&dir.join(PLY_NAME), map, ply)?;
     let manifest = Manifest {
         format_version: FORMAT_VERSION,
+        coordinates: COORDINATES.into(),
         num_gaussians: g.len(),
         sh_degree: g.sh_degree,
         ply: PLY_NAME.into(),
@@ -253,5 +264,7 @@ pub fn read_map(dir: &Path) -> Result<MapData> {
     Ok(map)
 }
 
+#[cfg(test)]
+mod ply_compat_tests;
 #[cfg(test)]
 mod tests;

@@ -2,6 +2,13 @@
 //! one `vertex` element with `x y z nx ny nz f_dc_0..2 f_rest_* opacity scale_0..2 rot_0..3`,
 //! plus xgs's semantic logits `sem_0..sem_{L-1}`.
 //!
+//! By default the file always carries the 45 `f_rest_*` of SH degree 3, zeros beyond the map's
+//! own degree: the Inria loader (degree 3 by default) and SIBR read fixed degree-3 records and
+//! reject anything shorter. A `comment xgs sh_degree N` line records the map's real degree, so
+//! xgs reads the padded file back at degree N; [`PlyOptions::compact`] writes only the
+//! coefficients the map has. Quaternions are normalised on export (viewers do not all
+//! normalise), in the Inria order `rot_0..3` = (w, x, y, z).
+//!
 //! 3DGS stores `f_rest` channel-major (all R coefficients 1..K, then G, then B) while
 //! [`Gaussians::sh`] is coefficient-major RGB triples; the conversion happens here. Reading is
 //! lenient in what it accepts (ASCII or binary of either endianness, any scalar property type,
@@ -15,6 +22,16 @@ use xgs_raster::Gaussians;
 use super::MapData;
 use crate::error::write_atomic;
 use crate::{Error, Result};
+
+/// How to write a PLY.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PlyOptions {
+    /// Only the map's own SH coefficients (no zero padding to degree 3).
+    pub compact: bool,
+}
+
+/// The header comment that records the map's SH degree under zero padding.
+const DEGREE_COMMENT: &str = "xgs sh_degree";
 
 /// Longest header we accept; real ones are a few KiB even with 64 semantic channels.
 const MAX_HEADER: usize = 1 << 20;
@@ -95,6 +112,8 @@ struct Element {
 
 struct Header {
     format: Format,
+    /// From `comment xgs sh_degree N`.
+    sh_degree: Option<u32>,
     elements: Vec<Element>,
     body_start: usize,
 }
@@ -116,11 +135,13 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     let text =
         std::str::from_utf8(&bytes[..end]).map_err(|_| corrupt("header is not text".into()))?;
     let mut format = None;
+    let mut sh_degree = None;
     let mut elements: Vec<Element> = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
         let toks: Vec<&str> = line.split_whitespace().collect();
         let at = |d: &str| corrupt(format!("header line {}: {d}", i + 1));
         match toks.as_slice() {
+            ["comment", "xgs", "sh_degree", n] => sh_degree = n.parse::<u32>().ok(),
             [] | ["comment", ..] | ["obj_info", ..] => {}
             ["format", f, _version] => {
                 format = Some(match *f {
@@ -165,6 +186,7 @@ fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     let format = format.ok_or_else(|| corrupt("header has no format line".into()))?;
     Ok(Header {
         format,
+        sh_degree,
         elements,
         body_start,
     })
@@ -268,7 +290,31 @@ pub fn read_ply_from_bytes(bytes: &[u8], path: &Path) -> Result<MapData> {
             read_binary_rows(body, skip, props, n, header.format == Format::Be, path)?
         }
     };
-    build(rows, props.len(), n, &cols, path)
+    let mut map = build(rows, props.len(), n, &cols, path)?;
+    if let Some(d) = header.sh_degree {
+        truncate_sh(&mut map.gaussians, d, path)?;
+    }
+    Ok(map)
+}
+
+/// Drops the zero padding beyond degree `d` that [`ply_bytes`] wrote.
+fn truncate_sh(g: &mut Gaussians, d: u32, path: &Path) -> Result<()> {
+    if d >= g.sh_degree {
+        return Ok(());
+    }
+    let (from, to) = (g.sh_coeffs(), ((d + 1) * (d + 1)) as usize);
+    if g.sh
+        .chunks(from)
+        .any(|c| c[to..].iter().flatten().any(|&v| v != 0.0))
+    {
+        return Err(Error::corrupt(
+            path,
+            format!("'comment {DEGREE_COMMENT} {d}' but higher SH coefficients are not zero"),
+        ));
+    }
+    g.sh = g.sh.chunks(from).flat_map(|c| c[..to].to_vec()).collect();
+    g.sh_degree = d;
+    Ok(())
 }
 
 fn read_binary_rows(
@@ -392,13 +438,23 @@ pub fn read_ply(path: &Path) -> Result<MapData> {
     read_ply_from_bytes(&bytes, path)
 }
 
-/// The binary PLY bytes of a map (3DGS property order, then `sem_*`).
+/// The binary PLY bytes of a map (3DGS property order, then `sem_*`), padded to SH degree 3.
 pub fn ply_bytes(map: &MapData, path: &Path) -> Result<Vec<u8>> {
+    ply_bytes_with(map, path, &PlyOptions::default())
+}
+
+/// The binary PLY bytes of a map (3DGS property order, then `sem_*`).
+pub fn ply_bytes_with(map: &MapData, path: &Path, opts: &PlyOptions) -> Result<Vec<u8>> {
     let g = &map.gaussians;
     g.validate()
         .map_err(|e| Error::invalid(path, format!("cannot write map: {e}")))?;
     let k = g.sh_coeffs();
+    // Coefficients per channel in the file: the map's, or degree 3's 16 with zeros.
+    let kf = if opts.compact { k } else { k.max(16) };
     let mut h = String::from("ply\nformat binary_little_endian 1.0\ncomment written by xgs\n");
+    if kf != k {
+        h.push_str(&format!("comment {DEGREE_COMMENT} {}\n", g.sh_degree));
+    }
     h.push_str(&format!("element vertex {}\n", g.len()));
     let mut names: Vec<String> = [
         "x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2",
@@ -406,7 +462,7 @@ pub fn ply_bytes(map: &MapData, path: &Path) -> Result<Vec<u8>> {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    names.extend((0..3 * (k - 1)).map(|i| format!("f_rest_{i}")));
+    names.extend((0..3 * (kf - 1)).map(|i| format!("f_rest_{i}")));
     names.push("opacity".into());
     names.extend((0..3).map(|i| format!("scale_{i}")));
     names.extend((0..4).map(|i| format!("rot_{i}")));
@@ -426,10 +482,13 @@ pub fn ply_bytes(map: &MapData, path: &Path) -> Result<Vec<u8>> {
         vals.extend_from_slice(&sh[0]);
         for c in 0..3 {
             vals.extend(sh[1..].iter().map(|s| s[c]));
+            vals.extend(std::iter::repeat_n(0.0, kf - k));
         }
         vals.push(g.opacity_logits[i]);
         vals.extend_from_slice(&g.log_scales[i]);
-        vals.extend_from_slice(&g.quats[i]);
+        let q = g.quats[i];
+        let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
+        vals.extend(q.map(|v| if n > 0.0 { v / n } else { v }));
         vals.extend_from_slice(&g.features[i * ch..(i + 1) * ch]);
         for v in vals {
             out.extend_from_slice(&v.to_le_bytes());
@@ -438,7 +497,12 @@ pub fn ply_bytes(map: &MapData, path: &Path) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Writes a 3DGS PLY atomically.
+/// Writes a 3DGS PLY atomically (padded to SH degree 3).
 pub fn write_ply(path: &Path, map: &MapData) -> Result<()> {
-    write_atomic(path, &ply_bytes(map, path)?)
+    write_ply_with(path, map, &PlyOptions::default())
+}
+
+/// Writes a 3DGS PLY atomically.
+pub fn write_ply_with(path: &Path, map: &MapData, opts: &PlyOptions) -> Result<()> {
+    write_atomic(path, &ply_bytes_with(map, path, opts)?)
 }

@@ -34,7 +34,13 @@ fn ply_round_trips_all_degrees_with_and_without_semantics() {
             let p = dir.path().join(format!("m{degree}_{channels}.ply"));
             write_ply(&p, &m).unwrap();
             let back = read_ply(&p).unwrap();
-            assert_eq!(back, m, "degree {degree} channels {channels}");
+            // Quaternions are normalised on export; everything else is kept exactly.
+            let mut want = m.clone();
+            for q in &mut want.gaussians.quats {
+                let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
+                *q = q.map(|v| v / n);
+            }
+            assert_eq!(back, want, "degree {degree} channels {channels}");
         }
     }
 }
@@ -42,7 +48,8 @@ fn ply_round_trips_all_degrees_with_and_without_semantics() {
 #[test]
 fn f_rest_is_channel_major_like_3dgs() {
     let m = map(1, 1, 0);
-    let bytes = ply::ply_bytes(&m, Path::new("m.ply")).unwrap();
+    let compact = PlyOptions { compact: true };
+    let bytes = ply::ply_bytes_with(&m, Path::new("m.ply"), &compact).unwrap();
     let text = String::from_utf8_lossy(&bytes);
     let body = &bytes[text.find("end_header\n").unwrap() + 11..];
     let f = |i: usize| f32::from_le_bytes(body[i * 4..i * 4 + 4].try_into().unwrap());
