@@ -59,6 +59,17 @@ pub struct TrackingConfig {
     pub stride: u32,
 }
 
+impl Mode {
+    /// The name the config and the CLI use (`rgbd`, `rgb_prior`, `rgb`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Rgbd => "rgbd",
+            Mode::RgbPrior => "rgb_prior",
+            Mode::Rgb => "rgb",
+        }
+    }
+}
+
 impl Default for TrackingConfig {
     fn default() -> Self {
         TrackingConfig {
@@ -274,40 +285,67 @@ impl SlamConfig {
         let t = &self.tracking;
         let k = &self.keyframes;
         let m = &self.mapping;
-        positive("tracking.lr_rotation", t.lr_rotation)?;
-        positive("tracking.lr_translation", t.lr_translation)?;
-        positive("tracking.convergence", t.convergence)?;
-        non_negative("tracking.rgb_weight", t.rgb_weight)?;
-        non_negative("tracking.depth_weight", t.depth_weight)?;
+        // Ranges as `xgs config` states them (config_doc.rs); the table test covers each.
+        up_to("tracking.lr_rotation", t.lr_rotation, 1.0)?;
+        up_to("tracking.lr_translation", t.lr_translation, 1.0)?;
+        up_to("tracking.convergence", t.convergence, 1.0)?;
+        unit("tracking.rgb_weight", t.rgb_weight)?;
+        unit("tracking.depth_weight", t.depth_weight)?;
         if t.rgb_weight + t.depth_weight <= 0.0 {
             return Err(Error::Config(
                 "tracking.rgb_weight + tracking.depth_weight must be > 0".into(),
             ));
         }
         unit("tracking.alpha_threshold", t.alpha_threshold)?;
-        non_negative("tracking.prior_depth_weight", t.prior_depth_weight)?;
-        at_least("tracking.iterations", t.iterations as usize, 1)?;
+        unit("tracking.prior_depth_weight", t.prior_depth_weight)?;
+        within("tracking.iterations", t.iterations as usize, 1, 10_000)?;
         if !(1..=8).contains(&t.stride) {
             return Err(Error::Config(format!(
                 "tracking.stride = {} must be in 1..=8",
                 t.stride
             )));
         }
-        at_least("keyframes.window", k.window, 1)?;
+        within("keyframes.window", k.window, 1, 64)?;
         unit("keyframes.overlap", k.overlap)?;
         unit("keyframes.cutoff", k.cutoff)?;
-        positive("keyframes.translation_factor", k.translation_factor)?;
+        up_to("keyframes.translation_factor", k.translation_factor, 10.0)?;
         non_negative("keyframes.min_translation_factor", k.min_translation_factor)?;
+        if k.min_translation_factor > k.translation_factor {
+            return Err(Error::Config(format!(
+                "keyframes.min_translation_factor = {} must be ≤ keyframes.translation_factor = {}",
+                k.min_translation_factor, k.translation_factor
+            )));
+        }
+        within("keyframes.min_interval", k.min_interval, 0, 1000)?;
         if k.protected == 0 || k.protected > k.window {
             return Err(Error::Config(format!(
                 "keyframes.protected = {} must be in 1..=keyframes.window = {}",
                 k.protected, k.window
             )));
         }
-        positive("mapping.position_lr_scale", m.position_lr_scale)?;
-        at_least("mapping.insert_downsample", m.insert_downsample as usize, 1)?;
+        within("mapping.iterations", m.iterations as usize, 1, 100_000)?;
+        within(
+            "mapping.initial_iterations",
+            m.initial_iterations as usize,
+            1,
+            100_000,
+        )?;
+        within(
+            "mapping.semantic_iterations",
+            m.semantic_iterations as usize,
+            0,
+            100_000,
+        )?;
+        within("mapping.random_older", m.random_older, 0, 64)?;
+        up_to("mapping.position_lr_scale", m.position_lr_scale, 10.0)?;
+        within(
+            "mapping.insert_downsample",
+            m.insert_downsample as usize,
+            1,
+            16,
+        )?;
         unit("mapping.thin_alpha", m.thin_alpha)?;
-        positive("mapping.insert_depth_error", m.insert_depth_error)?;
+        up_to("mapping.insert_depth_error", m.insert_depth_error, 10.0)?;
         if !(m.occluder_margin.is_finite() && (0.0..1.0).contains(&m.occluder_margin)) {
             return Err(Error::Config(format!(
                 "mapping.occluder_margin = {} must be in [0, 1)",
@@ -320,9 +358,16 @@ impl SlamConfig {
                 m.prune_opacity
             )));
         }
-        positive("mapping.prune_max_scale", m.prune_max_scale)?;
+        up_to("mapping.prune_max_scale", m.prune_max_scale, 10.0)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
-        at_least("downscale", self.downscale as usize, 1)?;
+        if m.isotropic_weight > 1000.0 {
+            return Err(Error::Config(format!(
+                "mapping.isotropic_weight = {} must be in [0, 1000]",
+                m.isotropic_weight
+            )));
+        }
+        within("output.renders", self.output.renders, 0, 1000)?;
+        within("downscale", self.downscale as usize, 1, 16)?;
         if m.refine_poses {
             return Err(Error::Config(
                 "mapping.refine_poses = true is not implemented yet (keyframe poses stay as tracked)"
@@ -333,6 +378,8 @@ impl SlamConfig {
     }
 }
 
+// Kept for knobs without an upper bound.
+#[allow(dead_code)]
 fn positive(key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -359,6 +406,27 @@ fn unit(key: &str, v: f64) -> Result<()> {
     }
 }
 
+/// In (0, max].
+fn up_to(key: &str, v: f64, max: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(())
+    } else {
+        Err(Error::Config(format!("{key} = {v} must be in (0, {max}]")))
+    }
+}
+
+fn within(key: &str, v: usize, min: usize, max: usize) -> Result<()> {
+    if (min..=max).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::Config(format!(
+            "{key} = {v} must be in {min}..={max}"
+        )))
+    }
+}
+
+// Kept for knobs without an upper bound.
+#[allow(dead_code)]
 fn at_least(key: &str, v: usize, min: usize) -> Result<()> {
     if v >= min {
         Ok(())

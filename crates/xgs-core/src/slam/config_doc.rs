@@ -1,0 +1,190 @@
+//! `xgs config`'s commented TOML: every knob with what it does, its unit and its range. The
+//! table is checked against the config's keys by a test, so a new knob cannot go undocumented.
+
+use super::config::SlamConfig;
+
+/// `(section.key, comment)`; the comment states the unit and the accepted range.
+pub const KEY_DOCS: &[(&str, &str)] = &[
+    (
+        "mode",
+        "what the sequence supplies for geometry: \"rgbd\" (sensor depth), \"rgb_prior\" (RGB + VFM depth/pose priors), \"rgb\" (RGB only)",
+    ),
+    (
+        "color_refinement_iterations",
+        "end-of-run color refinement, iterations (0 = off; MonoGS runs 26000 on Replica)",
+    ),
+    (
+        "seed",
+        "seed of every random choice (insertion subsets, older keyframes); any integer",
+    ),
+    (
+        "parallel",
+        "map on a second thread while tracking goes on (false: one thread; slower)",
+    ),
+    (
+        "downscale",
+        "shrink every frame by this integer factor before SLAM, 1..=16 (1 = full resolution)",
+    ),
+    (
+        "tracking.iterations",
+        "Adam iterations per frame, 1..=10000",
+    ),
+    (
+        "tracking.lr_rotation",
+        "Adam learning rate of the pose rotation, radians per step, (0, 1]",
+    ),
+    (
+        "tracking.lr_translation",
+        "Adam learning rate of the pose translation, metres per step, (0, 1]",
+    ),
+    (
+        "tracking.convergence",
+        "stop when the pose update falls below this (radians/metres), (0, 1]",
+    ),
+    (
+        "tracking.rgb_weight",
+        "weight of L1(colour) in the RGB-D tracking loss, [0, 1]",
+    ),
+    (
+        "tracking.depth_weight",
+        "weight of L1(depth, metres) in the RGB-D tracking loss, [0, 1]",
+    ),
+    (
+        "tracking.alpha_threshold",
+        "only pixels whose rendered alpha exceeds this enter the loss, [0, 1]",
+    ),
+    (
+        "tracking.prior_depth_weight",
+        "weight of L1(prior depth) in rgb_prior mode, [0, 1] (paper: 0.05)",
+    ),
+    (
+        "tracking.exposure",
+        "optimise a per-frame affine exposure (a, b); true/false",
+    ),
+    (
+        "tracking.stride",
+        "track on every k-th pixel of every k-th row, 1..=8 (1 = every pixel, the paper's)",
+    ),
+    (
+        "keyframes.window",
+        "sliding window of keyframes mapped together, count, 1..=64 (paper: 8)",
+    ),
+    (
+        "keyframes.overlap",
+        "a new keyframe needs covisibility (IoU) with the last below this, [0, 1]",
+    ),
+    (
+        "keyframes.cutoff",
+        "window keyframes overlapping the new one at most this much are evicted first, [0, 1]",
+    ),
+    (
+        "keyframes.translation_factor",
+        "translation forcing a keyframe, fraction of the median depth, (0, 10]",
+    ),
+    (
+        "keyframes.min_translation_factor",
+        "translation below which low overlap alone makes no keyframe, fraction of the median depth, [0, translation_factor]",
+    ),
+    (
+        "keyframes.min_interval",
+        "frames since the last keyframe before a new one may be taken, count, 0..=1000",
+    ),
+    (
+        "keyframes.protected",
+        "newest keyframes never evicted (counting the new one), 1..=window",
+    ),
+    (
+        "mapping.iterations",
+        "optimisation iterations per keyframe, 1..=100000 (paper: 150)",
+    ),
+    (
+        "mapping.initial_iterations",
+        "iterations on the first keyframe, which starts the map, 1..=100000",
+    ),
+    (
+        "mapping.semantic_iterations",
+        "semantic-only iterations per keyframe, 0..=100000 (paper: 50)",
+    ),
+    (
+        "mapping.random_older",
+        "random older keyframes optimised with the window each iteration, count, 0..=64",
+    ),
+    (
+        "mapping.position_lr_scale",
+        "learning-rate factor of the Gaussian positions, (0, 10] (paper: 0.2)",
+    ),
+    (
+        "mapping.insert_downsample",
+        "insertion keeps every d-th pixel (stride) or 1/d² of them (random), 1..=16",
+    ),
+    (
+        "mapping.insert_sampling",
+        "how insertion thins pixels: \"stride\" or \"random\"",
+    ),
+    (
+        "mapping.thin_alpha",
+        "pixels whose rendered alpha is below this get new Gaussians, [0, 1]",
+    ),
+    (
+        "mapping.insert_depth_error",
+        "so do pixels whose depth error exceeds this fraction of the observed depth, (0, 10]",
+    ),
+    (
+        "mapping.occluder_margin",
+        "remove Gaussians this fraction in front of the observed depth, [0, 1) (paper: 0.1)",
+    ),
+    (
+        "mapping.prune_opacity",
+        "prune Gaussians whose opacity falls below this, [0, 1)",
+    ),
+    (
+        "mapping.prune_max_scale",
+        "prune Gaussians larger than this fraction of the scene extent, (0, 10]",
+    ),
+    (
+        "mapping.isotropic_weight",
+        "weight of the isotropic scale regulariser, [0, 1000]",
+    ),
+    (
+        "mapping.refine_poses",
+        "refine window keyframe poses with the map; not implemented, must be false",
+    ),
+    (
+        "output.renders",
+        "keyframes rendered into renders/ (ground truth | render | depth), count, 0..=1000",
+    ),
+    (
+        "output.checkpoint_every",
+        "write a checkpoint every K keyframes (0 = never)",
+    ),
+];
+
+/// The comment of `key`, if documented.
+pub fn doc(key: &str) -> Option<&'static str> {
+    KEY_DOCS.iter().find(|(k, _)| *k == key).map(|(_, d)| *d)
+}
+
+impl SlamConfig {
+    /// [`SlamConfig::to_toml_string`] with a `# comment` line above every key.
+    pub fn to_commented_toml(&self) -> String {
+        let mut out = String::from(
+            "# xgs SLAM configuration (read by `xgs run --config FILE`). Unknown keys and values\n\
+             # outside the stated ranges are errors. Lengths in metres, angles in radians.\n\n",
+        );
+        let mut section = String::new();
+        for line in self.to_toml_string().lines() {
+            let t = line.trim();
+            if let Some(name) = t.strip_prefix('[').and_then(|s| s.strip_suffix(']')) {
+                section = format!("{name}.");
+            } else if let Some((key, _)) = t.split_once(" = ") {
+                let full = format!("{section}{key}");
+                if let Some(d) = doc(&full) {
+                    out.push_str(&format!("# {d}\n"));
+                }
+            }
+            out.push_str(line);
+            out.push('\n');
+        }
+        out
+    }
+}
