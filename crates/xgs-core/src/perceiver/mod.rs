@@ -13,6 +13,7 @@
 pub mod frame;
 pub mod mapper;
 pub mod run;
+pub mod status;
 pub mod tracker;
 
 #[cfg(test)]
@@ -383,6 +384,12 @@ impl Perceiver {
         Ok(())
     }
 
+    /// As [`Perceiver::finish`] without the colour refinement (a run stopped early).
+    pub fn finish_unrefined(mut self) -> Result<Finished> {
+        self.cfg.color_refinement_iterations = 0;
+        self.finish()
+    }
+
     /// Waits for mapping, runs the end-of-run colour refinement and hands everything back.
     pub fn finish(mut self) -> Result<Finished> {
         self.settle()?;
@@ -400,7 +407,7 @@ impl Perceiver {
         if self.cfg.color_refinement_iterations > 0 {
             mapper
                 .timings
-                .add_time("colour_refinement", t0.elapsed().as_secs_f64() * 1e3);
+                .add_time("color_refinement", t0.elapsed().as_secs_f64() * 1e3);
         }
         Ok(Finished {
             mapper,

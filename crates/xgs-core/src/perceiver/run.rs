@@ -8,6 +8,7 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use rand::SeedableRng;
@@ -15,15 +16,16 @@ use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
 use super::frame::PreparedFrame;
+use super::status::{Phase, PhaseClock, RunStatus};
 use super::{FrameResult, Mapper, Perceiver, Resumed, StoredKeyframe};
 use crate::eval::image::{psnr, ssim};
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
-use crate::map::{MapData, write_map};
+use crate::map::{MapData, PlyOptions, write_map_with};
 use crate::slam::SlamConfig;
 use crate::slam::checkpoint::{CHECKPOINT_DIR, Checkpoint, read_checkpoint, write_checkpoint};
-use crate::slam::outputs::{Metrics, RunOutputs, write_outputs};
-use crate::slam::renders::write_keyframe_render;
+use crate::slam::outputs::{Metrics, RunInfo, RunOutputs, utc_string, write_outputs};
+use crate::slam::renders::{depth_range, surface_depth, write_keyframe_render};
 use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
 use crate::{Error, Result};
 
@@ -41,6 +43,13 @@ pub struct RunOptions {
     /// Replace every frame's prior by one simulated from its sensor depth and ground truth
     /// (benchmarks of RGB + prior mode without a VFM; labelled as simulated in the metrics).
     pub simulate_prior: Option<SimPriorConfig>,
+    /// The phase the run is in, for progress output, and the stop request (Ctrl-C): the run
+    /// then finishes the current frame, writes a checkpoint and partial outputs.
+    pub status: Arc<RunStatus>,
+    /// Write `map.ply` with only the SH coefficients the map has (no zero `f_rest_*` padding).
+    pub compact_ply: bool,
+    /// The sequence and command line for the report (date, version and config are filled in).
+    pub info: RunInfo,
 }
 
 /// One progress report, after every frame.
@@ -60,6 +69,13 @@ pub fn run(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Metrics> {
     cfg.validate()?;
+    let mut clock = PhaseClock::new(&opts.status);
+    let run_info = RunInfo {
+        date_utc: utc_string(std::time::SystemTime::now()),
+        xgs_version: format!("xgs {}", env!("CARGO_PKG_VERSION")),
+        config_toml: cfg.to_toml_string(),
+        ..opts.info.clone()
+    };
     let intrinsics = *seq.intrinsics();
     if intrinsics.distortion.is_some() {
         return Err(Error::Config(
@@ -99,6 +115,9 @@ pub fn run(
     let mut processed = 0usize;
     let mut t_start = Instant::now();
     let mut index = 0usize;
+    // Until a frame is tracked, the map is being started from the first keyframe.
+    let mut tracked_once = ck.is_some();
+    let mut interrupted = false;
     let mut simulated = opts
         .simulate_prior
         .as_ref()
@@ -129,7 +148,13 @@ pub fn run(
             t_start = Instant::now();
         }
         let p = perceiver.as_mut().expect("created above");
+        clock.enter(if tracked_once {
+            Phase::Tracking
+        } else {
+            Phase::FirstKeyframe
+        });
         let res = p.process(frame)?;
+        tracked_once |= res.iterations > 0;
         processed += 1;
         let fps = processed as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
         progress(&Progress {
@@ -153,6 +178,13 @@ pub fn run(
             write_run_checkpoint(out, p, cfg, index)?;
             return Ok(Metrics::default());
         }
+        if opts.status.stop_requested() {
+            // Ctrl-C: keep what is done resumable, then write the outputs so far.
+            p.settle()?;
+            write_run_checkpoint(out, p, cfg, index)?;
+            interrupted = true;
+            break;
+        }
     }
     let loop_s = t_start.elapsed().as_secs_f64();
     let Some(p) = perceiver else {
@@ -163,7 +195,13 @@ pub fn run(
         }));
     };
     let prior_metrics = ck.map(|c| c.metrics).unwrap_or_default();
-    let finished = p.finish()?;
+    let finished = if interrupted {
+        p.finish_unrefined()?
+    } else {
+        clock.enter(Phase::Refinement);
+        p.finish()?
+    };
+    clock.enter(Phase::WritingOutputs);
     let mut mapper = finished.mapper;
 
     let mut metrics = Metrics {
@@ -173,8 +211,16 @@ pub fn run(
         lost_frames: finished.lost.clone(),
         device: Some(xgs_raster::gpu::describe(&gpu.info)),
         timings_ms: prior_metrics.timings_ms,
+        partial: interrupted,
+        run: Some(run_info),
         ..Default::default()
     };
+    if interrupted {
+        metrics.notes.push(format!(
+            "PARTIAL: stopped by the user after frame {index}{}; no color refinement; checkpoint/ kept for --resume",
+            total.map_or(String::new(), |n| format!(" of {n}"))
+        ));
+    }
     for (k, v) in finished
         .timings
         .timings_ms
@@ -192,26 +238,31 @@ pub fn run(
         ));
     }
     metrics.notes.push(format!(
-        "mode {:?}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
-        cfg.mode,
+        "mode {}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
+        cfg.mode.name(),
         metrics.frames,
         intrinsics.width,
         intrinsics.height,
         mapper.gaussians_inserted,
         mapper.gaussians_pruned
     ));
-    let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
+    let (psnr_v, ssim_v, renders, render_depth_m) =
+        evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
     metrics.psnr = psnr_v;
     metrics.ssim = ssim_v;
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
-    write_map(
+    write_map_with(
         &out.join(MAP_DIR),
         &MapData {
             gaussians: g,
             semantic: None,
         },
+        &PlyOptions {
+            compact: opts.compact_ply,
+        },
     )?;
+    metrics.phases_s = clock.totals();
     let written = write_outputs(
         out,
         &RunOutputs {
@@ -220,10 +271,12 @@ pub fn run(
             ground_truth: (!gt.poses.is_empty()).then_some(gt),
             metrics,
             renders,
+            render_depth_m,
         },
     )?;
+    clock.enter(Phase::Done);
     let ck_dir = out.join(CHECKPOINT_DIR);
-    if ck_dir.exists() {
+    if !interrupted && ck_dir.exists() {
         std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
     }
     Ok(written)
@@ -312,13 +365,17 @@ fn write_run_checkpoint(
     write_checkpoint(out, &ck)
 }
 
+/// Mean PSNR, mean SSIM, the render images and their depth colour ranges.
+type Renders = (
+    Option<f64>,
+    Option<f64>,
+    Vec<PathBuf>,
+    Vec<Option<(f32, f32)>>,
+);
+
 /// PSNR/SSIM over every keyframe (render with the keyframe's exposure against its image) and
 /// `renders/` images of `count` keyframes spread over the run.
-fn evaluate_keyframes(
-    mapper: &mut Mapper,
-    out: &Path,
-    count: usize,
-) -> Result<(Option<f64>, Option<f64>, Vec<PathBuf>)> {
+fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<Renders> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
     let (mut sum_p, mut sum_s, mut n) = (0.0, 0.0, 0usize);
     // `count` keyframes evenly spread from the first to the last.
@@ -327,6 +384,7 @@ fn evaluate_keyframes(
         .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
         .collect();
     let mut renders = Vec::new();
+    let mut ranges = Vec::new();
     for &f in &frames {
         let Some(r) = mapper.render_keyframe(f)? else {
             continue;
@@ -354,10 +412,16 @@ fn evaluate_keyframes(
             let rel = PathBuf::from("renders").join(format!("kf_{f:05}.png"));
             write_keyframe_render(&out.join(&rel), &kf.rgb, &rendered, &r.depth, &r.alpha)?;
             renders.push(rel);
+            ranges.push(depth_range(&surface_depth(&r.depth, &r.alpha)));
         }
     }
     if n == 0 {
-        return Ok((None, None, renders));
+        return Ok((None, None, renders, ranges));
     }
-    Ok((Some(sum_p / n as f64), Some(sum_s / n as f64), renders))
+    Ok((
+        Some(sum_p / n as f64),
+        Some(sum_s / n as f64),
+        renders,
+        ranges,
+    ))
 }

@@ -7,6 +7,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod config_doc;
 pub mod insert;
 pub mod keyframes;
 pub mod outputs;
@@ -18,6 +19,8 @@ pub use config::{Mode, Sampling, SlamConfig};
 #[cfg(test)]
 mod checkpoint_tests;
 #[cfg(test)]
+mod config_range_tests;
+#[cfg(test)]
 mod config_tests;
 #[cfg(test)]
 mod insert_tests;
@@ -25,3 +28,5 @@ mod insert_tests;
 mod keyframes_tests;
 #[cfg(test)]
 mod outputs_tests;
+#[cfg(test)]
+mod report_browser_tests;

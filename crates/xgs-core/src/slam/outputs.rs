@@ -62,6 +62,54 @@ pub struct Metrics {
     /// What a reader of the numbers must know (e.g. "prior: SIMULATED from sensor depth").
     #[serde(default)]
     pub notes: Vec<String>,
+    /// The run was stopped early (Ctrl-C): these are the frames so far, without the final
+    /// colour refinement, and `checkpoint/` is kept for `--resume`.
+    #[serde(default)]
+    pub partial: bool,
+    /// Wall seconds of each phase of the run (see `perceiver::status::Phase`), in run order.
+    #[serde(default)]
+    pub phases_s: Vec<(String, f64)>,
+    /// What was run, when and by which xgs (for the report).
+    #[serde(default)]
+    pub run: Option<RunInfo>,
+}
+
+/// What a run was: the report's header.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The sequence as given (folder or file).
+    pub sequence: String,
+    /// The command line that started the run.
+    pub command_line: String,
+    /// Start of the run, UTC, `YYYY-MM-DD HH:MM:SS`.
+    pub date_utc: String,
+    /// `xgs <version>`.
+    pub xgs_version: String,
+    /// The configuration in effect (TOML).
+    pub config_toml: String,
+}
+
+/// `now` as `YYYY-MM-DD HH:MM:SS` (UTC; civil-from-days, Howard Hinnant's algorithm).
+pub fn utc_string(now: std::time::SystemTime) -> String {
+    let secs = now
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }
 
 impl Metrics {
@@ -110,6 +158,8 @@ pub struct RunOutputs {
     pub metrics: Metrics,
     /// Render images (GT | render | depth) relative to the output folder, e.g. `renders/kf_0012.png`.
     pub renders: Vec<PathBuf>,
+    /// The depth panel's colour range (metres) of each render, when it had valid depth.
+    pub render_depth_m: Vec<Option<(f32, f32)>>,
 }
 
 /// ATE RMSE (metres) of `est` against `gt`, SE(3)-aligned, evo's association tolerance.
@@ -226,8 +276,13 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         },
         None => out.trajectory.clone(),
     };
-    let html =
-        super::report::report_html(&aligned, out.ground_truth.as_ref(), &metrics, &out.renders);
+    let renders: Vec<(PathBuf, Option<(f32, f32)>)> = out
+        .renders
+        .iter()
+        .enumerate()
+        .map(|(i, r)| (r.clone(), out.render_depth_m.get(i).copied().flatten()))
+        .collect();
+    let html = super::report::report_html(&aligned, out.ground_truth.as_ref(), &metrics, &renders);
     write_atomic(&dir.join(REPORT_NAME), html.as_bytes())?;
     Ok(metrics)
 }

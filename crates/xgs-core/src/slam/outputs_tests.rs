@@ -54,6 +54,7 @@ fn outputs() -> RunOutputs {
             PathBuf::from("renders/kf_0000.png"),
             PathBuf::from("renders/kf_0016.png"),
         ],
+        render_depth_m: vec![Some((0.5, 3.0)), None],
     }
 }
 

@@ -8,11 +8,14 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use super::outputs::{COMPONENTS, Metrics};
+use super::renders::turbo;
 use crate::io::trajectory::Trajectory;
 
 const PLOT_W: f64 = 640.0;
 const PLOT_H: f64 = 480.0;
 const MARGIN: f64 = 56.0;
+/// Room right of the plot for the legend.
+const LEGEND_W: f64 = 120.0;
 const EST_COLOUR: &str = "#d62728";
 const GT_COLOUR: &str = "#1f77b4";
 
@@ -44,7 +47,9 @@ fn tick_step(span: f64) -> f64 {
 }
 
 /// The SVG plot: `estimate` (already aligned to the ground truth) and, if given, `gt`, seen
-/// from above: x to the right, z up, equal scale on both axes, in metres.
+/// from above: x to the right, z up, equal scale on both axes, in metres. The ground truth is
+/// drawn first, wide and pale, so it stays visible under the estimate; the legend sits right of
+/// the plot, never on a curve; the plot box takes the data's aspect, so no empty band is left.
 pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String {
     let xz = |t: &Trajectory| -> Vec<(f64, f64)> {
         t.poses
@@ -63,24 +68,28 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
     if x0 > x1 {
         (x0, x1, z0, z1) = (-1.0, 1.0, -1.0, 1.0);
     }
-    // Pad so a static or straight-line trajectory still gets a readable square of plot.
+    // Pad so a static or straight-line trajectory still gets a readable box: neither side
+    // shorter than a third of the other.
     let span = (x1 - x0).max(z1 - z0).max(0.01);
+    let (spx, spz) = ((x1 - x0).max(span / 3.0), (z1 - z0).max(span / 3.0));
     let (cx, cz) = (0.5 * (x0 + x1), 0.5 * (z0 + z1));
-    let (iw, ih) = (PLOT_W - 2.0 * MARGIN, PLOT_H - 2.0 * MARGIN);
-    let scale = iw.min(ih) / (1.1 * span);
+    let (iw_max, ih_max) = (PLOT_W - 2.0 * MARGIN, PLOT_H - 2.0 * MARGIN);
+    let scale = (iw_max / spx).min(ih_max / spz) / 1.1;
+    let (iw, ih) = (1.1 * spx * scale, 1.1 * spz * scale);
+    let (width, height) = (iw + 2.0 * MARGIN + LEGEND_W, ih + 2.0 * MARGIN);
     let (hx, hz) = (0.5 * iw / scale, 0.5 * ih / scale);
     let (x0, x1, z0, z1) = (cx - hx, cx + hx, cz - hz, cz + hz);
     let sx = |x: f64| MARGIN + (x - x0) * scale;
-    let sy = |z: f64| PLOT_H - MARGIN - (z - z0) * scale;
+    let sy = |z: f64| height - MARGIN - (z - z0) * scale;
 
     let mut s = String::new();
     let _ = write!(
         s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{PLOT_W}" height="{PLOT_H}" viewBox="0 0 {PLOT_W} {PLOT_H}" font-family="sans-serif" font-size="12">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif" font-size="12">"#
     );
     let _ = write!(
         s,
-        r##"<rect x="{MARGIN}" y="{MARGIN}" width="{iw}" height="{ih}" fill="#fafafa" stroke="#888"/>"##
+        r##"<rect x="{MARGIN}" y="{MARGIN}" width="{iw:.1}" height="{ih:.1}" fill="#fafafa" stroke="#888"/>"##
     );
     let step = tick_step(2.0 * hx.max(hz));
     let mut t = (x0 / step).ceil() * step;
@@ -90,8 +99,8 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
             s,
             r##"<line x1="{px:.1}" y1="{:.1}" x2="{px:.1}" y2="{:.1}" stroke="#ddd"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
             MARGIN,
-            PLOT_H - MARGIN,
-            PLOT_H - MARGIN + 16.0,
+            height - MARGIN,
+            height - MARGIN + 16.0,
             fmt_tick(t, step)
         );
         t += step;
@@ -102,7 +111,7 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
         let _ = write!(
             s,
             r##"<line x1="{MARGIN}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
-            PLOT_W - MARGIN,
+            MARGIN + iw,
             MARGIN - 6.0,
             py + 4.0,
             fmt_tick(t, step)
@@ -112,34 +121,37 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
     let _ = write!(
         s,
         r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">x (m)</text><text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">z (m)</text>"#,
-        PLOT_W / 2.0,
-        PLOT_H - 12.0,
-        PLOT_H / 2.0,
-        PLOT_H / 2.0
+        MARGIN + iw / 2.0,
+        height - 12.0,
+        height / 2.0,
+        height / 2.0
     );
-    let polyline = |s: &mut String, pts: &[(f64, f64)], colour: &str, class: &str| {
+    let polyline = |s: &mut String, pts: &[(f64, f64)], style: &str, class: &str| {
         let mut p = String::new();
         for &(x, z) in pts {
             let _ = write!(p, "{:.2},{:.2} ", sx(x), sy(z));
         }
         let _ = write!(
             s,
-            r#"<polyline class="{class}" fill="none" stroke="{colour}" stroke-width="1.5" points="{}"/>"#,
+            r#"<polyline class="{class}" fill="none" {style} stroke-linejoin="round" stroke-linecap="round" points="{}"/>"#,
             p.trim_end()
         );
     };
-    let mut legend = vec![("estimate", EST_COLOUR)];
+    let gt_style = format!(r#"stroke="{GT_COLOUR}" stroke-opacity="0.45" stroke-width="5""#);
+    let est_style = format!(r#"stroke="{EST_COLOUR}" stroke-width="1.5""#);
+    let mut legend = Vec::new();
     if let Some(r) = &reference {
-        polyline(&mut s, r, GT_COLOUR, "ground-truth");
-        legend.push(("ground truth", GT_COLOUR));
+        polyline(&mut s, r, &gt_style, "ground-truth");
+        legend.push(("ground truth", gt_style.as_str()));
     }
-    polyline(&mut s, &est, EST_COLOUR, "estimate");
-    for (i, (name, colour)) in legend.iter().enumerate() {
-        let y = MARGIN + 16.0 + 18.0 * i as f64;
-        let x = PLOT_W - MARGIN - 120.0;
+    polyline(&mut s, &est, &est_style, "estimate");
+    legend.push(("estimate", est_style.as_str()));
+    for (i, (name, style)) in legend.iter().enumerate() {
+        let y = MARGIN + 10.0 + 20.0 * i as f64;
+        let x = MARGIN + iw + 16.0;
         let _ = write!(
             s,
-            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="{colour}" stroke-width="3"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
+            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" {style}/><text x="{:.1}" y="{:.1}">{name}</text>"#,
             x + 24.0,
             x + 30.0,
             y + 4.0
@@ -160,29 +172,98 @@ fn opt(v: Option<f64>, digits: usize, unit: &str) -> String {
     v.map_or("—".into(), |x| format!("{x:.digits$}{unit}"))
 }
 
-/// The whole page.
+/// Components timed on the GPU (timestamp queries); the rest are wall-clock.
+const GPU_TIMED: [&str; 4] = ["tracking_fwd", "tracking_bwd", "mapping_fwd", "mapping_bwd"];
+
+fn component_meaning(name: &str) -> &'static str {
+    match name {
+        "tracking" => "whole tracking step per frame",
+        "tracking_fwd" => "tracking: render",
+        "tracking_bwd" => "tracking: pose-only backward",
+        "mapping_fwd" => "mapping: render",
+        "mapping_bwd" => "mapping: full backward",
+        "insertion" => "new Gaussians from thin pixels",
+        "pruning" => "occluder/opacity/scale pruning",
+        "color_refinement" => "end-of-run color refinement",
+        _ => "",
+    }
+}
+
+/// A horizontal turbo colour scale from `lo` to `hi` metres (the depth panel's colours).
+fn depth_scale_svg(lo: f32, hi: f32) -> String {
+    let mut stops = String::new();
+    for i in 0..=10 {
+        let t = i as f32 / 10.0;
+        let [r, g, b] = turbo(t);
+        let _ = write!(
+            stops,
+            r##"<stop offset="{t:.1}" stop-color="#{r:02x}{g:02x}{b:02x}"/>"##
+        );
+    }
+    format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="320" height="34" font-family="sans-serif" font-size="11"><defs><linearGradient id="turbo">{stops}</linearGradient></defs><rect x="40" y="2" width="240" height="12" fill="url(#turbo)" stroke="#888"/><text x="36" y="12" text-anchor="end">{lo:.2} m</text><text x="284" y="12">{hi:.2} m</text><text x="160" y="28" text-anchor="middle">depth (black: no surface)</text></svg>"##
+    )
+}
+
+/// The whole page. `renders` are the keyframe images (relative paths) with the depth panel's
+/// colour range in metres.
 pub fn report_html(
     estimate: &Trajectory,
     gt: Option<&Trajectory>,
     m: &Metrics,
-    renders: &[PathBuf],
+    renders: &[(PathBuf, Option<(f32, f32)>)],
 ) -> String {
     let mut h = String::from(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>xgs run report</title>\
 <style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}\
 td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}th{background:#eee}td:first-child{text-align:left}\
-img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixelated}.notes{color:#a40}</style></head><body>\n<h1>xgs run report</h1>\n",
+td.l{text-align:left}pre{background:#f6f6f6;padding:.5em;overflow-x:auto}figure{margin:1em 0;max-width:1000px}\
+.panels{display:grid;grid-template-columns:1fr 1fr 1fr;text-align:center;font-weight:bold}\
+figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}\
+.partial{background:#fee;border:2px solid #c00;padding:.5em 1em}</style></head><body>\n<h1>xgs run report</h1>\n",
     );
-    if let Some(d) = &m.device {
-        let _ = writeln!(h, "<p>Device: {}</p>", escape(d));
+    if m.partial {
+        h.push_str("<p class=\"partial\"><b>PARTIAL RUN</b>: stopped before the end (Ctrl-C). These are the frames so far, without the final color refinement; <code>checkpoint/</code> is kept, continue with <code>xgs run … --resume</code>.</p>\n");
     }
-    let _ = writeln!(
-        h,
-        "<h2>Trajectory (top-down, x/z)</h2>\n{}",
-        trajectory_svg(estimate, gt)
+    h.push_str("<h2>Run</h2>\n<table>\n");
+    let row = |h: &mut String, k: &str, v: &str| {
+        let _ = writeln!(h, "<tr><td>{k}</td><td class=\"l\">{v}</td></tr>");
+    };
+    if let Some(r) = &m.run {
+        row(
+            &mut h,
+            "Sequence",
+            &format!("<code>{}</code>", escape(&r.sequence)),
+        );
+        row(
+            &mut h,
+            "Command line",
+            &format!("<code>{}</code>", escape(&r.command_line)),
+        );
+        row(&mut h, "Date (UTC)", &escape(&r.date_utc));
+        row(&mut h, "Version", &escape(&r.xgs_version));
+    }
+    row(
+        &mut h,
+        "Adapter",
+        &escape(m.device.as_deref().unwrap_or("—")),
     );
-    if gt.is_none() {
-        h.push_str("<p>No ground truth: the estimate alone is shown.</p>\n");
+    row(
+        &mut h,
+        "Files",
+        "<a href=\"map/map.ply\">map/map.ply</a> (3DGS PLY) · <a href=\"map/map.json\">map/map.json</a> · \
+<a href=\"trajectory.txt\">trajectory.txt</a> (TUM) · <a href=\"keyframes.txt\">keyframes.txt</a> · \
+<a href=\"metrics.json\">metrics.json</a>",
+    );
+    h.push_str("</table>\n");
+    if let Some(r) = &m.run
+        && !r.config_toml.is_empty()
+    {
+        let _ = writeln!(
+            h,
+            "<details><summary>Configuration</summary><pre>{}</pre></details>",
+            escape(&r.config_toml)
+        );
     }
     let lost = if m.lost_frames.is_empty() {
         "none".to_string()
@@ -197,7 +278,10 @@ img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixe
         ("ATE RMSE", opt(m.ate_rmse_m.map(|x| x * 100.0), 3, " cm")),
         ("PSNR (keyframes)", opt(m.psnr, 2, " dB")),
         ("SSIM (keyframes)", opt(m.ssim, 4, "")),
-        ("FPS", format!("{:.2}", m.fps)),
+        (
+            "FPS (frames per wall second of the frame loop)",
+            format!("{:.3}", m.fps),
+        ),
         ("Frames", m.frames.to_string()),
         ("Keyframes", m.keyframes.to_string()),
         ("Gaussians", m.gaussians.to_string()),
@@ -215,13 +299,40 @@ img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixe
         }
         h.push_str("</ul>\n");
     }
-    h.push_str("<h2>Time per component</h2>\n<table><tr><th>Component</th><th>Total (ms)</th><th>Calls</th><th>Mean (ms)</th></tr>\n");
+    let _ = writeln!(
+        h,
+        "<h2>Trajectory (top-down, x/z)</h2>\n{}",
+        trajectory_svg(estimate, gt)
+    );
+    if gt.is_none() {
+        h.push_str("<p>No ground truth: the estimate alone is shown.</p>\n");
+    } else {
+        h.push_str("<p>The estimate after SE(3) alignment to the ground truth (as <code>evo_ape -a</code>).</p>\n");
+    }
+    if !m.phases_s.is_empty() {
+        let total: f64 = m.phases_s.iter().map(|(_, s)| s).sum();
+        h.push_str("<h2>Wall time per phase</h2>\n<table><tr><th>Phase</th><th>Wall (s)</th><th>Share</th></tr>\n");
+        for (name, s) in &m.phases_s {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td>{s:.2}</td><td>{:.1}%</td></tr>",
+                escape(name),
+                100.0 * s / total.max(1e-12)
+            );
+        }
+        let _ = writeln!(
+            h,
+            "<tr><th>total</th><th>{total:.2}</th><th></th></tr>\n</table>"
+        );
+    }
+    h.push_str("<h2>Time per component</h2>\n<p>GPU: kernel time from timestamp queries (0 where the adapter has none); wall: host clock around the step, including submission and waiting.</p>\n<table><tr><th>Component</th><th>Clock</th><th>Total (ms)</th><th>Calls</th><th>Mean (ms)</th><th>What</th></tr>\n");
     let known = COMPONENTS.iter().map(|c| c.to_string());
     let extra = m
         .timings_ms
         .keys()
         .filter(|k| !COMPONENTS.contains(&k.as_str()))
         .cloned();
+    let (mut gpu_total, mut wall_total) = (0.0, 0.0);
     for name in known.chain(extra) {
         let t = m.timings_ms.get(&name).copied().unwrap_or_default();
         let mean = if t.calls > 0 {
@@ -229,24 +340,41 @@ img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixe
         } else {
             0.0
         };
+        let gpu = GPU_TIMED.contains(&name.as_str());
+        if gpu {
+            gpu_total += t.total_ms;
+        } else if name != "tracking" {
+            wall_total += t.total_ms;
+        }
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{:.1}</td><td>{}</td><td>{mean:.3}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{mean:.3}</td><td class=\"l\">{}</td></tr>",
             escape(&name),
+            if gpu { "GPU" } else { "wall" },
             t.total_ms,
-            t.calls
+            t.calls,
+            component_meaning(&name)
         );
     }
-    h.push_str("</table>\n");
+    let _ = writeln!(
+        h,
+        "<tr><th>GPU total</th><th>GPU</th><th>{gpu_total:.1}</th><th></th><th></th><th></th></tr>\
+<tr><th>wall total (without tracking)</th><th>wall</th><th>{wall_total:.1}</th><th></th><th></th><th></th></tr>\n</table>"
+    );
     if !renders.is_empty() {
-        h.push_str("<h2>Keyframe renders (ground truth | render | depth)</h2>\n");
-        for r in renders {
+        h.push_str("<h2>Keyframe renders</h2>\n");
+        for (r, range) in renders {
             // Forward slashes so the page works when the folder is opened on any system.
             let src = r.to_string_lossy().replace('\\', "/");
             let _ = writeln!(
                 h,
-                "<figure><img src=\"{0}\" alt=\"{0}\"><figcaption>{0}</figcaption></figure>",
-                escape(&src)
+                "<figure><div class=\"panels\"><span>ground truth</span><span>render</span><span>depth</span></div>\
+<img src=\"{0}\" alt=\"{0}: ground truth | render | depth\"><figcaption>{0}{1}</figcaption></figure>",
+                escape(&src),
+                range.map_or(String::new(), |(lo, hi)| format!(
+                    "<br>{}",
+                    depth_scale_svg(lo, hi)
+                ))
             );
         }
     }
