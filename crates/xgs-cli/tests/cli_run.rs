@@ -12,7 +12,6 @@ use xgs_core::synth::export::write_scene_as;
 fn xgs(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_xgs"))
         .args(args)
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
         .output()
         .expect("xgs runs")
 }

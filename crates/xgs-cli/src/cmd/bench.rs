@@ -14,7 +14,9 @@ pub struct BenchArgs {
 
 #[derive(clap::Subcommand)]
 pub enum BenchWhat {
-    /// Forward rasterizer timings.
+    /// Rasterizer timings: forward, forward + backward, pose-only backward, the grid-sampled
+    /// forward against the full one, and whole tracking and mapping optimiser iterations (render,
+    /// loss, backward, Adam step).
     Raster(RasterArgs),
 }
 
@@ -32,13 +34,17 @@ pub struct RasterArgs {
     /// Mean log-scale of the random Gaussians (gsplat's benchmark: -4.5).
     #[arg(long, default_value_t = -4.5, allow_hyphen_values = true)]
     pub log_scale: f32,
+    /// Timed repetitions per measurement (the median is printed).
     #[arg(long, default_value_t = 20)]
     pub reps: usize,
+    /// Untimed repetitions before timing (pipeline compilation, caches).
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
     /// Write the Gaussians of the first size (and FILE.json, the camera) for other renderers.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub save_scene: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub gpu: super::GpuArgs,
 }
 
 /// Median GPU milliseconds (timestamp queries) and median wall milliseconds of `reps` runs of
@@ -78,32 +84,44 @@ fn fmt(v: Option<f64>) -> String {
     v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into())
 }
 
-pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let BenchWhat::Raster(a) = &args.what;
+    let adapter = a.gpu.adapter();
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;
     let cam = bench_camera();
-    println!("xgs bench raster — adapter: {}", gpu.describe());
-    println!(
+    crate::outln!("xgs bench raster — adapter: {}", gpu.describe())?;
+    crate::outln!(
         "image {}x{}, log-scale {}, median of {} renders after {} warm-ups",
-        cam.width, cam.height, a.log_scale, a.reps, a.warmup
-    );
+        cam.width,
+        cam.height,
+        a.log_scale,
+        a.reps,
+        a.warmup
+    )?;
     if !gpu.has_timestamps() {
-        println!(
+        crate::outln!(
             "(no timestamp queries on this adapter: GPU column empty, wall time includes submission and sync)"
-        );
+        )?;
     }
     let mut r = Renderer::new(&gpu);
-    println!(
+    crate::outln!(
         "Renders are GPU-driven (no readback; capacity = 1.25 × the intersections of a first exact render)."
-    );
-    println!(
+    )?;
+    crate::outln!(
         "gpu = timestamp queries around the kernels; wall = submit to idle, as an application sees it."
-    );
-    println!(
+    )?;
+    crate::outln!(
         "{:>9} {:>3} {:>9} {:>9} {:>10} {:>10} {:>10} {:>9}  grid fwd (gpu ms, speed-up vs s=1, % of s²)",
-        "N", "ch", "fwd gpu", "fwd wall", "fwd+bwd g", "fwd+bwd w", "pose bwd g", "isects"
-    );
+        "N",
+        "ch",
+        "fwd gpu",
+        "fwd wall",
+        "fwd+bwd g",
+        "fwd+bwd w",
+        "pose bwd g",
+        "isects"
+    )?;
     let mut iterations: Vec<(usize, (f64, f64))> = Vec::new();
     for (i, &n) in a.sizes.iter().enumerate() {
         for &ch in &a.channels {
@@ -113,7 +131,7 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                 && let Some(path) = &a.save_scene
             {
                 crate::cmd::save_scene(path, &host, &cam)?;
-                println!("saved scene: {} (+ .json camera)", path.display());
+                crate::outln!("saved scene: {} (+ .json camera)", path.display())?;
             }
             let g = GpuGaussians::upload(&gpu, &host)?;
             r.set_gpu_driven(None);
@@ -159,7 +177,7 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                     100.0 * base / t / (s * s) as f64
                 ));
             }
-            println!(
+            crate::outln!(
                 "{:>9} {:>3} {:>9} {:>9.3} {:>10} {:>10.3} {:>10} {:>9} {grid}",
                 n,
                 ch,
@@ -169,17 +187,17 @@ pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                 bw,
                 fmt(pg),
                 isects
-            );
+            )?;
             if ch == 0 {
                 iterations.push((n, optimiser_iterations(&gpu, &g, &cam, a)?));
             }
         }
     }
-    println!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):");
+    crate::outln!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):")?;
     for (n, (track, map)) in iterations {
-        println!(
+        crate::outln!(
             "{n:>9}  tracking iteration {track:.3} ms   mapping iteration (all groups) {map:.3} ms"
-        );
+        )?;
     }
     Ok(())
 }

@@ -81,7 +81,7 @@ fn traj(a: &TrajArgs) -> anyhow::Result<()> {
             "rpe_trans": r.rpe_trans,
             "rpe_rot_deg": r.rpe_rot_deg,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
     let with = match a.align {
@@ -92,23 +92,24 @@ fn traj(a: &TrajArgs) -> anyhow::Result<()> {
             r.transform.scale
         ),
     };
-    println!(
+    crate::outln!(
         "{} associated poses (max. time difference {} s)\n",
-        r.matched, a.max_diff
-    );
-    print!(
+        r.matched,
+        a.max_diff
+    )?;
+    crate::out!(
         "{}",
         table("APE w.r.t. translation part (m)", &with, &r.ate)
-    );
+    )?;
     if let (Some(t), Some(rot)) = (&r.rpe_trans, &r.rpe_rot_deg) {
         let sub = format!("for delta = 1 (frames) using consecutive pairs\n{with}");
-        println!();
-        print!("{}", table("RPE w.r.t. translation part (m)", &sub, t));
-        println!();
-        print!(
+        crate::outln!()?;
+        crate::out!("{}", table("RPE w.r.t. translation part (m)", &sub, t))?;
+        crate::outln!()?;
+        crate::out!(
             "{}",
             table("RPE w.r.t. rotation angle in degrees (deg)", &sub, rot)
-        );
+        )?;
     }
     Ok(())
 }

@@ -18,17 +18,17 @@ pub fn run(adapter: Option<&str>) -> anyhow::Result<()> {
         } else {
             "  "
         };
-        println!("{mark}{}", describe(&info));
+        crate::outln!("{mark}{}", describe(&info))?;
         let f = a.features();
         let has = |x: wgpu::Features| if f.contains(x) { "yes" } else { "no" };
-        println!(
+        crate::outln!(
             "    f32 atomics: {}  subgroups: {}  timestamps: {}",
             has(wgpu::Features::SHADER_FLOAT32_ATOMIC),
             has(wgpu::Features::SUBGROUP),
             has(wgpu::Features::TIMESTAMP_QUERY)
-        );
+        )?;
         let l = a.limits();
-        println!(
+        crate::outln!(
             "    max storage buffer {} MiB, storage buffers/stage {}, workgroup memory {} KiB, invocations/workgroup {}, subgroup size {}..{}",
             l.max_storage_buffer_binding_size >> 20,
             l.max_storage_buffers_per_shader_stage,
@@ -36,11 +36,11 @@ pub fn run(adapter: Option<&str>) -> anyhow::Result<()> {
             l.max_compute_invocations_per_workgroup,
             a.get_info().subgroup_min_size,
             a.get_info().subgroup_max_size,
-        );
+        )?;
     }
-    println!(
+    crate::outln!(
         "(* = the adapter xgs picks; override with --adapter NAME or ${})",
         xgs_raster::gpu::ADAPTER_ENV
-    );
+    )?;
     Ok(())
 }

@@ -4,11 +4,28 @@
 pub mod bench;
 pub mod eval;
 pub mod info;
+pub mod outdir;
+pub mod progress;
 pub mod render;
 pub mod run;
 pub mod synth;
 
 use std::path::Path;
+
+/// The flag of every command that opens a GPU.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct GpuArgs {
+    /// GPU adapter to use, by name substring (e.g. "llvmpipe" for Mesa's CPU Vulkan); default:
+    /// $XGS_ADAPTER, else the most capable one (`xgs info` lists them).
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+}
+
+impl GpuArgs {
+    pub fn adapter(&self) -> Option<&str> {
+        self.adapter.as_deref()
+    }
+}
 
 use xgs_core::map::{MapData, write_ply};
 use xgs_raster::{Camera, Gaussians};

@@ -8,21 +8,27 @@ use xgs_raster::{Camera, GpuContext, GpuGaussians, RenderOptions, Renderer};
 
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// Output folder.
-    #[arg(long, default_value = "xgs-render")]
+    /// Output folder (created if needed): rgb.png, depth.png, alpha.png.
+    #[arg(long, value_name = "DIR", default_value = "xgs-render")]
     pub out: PathBuf,
+    /// Number of random Gaussians in the scene.
     #[arg(long, default_value_t = 20_000)]
     pub gaussians: usize,
+    /// Image width in pixels.
     #[arg(long, default_value_t = 320)]
     pub width: u32,
+    /// Image height in pixels.
     #[arg(long, default_value_t = 240)]
     pub height: u32,
     /// Grid stride (1 = every pixel).
     #[arg(long, default_value_t = 1)]
     pub stride: u32,
+    #[command(flatten)]
+    pub gpu: super::GpuArgs,
 }
 
-pub fn run(a: &RenderArgs, adapter: Option<&str>) -> anyhow::Result<()> {
+pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
+    let adapter = a.gpu.adapter();
     anyhow::ensure!(a.width > 0 && a.height > 0, "image size must be positive");
     anyhow::ensure!(a.stride > 0, "--stride must be at least 1");
     let gpu = GpuContext::new(adapter)?;
@@ -69,11 +75,11 @@ pub fn run(a: &RenderArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         std::fs::rename(&tmp, &final_path)
             .map_err(|e| anyhow::anyhow!("{}: {e}", final_path.display()))?;
     }
-    println!(
+    crate::outln!(
         "rendered {} Gaussians at {w}x{h} ({} intersections) into {}",
         a.gaussians,
         r.last_stats().intersections,
         a.out.display()
-    );
+    )?;
     Ok(())
 }

@@ -1,51 +1,68 @@
-//! `xgs run`: the Perceiver over a sequence (or the built-in synthetic scene), with a progress
-//! bar, and `xgs config`: the default configuration as TOML.
+//! `xgs run`: the Perceiver over a sequence (or the built-in synthetic scene), with progress
+//! (phase, elapsed, FPS, ETA), Ctrl-C handling and the `--out` policy; and `xgs config`: the
+//! default configuration as commented TOML.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use xgs_core::io::{OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
+use xgs_core::perceiver::status::{Phase, RunStatus};
+use xgs_core::slam::outputs::RunInfo;
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_core::synth::{SynthConfig, write_scene};
 use xgs_raster::GpuContext;
 
+use super::outdir::{self, SYNTHETIC_INPUT};
+use super::progress::{fmt_duration, fmt_fps};
+
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
     /// Sequence folder (TUM, Replica, ScanNet, generic camera.toml folder) or .mcap file;
-    /// default: the built-in synthetic scene, rendered into OUT/synthetic-input/.
+    /// default: the built-in synthetic scene, rendered into OUT/synthetic-input/ (its ground
+    /// truth: OUT/synthetic-input/groundtruth.txt).
     pub seq: Option<PathBuf>,
     /// Output folder: trajectory.txt, keyframes.txt, map/, metrics.json, renders/, report.html.
+    /// Must be empty or new, unless --force or --resume.
     #[arg(long, value_name = "DIR", default_value = "xgs-run")]
     pub out: PathBuf,
-    /// TOML configuration (see `xgs config`); unknown keys are errors.
+    /// Replace an earlier run's outputs in OUT (removes only the files and folders xgs writes).
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// TOML configuration (see `xgs config`); unknown keys and out-of-range values are errors.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Overrides the config's mode.
+    /// What the sequence supplies for geometry (overrides the config's `mode`): rgbd = sensor
+    /// depth, rgb_prior = RGB + VFM depth/pose priors from prior/, rgb = RGB only.
     #[arg(long, value_parser = parse_mode)]
     pub mode: Option<Mode>,
-    /// Continue the killed run in OUT from its checkpoint (same config required).
+    /// Continue the stopped (Ctrl-C) or killed run in OUT from its checkpoint (same SEQ and
+    /// config required).
     #[arg(long)]
     pub resume: bool,
-    /// No progress bar, only the final summary.
+    /// No progress output, only the final summary.
     #[arg(long)]
     pub quiet: bool,
     /// One line per frame on stderr (iterations, keyframe, lost).
     #[arg(long, short)]
     pub verbose: bool,
     /// Process at most this many frames.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub max_frames: Option<usize>,
-    /// Read every k-th frame.
-    #[arg(long, default_value_t = 1)]
+    /// Read every k-th frame (1 = every frame).
+    #[arg(long, value_name = "K", default_value_t = 1)]
     pub stride: usize,
-    /// Map on the tracking thread (deterministic; slower).
+    /// Map on the tracking thread (sets the config's `parallel = false`; slower).
     #[arg(long)]
     pub sequential: bool,
-    /// Overrides the config's end-of-run colour refinement iterations.
-    #[arg(long)]
+    /// End-of-run color refinement iterations (overrides the config's
+    /// `color_refinement_iterations`; 0 = off).
+    #[arg(long, value_name = "ITERATIONS")]
     pub refine: Option<u32>,
     /// Read VFM priors from this folder (layout of `prior/`) instead of SEQ/prior/.
     #[arg(long, value_name = "DIR")]
@@ -54,15 +71,21 @@ pub struct RunArgs {
     /// rgb_prior without a model): depth × --prior-scale × (1 + N(0, --prior-noise)).
     #[arg(long)]
     pub simulate_prior: bool,
-    /// Global scale error of the simulated prior.
-    #[arg(long, default_value_t = 1.05)]
+    /// Global scale error of the simulated prior (factor; 1 = exact).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.05)]
     pub prior_scale: f64,
-    /// Relative per-pixel noise of the simulated prior depth.
-    #[arg(long, default_value_t = 0.02)]
+    /// Relative per-pixel noise of the simulated prior depth (standard deviation, fraction).
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.02)]
     pub prior_noise: f64,
     /// Shrink frames by this integer factor (overrides the config's `downscale`).
-    #[arg(long)]
+    #[arg(long, value_name = "FACTOR")]
     pub downscale: Option<u32>,
+    /// Write map.ply with only the map's own SH coefficients (default: padded with zero
+    /// f_rest_* to degree 3, the layout the Inria 3DGS loader and SIBR expect).
+    #[arg(long)]
+    pub compact_ply: bool,
+    #[command(flatten)]
+    pub gpu: super::GpuArgs,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -70,7 +93,7 @@ fn parse_mode(s: &str) -> Result<Mode, String> {
         "rgbd" => Ok(Mode::Rgbd),
         "rgb_prior" | "rgb-prior" => Ok(Mode::RgbPrior),
         "rgb" => Ok(Mode::Rgb),
-        _ => Err(format!("unknown mode {s:?} (rgbd, rgb_prior, rgb)")),
+        _ => Err(format!("unknown mode {s:?}: one of rgbd, rgb_prior, rgb")),
     }
 }
 
@@ -97,7 +120,7 @@ pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
 }
 
 fn synthetic_input(out: &Path) -> anyhow::Result<PathBuf> {
-    let dir = out.join("synthetic-input");
+    let dir = out.join(SYNTHETIC_INPUT);
     if !dir.join("rgb.txt").exists() {
         write_scene(&dir, &SynthConfig::default(), None)
             .with_context(|| format!("writing the synthetic scene to {}", dir.display()))?;
@@ -105,12 +128,60 @@ fn synthetic_input(out: &Path) -> anyhow::Result<PathBuf> {
     Ok(dir)
 }
 
-pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    let cfg = config_for(args)?;
-    let seq_path = match &args.seq {
-        Some(p) => p.clone(),
-        None => synthetic_input(&args.out)?,
+/// A run stopped by Ctrl-C after writing its checkpoint and partial outputs (exit 130).
+#[derive(Debug)]
+pub struct Interrupted {
+    pub out: PathBuf,
+    pub resume_command: String,
+}
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "interrupted: a checkpoint and the outputs so far (metrics.json says \"partial\": true) are in {}\ncontinue with:\n  {}",
+            self.out.display(),
+            self.resume_command
+        )
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// This command line again, with `--resume` instead of `--force`.
+fn resume_command() -> String {
+    let quote = |a: String| {
+        if !a.is_empty()
+            && a.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_./=:,@+".contains(c))
+        {
+            a
+        } else {
+            format!("'{}'", a.replace('\'', r"'\''"))
+        }
     };
+    let mut args: Vec<String> = std::env::args().filter(|a| a != "--force").collect();
+    if !args.iter().any(|a| a == "--resume") {
+        args.push("--resume".into());
+    }
+    args.into_iter().map(quote).collect::<Vec<_>>().join(" ")
+}
+
+fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
+}
+
+/// What the per-frame callback shares with the ticker that draws the progress line.
+#[derive(Default)]
+struct Shown {
+    keyframes: usize,
+    gaussians: usize,
+    lost: bool,
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    // Everything that can be checked without work is checked first, the GPU opened last.
+    let cfg = config_for(args)?;
     let open = OpenOptions {
         max_frames: args.max_frames,
         stride: args.stride,
@@ -119,6 +190,24 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         ..OpenOptions::default()
     };
     open.validate()?;
+    let simulate_prior = args.simulate_prior.then(|| SimPriorConfig {
+        scale: args.prior_scale,
+        noise: args.prior_noise,
+        ..SimPriorConfig::default()
+    });
+    if let Some(s) = &simulate_prior {
+        s.validate()?;
+    }
+    if let Some(p) = &args.seq
+        && !p.exists()
+    {
+        anyhow::bail!("sequence {} not found", p.display());
+    }
+    outdir::prepare(&args.out, args.force, args.resume)?;
+    let seq_path = match &args.seq {
+        Some(p) => p.clone(),
+        None => synthetic_input(&args.out)?,
+    };
     let seq = open_sequence(&seq_path, &open)?;
     let k = *seq.intrinsics();
     let f = cfg.downscale.max(1);
@@ -131,102 +220,234 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             seq_path.display()
         );
     }
-    let gpu = GpuContext::new(adapter)?;
+    let gpu = GpuContext::new(args.gpu.adapter())?;
     if !args.quiet {
         eprintln!(
-            "xgs run: {} ({}, {}×{}), mode {:?}, on {}",
+            "xgs run: {} ({}, {}×{}), mode {}, on {}",
             seq_path.display(),
             seq.layout(),
-            k.width / cfg.downscale.max(1),
-            k.height / cfg.downscale.max(1),
-            cfg.mode,
+            k.width / f,
+            k.height / f,
+            cfg.mode.name(),
             gpu.info.name
         );
     }
+    let total = seq.len_hint();
+    let status = Arc::new(RunStatus::default());
+    install_ctrlc(&status);
+    let done = Arc::new(AtomicUsize::new(0));
+    let shown = Arc::new(Mutex::new(Shown::default()));
+    let started = Instant::now();
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
-        match seq.len_hint() {
+        match total {
             Some(n) => ProgressBar::new(n as u64),
             None => ProgressBar::new_spinner(),
         }
     };
     bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
+        ProgressStyle::with_template("{prefix:<22} {elapsed:>4} {bar:16} {pos}/{len} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let ticker = spawn_ticker(
+        bar.clone(),
+        status.clone(),
+        done.clone(),
+        shown.clone(),
+        total,
+        started,
+        args.quiet,
     );
     let verbose = args.verbose;
     let mut on_frame = |p: &Progress| {
+        let f = p.frame;
         if verbose {
-            let f = p.frame;
-            eprintln!(
-                "frame {:5}  {:3} iterations{}{}{}  {} Gaussians",
-                f.index,
-                f.iterations,
-                if f.converged { " (converged)" } else { "" },
-                if f.keyframe { "  keyframe" } else { "" },
-                if f.lost {
-                    format!("  LOST: {}", f.lost_reason)
-                } else {
-                    String::new()
-                },
-                f.gaussians
-            );
+            bar.suspend(|| {
+                eprintln!(
+                    "frame {:5}  {:3} iterations{}{}{}  {} Gaussians",
+                    f.index,
+                    f.iterations,
+                    if f.converged { " (converged)" } else { "" },
+                    if f.keyframe { "  keyframe" } else { "" },
+                    if f.lost {
+                        format!("  LOST: {}", f.lost_reason)
+                    } else {
+                        String::new()
+                    },
+                    f.gaussians
+                )
+            });
         }
-        bar.set_position(p.frame.index as u64 + 1);
-        bar.set_message(format!(
-            "{:.1} FPS, {} keyframes, {} Gaussians{}",
-            p.fps,
-            p.frame.keyframes,
-            p.frame.gaussians,
-            if p.frame.lost { ", LOST" } else { "" }
-        ));
+        done.store(f.index + 1, Ordering::Relaxed);
+        if let Ok(mut s) = shown.lock() {
+            *s = Shown {
+                keyframes: f.keyframes,
+                gaussians: f.gaussians,
+                lost: f.lost,
+            };
+        }
     };
     let opts = RunOptions {
         out: args.out.clone(),
         resume: args.resume,
         stop_after: None,
-        simulate_prior: args.simulate_prior.then(|| SimPriorConfig {
-            scale: args.prior_scale,
-            noise: args.prior_noise,
-            ..SimPriorConfig::default()
-        }),
+        simulate_prior,
+        status: status.clone(),
+        compact_ply: args.compact_ply,
+        info: RunInfo {
+            sequence: seq_path.display().to_string(),
+            command_line: command_line(),
+            ..RunInfo::default()
+        },
     };
-    if let Some(s) = &opts.simulate_prior {
-        s.validate()?;
-    }
-    let metrics = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame)?;
+    let result = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame);
+    status.set_phase(Phase::Done);
+    let _ = ticker.join();
     bar.finish_and_clear();
+    let metrics = result?;
     let opt = |v: Option<f64>, scale: f64, unit: &str| {
         v.map_or("n/a".to_string(), |x| format!("{:.3}{unit}", x * scale))
     };
-    println!(
-        "{} frames, {} keyframes, {} Gaussians, {} lost; {:.1} FPS; ATE {}; PSNR {}; SSIM {}",
+    crate::outln!(
+        "{}{} frames, {} keyframes, {} Gaussians, {} lost; {} FPS; ATE {}; PSNR {}; SSIM {}",
+        if metrics.partial { "PARTIAL: " } else { "" },
         metrics.frames,
         metrics.keyframes,
         metrics.gaussians,
         metrics.lost_frames.len(),
-        metrics.fps,
+        fmt_fps(metrics.fps),
         opt(metrics.ate_rmse_m, 100.0, " cm"),
         opt(metrics.psnr, 1.0, " dB"),
         opt(metrics.ssim, 1.0, ""),
-    );
-    println!("outputs in {}", args.out.display());
+    )?;
+    let phases: Vec<String> = metrics
+        .phases_s
+        .iter()
+        .filter(|(_, s)| *s >= 0.0005)
+        .map(|(l, s)| format!("{l} {}", fmt_duration(*s)))
+        .collect();
+    crate::outln!(
+        "wall time {}: {}",
+        fmt_duration(started.elapsed().as_secs_f64()),
+        phases.join(", ")
+    )?;
+    crate::outln!(
+        "outputs in {} (open {} in a browser)",
+        args.out.display(),
+        args.out.join("report.html").display()
+    )?;
+    if metrics.partial {
+        return Err(Interrupted {
+            out: args.out.clone(),
+            resume_command: resume_command(),
+        }
+        .into());
+    }
     Ok(())
+}
+
+/// First Ctrl-C: stop after the current frame, keeping a checkpoint and writing partial
+/// outputs. Second: quit at once.
+fn install_ctrlc(status: &Arc<RunStatus>) {
+    let status = status.clone();
+    let r = ctrlc::set_handler(move || {
+        if status.stop_requested() {
+            eprintln!("\nxgs: second interrupt: quitting without writing outputs");
+            std::process::exit(130);
+        }
+        status.request_stop();
+        match status.phase() {
+            Phase::Refinement | Phase::WritingOutputs | Phase::Done => eprintln!(
+                "\nxgs: interrupt: every frame is done; finishing the outputs (Ctrl-C again to quit at once)"
+            ),
+            _ => eprintln!(
+                "\nxgs: interrupt: finishing this frame, then writing a checkpoint and the outputs so far (Ctrl-C again to quit at once)"
+            ),
+        }
+    });
+    if let Err(e) = r {
+        eprintln!("xgs: warning: Ctrl-C will not stop the run cleanly: {e}");
+    }
+}
+
+/// Redraws the progress line a few times a second, so phase, elapsed time and ETA move even
+/// while one long step (the first keyframe, the refinement) runs. Without a terminal, prints
+/// one line per phase instead.
+fn spawn_ticker(
+    bar: ProgressBar,
+    status: Arc<RunStatus>,
+    done: Arc<AtomicUsize>,
+    shown: Arc<Mutex<Shown>>,
+    total: Option<usize>,
+    started: Instant,
+    quiet: bool,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut last_phase = None;
+        let mut tracking_start: Option<(Instant, usize)> = None;
+        loop {
+            let phase = status.phase();
+            let n = done.load(Ordering::Relaxed);
+            let elapsed = started.elapsed().as_secs_f64();
+            if phase == Phase::Tracking && tracking_start.is_none() {
+                tracking_start = Some((Instant::now(), n));
+            }
+            // Frames per wall second over the whole run so far.
+            let fps = n as f64 / elapsed.max(1e-9);
+            // ETA from the tracking rate alone: the first keyframe is a one-off cost.
+            let eta = match (total, tracking_start, phase) {
+                (Some(t), Some((t0, n0)), Phase::Tracking) if n > n0 => {
+                    let rate = (n - n0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+                    Some(format!(
+                        ", ETA {}",
+                        fmt_duration((t - n.min(t)) as f64 / rate)
+                    ))
+                }
+                _ => None,
+            };
+            let (kf, g, lost) = shown
+                .lock()
+                .map(|s| (s.keyframes, s.gaussians, s.lost))
+                .unwrap_or_default();
+            bar.set_prefix(phase.label());
+            bar.set_position(n as u64);
+            bar.set_message(format!(
+                "{} FPS{}, {kf} keyframes, {g} Gaussians{}",
+                fmt_fps(fps),
+                eta.unwrap_or_default(),
+                if lost { ", LOST" } else { "" }
+            ));
+            if !quiet && bar.is_hidden() && last_phase != Some(phase) && phase != Phase::Done {
+                eprintln!(
+                    "[{}] {}: {n}{} frames",
+                    fmt_duration(elapsed),
+                    phase.label(),
+                    total.map_or(String::new(), |t| format!("/{t}"))
+                );
+            }
+            last_phase = Some(phase);
+            if phase == Phase::Done {
+                break;
+            }
+            bar.tick();
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    })
 }
 
 #[derive(clap::Args, Debug)]
 pub struct ConfigArgs {
-    /// Write the TOML here instead of printing it.
+    /// Write the TOML to this file instead of printing it.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 }
 
 pub fn config(args: &ConfigArgs) -> anyhow::Result<()> {
-    let text = SlamConfig::default().to_toml_string();
+    let text = SlamConfig::default().to_commented_toml();
     match &args.out {
         Some(p) => xgs_core::error::write_atomic(p, text.as_bytes())?,
-        None => print!("{text}"),
+        None => crate::out!("{text}")?,
     }
     Ok(())
 }

@@ -137,20 +137,20 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     let layout = Layout::from(args.layout);
     let info = write_scene_as_with(out, &cfg, layout, emb.as_ref())
         .with_context(|| format!("writing the synthetic scene to {}", out.display()))?;
-    println!(
+    crate::outln!(
         "wrote {} frames ({}×{}) to {} ({layout})",
         info.frames,
         info.intrinsics.width,
         info.intrinsics.height,
         info.dir.display()
-    );
-    println!(
+    )?;
+    crate::outln!(
         "{} instances of {} classes ({}), features of dimension {}",
         info.instance_classes.len(),
         info.classes.len(),
         info.classes.join(", "),
         info.feature_dim
-    );
+    )?;
     Ok(())
 }
 
@@ -174,12 +174,12 @@ fn run_prior(p: &PriorArgs) -> anyhow::Result<()> {
             p.out.display()
         )
     })?;
-    println!(
+    crate::outln!(
         "wrote SIMULATED priors for {} frames ({} depth maps, {} poses) to {}",
         s.frames,
         s.depth_maps,
         s.poses,
         p.out.display()
-    );
+    )?;
     Ok(())
 }
