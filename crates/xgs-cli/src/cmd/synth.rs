@@ -16,7 +16,7 @@ Layouts (--layout):
   generic  rgb/<stamp>.png, depth/<stamp>.png (5000 units/m), groundtruth.txt, camera.toml
   mcap     synth.mcap: rgb8 + 32FC1 depth Images, CameraInfo, PoseStamped ground truth
 All get semantic/ (region maps = instance ids, per-frame feature tables), keyed by RGB stem
-(mcap: the colour stamp with 6 decimals).
+(mcap: the color stamp with 6 decimals).
 
 Simulated priors (for testing the prior pathway without a foundation model):
   xgs synth prior SEQ --out PRIOR_DIR [--scale 1.05] [--noise 0.02] [--pose-noise-m 0]

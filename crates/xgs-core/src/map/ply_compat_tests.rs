@@ -75,7 +75,7 @@ fn degree0_is_padded_to_the_inria_layout_and_reads_back_at_degree_0() {
     let compact = tmp.path().join("compact.ply");
     write_ply_with(&compact, &map(g.clone()), &PlyOptions { compact: true }).unwrap();
     let names = header_names(&compact);
-    assert_eq!(names.len(), 14);
+    assert_eq!(names.len(), 17);
     assert!(!names.iter().any(|n| n.starts_with("f_rest")));
     assert_eq!(read_ply(&compact).unwrap().gaussians.sh, g.sh);
 

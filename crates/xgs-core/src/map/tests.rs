@@ -18,6 +18,16 @@ fn gaussians(n: usize, degree: u32, channels: u32) -> Gaussians {
     }
 }
 
+/// `m` with unit quaternions, computed as the writer does: what reading back must give.
+fn unit_quats(m: &MapData) -> MapData {
+    let mut want = m.clone();
+    for q in &mut want.gaussians.quats {
+        let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
+        *q = q.map(|v| v / n);
+    }
+    want
+}
+
 fn map(n: usize, degree: u32, channels: u32) -> MapData {
     MapData {
         gaussians: gaussians(n, degree, channels),
@@ -34,13 +44,7 @@ fn ply_round_trips_all_degrees_with_and_without_semantics() {
             let p = dir.path().join(format!("m{degree}_{channels}.ply"));
             write_ply(&p, &m).unwrap();
             let back = read_ply(&p).unwrap();
-            // Quaternions are normalised on export; everything else is kept exactly.
-            let mut want = m.clone();
-            for q in &mut want.gaussians.quats {
-                let n = q.iter().map(|v| v * v).sum::<f32>().sqrt();
-                *q = q.map(|v| v / n);
-            }
-            assert_eq!(back, want, "degree {degree} channels {channels}");
+            assert_eq!(back, unit_quats(&m), "degree {degree} channels {channels}");
         }
     }
 }
@@ -206,7 +210,7 @@ fn map_folder_round_trips() {
     for f in [PLY_NAME, MANIFEST_NAME, CODEBOOK_NAME] {
         assert!(dir.path().join(f).exists(), "{f}");
     }
-    assert_eq!(read_map(dir.path()).unwrap(), m);
+    assert_eq!(read_map(dir.path()).unwrap(), unit_quats(&m));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join(MANIFEST_NAME)).unwrap())
             .unwrap();
@@ -219,7 +223,7 @@ fn map_folder_round_trips() {
     let d2 = dir.path().join("plain");
     write_map(&d2, &plain).unwrap();
     assert!(!d2.join(CODEBOOK_NAME).exists());
-    assert_eq!(read_map(&d2).unwrap(), plain);
+    assert_eq!(read_map(&d2).unwrap(), unit_quats(&plain));
 }
 
 fn edit_manifest(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {

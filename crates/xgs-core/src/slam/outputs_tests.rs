@@ -100,7 +100,8 @@ fn report_has_plot_tables_and_every_render() {
     let out = outputs();
     write_outputs(tmp.path(), &out).unwrap();
     let html = std::fs::read_to_string(tmp.path().join(REPORT_NAME)).unwrap();
-    assert_eq!(html.matches("<svg").count(), 1);
+    // The trajectory plot and the depth colour scale of the one render with a depth range.
+    assert_eq!(html.matches("<svg").count(), 2);
     assert_eq!(html.matches("<polyline").count(), 2);
     assert!(html.contains("ground truth") && html.contains("estimate"));
     assert!(html.contains("x (m)") && html.contains("z (m)"));
