@@ -14,6 +14,8 @@ use crate::io::trajectory::Trajectory;
 const PLOT_W: f64 = 640.0;
 const PLOT_H: f64 = 480.0;
 const MARGIN: f64 = 56.0;
+/// Above the plot box only the top tick label needs room.
+const TOP: f64 = 12.0;
 /// Room right of the plot for the legend.
 const LEGEND_W: f64 = 120.0;
 const EST_COLOUR: &str = "#d62728";
@@ -76,7 +78,7 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
     let (iw_max, ih_max) = (PLOT_W - 2.0 * MARGIN, PLOT_H - 2.0 * MARGIN);
     let scale = (iw_max / spx).min(ih_max / spz) / 1.1;
     let (iw, ih) = (1.1 * spx * scale, 1.1 * spz * scale);
-    let (width, height) = (iw + 2.0 * MARGIN + LEGEND_W, ih + 2.0 * MARGIN);
+    let (width, height) = (iw + 2.0 * MARGIN + LEGEND_W, ih + TOP + MARGIN);
     let (hx, hz) = (0.5 * iw / scale, 0.5 * ih / scale);
     let (x0, x1, z0, z1) = (cx - hx, cx + hx, cz - hz, cz + hz);
     let sx = |x: f64| MARGIN + (x - x0) * scale;
@@ -89,7 +91,7 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
     );
     let _ = write!(
         s,
-        r##"<rect x="{MARGIN}" y="{MARGIN}" width="{iw:.1}" height="{ih:.1}" fill="#fafafa" stroke="#888"/>"##
+        r##"<rect x="{MARGIN}" y="{TOP}" width="{iw:.1}" height="{ih:.1}" fill="#fafafa" stroke="#888"/>"##
     );
     let step = tick_step(2.0 * hx.max(hz));
     let mut t = (x0 / step).ceil() * step;
@@ -98,7 +100,7 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
         let _ = write!(
             s,
             r##"<line x1="{px:.1}" y1="{:.1}" x2="{px:.1}" y2="{:.1}" stroke="#ddd"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
-            MARGIN,
+            TOP,
             height - MARGIN,
             height - MARGIN + 16.0,
             fmt_tick(t, step)
@@ -123,8 +125,8 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
         r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">x (m)</text><text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">z (m)</text>"#,
         MARGIN + iw / 2.0,
         height - 12.0,
-        height / 2.0,
-        height / 2.0
+        TOP + ih / 2.0,
+        TOP + ih / 2.0
     );
     let polyline = |s: &mut String, pts: &[(f64, f64)], style: &str, class: &str| {
         let mut p = String::new();
@@ -147,7 +149,7 @@ pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String 
     polyline(&mut s, &est, &est_style, "estimate");
     legend.push(("estimate", est_style.as_str()));
     for (i, (name, style)) in legend.iter().enumerate() {
-        let y = MARGIN + 10.0 + 20.0 * i as f64;
+        let y = TOP + 10.0 + 20.0 * i as f64;
         let x = MARGIN + iw + 16.0;
         let _ = write!(
             s,
@@ -190,7 +192,7 @@ fn component_meaning(name: &str) -> &'static str {
 }
 
 /// A horizontal turbo colour scale from `lo` to `hi` metres (the depth panel's colours).
-fn depth_scale_svg(lo: f32, hi: f32) -> String {
+fn depth_scale_svg(lo: f32, hi: f32, id: usize) -> String {
     let mut stops = String::new();
     for i in 0..=10 {
         let t = i as f32 / 10.0;
@@ -201,7 +203,7 @@ fn depth_scale_svg(lo: f32, hi: f32) -> String {
         );
     }
     format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="320" height="34" font-family="sans-serif" font-size="11"><defs><linearGradient id="turbo">{stops}</linearGradient></defs><rect x="40" y="2" width="240" height="12" fill="url(#turbo)" stroke="#888"/><text x="36" y="12" text-anchor="end">{lo:.2} m</text><text x="284" y="12">{hi:.2} m</text><text x="160" y="28" text-anchor="middle">depth (black: no surface)</text></svg>"##
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="400" height="34" font-family="sans-serif" font-size="11"><defs><linearGradient id="turbo{id}">{stops}</linearGradient></defs><rect x="80" y="2" width="240" height="12" fill="url(#turbo{id})" stroke="#888"/><text x="74" y="12" text-anchor="end">{lo:.2} m</text><text x="326" y="12">{hi:.2} m</text><text x="200" y="28" text-anchor="middle">depth (black: no surface)</text></svg>"##
     )
 }
 
@@ -363,7 +365,7 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
     );
     if !renders.is_empty() {
         h.push_str("<h2>Keyframe renders</h2>\n");
-        for (r, range) in renders {
+        for (i, (r, range)) in renders.iter().enumerate() {
             // Forward slashes so the page works when the folder is opened on any system.
             let src = r.to_string_lossy().replace('\\', "/");
             let _ = writeln!(
@@ -373,7 +375,7 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
                 escape(&src),
                 range.map_or(String::new(), |(lo, hi)| format!(
                     "<br>{}",
-                    depth_scale_svg(lo, hi)
+                    depth_scale_svg(lo, hi, i)
                 ))
             );
         }
