@@ -11,7 +11,7 @@ run() {
     local name=$1
     shift
     local t0=$(date +%s.%N)
-    "$xgs" run "$seq" --out "$out/$name" --quiet "$@" >"$out/$name.log" 2>&1 || {
+    "$xgs" run "$seq" --out "$out/$name" --force --quiet "$@" >"$out/$name.log" 2>&1 || {
         echo "$name: FAILED"; tail -5 "$out/$name.log"; return 0; }
     local t1=$(date +%s.%N)
     python3 - "$out/$name/metrics.json" "$name" "$t0" "$t1" <<'PY'
