@@ -43,7 +43,7 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "tracking.rgb_weight",
-        "weight of L1(colour) in the RGB-D tracking loss, [0, 1]",
+        "weight of L1(color) in the RGB-D tracking loss, [0, 1]",
     ),
     (
         "tracking.depth_weight",
