@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use xgs_core::io::{Layout, OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{RunOptions, run};
+use xgs_core::slam::checkpoint::RunSource;
 use xgs_core::slam::outputs::Metrics;
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::export::write_scene_as;
@@ -81,7 +82,11 @@ pub fn run_seq(
 ) -> xgs_core::Result<Metrics> {
     let t = Instant::now();
     let s = open_sequence(seq, open)?;
-    let r = run(gpu, s, cfg, opts, &mut |_| {});
+    let opts = RunOptions {
+        source: RunSource::new(seq, open),
+        ..opts.clone()
+    };
+    let r = run(gpu, s, cfg, &opts, &mut |_| {});
     match &r {
         Ok(m) => eprintln!(
             "{}: {:.1} s, {} frames, {} keyframes, {} Gaussians, ATE {:?} m, PSNR {:?} dB, lost {:?}",

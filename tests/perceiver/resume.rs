@@ -1,7 +1,9 @@
 //! Checkpoints and `resume`: a run stopped after 3 frames leaves `checkpoint/` and no
 //! outputs; resuming under another config is refused; resuming under the same config finishes
 //! the sequence, keeps the poses tracked before the stop, and removes the checkpoint; resuming
-//! again, with no checkpoint left, is an error naming it.
+//! again, with no checkpoint left, is an error naming it. Resuming checks the source (stride,
+//! frame limit, prior folder, re-read stamps), finishes a run killed after its last
+//! checkpoint, and works with mapping on its own thread and a checkpoint every 2 keyframes.
 
 mod common;
 
@@ -11,7 +13,7 @@ use xgs_core::io::Layout;
 use xgs_core::io::trajectory::Trajectory;
 use xgs_core::perceiver::run::RunOptions;
 use xgs_core::slam::Mode;
-use xgs_core::slam::checkpoint::{CHECKPOINT_DIR, read_checkpoint};
+use xgs_core::slam::checkpoint::{CHECKPOINT_DIR, RunSource, read_checkpoint};
 
 const FRAMES: usize = 6;
 const STOP: usize = 3;
@@ -97,4 +99,197 @@ fn stop_resume_and_refusals() {
 
     let e = run_seq(&gpu, &seq, &open, &cfg, &resume).unwrap_err();
     assert!(e.to_string().contains(CHECKPOINT_DIR), "{e}");
+}
+
+/// A resume must read what the checkpointed run read: another stride, frame limit or prior
+/// folder is refused naming the difference, and so is a sequence whose re-read frames carry
+/// other stamps than the checkpoint's trajectory.
+#[test]
+fn resume_checks_the_source_and_the_stamps() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
+    let out = tmp.path().join("out");
+    let open = open_opts(FRAMES);
+    let mut cfg = fast_config(Mode::Rgbd);
+    cfg.output.checkpoint_every = 1;
+    let stop = RunOptions {
+        stop_after: Some(STOP),
+        ..run_opts(&out)
+    };
+    run_seq(&gpu, &seq, &open, &cfg, &stop).unwrap();
+    let ck = read_checkpoint(&out).unwrap();
+    // Frames 1.. were tracked, none lost: their final losses are the divergence test's history.
+    assert_eq!(
+        ck.tracking_losses.len(),
+        STOP - 1,
+        "{:?}",
+        ck.tracking_losses
+    );
+    assert!(ck.tracking_losses.iter().all(|l| l.is_finite() && *l > 0.0));
+    let resume = RunOptions {
+        resume: true,
+        ..run_opts(&out)
+    };
+    let prior = tmp.path().join("prior");
+    std::fs::create_dir(&prior).unwrap();
+    let others = [
+        (
+            "stride",
+            xgs_core::io::OpenOptions {
+                stride: 2,
+                ..open.clone()
+            },
+        ),
+        ("max frames", open_opts(FRAMES + 1)),
+        (
+            "prior folder",
+            xgs_core::io::OpenOptions {
+                prior_dir: Some(prior),
+                ..open.clone()
+            },
+        ),
+    ];
+    for (what, other) in others {
+        match run_seq(&gpu, &seq, &other, &cfg, &resume) {
+            Err(e @ Error::Mismatch { .. }) => assert!(
+                e.to_string().contains(what) && e.to_string().contains("state.json"),
+                "{what}: {e}"
+            ),
+            r => panic!("resume with another {what}: {:?}", r.map(|m| m.frames)),
+        }
+    }
+    // The same files with every stamp moved by 1 ms (depth and ground truth still associate).
+    let list = seq.join("rgb.txt");
+    let good = std::fs::read_to_string(&list).unwrap();
+    let shifted: String = good
+        .lines()
+        .map(|l| match l.split_once(' ') {
+            Some((t, rest)) if !l.starts_with('#') => {
+                format!("{:.6} {rest}\n", t.parse::<f64>().unwrap() + 1e-3)
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::write(&list, shifted).unwrap();
+    match run_seq(&gpu, &seq, &open, &cfg, &resume) {
+        Err(e @ Error::Mismatch { .. }) => {
+            assert!(e.to_string().contains("stamp"), "{e}")
+        }
+        r => panic!("resume over re-stamped frames: {:?}", r.map(|m| m.frames)),
+    }
+    std::fs::write(&list, good).unwrap();
+    assert!(
+        out.join(CHECKPOINT_DIR).is_dir(),
+        "a refused resume removed the checkpoint"
+    );
+    let m = run_seq(&gpu, &seq, &open, &cfg, &resume).unwrap();
+    assert_eq!(check_outputs(&out), FRAMES);
+    assert_eq!(m.frames, FRAMES);
+}
+
+/// A run killed after its last checkpoint (every frame tracked: during colour refinement or
+/// output writing) resumes straight into refinement and the outputs.
+#[test]
+fn kill_after_the_last_checkpoint_finishes_from_it() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
+    let out = tmp.path().join("out");
+    let open = open_opts(FRAMES);
+    let mut cfg = fast_config(Mode::Rgbd);
+    cfg.output.checkpoint_every = 1;
+    // Stopping after the last frame leaves what a kill during refinement leaves: the final
+    // checkpoint and no outputs.
+    let stop = RunOptions {
+        stop_after: Some(FRAMES),
+        ..run_opts(&out)
+    };
+    run_seq(&gpu, &seq, &open, &cfg, &stop).unwrap();
+    let ck = read_checkpoint(&out).unwrap();
+    assert_eq!(ck.next_frame, FRAMES);
+    assert!(!out.join("metrics.json").exists());
+    let resume = RunOptions {
+        resume: true,
+        ..run_opts(&out)
+    };
+    let m = run_seq(&gpu, &seq, &open, &cfg, &resume).unwrap();
+    assert_eq!(check_outputs(&out), FRAMES);
+    assert_eq!((m.frames, m.keyframes), (FRAMES, ck.keyframes.len()));
+    assert_eq!(m.nonkeyframes_evaluated, FRAMES - ck.keyframes.len());
+    let traj = Trajectory::read_tum(&out.join("trajectory.txt")).unwrap();
+    for (i, (a, b)) in ck.trajectory.poses.iter().zip(&traj.poses).enumerate() {
+        let d = (a.translation.vector - b.translation.vector).norm();
+        assert!(d < 1e-6, "pose {i} moved by {d} m");
+    }
+    assert!(!out.join(CHECKPOINT_DIR).exists());
+}
+
+/// Mapping on its own thread, a checkpoint every 2 keyframes, the run killed (a panic in the
+/// progress callback) at the last frame: the checkpoint sits after an even keyframe count, and
+/// resuming from it finishes the sequence near the uninterrupted run's error.
+#[test]
+fn parallel_resume_with_checkpoints_every_two_keyframes() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
+    let out = tmp.path().join("out");
+    let open = open_opts(FRAMES);
+    let mut cfg = fast_config(Mode::Rgbd);
+    cfg.parallel = true;
+    cfg.output.checkpoint_every = 2;
+    // A keyframe whenever mapping is free (the defaults take one in 6 frames of this scene,
+    // whose every frame sees every Gaussian, so only a full window's translation test fires).
+    cfg.keyframes.min_interval = 1;
+    cfg.keyframes.window = 1;
+    cfg.keyframes.protected = 1;
+    cfg.keyframes.translation_factor = 1e-6;
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let s = xgs_core::io::open_sequence(&seq, &open).unwrap();
+        let opts = RunOptions {
+            source: RunSource::new(&seq, &open),
+            ..run_opts(&out)
+        };
+        let _ = xgs_core::perceiver::run::run(&gpu, s, &cfg, &opts, &mut |p| {
+            if p.frame.index == FRAMES - 1 {
+                panic!("killed at frame {}", p.frame.index);
+            }
+        });
+    }));
+    assert!(killed.is_err(), "the run was not killed");
+    assert!(!out.join("metrics.json").exists());
+    let ck = read_checkpoint(&out).expect("a checkpoint before the kill");
+    let kfs = ck.keyframes.len();
+    assert!(
+        kfs >= 2 && kfs % 2 == 0,
+        "{kfs} keyframes at the checkpoint"
+    );
+    assert_eq!(ck.next_frame, ck.keyframes[kfs - 1].frame + 1);
+    assert_eq!(ck.trajectory.poses.len(), ck.next_frame);
+
+    let resume = RunOptions {
+        resume: true,
+        ..run_opts(&out)
+    };
+    let m = run_seq(&gpu, &seq, &open, &cfg, &resume).unwrap();
+    assert_eq!(check_outputs(&out), FRAMES);
+    let traj = Trajectory::read_tum(&out.join("trajectory.txt")).unwrap();
+    for (i, (a, b)) in ck.trajectory.poses.iter().zip(&traj.poses).enumerate() {
+        let d = (a.translation.vector - b.translation.vector).norm();
+        assert!(d < 1e-6, "pose {i} moved by {d} m across the resume");
+    }
+    let whole = run_seq(
+        &gpu,
+        &seq,
+        &open,
+        &cfg,
+        &run_opts(&tmp.path().join("whole")),
+    )
+    .unwrap();
+    let (ate, whole_ate) = (m.ate_rmse_m.unwrap(), whole.ate_rmse_m.unwrap());
+    eprintln!("parallel resume: ATE {ate} m, uninterrupted {whole_ate} m");
+    assert!(
+        ate.is_finite() && (ate - whole_ate).abs() <= 0.01,
+        "resumed ATE {ate} m, uninterrupted {whole_ate} m"
+    );
 }

@@ -482,9 +482,38 @@ impl Renderer {
         opts: &RenderOptions,
         pose: &wgpu::Buffer,
     ) -> Result<RenderStats, GpuError> {
+        self.render_gpu_sized(g, cam, opts, pose, self.gpu_driven)
+    }
+
+    /// As [`Renderer::render`], exactly sized for this call alone (one 4-byte count readback)
+    /// whatever the GPU-driven capacity: e.g. a full-size render from an optimiser whose
+    /// capacity fits its grid renders only.
+    pub fn render_exact(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderOutput, GpuError> {
+        self.gpu
+            .queue
+            .write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        let pose = self.own_pose.clone();
+        let stats = self.render_gpu_sized(g, cam, opts, &pose, None)?;
+        self.read_output(g, opts.count_touched, stats)
+    }
+
+    /// One render; `capacity` as [`Renderer::set_gpu_driven`]'s, for this call only.
+    fn render_gpu_sized(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+        capacity: Option<u32>,
+    ) -> Result<RenderStats, GpuError> {
         self.last_pose = Some(pose.clone());
         let mut params = render_params(cam, opts, g)?;
-        params.isect_capacity = self.gpu_driven.unwrap_or(u32::MAX);
+        params.isect_capacity = capacity.unwrap_or(u32::MAX);
         let gpu = self.gpu.clone();
         let n = g.len;
         let pixels = (params.out_width * params.out_height) as u64;
@@ -549,7 +578,7 @@ impl Renderer {
         self.write_timestamp(&mut enc, 0);
         // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
         // 4-byte readback of the count between the halves.
-        let first_size = self.gpu_driven.unwrap_or(1) as u64;
+        let first_size = capacity.unwrap_or(1) as u64;
         self.tile_from_isect[0].ensure(&gpu, first_size);
         self.gaussian_from_isect[0].ensure(&gpu, first_size);
         self.encode_first_half(
@@ -562,7 +591,7 @@ impl Renderer {
             n,
         );
         self.write_timestamp(&mut enc, 1);
-        let m = match self.gpu_driven {
+        let m = match capacity {
             Some(capacity) => capacity,
             None => {
                 enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
@@ -574,7 +603,7 @@ impl Renderer {
             }
         };
         self.write_timestamp(&mut enc, 2);
-        let dynamic = self.gpu_driven.is_some().then_some(&total);
+        let dynamic = capacity.is_some().then_some(&total);
 
         // Second half: emit intersections, sort them by tile, find each tile's run, blend.
         for k in 0..2 {

@@ -191,6 +191,7 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             noise: args.prior_noise,
             ..SimPriorConfig::default()
         }),
+        source: xgs_core::slam::checkpoint::RunSource::new(&seq_path, &open),
     };
     if let Some(s) = &opts.simulate_prior {
         s.validate()?;

@@ -73,6 +73,22 @@ pub fn psnr(
     Ok(10.0 * (1.0 / mse).log10())
 }
 
+/// The mean of per-image PSNRs, with images rendered exactly (`+∞`: zero error) left out of
+/// the mean and counted instead: one exact image would make any mean infinite, and counting it
+/// as 0 dB (or a cap) would invent a number. Returns `(mean over finite values, exact count)`;
+/// the mean is `None` when no value is finite. NaN values are an error (they are a bug).
+pub fn mean_psnr(values: &[f64]) -> Result<(Option<f64>, usize)> {
+    if values.iter().any(|v| v.is_nan() || *v == f64::NEG_INFINITY) {
+        return Err(Error::Config(format!(
+            "mean PSNR: invalid value in {values:?}"
+        )));
+    }
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let exact = values.len() - finite.len();
+    let mean = (!finite.is_empty()).then(|| finite.iter().sum::<f64>() / finite.len() as f64);
+    Ok((mean, exact))
+}
+
 fn gaussian_window() -> [f64; 2 * RADIUS + 1] {
     let mut w = [0.0; 2 * RADIUS + 1];
     for (i, wi) in w.iter_mut().enumerate() {
@@ -218,6 +234,18 @@ mod tests {
         let mut c = b.clone();
         c[100] = [1.0, 0.0, 1.0];
         assert_eq!(psnr(&a, &c, 20, 16, Some(&mask)).unwrap(), masked);
+    }
+
+    #[test]
+    fn mean_psnr_leaves_exact_images_out_and_counts_them() {
+        assert_eq!(mean_psnr(&[20.0, 30.0]).unwrap(), (Some(25.0), 0));
+        assert_eq!(
+            mean_psnr(&[20.0, f64::INFINITY, 30.0]).unwrap(),
+            (Some(25.0), 1)
+        );
+        assert_eq!(mean_psnr(&[f64::INFINITY]).unwrap(), (None, 1));
+        assert_eq!(mean_psnr(&[]).unwrap(), (None, 0));
+        assert!(mean_psnr(&[f64::NAN, 20.0]).is_err());
     }
 
     #[test]

@@ -477,6 +477,11 @@ impl Mapper {
         }))
     }
 
+    /// Renders the map from any camera-to-world `pose` (evaluation of non-keyframes).
+    pub fn render_pose(&mut self, pose: &Pose) -> Result<Option<RenderOutput>> {
+        self.render_at(pose, false)
+    }
+
     /// Renders keyframe `frame` from its pose (evaluation, `renders/`).
     pub fn render_keyframe(&mut self, frame: usize) -> Result<Option<RenderOutput>> {
         let pose = match self.keyframes.get(&frame) {

@@ -11,6 +11,7 @@
 //! checkpoints and resume.
 
 pub mod frame;
+pub mod heldout;
 pub mod mapper;
 pub mod run;
 pub mod tracker;
@@ -26,6 +27,7 @@ use std::time::Instant;
 use xgs_raster::{Camera, GpuContext, GpuGaussians};
 
 pub use frame::{Exposure, PreparedFrame};
+pub use heldout::HeldOut;
 pub use mapper::{Mapper, StoredKeyframe};
 pub use tracker::{Tracked, Tracker};
 
@@ -105,6 +107,15 @@ pub struct Resumed {
     pub trajectory: Trajectory,
     pub keyframes: Vec<KeyframeRecord>,
     pub lost: Vec<usize>,
+    /// The prior's pose of every frame so far (re-read from the sequence), for the next
+    /// frame's initial pose.
+    pub prior_poses: Vec<Option<Pose>>,
+    /// [`Tracker::recent_losses`] at the checkpoint.
+    pub tracking_losses: Vec<f32>,
+    /// Tracking iterations so far.
+    pub tracking_iterations: u64,
+    /// Non-keyframes before the checkpoint (re-read), for the end-of-run evaluation.
+    pub held_out: HeldOut,
 }
 
 /// Everything a finished run hands back.
@@ -115,6 +126,8 @@ pub struct Finished {
     pub lost: Vec<usize>,
     /// Tracking's timers (mapping's are in `mapper.timings`).
     pub timings: Metrics,
+    /// Non-keyframes for the end-of-run evaluation.
+    pub held_out: HeldOut,
 }
 
 pub struct Perceiver {
@@ -131,6 +144,7 @@ pub struct Perceiver {
     lost: Vec<usize>,
     exposure: Exposure,
     timings: Metrics,
+    held_out: HeldOut,
 }
 
 impl Perceiver {
@@ -168,6 +182,7 @@ impl Perceiver {
             lost: Vec::new(),
             exposure: Exposure::default(),
             timings: Metrics::default(),
+            held_out: HeldOut::default(),
         }
     }
 
@@ -185,11 +200,19 @@ impl Perceiver {
             trajectory,
             keyframes,
             lost,
+            mut prior_poses,
+            tracking_losses,
+            tracking_iterations,
+            held_out,
         } = state;
         mapper.timings = Metrics::default();
         let mut p = Self::with_mapper(gpu, intrinsics, cfg, mapper);
         p.map = Some(snapshot);
-        p.prior_poses = vec![None; trajectory.poses.len()];
+        prior_poses.resize(trajectory.poses.len(), None);
+        p.prior_poses = prior_poses;
+        p.tracker.restore_losses(&tracking_losses);
+        p.held_out = held_out;
+        p.timings.tracking_iterations = tracking_iterations;
         p.trajectory = trajectory;
         p.keyframes = keyframes;
         p.lost = lost;
@@ -215,6 +238,16 @@ impl Perceiver {
 
     pub fn lost_frames(&self) -> &[usize] {
         &self.lost
+    }
+
+    /// Tracking iterations over every frame so far.
+    pub fn tracking_iterations(&self) -> u64 {
+        self.timings.tracking_iterations
+    }
+
+    /// The tracker's recent final losses (checkpoints keep them).
+    pub fn tracking_losses(&self) -> Vec<f32> {
+        self.tracker.recent_losses()
     }
 
     /// The newest snapshot, if mapping has caught up with every keyframe (what a consistent
@@ -289,9 +322,10 @@ impl Perceiver {
             Some(map) => Some(self.tracker.track(map, &f, &init, self.exposure)?),
             None => None,
         };
-        self.timings
-            .add_time("tracking", t0.elapsed().as_secs_f64() * 1e3);
+        let track_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.timings.add_time("tracking", track_ms);
         if let Some(t) = &tracked {
+            self.timings.tracking_iterations += t.iterations as u64;
             if let Some(ms) = t.fwd_ms {
                 self.timings.add_time("tracking_fwd", ms);
             }
@@ -329,6 +363,7 @@ impl Perceiver {
         {
             self.exposure = t.exposure;
         }
+        let frame_exposure = tracked.as_ref().map_or(self.exposure, |t| t.exposure);
         if lost {
             self.lost.push(index);
         }
@@ -353,6 +388,8 @@ impl Perceiver {
                 source: std::path::PathBuf::from(format!("frame {index}")),
             };
             self.send_keyframe(kf)?;
+        } else {
+            self.held_out.offer(index, f.rgb, Some(frame_exposure));
         }
         Ok(FrameResult {
             index,
@@ -408,6 +445,7 @@ impl Perceiver {
             keyframes: self.keyframes,
             lost: self.lost,
             timings: self.timings,
+            held_out: self.held_out,
         })
     }
 }

@@ -2,9 +2,11 @@
 //! `--resume`, and the outputs (trajectory, keyframes, map, metrics, renders, report).
 //!
 //! Resuming re-reads the frames before the checkpoint (cheap next to tracking them) to recover
-//! the keyframe images mapping keeps optimising, and continues from `next_frame`. Everything
-//! lands in the output folder atomically; the checkpoint is removed once the outputs are
-//! written.
+//! the keyframe images mapping keeps optimising, the prior poses and the held-out
+//! non-keyframes, checking each re-read stamp against the checkpoint's, and continues from
+//! `next_frame`. With checkpoints on, one more is written once every frame is tracked, so a
+//! kill during refinement or output writing resumes straight into them. Everything lands in
+//! the output folder atomically; the checkpoint is removed once the outputs are written.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -15,13 +17,15 @@ use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
 use super::frame::PreparedFrame;
-use super::{FrameResult, Mapper, Perceiver, Resumed, StoredKeyframe};
-use crate::eval::image::{psnr, ssim};
+use super::{FrameResult, HeldOut, Mapper, Perceiver, Resumed, StoredKeyframe};
+use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, write_map};
 use crate::slam::SlamConfig;
-use crate::slam::checkpoint::{CHECKPOINT_DIR, Checkpoint, read_checkpoint, write_checkpoint};
+use crate::slam::checkpoint::{
+    CHECKPOINT_DIR, Checkpoint, RunSource, read_checkpoint, write_checkpoint,
+};
 use crate::slam::outputs::{Metrics, RunOutputs, write_outputs};
 use crate::slam::renders::write_keyframe_render;
 use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
@@ -41,6 +45,10 @@ pub struct RunOptions {
     /// Replace every frame's prior by one simulated from its sensor depth and ground truth
     /// (benchmarks of RGB + prior mode without a VFM; labelled as simulated in the metrics).
     pub simulate_prior: Option<SimPriorConfig>,
+    /// What the sequence was opened from ([`RunSource::new`]): a resume must match it, and a
+    /// prior folder with `SIMULATED.txt` labels the metrics. The frame count and the
+    /// simulated prior are filled in here.
+    pub source: RunSource,
 }
 
 /// One progress report, after every frame.
@@ -76,10 +84,16 @@ pub fn run(
     let intrinsics = intrinsics.scaled_to(intrinsics.width / f, intrinsics.height / f);
     let total = seq.len_hint();
     let out = &opts.out;
+    let source = RunSource {
+        frames: total,
+        simulated_prior: opts.simulate_prior.as_ref().map(|s| format!("{s:?}")),
+        ..opts.source.clone()
+    };
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let ck = if opts.resume {
         let ck = read_checkpoint(out)?;
         ck.check_config(out, cfg)?;
+        ck.check_source(out, &source)?;
         Some(ck)
     } else {
         None
@@ -90,6 +104,8 @@ pub fn run(
         .map(|c| c.keyframes.iter().map(|k| k.frame).collect())
         .unwrap_or_default();
     let mut restored: Vec<StoredKeyframe> = Vec::new();
+    let mut restored_priors = Vec::new();
+    let mut restored_held_out = HeldOut::default();
     let mut gt = Trajectory {
         stamps: Vec::new(),
         poses: Vec::new(),
@@ -112,18 +128,32 @@ pub fn run(
             gt.stamps.push(frame.timestamp);
             gt.poses.push(p);
         }
-        if index < next_frame {
-            if kf_frames.contains(&index)
-                && let Some(c) = &ck
-            {
+        if index < next_frame
+            && let Some(c) = &ck
+        {
+            check_restamp(out, c, &frame, index)?;
+            restored_priors.push(frame.prior.as_ref().and_then(|p| p.pose));
+            if kf_frames.contains(&index) {
                 restored.push(restored_keyframe(c, frame, index, cfg, &intrinsics)?);
+            } else {
+                restored_held_out.offer(index, frame.rgb, None);
             }
             index += 1;
             continue;
         }
         if perceiver.is_none() {
             perceiver = Some(match &ck {
-                Some(c) => resume(gpu, c, cfg, &intrinsics, std::mem::take(&mut restored))?,
+                Some(c) => resume(
+                    gpu,
+                    c,
+                    cfg,
+                    &intrinsics,
+                    Restored {
+                        keyframes: std::mem::take(&mut restored),
+                        prior_poses: std::mem::take(&mut restored_priors),
+                        held_out: std::mem::take(&mut restored_held_out),
+                    },
+                )?,
                 None => Perceiver::new(gpu, &intrinsics, cfg)?,
             });
             t_start = Instant::now();
@@ -143,34 +173,66 @@ pub fn run(
         let every = cfg.output.checkpoint_every;
         if every > 0 && since_checkpoint >= every {
             p.settle()?;
-            write_run_checkpoint(out, p, cfg, index + 1)?;
+            write_run_checkpoint(out, p, cfg, &source, index + 1, fps)?;
             since_checkpoint = 0;
         }
         index += 1;
         if opts.stop_after.is_some_and(|n| processed >= n) {
             // A deliberate stop (tests of resume): leave a checkpoint, write no outputs.
             p.settle()?;
-            write_run_checkpoint(out, p, cfg, index)?;
+            write_run_checkpoint(out, p, cfg, &source, index, fps)?;
             return Ok(Metrics::default());
         }
     }
     let loop_s = t_start.elapsed().as_secs_f64();
-    let Some(p) = perceiver else {
-        return Err(Error::Config(if index == 0 {
-            "the sequence has no frames".into()
-        } else {
-            format!("the checkpoint resumes at frame {next_frame}, the sequence has {index}")
-        }));
+    if index == 0 {
+        return Err(Error::Config("the sequence has no frames".into()));
+    }
+    if index < next_frame {
+        return Err(Error::mismatch(
+            out.join(CHECKPOINT_DIR),
+            format!("the checkpoint resumes at frame {next_frame}, the sequence has {index}"),
+        ));
+    }
+    let p = match (perceiver, &ck) {
+        (Some(mut p), _) => {
+            // Every frame is tracked: a checkpoint now makes a kill during refinement or
+            // output writing resumable without tracking anything again.
+            if cfg.output.checkpoint_every > 0 && since_checkpoint > 0 {
+                p.settle()?;
+                let fps = processed as f64 / loop_s.max(1e-9);
+                write_run_checkpoint(out, &p, cfg, &source, index, fps)?;
+            }
+            p
+        }
+        // Killed after the last checkpoint, which had tracked every frame: finish from it.
+        (None, Some(c)) => resume(
+            gpu,
+            c,
+            cfg,
+            &intrinsics,
+            Restored {
+                keyframes: restored,
+                prior_poses: restored_priors,
+                held_out: restored_held_out,
+            },
+        )?,
+        (None, None) => unreachable!("frames were read, and without a checkpoint each is tracked"),
     };
     let prior_metrics = ck.map(|c| c.metrics).unwrap_or_default();
     let finished = p.finish()?;
     let mut mapper = finished.mapper;
 
     let mut metrics = Metrics {
-        fps: processed as f64 / loop_s.max(1e-9),
+        fps: if processed > 0 {
+            processed as f64 / loop_s.max(1e-9)
+        } else {
+            prior_metrics.fps
+        },
         frames: finished.trajectory.poses.len(),
         keyframes: finished.keyframes.len(),
         lost_frames: finished.lost.clone(),
+        tracking_iterations: finished.timings.tracking_iterations,
         device: Some(xgs_raster::gpu::describe(&gpu.info)),
         timings_ms: prior_metrics.timings_ms,
         ..Default::default()
@@ -191,6 +253,9 @@ pub fn run(
             s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
         ));
     }
+    if let Some(note) = simulated_prior_folder_note(&source) {
+        metrics.notes.push(note);
+    }
     metrics.notes.push(format!(
         "mode {:?}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
         cfg.mode,
@@ -201,8 +266,18 @@ pub fn run(
         mapper.gaussians_pruned
     ));
     let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
-    metrics.psnr = psnr_v;
+    metrics.psnr = psnr_v.0;
+    metrics.psnr_exact = psnr_v.1;
     metrics.ssim = ssim_v;
+    let held = finished.held_out.evaluate(
+        &mut mapper,
+        &finished.trajectory,
+        cfg.tracking.alpha_threshold as f32,
+    )?;
+    metrics.nonkeyframe_psnr = held.psnr;
+    metrics.nonkeyframe_ssim = held.ssim;
+    metrics.nonkeyframes_evaluated = held.evaluated;
+    metrics.nonkeyframe_psnr_exact = held.exact;
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
     write_map(
@@ -220,6 +295,7 @@ pub fn run(
             ground_truth: (!gt.poses.is_empty()).then_some(gt),
             metrics,
             renders,
+            sim3: cfg.mode == crate::slam::Mode::Rgb,
         },
     )?;
     let ck_dir = out.join(CHECKPOINT_DIR);
@@ -254,18 +330,69 @@ fn restored_keyframe(
     })
 }
 
+/// Errors when a frame re-read for a resume is not the frame the checkpoint tracked.
+fn check_restamp(
+    out: &Path,
+    ck: &Checkpoint,
+    frame: &crate::io::Frame,
+    index: usize,
+) -> Result<()> {
+    let stored = ck.trajectory.stamps.get(index).copied();
+    // The checkpoint's trajectory stores stamps with 6 decimals.
+    if stored.is_none_or(|s| (s - frame.timestamp).abs() > 2e-6) {
+        return Err(Error::mismatch(
+            out.join(CHECKPOINT_DIR),
+            format!(
+                "frame {index} ({}) has stamp {:.6}, the checkpoint {}: not the sequence it was written from",
+                frame.source.display(),
+                frame.timestamp,
+                stored.map_or("has no such frame".into(), |s| format!("{s:.6}"))
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The metrics note of a prior folder marked `SIMULATED.txt` (`xgs synth prior`): its numbers
+/// come from a simulated VFM, as with `--simulate-prior`.
+fn simulated_prior_folder_note(source: &RunSource) -> Option<String> {
+    let dir = PathBuf::from(source.prior_dir.as_ref()?);
+    let marker = dir.join(crate::synth::prior_sim::MARKER);
+    let text = std::fs::read_to_string(&marker).ok()?;
+    let settings: Vec<&str> = text
+        .lines()
+        .filter(|l| {
+            ["scale =", "noise =", "pose_noise_m =", "pose_noise_rad ="]
+                .iter()
+                .any(|k| l.starts_with(k))
+        })
+        .collect();
+    Some(format!(
+        "prior: SIMULATED ({} says so: {}), not a VFM",
+        marker.display(),
+        settings.join(", ")
+    ))
+}
+
+/// What resuming re-read from the frames before the checkpoint.
+struct Restored {
+    keyframes: Vec<StoredKeyframe>,
+    prior_poses: Vec<Option<crate::se3::Pose>>,
+    held_out: HeldOut,
+}
+
 fn resume(
     gpu: &GpuContext,
     ck: &Checkpoint,
     cfg: &SlamConfig,
     intrinsics: &crate::camera::Intrinsics,
-    keyframes: Vec<StoredKeyframe>,
+    restored: Restored,
 ) -> Result<Perceiver> {
     let mut mapper = Mapper::new(gpu, intrinsics, cfg);
     let snapshot = mapper.restore(
         &ck.map.gaussians,
         ck.keyframe_window(&cfg.keyframes),
-        keyframes,
+        restored.keyframes,
     )?;
     Perceiver::resume(
         gpu,
@@ -277,6 +404,10 @@ fn resume(
             trajectory: ck.trajectory.clone(),
             keyframes: ck.keyframes.clone(),
             lost: ck.metrics.lost_frames.clone(),
+            prior_poses: restored.prior_poses,
+            tracking_losses: ck.tracking_losses.clone(),
+            tracking_iterations: ck.metrics.tracking_iterations,
+            held_out: restored.held_out,
         },
     )
 }
@@ -285,7 +416,9 @@ fn write_run_checkpoint(
     out: &Path,
     p: &Perceiver,
     cfg: &SlamConfig,
+    source: &RunSource,
     next_frame: usize,
+    fps: f64,
 ) -> Result<()> {
     let Some(map) = p.settled_map() else {
         return Ok(());
@@ -302,7 +435,11 @@ fn write_run_checkpoint(
         keyframes: p.keyframes().to_vec(),
         next_frame,
         config_hash: cfg.hash_hex(),
+        source: source.clone(),
+        tracking_losses: p.tracking_losses(),
         metrics: Metrics {
+            fps,
+            tracking_iterations: p.tracking_iterations(),
             frames: p.frames(),
             keyframes: p.keyframes().len(),
             lost_frames: p.lost_frames().to_vec(),
@@ -318,9 +455,9 @@ fn evaluate_keyframes(
     mapper: &mut Mapper,
     out: &Path,
     count: usize,
-) -> Result<(Option<f64>, Option<f64>, Vec<PathBuf>)> {
+) -> Result<((Option<f64>, usize), Option<f64>, Vec<PathBuf>)> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
-    let (mut sum_p, mut sum_s, mut n) = (0.0, 0.0, 0usize);
+    let (mut psnrs, mut sum_s, mut n) = (Vec::new(), 0.0, 0usize);
     // `count` keyframes evenly spread from the first to the last.
     let k = count.min(frames.len());
     let picked: BTreeSet<usize> = (0..k)
@@ -344,10 +481,7 @@ fn evaluate_keyframes(
             .map(|p| p.0.map(|c| c as f32 / 255.0))
             .collect();
         let (w, h) = (r.width, r.height);
-        let p = psnr(&rendered, &gt, w, h, None)?;
-        if p.is_finite() {
-            sum_p += p;
-        }
+        psnrs.push(psnr(&rendered, &gt, w, h, None)?);
         sum_s += ssim(&rendered, &gt, w, h)?;
         n += 1;
         if picked.contains(&f) {
@@ -357,7 +491,7 @@ fn evaluate_keyframes(
         }
     }
     if n == 0 {
-        return Ok((None, None, renders));
+        return Ok(((None, 0), None, renders));
     }
-    Ok((Some(sum_p / n as f64), Some(sum_s / n as f64), renders))
+    Ok((mean_psnr(&psnrs)?, Some(sum_s / n as f64), renders))
 }

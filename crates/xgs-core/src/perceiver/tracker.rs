@@ -86,6 +86,17 @@ impl Tracker {
         }
     }
 
+    /// The recent final losses of the divergence test, oldest first (checkpoints keep them).
+    pub fn recent_losses(&self) -> Vec<f32> {
+        self.recent_losses.iter().copied().collect()
+    }
+
+    /// Restores [`Tracker::recent_losses`] after a resume (the newest [`RECENT`] kept).
+    pub fn restore_losses(&mut self, losses: &[f32]) {
+        let skip = losses.len().saturating_sub(RECENT);
+        self.recent_losses = losses[skip..].iter().copied().collect();
+    }
+
     /// The tracking loss of this mode (the weights; masks on rendered alpha).
     pub fn loss_config(&self) -> LossRgbdConfig {
         let (lambda_rgb, lambda_depth) = loss_weights(&self.cfg, self.mode);
@@ -150,18 +161,14 @@ impl Tracker {
 
         let final_cam = gpu_camera(&pose, &self.intrinsics);
         // Exactly sized: the optimiser's GPU-driven capacity fits its (grid) renders only.
-        let capacity = opt.renderer.gpu_driven_capacity();
-        opt.renderer.set_gpu_driven(None);
-        let out = opt.renderer.render(
+        let out = opt.renderer.render_exact(
             g,
             &final_cam,
             &RenderOptions {
                 count_touched: true,
                 ..RenderOptions::default()
             },
-        );
-        opt.renderer.set_gpu_driven(capacity);
-        let out = out?;
+        )?;
         let visible = out.touched.iter().filter(|&&c| c > 0).count();
         let mask: Vec<bool> = out
             .alpha

@@ -4,7 +4,8 @@
 //! The folder holds the map (`map/`, the standard map format), `trajectory.txt` (TUM, frames
 //! tracked so far), `keyframes.txt` (every keyframe so far), `touched.bin` (the window's
 //! per-Gaussian touched counts, so covisibility works right after resuming) and `state.json`
-//! (format version, frame to resume from, config hash, the window, the metrics so far).
+//! (format version, frame to resume from, config hash, the run's source — sequence, stride,
+//! frame limit, prior folder — the tracker's recent losses, the window, the metrics so far).
 //! It is written into `checkpoint.tmp/` and swapped in by renames, so `checkpoint/` is always
 //! a complete checkpoint; a crash between the two renames leaves `checkpoint.old/`, which
 //! [`read_checkpoint`] falls back to.
@@ -23,7 +24,7 @@ use crate::se3::Pose;
 use crate::{Error, Result};
 
 /// The `state.json` version this build writes and reads.
-pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_VERSION: u32 = 2;
 pub const CHECKPOINT_DIR: &str = "checkpoint";
 const TMP_DIR: &str = "checkpoint.tmp";
 const OLD_DIR: &str = "checkpoint.old";
@@ -47,7 +48,56 @@ pub struct Checkpoint {
     pub next_frame: usize,
     /// [`SlamConfig::hash_hex`] of the config the run used.
     pub config_hash: String,
+    /// What the run read; a resume must read the same.
+    pub source: RunSource,
+    /// The tracker's recent final losses (its divergence test's history), oldest first.
+    pub tracking_losses: Vec<f32>,
     pub metrics: Metrics,
+}
+
+/// Where a run's frames come from, as far as a resume must match it: a different sequence,
+/// stride, frame limit or prior would silently mix two runs.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSource {
+    /// The sequence as given (made absolute when possible); `None` for the built-in scene.
+    pub sequence: Option<String>,
+    /// Frames the sequence reports up front (after stride and the frame limit), when known.
+    pub frames: Option<usize>,
+    pub stride: usize,
+    pub max_frames: Option<usize>,
+    /// The prior folder the reader attaches (`None`: no prior folder).
+    pub prior_dir: Option<String>,
+    /// The simulated-prior settings (`--simulate-prior`), if any.
+    pub simulated_prior: Option<String>,
+}
+
+impl RunSource {
+    /// The source of `path` opened with `opts` (the prior folder resolved as the readers do:
+    /// `opts.prior_dir`, else `prior/` beside the sequence when it exists).
+    pub fn new(path: &Path, opts: &crate::io::OpenOptions) -> RunSource {
+        let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+        let root = if abs.is_file() {
+            abs.parent().map(Path::to_path_buf).unwrap_or_default()
+        } else {
+            abs.clone()
+        };
+        let prior_dir = if !opts.load_priors {
+            None
+        } else if let Some(d) = &opts.prior_dir {
+            Some(std::path::absolute(d).unwrap_or_else(|_| d.clone()))
+        } else {
+            Some(root.join("prior")).filter(|d| d.is_dir())
+        };
+        RunSource {
+            sequence: Some(abs.display().to_string()),
+            frames: None,
+            stride: opts.stride,
+            max_frames: opts.max_frames,
+            prior_dir: prior_dir.map(|d| d.display().to_string()),
+            simulated_prior: None,
+        }
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -66,6 +116,8 @@ struct State {
     format_version: u32,
     next_frame: usize,
     config_hash: String,
+    source: RunSource,
+    tracking_losses: Vec<f32>,
     trajectory_len: usize,
     window: Vec<WindowEntry>,
     metrics: Metrics,
@@ -111,6 +163,43 @@ impl Checkpoint {
                 ),
             ))
         }
+    }
+
+    /// Errors ([`Error::Mismatch`] naming `state.json` and the first difference) when `source`
+    /// is not what the checkpointed run read.
+    pub fn check_source(&self, dir: &Path, source: &RunSource) -> Result<()> {
+        let (a, b) = (&self.source, source);
+        let differ = |what: &str, was: String, now: String| {
+            Err(Error::mismatch(
+                dir.join(CHECKPOINT_DIR).join(STATE),
+                format!("the checkpointed run read {what} {was}, this one {now}"),
+            ))
+        };
+        let show = |v: &Option<String>| v.clone().unwrap_or_else(|| "none".into());
+        let count = |v: Option<usize>| v.map_or("all".into(), |n| n.to_string());
+        if a.sequence != b.sequence {
+            return differ("sequence", show(&a.sequence), show(&b.sequence));
+        }
+        if a.stride != b.stride {
+            return differ("with stride", a.stride.to_string(), b.stride.to_string());
+        }
+        if a.max_frames != b.max_frames {
+            return differ("max frames", count(a.max_frames), count(b.max_frames));
+        }
+        if a.frames != b.frames {
+            return differ("a frame count of", count(a.frames), count(b.frames));
+        }
+        if a.prior_dir != b.prior_dir {
+            return differ("prior folder", show(&a.prior_dir), show(&b.prior_dir));
+        }
+        if a.simulated_prior != b.simulated_prior {
+            return differ(
+                "simulated prior",
+                show(&a.simulated_prior),
+                show(&b.simulated_prior),
+            );
+        }
+        Ok(())
     }
 }
 
@@ -178,6 +267,13 @@ pub fn write_checkpoint(dir: &Path, ck: &Checkpoint) -> Result<()> {
         format_version: CHECKPOINT_VERSION,
         next_frame: ck.next_frame,
         config_hash: ck.config_hash.clone(),
+        source: ck.source.clone(),
+        tracking_losses: ck
+            .tracking_losses
+            .iter()
+            .copied()
+            .filter(|l| l.is_finite())
+            .collect(),
         trajectory_len: ck.trajectory.len(),
         window: ck
             .window
@@ -275,6 +371,8 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
         keyframes,
         next_frame: state.next_frame,
         config_hash: state.config_hash,
+        source: state.source,
+        tracking_losses: state.tracking_losses,
         metrics: state.metrics,
     })
 }

@@ -76,6 +76,15 @@ fn sample() -> Checkpoint {
         keyframes,
         next_frame: 12,
         config_hash: SlamConfig::default().hash_hex(),
+        source: RunSource {
+            sequence: Some("/data/seq".into()),
+            frames: Some(12),
+            stride: 2,
+            max_frames: Some(12),
+            prior_dir: Some("/data/seq/prior".into()),
+            simulated_prior: None,
+        },
+        tracking_losses: vec![0.25, 0.5],
         metrics,
     }
 }
@@ -85,6 +94,8 @@ fn assert_close(a: &Checkpoint, b: &Checkpoint) {
     assert_eq!(a.next_frame, b.next_frame);
     assert_eq!(a.config_hash, b.config_hash);
     assert_eq!(a.metrics, b.metrics);
+    assert_eq!(a.source, b.source);
+    assert_eq!(a.tracking_losses, b.tracking_losses);
     assert_eq!(a.trajectory.len(), b.trajectory.len());
     for (p, q) in a.trajectory.poses.iter().zip(&b.trajectory.poses) {
         assert!((p.translation.vector - q.translation.vector).norm() < 1e-8);
@@ -163,8 +174,8 @@ fn corrupt_state_errors_naming_the_file() {
     let good = std::fs::read_to_string(&state).unwrap();
     for bad in [
         "{ not json".to_string(),
-        good.replace("\"format_version\": 1", "\"format_version\": 99"),
-        good.replace("\"format_version\": 1,", ""),
+        good.replace("\"format_version\": 2", "\"format_version\": 99"),
+        good.replace("\"format_version\": 2,", ""),
         good.replace("\"next_frame\": 12", "\"next_frame\": -1"),
         good.replace("\"trajectory_len\": 12", "\"trajectory_len\": 11"),
         good.replace("\"touched\": 5", "\"touched\": 6"),
@@ -217,4 +228,57 @@ fn missing_or_truncated_members_name_the_file() {
         read_checkpoint(empty.path()),
         Err(Error::Missing { .. })
     ));
+}
+
+#[test]
+fn another_source_is_refused_naming_the_difference() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_checkpoint(tmp.path(), &sample()).unwrap();
+    let back = read_checkpoint(tmp.path()).unwrap();
+    let same = sample().source;
+    assert!(back.check_source(tmp.path(), &same).is_ok());
+    let changes: [(&str, fn(&mut RunSource)); 6] = [
+        ("sequence", |s| s.sequence = Some("/data/other".into())),
+        ("stride", |s| s.stride = 1),
+        ("max frames", |s| s.max_frames = None),
+        ("frame count", |s| s.frames = Some(13)),
+        ("prior folder", |s| s.prior_dir = None),
+        ("simulated prior", |s| s.simulated_prior = Some("x".into())),
+    ];
+    for (what, change) in changes {
+        let mut other = same.clone();
+        change(&mut other);
+        let e = back.check_source(tmp.path(), &other).unwrap_err();
+        assert!(matches!(e, Error::Mismatch { .. }), "{what}: {e}");
+        assert!(
+            e.to_string().contains(what) && e.to_string().contains("state.json"),
+            "{what}: {e}"
+        );
+    }
+}
+
+#[test]
+fn source_resolves_the_prior_folder_as_the_readers_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = crate::io::OpenOptions {
+        stride: 3,
+        max_frames: Some(9),
+        ..Default::default()
+    };
+    let s = RunSource::new(tmp.path(), &opts);
+    assert_eq!(
+        (s.stride, s.max_frames, s.prior_dir.clone()),
+        (3, Some(9), None)
+    );
+    std::fs::create_dir(tmp.path().join("prior")).unwrap();
+    let s = RunSource::new(tmp.path(), &opts);
+    assert_eq!(
+        s.prior_dir,
+        Some(tmp.path().join("prior").display().to_string())
+    );
+    let off = crate::io::OpenOptions {
+        load_priors: false,
+        ..opts.clone()
+    };
+    assert_eq!(RunSource::new(tmp.path(), &off).prior_dir, None);
 }

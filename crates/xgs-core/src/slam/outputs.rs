@@ -45,13 +45,34 @@ pub struct ComponentTime {
 pub struct Metrics {
     /// ATE RMSE in metres after SE(3) alignment; `None` without ground truth.
     pub ate_rmse_m: Option<f64>,
-    /// Mean PSNR (dB) / SSIM over keyframes.
+    /// Mean PSNR (dB) / SSIM over keyframes (PSNR: over the finite values, see `psnr_exact`).
     pub psnr: Option<f64>,
     pub ssim: Option<f64>,
+    /// ATE RMSE in metres after Sim(3) alignment (`evo -as`), for RGB-only runs whose scale is
+    /// unobservable; `None` in the other modes.
+    #[serde(default)]
+    pub ate_sim3_m: Option<f64>,
+    /// Keyframes rendered exactly (PSNR +∞), left out of `psnr`'s mean and counted here.
+    #[serde(default)]
+    pub psnr_exact: usize,
+    /// MonoGS's protocol: after the run, every non-keyframe rendered at its estimated pose
+    /// against its image, exposure-compensated; mean PSNR (finite values) / SSIM.
+    #[serde(default)]
+    pub nonkeyframe_psnr: Option<f64>,
+    #[serde(default)]
+    pub nonkeyframe_ssim: Option<f64>,
+    /// Non-keyframes those two average over, and how many of them rendered exactly.
+    #[serde(default)]
+    pub nonkeyframes_evaluated: usize,
+    #[serde(default)]
+    pub nonkeyframe_psnr_exact: usize,
     pub fps: f64,
     pub frames: usize,
     pub keyframes: usize,
     pub gaussians: usize,
+    /// Tracking iterations over every tracked frame (the first frame is not tracked).
+    #[serde(default)]
+    pub tracking_iterations: u64,
     /// Frames where tracking was lost and the pose fell back to the prior/velocity model.
     pub lost_frames: Vec<usize>,
     /// Per component (see [`COMPONENTS`]; others may be added).
@@ -79,6 +100,9 @@ impl Metrics {
         m.ate_rmse_m = opt(m.ate_rmse_m);
         m.psnr = opt(m.psnr);
         m.ssim = opt(m.ssim);
+        m.ate_sim3_m = opt(m.ate_sim3_m);
+        m.nonkeyframe_psnr = opt(m.nonkeyframe_psnr);
+        m.nonkeyframe_ssim = opt(m.nonkeyframe_ssim);
         if !m.fps.is_finite() {
             m.fps = 0.0;
         }
@@ -110,6 +134,8 @@ pub struct RunOutputs {
     pub metrics: Metrics,
     /// Render images (GT | render | depth) relative to the output folder, e.g. `renders/kf_0012.png`.
     pub renders: Vec<PathBuf>,
+    /// Also report the Sim(3)-aligned ATE (`ate_sim3_m`): monocular runs, scale unknown.
+    pub sim3: bool,
 }
 
 /// ATE RMSE (metres) of `est` against `gt`, SE(3)-aligned, evo's association tolerance.
@@ -205,6 +231,17 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
     });
     if out.ground_truth.is_some() {
         metrics.ate_rmse_m = eval.as_ref().map(|e| e.ate.rmse);
+    }
+    if let (true, Some(gt)) = (out.sim3, &out.ground_truth) {
+        metrics.ate_sim3_m = evaluate(
+            gt,
+            &out.trajectory,
+            Alignment::Sim3,
+            DEFAULT_MAX_DIFF,
+            Path::new(TRAJECTORY_NAME),
+        )
+        .ok()
+        .map(|e| e.ate.rmse);
     }
     out.trajectory.write_tum(&dir.join(TRAJECTORY_NAME))?;
     write_atomic(

@@ -54,7 +54,33 @@ fn outputs() -> RunOutputs {
             PathBuf::from("renders/kf_0000.png"),
             PathBuf::from("renders/kf_0016.png"),
         ],
+        sim3: false,
     }
+}
+
+#[test]
+fn sim3_ate_only_when_asked_and_it_removes_scale() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut out = outputs();
+    // A monocular estimate: the right shape at half the scale.
+    let gt = out.trajectory.clone();
+    for p in &mut out.trajectory.poses {
+        p.translation.vector *= 0.5;
+    }
+    out.ground_truth = Some(gt);
+    let m = write_outputs(&tmp.path().join("se3"), &out).unwrap();
+    assert_eq!(m.ate_sim3_m, None, "an RGB-D run reports SE(3) only");
+    assert!(m.ate_rmse_m.unwrap() > 0.1, "{:?}", m.ate_rmse_m);
+    out.sim3 = true;
+    let m = write_outputs(&tmp.path().join("sim3"), &out).unwrap();
+    let sim3 = m.ate_sim3_m.expect("Sim(3) ATE");
+    assert!(
+        sim3 < 1e-6,
+        "scale is all the error, Sim(3) removes it: {sim3}"
+    );
+    assert!(m.ate_rmse_m.unwrap() > 0.1);
+    let back = read_metrics(&tmp.path().join("sim3").join(METRICS_NAME)).unwrap();
+    assert_eq!(back.ate_sim3_m, Some(sim3));
 }
 
 #[test]

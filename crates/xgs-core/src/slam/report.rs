@@ -197,6 +197,12 @@ img{width:100%;max-width:1000px;display:block;margin:.5em 0;image-rendering:pixe
         ("ATE RMSE", opt(m.ate_rmse_m.map(|x| x * 100.0), 3, " cm")),
         ("PSNR (keyframes)", opt(m.psnr, 2, " dB")),
         ("SSIM (keyframes)", opt(m.ssim, 4, "")),
+        (
+            "ATE RMSE, Sim(3)-aligned",
+            opt(m.ate_sim3_m.map(|x| x * 100.0), 3, " cm"),
+        ),
+        ("PSNR (non-keyframes)", opt(m.nonkeyframe_psnr, 2, " dB")),
+        ("SSIM (non-keyframes)", opt(m.nonkeyframe_ssim, 4, "")),
         ("FPS", format!("{:.2}", m.fps)),
         ("Frames", m.frames.to_string()),
         ("Keyframes", m.keyframes.to_string()),

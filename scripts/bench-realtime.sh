@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Real-time Perceiver benchmark (issue 9), one call, summary lines only:
+#   scripts/bench-realtime.sh XGS_BINARY SEQ OUT [extra xgs run flags]
+# 1. `xgs bench raster` at 300k Gaussians: wall ms of one tracking iteration (stride 1 and the
+#    grid strides), the issue's ≤ 0.5 ms target.
+# 2. Runs over SEQ (e.g. TUM fr1/xyz 640×480): RGB-D at this build's defaults and at the
+#    previous defaults (written below, same binary, same call), RGB + simulated prior, RGB only.
+#    Each prints FPS, ATE (SE(3); Sim(3) for RGB only), keyframe PSNR/SSIM, non-keyframe
+#    PSNR/SSIM (MonoGS protocol), tracking iterations per frame and tracking ms per frame.
+set -euo pipefail
+xgs=$1 seq=$2 out=$3
+shift 3
+mkdir -p "$out"
+echo "== xgs bench raster, 300k Gaussians"
+"$xgs" bench raster --sizes 300000 --channels 0 --strides 2,4 --reps 20 2>&1 |
+    grep -E "adapter|^ *300000|tracking iteration" || echo "bench raster: FAILED"
+
+# The defaults before issue 9's changes (session 2's), for the A/B in the same call.
+old_cfg="$out/old-defaults.toml"
+cat >"$old_cfg" <<'TOML'
+[tracking]
+iterations = 100
+lr_rotation = 0.003
+lr_translation = 0.001
+convergence = 1e-4
+stride = 1
+TOML
+
+run() {
+    local name=$1
+    shift
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$xgs" run "$seq" --out "$out/$name" --quiet "$@" >"$out/$name.log" 2>&1 || {
+        echo "$name: FAILED"; tail -5 "$out/$name.log"; return 0; }
+    t1=$(date +%s.%N)
+    python3 - "$out/$name/metrics.json" "$name" "$t0" "$t1" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+t = m["timings_ms"]
+def f(v, scale=1.0, d=2):
+    return ("%." + str(d) + "f") % (v * scale) if v is not None else "n/a"
+trk = t.get("tracking")
+frames = max(m["frames"] - 1, 1)
+print("%-20s FPS %6.2f  ATE %s cm  Sim3 %s cm  kf PSNR %s SSIM %s  non-kf PSNR %s SSIM %s (%d)  it/frame %.1f  track %s ms/frame  kf %d  G %d  lost %d  wall %.1fs" % (
+    sys.argv[2], m["fps"], f(m.get("ate_rmse_m"), 100, 3), f(m.get("ate_sim3_m"), 100, 3),
+    f(m.get("psnr")), f(m.get("ssim"), 1, 3), f(m.get("nonkeyframe_psnr")),
+    f(m.get("nonkeyframe_ssim"), 1, 3), m.get("nonkeyframes_evaluated", 0),
+    m.get("tracking_iterations", 0) / frames,
+    f(trk["total_ms"] / trk["calls"] if trk else None), m["keyframes"], m["gaussians"],
+    len(m["lost_frames"]), float(sys.argv[4]) - float(sys.argv[3])))
+PY
+}
+echo "== xgs run $seq"
+run rgbd "$@"
+run rgbd-old-defaults --config "$old_cfg" "$@"
+run rgb-prior-simulated --mode rgb_prior --simulate-prior "$@"
+run rgb-only --mode rgb "$@"
+grep -h '"device"' "$out/rgbd/metrics.json" 2>/dev/null || true
