@@ -3,28 +3,33 @@
 #   scripts/bench-realtime.sh XGS_BINARY SEQ OUT [extra xgs run flags]
 # 1. `xgs bench raster` at 300k Gaussians: wall ms of one tracking iteration (stride 1 and the
 #    grid strides), the issue's ≤ 0.5 ms target.
-# 2. Runs over SEQ (e.g. TUM fr1/xyz 640×480): RGB-D at this build's defaults and at the
-#    previous defaults (written below, same binary, same call), RGB + simulated prior, RGB only.
+# 2. Runs over SEQ (e.g. TUM fr1/xyz 640×480): RGB-D at the defaults and with tracking
+#    variants (learning rate ×2, looser convergence, stride-2 grid; same binary, same call),
+#    RGB + simulated prior, RGB only.
 #    Each prints FPS, ATE (SE(3); Sim(3) for RGB only), keyframe PSNR/SSIM, non-keyframe
 #    PSNR/SSIM (MonoGS protocol), tracking iterations per frame and tracking ms per frame.
 set -euo pipefail
 xgs=$1 seq=$2 out=$3
 shift 3
 mkdir -p "$out"
-echo "== xgs bench raster, 300k Gaussians"
-"$xgs" bench raster --sizes 300000 --channels 0 --strides 2,4 --reps 20 2>&1 |
-    grep -E "adapter|^ *300000|tracking iteration" || echo "bench raster: FAILED"
+# BENCH_SIZES / BENCH_REPS shrink the raster part for a lavapipe smoke test.
+sizes=${BENCH_SIZES:-300000}
+echo "== xgs bench raster, $sizes Gaussians"
+"$xgs" bench raster --sizes "$sizes" --channels 0 --strides 2,4 --reps "${BENCH_REPS:-20}" 2>&1 |
+    grep -vE "^\s*$" | tail -n 12 || echo "bench raster: FAILED"
 
-# The defaults before issue 9's changes (session 2's), for the A/B in the same call.
-old_cfg="$out/old-defaults.toml"
-cat >"$old_cfg" <<'TOML'
-[tracking]
-iterations = 100
-lr_rotation = 0.003
-lr_translation = 0.001
-convergence = 1e-4
-stride = 1
-TOML
+# Tracking variants for the iteration-count A/B (issue 9, lever "fewer tracking iterations"),
+# against the defaults in the same call. Defaults: lr 1e-3 / 3e-3 (MonoGS), convergence 1e-4.
+variant() {
+    printf '[tracking]\n%s\n' "$2" >"$out/$1.toml"
+}
+variant lr2x 'lr_translation = 0.002
+lr_rotation = 0.006'
+variant conv3e-4 'convergence = 3e-4'
+variant lr2x-conv3e-4 'lr_translation = 0.002
+lr_rotation = 0.006
+convergence = 3e-4'
+variant stride2 'stride = 2'
 
 run() {
     local name=$1
@@ -53,7 +58,9 @@ PY
 }
 echo "== xgs run $seq"
 run rgbd "$@"
-run rgbd-old-defaults --config "$old_cfg" "$@"
+for v in lr2x conv3e-4 lr2x-conv3e-4 stride2; do
+    run "rgbd-$v" --config "$out/$v.toml" "$@"
+done
 run rgb-prior-simulated --mode rgb_prior --simulate-prior "$@"
 run rgb-only --mode rgb "$@"
 grep -h '"device"' "$out/rgbd/metrics.json" 2>/dev/null || true

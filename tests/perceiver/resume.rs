@@ -261,7 +261,7 @@ fn parallel_resume_with_checkpoints_every_two_keyframes() {
     let ck = read_checkpoint(&out).expect("a checkpoint before the kill");
     let kfs = ck.keyframes.len();
     assert!(
-        kfs >= 2 && kfs % 2 == 0,
+        kfs >= 2 && kfs.is_multiple_of(2),
         "{kfs} keyframes at the checkpoint"
     );
     assert_eq!(ck.next_frame, ck.keyframes[kfs - 1].frame + 1);

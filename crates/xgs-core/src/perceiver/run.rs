@@ -17,6 +17,7 @@ use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
 use super::frame::PreparedFrame;
+use super::heldout::HeldOutScores;
 use super::{FrameResult, HeldOut, Mapper, Perceiver, Resumed, StoredKeyframe};
 use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::Sequence;
@@ -112,6 +113,8 @@ pub fn run(
     };
     let mut perceiver: Option<Perceiver> = None;
     let mut since_checkpoint = 0usize;
+    // The frame the newest checkpoint resumes at.
+    let mut checkpointed_at = next_frame;
     let mut processed = 0usize;
     let mut t_start = Instant::now();
     let mut index = 0usize;
@@ -175,6 +178,7 @@ pub fn run(
             p.settle()?;
             write_run_checkpoint(out, p, cfg, &source, index + 1, fps)?;
             since_checkpoint = 0;
+            checkpointed_at = index + 1;
         }
         index += 1;
         if opts.stop_after.is_some_and(|n| processed >= n) {
@@ -198,7 +202,7 @@ pub fn run(
         (Some(mut p), _) => {
             // Every frame is tracked: a checkpoint now makes a kill during refinement or
             // output writing resumable without tracking anything again.
-            if cfg.output.checkpoint_every > 0 && since_checkpoint > 0 {
+            if cfg.output.checkpoint_every > 0 && checkpointed_at != index {
                 p.settle()?;
                 let fps = processed as f64 / loop_s.max(1e-9);
                 write_run_checkpoint(out, &p, cfg, &source, index, fps)?;
@@ -265,10 +269,10 @@ pub fn run(
         mapper.gaussians_inserted,
         mapper.gaussians_pruned
     ));
-    let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
-    metrics.psnr = psnr_v.0;
-    metrics.psnr_exact = psnr_v.1;
-    metrics.ssim = ssim_v;
+    let (kf, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
+    metrics.psnr = kf.psnr;
+    metrics.psnr_exact = kf.exact;
+    metrics.ssim = kf.ssim;
     let held = finished.held_out.evaluate(
         &mut mapper,
         &finished.trajectory,
@@ -455,7 +459,7 @@ fn evaluate_keyframes(
     mapper: &mut Mapper,
     out: &Path,
     count: usize,
-) -> Result<((Option<f64>, usize), Option<f64>, Vec<PathBuf>)> {
+) -> Result<(HeldOutScores, Vec<PathBuf>)> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
     let (mut psnrs, mut sum_s, mut n) = (Vec::new(), 0.0, 0usize);
     // `count` keyframes evenly spread from the first to the last.
@@ -490,8 +494,12 @@ fn evaluate_keyframes(
             renders.push(rel);
         }
     }
-    if n == 0 {
-        return Ok(((None, 0), None, renders));
-    }
-    Ok((mean_psnr(&psnrs)?, Some(sum_s / n as f64), renders))
+    let (psnr, exact) = mean_psnr(&psnrs)?;
+    let scores = HeldOutScores {
+        psnr,
+        ssim: (n > 0).then(|| sum_s / n as f64),
+        evaluated: n,
+        exact,
+    };
+    Ok((scores, renders))
 }

@@ -237,7 +237,8 @@ fn another_source_is_refused_naming_the_difference() {
     let back = read_checkpoint(tmp.path()).unwrap();
     let same = sample().source;
     assert!(back.check_source(tmp.path(), &same).is_ok());
-    let changes: [(&str, fn(&mut RunSource)); 6] = [
+    type Change = fn(&mut RunSource);
+    let changes: [(&str, Change); 6] = [
         ("sequence", |s| s.sequence = Some("/data/other".into())),
         ("stride", |s| s.stride = 1),
         ("max frames", |s| s.max_frames = None),
