@@ -20,8 +20,11 @@ echo "== xgs bench raster, $sizes Gaussians"
 
 # Tracking variants for the iteration-count A/B (issue 9, lever "fewer tracking iterations"),
 # against the defaults in the same call. Defaults: lr 1e-3 / 3e-3 (MonoGS), convergence 1e-4.
+# BENCH_BASE: TOML (no [tracking] table) under every run's config, e.g. fewer mapping
+# iterations for the lavapipe smoke test; empty = the defaults.
+printf '%s\n' "${BENCH_BASE:-}" >"$out/defaults.toml"
 variant() {
-    printf '[tracking]\n%s\n' "$2" >"$out/$1.toml"
+    printf '%s\n[tracking]\n%s\n' "${BENCH_BASE:-}" "$2" >"$out/$1.toml"
 }
 variant lr2x 'lr_translation = 0.002
 lr_rotation = 0.006'
@@ -57,10 +60,10 @@ print("%-20s FPS %6.2f  ATE %s cm  Sim3 %s cm  kf PSNR %s SSIM %s  non-kf PSNR %
 PY
 }
 echo "== xgs run $seq"
-run rgbd "$@"
+run rgbd --config "$out/defaults.toml" "$@"
 for v in lr2x conv3e-4 lr2x-conv3e-4 stride2; do
     run "rgbd-$v" --config "$out/$v.toml" "$@"
 done
-run rgb-prior-simulated --mode rgb_prior --simulate-prior "$@"
-run rgb-only --mode rgb "$@"
+run rgb-prior-simulated --config "$out/defaults.toml" --mode rgb_prior --simulate-prior "$@"
+run rgb-only --config "$out/defaults.toml" --mode rgb "$@"
 grep -h '"device"' "$out/rgbd/metrics.json" 2>/dev/null || true
