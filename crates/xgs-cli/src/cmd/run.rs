@@ -300,6 +300,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             command_line: command_line(),
             ..RunInfo::default()
         },
+        source: xgs_core::slam::checkpoint::RunSource::new(&seq_path, &open),
     };
     let result = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame);
     status.set_phase(Phase::Done);

@@ -281,6 +281,12 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
         ("PSNR (keyframes)", opt(m.psnr, 2, " dB")),
         ("SSIM (keyframes)", opt(m.ssim, 4, "")),
         (
+            "ATE RMSE, Sim(3)-aligned",
+            opt(m.ate_sim3_m.map(|x| x * 100.0), 3, " cm"),
+        ),
+        ("PSNR (non-keyframes)", opt(m.nonkeyframe_psnr, 2, " dB")),
+        ("SSIM (non-keyframes)", opt(m.nonkeyframe_ssim, 4, "")),
+        (
             "FPS (frames per wall second of the frame loop)",
             format!("{:.3}", m.fps),
         ),
