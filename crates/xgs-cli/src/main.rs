@@ -36,6 +36,8 @@ enum Command {
     Synth(cmd::synth::SynthArgs),
     /// Evaluate results against ground truth.
     Eval(cmd::eval::EvalArgs),
+    /// Ground a text prompt in a semantic map (prompt embedding from the map's encoder).
+    Query(cmd::query::QueryArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -56,7 +58,8 @@ fn main() -> std::process::ExitCode {
         Command::Render(a) => cmd::render::run(a, adapter),
         Command::Bench(a) => cmd::bench::run(a, adapter),
         Command::Synth(a) => cmd::synth::run(a),
-        Command::Eval(a) => cmd::eval::run(a),
+        Command::Eval(a) => cmd::eval::run(a, adapter),
+        Command::Query(a) => cmd::query::run(a, adapter),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

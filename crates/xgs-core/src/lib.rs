@@ -15,5 +15,6 @@ pub mod perceiver;
 pub mod se3;
 pub mod slam;
 pub mod synth;
+pub mod thinker;
 
 pub use error::{Error, Result};

@@ -1,5 +1,13 @@
-//! The `xgs` Python module: NumPy-facing bindings over xgs-core and xgs-raster. It converts
-//! and forwards; it must not hold algorithms of its own.
+//! The `xgs` Python module (`xgs._xgs`, re-exported by the pure-Python `xgs` package):
+//! NumPy-facing bindings over xgs-core and xgs-raster. It converts, checks arguments and
+//! forwards; it must not hold algorithms of its own. Every error reaches Python as an
+//! exception carrying the Rust message; nothing here panics on user input.
+
+mod arrays;
+mod camera;
+mod errors;
+mod gpu;
+mod map;
 
 use pyo3::prelude::*;
 
@@ -9,8 +17,18 @@ fn version() -> &'static str {
     env!("CARGO_PKG_VERSION")
 }
 
+/// The GPU adapter xgs uses (opening it on first use): name, backend, type, driver.
+#[pyfunction]
+fn adapter(py: Python<'_>) -> PyResult<String> {
+    gpu::with_gpu(py, |g| Ok(g.ctx.describe()))
+}
+
 #[pymodule]
-fn xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
+fn _xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("XgsError", m.py().get_type::<errors::XgsError>())?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
+    m.add_function(wrap_pyfunction!(adapter, m)?)?;
+    m.add_class::<camera::Camera>()?;
+    m.add_class::<map::Map>()?;
     Ok(())
 }

@@ -192,6 +192,37 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// Constants of one `relevance` dispatch (contrastive prompt relevance of weight rows).
+    pub struct RelevanceParams {
+        /// Rows (Gaussians or pixels), one thread each.
+        pub count: u32,
+        /// Codewords L per row (≤ `MAX_CODEWORDS`).
+        pub codewords: u32,
+        /// Negative phrases K ≥ 1.
+        pub negatives: u32,
+        /// Nonzero: rows are logits z and get `softmax`; zero: rows are weights w already.
+        pub logits: u32,
+        /// τ of `softmax(τ·[f̃·t⁺, f̃·t⁻])`.
+        pub tau: f32,
+        /// ε of `f̃ = f̂ / (‖f̂‖ + ε)`.
+        pub eps: f32,
+        /// Rows whose weights sum below this get relevance 0 (pixels nothing covers).
+        pub min_mass: f32,
+        pub _pad0: u32,
+    }
+}
+
+gpu_struct! {
+    /// Constants of one `entropy` dispatch (Shannon entropy of softmax rows, sort keys).
+    pub struct EntropyParams {
+        pub count: u32,
+        pub codewords: u32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+    }
+}
+
+gpu_struct! {
     /// Constants of one `isotropic` dispatch (the scale regulariser's gradient).
     pub struct IsotropicParams {
         /// Gaussians, one thread each.
@@ -213,6 +244,8 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&LossParams::wgsl());
     s.push_str(&ReduceParams::wgsl());
     s.push_str(&AdamParams::wgsl());
+    s.push_str(&RelevanceParams::wgsl());
+    s.push_str(&EntropyParams::wgsl());
     s.push_str(&IsotropicParams::wgsl());
     s.push_str("const ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
     s
@@ -257,6 +290,8 @@ mod tests {
         check::<LossParams>("LossParams", LossParams::rust_offsets());
         check::<ReduceParams>("ReduceParams", ReduceParams::rust_offsets());
         check::<AdamParams>("AdamParams", AdamParams::rust_offsets());
+        check::<RelevanceParams>("RelevanceParams", RelevanceParams::rust_offsets());
+        check::<EntropyParams>("EntropyParams", EntropyParams::rust_offsets());
         check::<IsotropicParams>("IsotropicParams", IsotropicParams::rust_offsets());
     }
 }

@@ -822,6 +822,24 @@ impl Renderer {
         self.last
     }
 
+    /// The last render's per-pixel feature channels (vec4-padded) on the GPU, for kernels
+    /// that read them in place (the Thinker's pixel relevance).
+    pub fn features_buffer(&self) -> &wgpu::Buffer {
+        self.features_from_pixel.get()
+    }
+
+    /// Colour and alpha of the last render's first `px` pixels.
+    pub fn read_rgb_alpha(&self, px: u32) -> Result<(Vec<[f32; 3]>, Vec<f32>), GpuError> {
+        let rgbd = self
+            .gpu
+            .read::<[f32; 4]>(self.rgbd_from_pixel.get(), px as usize)?;
+        let t = self.gpu.read::<f32>(self.t_from_pixel.get(), px as usize)?;
+        Ok((
+            rgbd.iter().map(|v| [v[0], v[1], v[2]]).collect(),
+            t.iter().map(|t| 1.0 - t).collect(),
+        ))
+    }
+
     /// The projection kernel's outputs of the last render, per Gaussian: the splat and its
     /// colour. For tests against the reference and for debugging.
     pub fn read_projection(

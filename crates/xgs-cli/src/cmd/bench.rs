@@ -16,6 +16,8 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Forward rasterizer timings.
     Raster(RasterArgs),
+    /// Thinker timings: relevance per Gaussian, relevance heatmaps.
+    Thinker(crate::cmd::bench_thinker::ThinkerArgs),
 }
 
 #[derive(clap::Args)]
@@ -79,7 +81,10 @@ fn fmt(v: Option<f64>) -> String {
 }
 
 pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    let BenchWhat::Raster(a) = &args.what;
+    let a = match &args.what {
+        BenchWhat::Raster(a) => a,
+        BenchWhat::Thinker(t) => return crate::cmd::bench_thinker::run(t, adapter),
+    };
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;
     let cam = bench_camera();

@@ -14,6 +14,8 @@ pub struct EvalArgs {
 pub enum EvalCommand {
     /// ATE (APE translation part) and RPE of an estimated TUM trajectory against ground truth.
     Traj(TrajArgs),
+    /// Text-grounding mIoU and 3D precision/recall on a synthetic scene.
+    Grounding(crate::cmd::eval_grounding::GroundingArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -37,9 +39,10 @@ fn parse_alignment(s: &str) -> Result<Alignment, String> {
     s.parse()
 }
 
-pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+pub fn run(args: &EvalArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     match &args.what {
         EvalCommand::Traj(a) => traj(a),
+        EvalCommand::Grounding(a) => crate::cmd::eval_grounding::run(a, adapter),
     }
 }
 

@@ -2,8 +2,11 @@
 //! xgs-raster.
 
 pub mod bench;
+pub mod bench_thinker;
 pub mod eval;
+pub mod eval_grounding;
 pub mod info;
+pub mod query;
 pub mod render;
 pub mod run;
 pub mod synth;

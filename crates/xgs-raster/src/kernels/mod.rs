@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod emit_isects;
+pub mod entropy;
 pub mod isotropic;
 pub mod loss_features;
 pub mod loss_rgbd;
@@ -14,6 +15,7 @@ pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
 pub mod reduce_sum;
+pub mod relevance;
 pub mod tile_ranges;
 
 use crate::gpu::GpuContext;

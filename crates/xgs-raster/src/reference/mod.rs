@@ -11,6 +11,7 @@
 
 pub mod adam;
 pub mod emit_isects;
+pub mod entropy;
 pub mod exposure;
 pub mod fragile;
 pub mod isotropic;
@@ -25,6 +26,7 @@ pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
 pub mod reduce_sum;
+pub mod relevance;
 pub mod sh;
 pub mod tile_ranges;
 pub mod types;

@@ -1,0 +1,34 @@
+//! Rust errors as Python exceptions: a missing file is `FileNotFoundError`, a bad argument
+//! `ValueError`, everything else (corrupt files, the GPU) `xgs.XgsError`; each carries the
+//! Rust message, which names the file and the problem.
+
+use pyo3::PyErr;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyFileNotFoundError, PyValueError};
+
+create_exception!(
+    xgs,
+    XgsError,
+    PyException,
+    "An xgs operation failed (corrupt file, GPU error, …); the message says what and where."
+);
+
+pub fn core(e: xgs_core::Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        xgs_core::Error::Missing { .. } => PyFileNotFoundError::new_err(msg),
+        xgs_core::Error::Config(_) => PyValueError::new_err(msg),
+        _ => XgsError::new_err(msg),
+    }
+}
+
+pub fn gpu(e: xgs_raster::GpuError) -> PyErr {
+    match e {
+        xgs_raster::GpuError::Input(m) => PyValueError::new_err(m),
+        other => XgsError::new_err(format!("GPU: {other}")),
+    }
+}
+
+pub fn value(msg: impl Into<String>) -> PyErr {
+    PyValueError::new_err(msg.into())
+}

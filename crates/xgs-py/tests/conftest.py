@@ -1,0 +1,33 @@
+import numpy as np
+import pytest
+
+import xgs
+
+
+def random_map(n=40, l=8, d=16, seed=0, semantic=True):
+    """A small random map (a cloud in front of the origin camera, z in [2, 4])."""
+    rng = np.random.default_rng(seed)
+    pos = np.stack(
+        [rng.uniform(-1, 1, n), rng.uniform(-0.8, 0.8, n), rng.uniform(2, 4, n)], axis=1
+    ).astype(np.float32)
+    scales = rng.uniform(0.05, 0.2, (n, 3)).astype(np.float32)
+    rot = rng.normal(size=(n, 4)).astype(np.float32)
+    op = rng.uniform(0.3, 0.95, n).astype(np.float32)
+    col = rng.uniform(0, 1, (n, 3)).astype(np.float32)
+    if not semantic:
+        return xgs.Map.from_arrays(pos, scales, rot, op, col), (pos, scales, rot, op, col)
+    z = rng.normal(scale=2.0, size=(n, l)).astype(np.float32)
+    e = rng.normal(size=(l, d)).astype(np.float32)
+    m = xgs.Map.from_arrays(pos, scales, rot, op, col, z, e, encoder="test")
+    return m, (pos, scales, rot, op, col, z, e)
+
+
+def softmax(z):
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+@pytest.fixture
+def small_map():
+    return random_map()

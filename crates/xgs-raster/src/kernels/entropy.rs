@@ -1,0 +1,165 @@
+//! Host side of `shaders/entropy.wgsl`: per-row Shannon entropy of `softmax(logits)` and the
+//! rows ordered by descending entropy (the kernel's keys, then the stable radix sort), so the
+//! top M are the first M of the order.
+
+use super::loss_rgbd::upload;
+use super::prefix_sum::{PrefixSum, storage};
+use super::radix_sort::{RadixSort, SortScratch};
+use super::relevance::{MAX_CODEWORDS, pad_rows};
+use super::{bind, dispatch, pipeline, shader, shader_source};
+use crate::arena::UniformArena;
+use crate::gpu::{GpuContext, GpuError};
+use crate::layout::EntropyParams;
+
+pub struct Entropy {
+    pipeline: wgpu::ComputePipeline,
+    sort: RadixSort,
+    prefix: PrefixSum,
+    scratch: SortScratch,
+    arena: UniformArena,
+}
+
+/// GPU buffers of one entropy ranking of `count` rows.
+pub struct EntropyBuffers {
+    pub count: u32,
+    pub entropy: wgpu::Buffer,
+    keys: [wgpu::Buffer; 2],
+    rows: [wgpu::Buffer; 2],
+    /// Which pair holds the sorted order after [`Entropy::encode`].
+    result: usize,
+}
+
+impl EntropyBuffers {
+    pub fn new(gpu: &GpuContext, count: u32) -> Self {
+        let b = u64::from(count) * 4;
+        EntropyBuffers {
+            count,
+            entropy: storage(gpu, "entropy", b),
+            keys: [
+                storage(gpu, "entropy keys 0", b),
+                storage(gpu, "entropy keys 1", b),
+            ],
+            rows: [
+                storage(gpu, "entropy rows 0", b),
+                storage(gpu, "entropy rows 1", b),
+            ],
+            result: 0,
+        }
+    }
+
+    /// Row indices by descending entropy (ties: ascending index), after the submit.
+    pub fn order(&self) -> &wgpu::Buffer {
+        &self.rows[self.result]
+    }
+}
+
+impl Entropy {
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "entropy", shader_source!("entropy"));
+        Entropy {
+            pipeline: pipeline(gpu, &module, "main"),
+            sort: RadixSort::new(gpu),
+            prefix: PrefixSum::new(gpu),
+            scratch: SortScratch::default(),
+            arena: UniformArena::new(gpu, 256),
+        }
+    }
+
+    /// Records the entropy of `bufs.count` rows of `logits` (`⌈L/4⌉` vec4s each) and their
+    /// sort by descending entropy, and queues the uniforms: submit `enc` before the next call.
+    pub fn encode(
+        &mut self,
+        gpu: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        logits: &wgpu::Buffer,
+        codewords: u32,
+        bufs: &mut EntropyBuffers,
+    ) -> Result<(), GpuError> {
+        let l = codewords as usize;
+        if l == 0 || l > MAX_CODEWORDS {
+            return Err(GpuError::Input(format!(
+                "entropy: {l} codewords, need 1..={MAX_CODEWORDS}"
+            )));
+        }
+        let need = u64::from(bufs.count) * l.div_ceil(4) as u64 * 16;
+        if logits.size() < need {
+            return Err(GpuError::Input(format!(
+                "entropy: logits buffer of {} bytes, need {need}",
+                logits.size()
+            )));
+        }
+        if bufs.count == 0 {
+            return Ok(());
+        }
+        self.arena.reset();
+        let slot = self.arena.push(&EntropyParams {
+            count: bufs.count,
+            codewords,
+            _pad0: 0,
+            _pad1: 0,
+        });
+        let bg = bind(
+            gpu,
+            &self.pipeline,
+            &[
+                self.arena.binding(slot),
+                logits.as_entire_binding(),
+                bufs.entropy.as_entire_binding(),
+                bufs.keys[0].as_entire_binding(),
+                bufs.rows[0].as_entire_binding(),
+            ],
+        );
+        let plan = self.sort.plan(
+            gpu,
+            &mut self.arena,
+            &self.prefix,
+            &mut self.scratch,
+            [&bufs.keys[0], &bufs.keys[1]],
+            [&bufs.rows[0], &bufs.rows[1]],
+            bufs.count,
+            32,
+            None,
+        );
+        bufs.result = plan.result;
+        self.arena.upload(gpu);
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        dispatch(&mut pass, &self.pipeline, &bg, bufs.count.div_ceil(256));
+        self.sort.dispatch(&mut pass, &self.prefix, &plan);
+        Ok(())
+    }
+}
+
+/// Uploads `N×L` logits (padding lanes NaN), ranks them on the GPU and reads back every row's
+/// entropy and the first `m` rows of the order. For tests and one-off use.
+pub fn entropy_top_m(
+    gpu: &GpuContext,
+    logits: &[f32],
+    codewords: usize,
+    m: usize,
+) -> Result<(Vec<f32>, Vec<u32>), GpuError> {
+    if codewords == 0 || logits.len() % codewords != 0 {
+        return Err(GpuError::Input(format!(
+            "entropy: {} logits is not a whole number of rows of L = {codewords}",
+            logits.len()
+        )));
+    }
+    let n = logits.len() / codewords;
+    let count = u32::try_from(n).map_err(|_| GpuError::Input(format!("{n} rows: too many")))?;
+    if m > n {
+        return Err(GpuError::Input(format!("entropy: top {m} of {n} rows")));
+    }
+    let buf = upload(
+        gpu,
+        "entropy logits",
+        &pad_rows(logits, codewords, f32::NAN),
+    );
+    let mut k = Entropy::new(gpu);
+    let mut bufs = EntropyBuffers::new(gpu, count);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    k.encode(gpu, &mut enc, &buf, codewords as u32, &mut bufs)?;
+    gpu.queue.submit([enc.finish()]);
+    Ok((
+        gpu.read::<f32>(&bufs.entropy, n)?,
+        gpu.read::<u32>(bufs.order(), m)?,
+    ))
+}
