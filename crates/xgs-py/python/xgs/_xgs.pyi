@@ -105,3 +105,12 @@ class Map:
     def render(self, camera: Camera, decode: bool = False) -> Dict[str, _F32]:
         """GPU render: rgb (H,W,3), depth (H,W), alpha (H,W), weights (H,W,L) for semantic
         maps, and features (H,W,D) with ``decode=True``."""
+    def relevance(self, embedding: _F32, negatives: _F32) -> _F32:
+        """(N,) relevance per Gaussian: min over the negatives of softmax(10·[f̃·t⁺, f̃·t⁻])₀.
+
+        ``embedding`` (D,) float32, ``negatives`` (K, D) float32 (normalised here)."""
+    def relevance_image(self, camera: Camera, embedding: _F32, negatives: _F32) -> Dict[str, _F32]:
+        """Pixel relevance R(x): relevance (H,W; 0 where uncovered), rgb (H,W,3), alpha (H,W)."""
+    def entropy_tokens(self, m: int) -> Dict[str, np.ndarray]:
+        """The m Gaussians of highest entropy of softmax(logits) over the L codewords:
+        indices (M,) uint32, entropy (M,), positions (M,3), features (M,D)."""
