@@ -33,7 +33,6 @@ fn unit(v: Vec<f32>) -> Vec<f32> {
 struct Case {
     l: usize,
     d: usize,
-    k: usize,
     codebook: Vec<f32>,
     positive: Vec<f32>,
     negatives: Vec<f32>,
@@ -50,7 +49,6 @@ fn case(rng: &mut StdRng, l: usize, d: usize, k: usize) -> Case {
     Case {
         l,
         d,
-        k,
         codebook,
         positive,
         negatives,

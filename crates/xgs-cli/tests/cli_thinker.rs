@@ -40,7 +40,7 @@ fn setup(dir: &Path) -> (Scene, String, String) {
     let scene = Scene::read(&dir.join("scene")).unwrap();
     let map = oracle_map(&scene, &[0, 3], 1, 8.0).unwrap();
     write_map(&dir.join("map"), &map).unwrap();
-    let mut mean = vec![0.0f32; 32];
+    let mut mean = [0.0f32; 32];
     for e in scene.embeddings.values() {
         mean.iter_mut()
             .zip(unit(e.clone()))

@@ -62,12 +62,8 @@ impl Camera {
             if m[3] != [0.0, 0.0, 0.0, 1.0] {
                 return Err(value("world_to_camera: last row must be [0, 0, 0, 1]"));
             }
-            for r in 0..3 {
-                for c in 0..3 {
-                    inner.rotation[r][c] = m[r][c] as f32;
-                }
-                inner.translation[r] = m[r][3] as f32;
-            }
+            inner.rotation = std::array::from_fn(|r| std::array::from_fn(|c| m[r][c] as f32));
+            inner.translation = std::array::from_fn(|r| m[r][3] as f32);
             let rot = nalgebra::Matrix3::from_fn(|r, c| m[r][c]);
             if ((rot.transpose() * rot) - nalgebra::Matrix3::identity())
                 .abs()

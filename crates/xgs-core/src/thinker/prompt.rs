@@ -30,7 +30,7 @@ impl Prompt {
         if dim == 0 {
             return Err(Error::Config("prompt embedding is empty".into()));
         }
-        if negatives.is_empty() || negatives.len() % dim != 0 {
+        if negatives.is_empty() || !negatives.len().is_multiple_of(dim) {
             return Err(Error::Config(format!(
                 "negatives: {} values is not a whole number (≥ 1) of {dim}-dimensional embeddings",
                 negatives.len()

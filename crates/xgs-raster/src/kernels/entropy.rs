@@ -137,7 +137,7 @@ pub fn entropy_top_m(
     codewords: usize,
     m: usize,
 ) -> Result<(Vec<f32>, Vec<u32>), GpuError> {
-    if codewords == 0 || logits.len() % codewords != 0 {
+    if codewords == 0 || !logits.len().is_multiple_of(codewords) {
         return Err(GpuError::Input(format!(
             "entropy: {} logits is not a whole number of rows of L = {codewords}",
             logits.len()

@@ -32,7 +32,7 @@ pub fn tables(
     }
     check_len("relevance codebook", codebook.len(), l * d)?;
     check_len("relevance positive", positive.len(), d)?;
-    if d == 0 || negatives.is_empty() || negatives.len() % d != 0 {
+    if d == 0 || negatives.is_empty() || !negatives.len().is_multiple_of(d) {
         return Err(GpuError::Input(format!(
             "relevance negatives: {} values, need K ≥ 1 rows of {d}",
             negatives.len()
@@ -168,7 +168,7 @@ pub fn relevance(
     min_mass: f32,
 ) -> Result<Vec<f32>, GpuError> {
     let t = tables(codebook, codewords, dim, positive, negatives)?;
-    if rows.len() % codewords != 0 {
+    if !rows.len().is_multiple_of(codewords) {
         return Err(GpuError::Input(format!(
             "relevance rows: {} values is not a multiple of L = {codewords}",
             rows.len()
