@@ -170,7 +170,8 @@ fn query_bad_inputs_fail_cleanly() {
         let t = text(&o);
         assert!(t.contains(want) && !t.contains("panicked"), "{args:?}: {t}");
     }
-    let o = xgs(&["query", &map, "--embedding", &p("short.npy")]);
+    write_npy_f32(&tmp.path().join("good.npy"), &[0.5; 32], 1, 32).unwrap();
+    let o = xgs(&["query", &map, "--embedding", &p("good.npy")]);
     assert!(text(&o).contains("no negatives"), "{}", text(&o));
 }
 
