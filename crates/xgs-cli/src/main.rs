@@ -38,6 +38,8 @@ enum Command {
     Synth(cmd::synth::SynthArgs),
     /// Evaluate results against ground truth.
     Eval(cmd::eval::EvalArgs),
+    /// Ground a text prompt in a semantic map (prompt embedding from the map's encoder).
+    Query(cmd::query::QueryArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -64,6 +66,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Query(a) => cmd::query::run(a, a.gpu.adapter()),
     }
     .and_then(|()| out::flush());
     match result {

@@ -18,6 +18,8 @@ pub enum BenchWhat {
     /// forward against the full one, and whole tracking and mapping optimiser iterations (render,
     /// loss, backward, Adam step).
     Raster(RasterArgs),
+    /// Thinker timings: relevance per Gaussian, relevance heatmaps.
+    Thinker(crate::cmd::bench_thinker::ThinkerArgs),
 }
 
 #[derive(clap::Args)]
@@ -85,7 +87,10 @@ fn fmt(v: Option<f64>) -> String {
 }
 
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
-    let BenchWhat::Raster(a) = &args.what;
+    let a = match &args.what {
+        BenchWhat::Raster(a) => a,
+        BenchWhat::Thinker(t) => return crate::cmd::bench_thinker::run(t, t.gpu.adapter()),
+    };
     let adapter = a.gpu.adapter();
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;

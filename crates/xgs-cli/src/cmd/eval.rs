@@ -14,6 +14,8 @@ pub struct EvalArgs {
 pub enum EvalCommand {
     /// ATE (APE translation part) and RPE of an estimated TUM trajectory against ground truth.
     Traj(TrajArgs),
+    /// Text-grounding mIoU and 3D precision/recall on a synthetic scene.
+    Grounding(crate::cmd::eval_grounding::GroundingArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -40,6 +42,7 @@ fn parse_alignment(s: &str) -> Result<Alignment, String> {
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     match &args.what {
         EvalCommand::Traj(a) => traj(a),
+        EvalCommand::Grounding(a) => crate::cmd::eval_grounding::run(a, a.gpu.adapter()),
     }
 }
 

@@ -2,10 +2,13 @@
 //! xgs-raster.
 
 pub mod bench;
+pub mod bench_thinker;
 pub mod eval;
+pub mod eval_grounding;
 pub mod info;
 pub mod outdir;
 pub mod progress;
+pub mod query;
 pub mod render;
 pub mod run;
 pub mod synth;
