@@ -203,6 +203,56 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Constants of the VQ kernels (`vq_assign`, `vq_accumulate`, `vq_update`).
+    pub struct VqParams {
+        /// Features in the batch (N), their dimension (D), codewords (L).
+        pub count: u32,
+        pub dim: u32,
+        pub codewords: u32,
+        /// Reservoir rows `vq_update` may draw dead-code replacements from.
+        pub reservoir_rows: u32,
+        /// Confidence temperature τ and the mask threshold γ on `max_k p_nk`.
+        pub temperature: f32,
+        pub min_confidence: f32,
+        /// EMA decay λ (0: replace, the warm start), ε, dead-code threshold δ.
+        pub decay: f32,
+        pub eps: f32,
+        pub dead_threshold: f32,
+        pub _pad0: u32,
+        pub _pad1: u32,
+        pub _pad2: u32,
+    }
+}
+
+gpu_struct! {
+    /// Constants of the semantic kernels (`semantic_softmax`, `semantic_rasterize`,
+    /// `semantic_rasterize_backward`, `semantic_decode`) over one frozen view.
+    pub struct SemanticParams {
+        /// Gaussians and codewords L (logit channels; `weight_vec4s` = ⌈L/4⌉).
+        pub num_gaussians: u32,
+        pub codewords: u32,
+        pub weight_vec4s: u32,
+        /// Embedding dimension D.
+        pub dim: u32,
+        /// Full-resolution size and the frozen view's 16×16 tiles per row.
+        pub width: u32,
+        pub height: u32,
+        pub tiles_x: u32,
+        pub tile_size: u32,
+        /// Grid stride and offset; compact size `out_width × out_height`.
+        pub stride: u32,
+        pub offset_x: u32,
+        pub offset_y: u32,
+        pub out_width: u32,
+        pub out_height: u32,
+        /// `λ_cos/P` and `λ_l1/(D·P)` (P = compact samples).
+        pub scale_cos: f32,
+        pub scale_l1: f32,
+        pub _pad0: u32,
+    }
+}
+
 /// The WGSL preamble every kernel is compiled behind.
 pub fn wgsl_preamble() -> String {
     let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
@@ -214,6 +264,8 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&ReduceParams::wgsl());
     s.push_str(&AdamParams::wgsl());
     s.push_str(&IsotropicParams::wgsl());
+    s.push_str(&VqParams::wgsl());
+    s.push_str(&SemanticParams::wgsl());
     s.push_str("const ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
     s
 }
@@ -258,5 +310,7 @@ mod tests {
         check::<ReduceParams>("ReduceParams", ReduceParams::rust_offsets());
         check::<AdamParams>("AdamParams", AdamParams::rust_offsets());
         check::<IsotropicParams>("IsotropicParams", IsotropicParams::rust_offsets());
+        check::<VqParams>("VqParams", VqParams::rust_offsets());
+        check::<SemanticParams>("SemanticParams", SemanticParams::rust_offsets());
     }
 }

@@ -17,6 +17,8 @@ pub mod random;
 pub mod reference;
 pub mod renderer;
 pub mod scene;
+pub mod semantic;
+pub mod vq;
 
 pub use wgpu;
 

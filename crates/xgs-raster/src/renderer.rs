@@ -185,6 +185,15 @@ pub(crate) struct PixelBuffers<'a> {
     pub v_features: &'a wgpu::Buffer,
 }
 
+pub(crate) struct FrozenParts<'a> {
+    pub splats: &'a wgpu::Buffer,
+    pub isect_range_from_tile: &'a wgpu::Buffer,
+    pub gaussian_from_isect: &'a wgpu::Buffer,
+    pub last_isect_from_pixel: &'a wgpu::Buffer,
+    pub params: RenderParams,
+    pub stats: RenderStats,
+}
+
 /// Statistics of the last render.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderStats {
@@ -820,6 +829,19 @@ impl Renderer {
 
     pub fn last_stats(&self) -> RenderStats {
         self.last
+    }
+
+    /// What a frozen-geometry pass reuses of the last render (`semantic::FrozenView`): splats,
+    /// tile ranges, the tile-sorted Gaussian list, per-pixel last contributors, its uniform.
+    pub(crate) fn frozen_parts(&self) -> FrozenParts<'_> {
+        FrozenParts {
+            splats: self.splats.get(),
+            isect_range_from_tile: self.isect_range_from_tile.get(),
+            gaussian_from_isect: self.gaussian_from_isect[self.isect_idx].get(),
+            last_isect_from_pixel: self.last_isect_from_pixel.get(),
+            params: self.last_params,
+            stats: self.last,
+        }
     }
 
     /// The projection kernel's outputs of the last render, per Gaussian: the splat and its

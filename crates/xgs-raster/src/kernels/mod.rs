@@ -14,7 +14,14 @@ pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
 pub mod reduce_sum;
+pub mod semantic_decode;
+pub mod semantic_rasterize;
+pub mod semantic_rasterize_backward;
+pub mod semantic_softmax;
 pub mod tile_ranges;
+pub mod vq_accumulate;
+pub mod vq_assign;
+pub mod vq_update;
 
 use crate::gpu::GpuContext;
 use crate::layout::wgsl_preamble;

@@ -25,9 +25,15 @@ pub mod radix_sort;
 pub mod rasterize;
 pub mod rasterize_backward;
 pub mod reduce_sum;
+pub mod semantic_decode;
+pub mod semantic_rasterize;
+pub mod semantic_softmax;
 pub mod sh;
 pub mod tile_ranges;
 pub mod types;
+pub mod vq_accumulate;
+pub mod vq_assign;
+pub mod vq_update;
 
 #[cfg(test)]
 mod tests;

@@ -1,0 +1,50 @@
+//! Host side of `shaders/vq_accumulate.wgsl`: per-codeword counts and sums, in a fixed order.
+
+use super::{bind, dispatch, pipeline, shader, shader_source};
+use crate::gpu::GpuContext;
+
+pub struct VqAccumulate {
+    pipeline: wgpu::ComputePipeline,
+}
+
+pub struct VqAccumulateBindings<'a> {
+    pub params: wgpu::BindingResource<'a>,
+    pub features: &'a wgpu::Buffer,
+    pub codeword_from_feature: &'a wgpu::Buffer,
+    pub count_from_codeword: &'a wgpu::Buffer,
+    pub sum_from_codeword: &'a wgpu::Buffer,
+}
+
+impl VqAccumulate {
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "vq_accumulate", shader_source!("vq_accumulate"));
+        VqAccumulate {
+            pipeline: pipeline(gpu, &module, "main"),
+        }
+    }
+
+    pub fn bind(&self, gpu: &GpuContext, b: VqAccumulateBindings) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &self.pipeline,
+            &[
+                b.params,
+                b.features.as_entire_binding(),
+                b.codeword_from_feature.as_entire_binding(),
+                b.count_from_codeword.as_entire_binding(),
+                b.sum_from_codeword.as_entire_binding(),
+            ],
+        )
+    }
+
+    /// One 64-thread workgroup per (codeword, 64 components of D).
+    pub fn dispatch(
+        &self,
+        pass: &mut wgpu::ComputePass,
+        bg: &wgpu::BindGroup,
+        codewords: u32,
+        dim: u32,
+    ) {
+        dispatch(pass, &self.pipeline, bg, codewords * dim.div_ceil(64));
+    }
+}

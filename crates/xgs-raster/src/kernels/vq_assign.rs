@@ -1,0 +1,47 @@
+//! Host side of `shaders/vq_assign.wgsl`: nearest codeword and confidence per feature.
+
+use super::{bind, dispatch, pipeline, shader, shader_source};
+use crate::gpu::GpuContext;
+
+/// Assignment of a masked (low-confidence) feature.
+pub const NONE: u32 = u32::MAX;
+
+pub struct VqAssign {
+    pipeline: wgpu::ComputePipeline,
+}
+
+pub struct VqAssignBindings<'a> {
+    pub params: wgpu::BindingResource<'a>,
+    pub features: &'a wgpu::Buffer,
+    pub codebook: &'a wgpu::Buffer,
+    pub codeword_from_feature: &'a wgpu::Buffer,
+    pub confidence_from_feature: &'a wgpu::Buffer,
+}
+
+impl VqAssign {
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "vq_assign", shader_source!("vq_assign"));
+        VqAssign {
+            pipeline: pipeline(gpu, &module, "main"),
+        }
+    }
+
+    pub fn bind(&self, gpu: &GpuContext, b: VqAssignBindings) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &self.pipeline,
+            &[
+                b.params,
+                b.features.as_entire_binding(),
+                b.codebook.as_entire_binding(),
+                b.codeword_from_feature.as_entire_binding(),
+                b.confidence_from_feature.as_entire_binding(),
+            ],
+        )
+    }
+
+    /// One thread per feature.
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
+        dispatch(pass, &self.pipeline, bg, count.div_ceil(64));
+    }
+}

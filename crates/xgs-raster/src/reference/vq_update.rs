@@ -1,0 +1,54 @@
+//! Reference of `shaders/vq_update.wgsl`: the EMA codebook update with dead-code restarts.
+
+/// The EMA state of a codebook: cluster sizes `N` (L), feature sums `M` (L×dim) and the
+/// codebook `E = M/(N + ε)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VqState {
+    pub dim: usize,
+    pub ema_count: Vec<f64>,
+    pub ema_sum: Vec<f64>,
+    pub codebook: Vec<f64>,
+}
+
+/// Constants of one update.
+#[derive(Clone, Copy, Debug)]
+pub struct VqUpdateConfig {
+    /// λ (0: the warm start, N = c and M = s).
+    pub decay: f64,
+    pub eps: f64,
+    /// δ: a codeword whose new N falls below it restarts from a reservoir feature.
+    pub dead_threshold: f64,
+}
+
+/// `N ← λN + (1−λ)c`, `M ← λM + (1−λ)s`, `E = M/(N+ε)`; a dead code `l` (new `N_l < δ`, and a
+/// non-empty reservoir) gets `M_l ← reservoir[row_from_codeword[l]]`, `N_l ← 1 + ε`.
+pub fn vq_update(
+    state: &mut VqState,
+    counts: &[f64],
+    sums: &[f64],
+    reservoir: &[f64],
+    row_from_codeword: &[u32],
+    cfg: &VqUpdateConfig,
+) {
+    let dim = state.dim;
+    let rows = reservoir.len().checked_div(dim).unwrap_or(0);
+    for l in 0..state.ema_count.len() {
+        let mut n = cfg.decay * state.ema_count[l] + (1.0 - cfg.decay) * counts[l];
+        let dead = n < cfg.dead_threshold && rows > 0;
+        let row = (row_from_codeword.get(l).copied().unwrap_or(0) as usize).min(rows.max(1) - 1);
+        if dead {
+            n = 1.0 + cfg.eps;
+        }
+        for d in 0..dim {
+            let i = l * dim + d;
+            let m = if dead {
+                reservoir[row * dim + d]
+            } else {
+                cfg.decay * state.ema_sum[i] + (1.0 - cfg.decay) * sums[i]
+            };
+            state.ema_sum[i] = m;
+            state.codebook[i] = m / (n + cfg.eps);
+        }
+        state.ema_count[l] = n;
+    }
+}

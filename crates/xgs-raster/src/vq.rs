@@ -1,0 +1,342 @@
+//! The online EMA vector quantiser on the GPU: a codebook `E` (L×D) with its EMA statistics,
+//! updated from batches of observed features by `vq_assign` → `vq_accumulate` → `vq_update`
+//! in one submission. The host keeps the reservoir of recent features and picks the rows dead
+//! codes restart from (it owns the random state); everything per feature stays on the GPU.
+
+use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::prefix_sum::storage;
+use crate::kernels::vq_accumulate::{VqAccumulate, VqAccumulateBindings};
+use crate::kernels::vq_assign::{VqAssign, VqAssignBindings};
+use crate::kernels::vq_update::{VqUpdate, VqUpdateBindings};
+use crate::layout::VqParams;
+
+/// Constants of the quantiser (the paper's defaults in [`VqConfig::paper`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VqConfig {
+    pub codewords: u32,
+    pub dim: u32,
+    /// τ of the confidence softmax.
+    pub temperature: f32,
+    /// γ: features whose top confidence is below it are not counted.
+    pub min_confidence: f32,
+    /// λ of the EMA.
+    pub decay: f32,
+    pub eps: f32,
+    /// δ: codewords whose EMA count falls below it restart from the reservoir.
+    pub dead_threshold: f32,
+}
+
+impl VqConfig {
+    /// L = 64, λ = 0.96, τ = 0.7 (paper); γ = 1.5/L (half again the uniform confidence), ε =
+    /// 1e-5, δ = 0.5 (our choices: the paper gives no values).
+    pub fn paper(dim: u32) -> VqConfig {
+        VqConfig {
+            codewords: 64,
+            dim,
+            temperature: 0.7,
+            min_confidence: 1.5 / 64.0,
+            decay: 0.96,
+            eps: 1e-5,
+            dead_threshold: 0.5,
+        }
+    }
+
+    fn params(&self, count: u32, reservoir_rows: u32, decay: f32) -> VqParams {
+        VqParams {
+            count,
+            dim: self.dim,
+            codewords: self.codewords,
+            reservoir_rows,
+            temperature: self.temperature,
+            min_confidence: self.min_confidence,
+            decay,
+            eps: self.eps,
+            dead_threshold: self.dead_threshold,
+            ..Default::default()
+        }
+    }
+}
+
+/// A codebook and its EMA state on the GPU.
+pub struct GpuVq {
+    gpu: GpuContext,
+    pub cfg: VqConfig,
+    assign: VqAssign,
+    accumulate: VqAccumulate,
+    update: VqUpdate,
+    params: wgpu::Buffer,
+    pub codebook: wgpu::Buffer,
+    ema_count: wgpu::Buffer,
+    ema_sum: wgpu::Buffer,
+    count_from_codeword: wgpu::Buffer,
+    sum_from_codeword: wgpu::Buffer,
+    row_from_codeword: wgpu::Buffer,
+    features: Option<wgpu::Buffer>,
+    codeword_from_feature: Option<wgpu::Buffer>,
+    confidence_from_feature: Option<wgpu::Buffer>,
+    reservoir: Option<wgpu::Buffer>,
+    last_count: u32,
+}
+
+fn ensure(gpu: &GpuContext, b: &mut Option<wgpu::Buffer>, label: &str, bytes: u64) {
+    if b.as_ref().is_none_or(|b| b.size() < bytes) {
+        *b = Some(storage(gpu, label, bytes.max(16)));
+    }
+}
+
+impl GpuVq {
+    /// A codebook starting at `initial` (L×D), its EMA state as if each codeword had been
+    /// observed once (N = 1, M = E); the first update is usually a [`GpuVq::warm_start`].
+    pub fn new(gpu: &GpuContext, cfg: VqConfig, initial: &[f32]) -> Result<GpuVq, GpuError> {
+        let (l, d) = (cfg.codewords as usize, cfg.dim as usize);
+        if l == 0 || d == 0 || initial.len() != l * d {
+            return Err(GpuError::Input(format!(
+                "codebook of {} values for L = {l}, D = {d}",
+                initial.len()
+            )));
+        }
+        if initial.iter().any(|v| !v.is_finite()) {
+            return Err(GpuError::Input("non-finite initial codebook".into()));
+        }
+        let codebook = storage(gpu, "vq codebook", (l * d * 4) as u64);
+        gpu.queue
+            .write_buffer(&codebook, 0, bytemuck::cast_slice(initial));
+        let ema_sum = storage(gpu, "vq ema_sum", (l * d * 4) as u64);
+        gpu.queue
+            .write_buffer(&ema_sum, 0, bytemuck::cast_slice(initial));
+        let params = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("vq params"),
+            size: std::mem::size_of::<VqParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let ema_count = storage(gpu, "vq ema_count", (l * 4) as u64);
+        gpu.queue
+            .write_buffer(&ema_count, 0, bytemuck::cast_slice(&vec![1.0f32; l]));
+        Ok(GpuVq {
+            gpu: gpu.clone(),
+            cfg,
+            assign: VqAssign::new(gpu),
+            accumulate: VqAccumulate::new(gpu),
+            update: VqUpdate::new(gpu),
+            params,
+            codebook,
+            ema_count,
+            ema_sum,
+            count_from_codeword: storage(gpu, "vq count_from_codeword", (l * 4) as u64),
+            sum_from_codeword: storage(gpu, "vq sum_from_codeword", (l * d * 4) as u64),
+            row_from_codeword: storage(gpu, "vq reservoir_row_from_codeword", (l * 4) as u64),
+            features: None,
+            codeword_from_feature: None,
+            confidence_from_feature: None,
+            reservoir: None,
+            last_count: 0,
+        })
+    }
+
+    /// Replaces the EMA state with the batch's statistics (λ = 0): the warm start from an
+    /// initial buffer of features.
+    pub fn warm_start(
+        &mut self,
+        features: &[f32],
+        reservoir: &[f32],
+        row_from_codeword: &[u32],
+    ) -> Result<(), GpuError> {
+        self.update_with(features, reservoir, row_from_codeword, 0.0)
+    }
+
+    /// One EMA update from a batch of features (`N×D`). `reservoir` (`R×D`, may be empty: no
+    /// restarts) and `row_from_codeword` (L rows of it) say where dead codes restart.
+    pub fn update(
+        &mut self,
+        features: &[f32],
+        reservoir: &[f32],
+        row_from_codeword: &[u32],
+    ) -> Result<(), GpuError> {
+        self.update_with(features, reservoir, row_from_codeword, self.cfg.decay)
+    }
+
+    fn update_with(
+        &mut self,
+        features: &[f32],
+        reservoir: &[f32],
+        row_from_codeword: &[u32],
+        decay: f32,
+    ) -> Result<(), GpuError> {
+        let d = self.cfg.dim as usize;
+        let l = self.cfg.codewords as usize;
+        if !features.len().is_multiple_of(d) || !reservoir.len().is_multiple_of(d) {
+            return Err(GpuError::Input(format!(
+                "VQ batch of {} / reservoir of {} values is not a multiple of D = {d}",
+                features.len(),
+                reservoir.len()
+            )));
+        }
+        if row_from_codeword.len() != l {
+            return Err(GpuError::Input(format!(
+                "{} reservoir rows for {l} codewords",
+                row_from_codeword.len()
+            )));
+        }
+        let n = u32::try_from(features.len() / d)
+            .map_err(|_| GpuError::Input("VQ batch too large".into()))?;
+        let rows = (reservoir.len() / d) as u32;
+        let gpu = self.gpu.clone();
+        ensure(
+            &gpu,
+            &mut self.features,
+            "vq features",
+            (features.len() * 4) as u64,
+        );
+        ensure(
+            &gpu,
+            &mut self.codeword_from_feature,
+            "vq codeword_from_feature",
+            n as u64 * 4,
+        );
+        ensure(
+            &gpu,
+            &mut self.confidence_from_feature,
+            "vq confidence_from_feature",
+            n as u64 * 4,
+        );
+        ensure(
+            &gpu,
+            &mut self.reservoir,
+            "vq reservoir",
+            (reservoir.len() * 4) as u64,
+        );
+        let (Some(fb), Some(cw), Some(conf), Some(res)) = (
+            &self.features,
+            &self.codeword_from_feature,
+            &self.confidence_from_feature,
+            &self.reservoir,
+        ) else {
+            return Err(GpuError::Input("VQ buffers missing".into()));
+        };
+        if !features.is_empty() {
+            gpu.queue
+                .write_buffer(fb, 0, bytemuck::cast_slice(features));
+        }
+        if !reservoir.is_empty() {
+            gpu.queue
+                .write_buffer(res, 0, bytemuck::cast_slice(reservoir));
+        }
+        gpu.queue.write_buffer(
+            &self.row_from_codeword,
+            0,
+            bytemuck::cast_slice(row_from_codeword),
+        );
+        let params = self.cfg.params(n, rows, decay);
+        gpu.queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        let ub = || self.params.as_entire_binding();
+        let assign_bg = self.assign.bind(
+            &gpu,
+            VqAssignBindings {
+                params: ub(),
+                features: fb,
+                codebook: &self.codebook,
+                codeword_from_feature: cw,
+                confidence_from_feature: conf,
+            },
+        );
+        let acc_bg = self.accumulate.bind(
+            &gpu,
+            VqAccumulateBindings {
+                params: ub(),
+                features: fb,
+                codeword_from_feature: cw,
+                count_from_codeword: &self.count_from_codeword,
+                sum_from_codeword: &self.sum_from_codeword,
+            },
+        );
+        let update_bgs = self.update.bind(
+            &gpu,
+            VqUpdateBindings {
+                params: ub(),
+                count_from_codeword: &self.count_from_codeword,
+                sum_from_codeword: &self.sum_from_codeword,
+                reservoir: res,
+                reservoir_row_from_codeword: &self.row_from_codeword,
+                ema_count: &self.ema_count,
+                ema_sum: &self.ema_sum,
+                codebook: &self.codebook,
+            },
+        );
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            if n > 0 {
+                self.assign.dispatch(&mut pass, &assign_bg, n);
+            }
+            self.accumulate
+                .dispatch(&mut pass, &acc_bg, self.cfg.codewords, self.cfg.dim);
+            self.update
+                .dispatch(&mut pass, &update_bgs, self.cfg.codewords, self.cfg.dim);
+        }
+        gpu.queue.submit([enc.finish()]);
+        self.last_count = n;
+        Ok(())
+    }
+
+    /// The codebook (L×D), read back.
+    pub fn read_codebook(&self) -> Result<Vec<f32>, GpuError> {
+        let n = (self.cfg.codewords * self.cfg.dim) as usize;
+        self.gpu.read::<f32>(&self.codebook, n)
+    }
+
+    /// The EMA cluster sizes N (L), read back.
+    pub fn read_counts(&self) -> Result<Vec<f32>, GpuError> {
+        self.gpu
+            .read::<f32>(&self.ema_count, self.cfg.codewords as usize)
+    }
+
+    /// The EMA sums M (L×D), read back.
+    pub fn read_sums(&self) -> Result<Vec<f32>, GpuError> {
+        let n = (self.cfg.codewords * self.cfg.dim) as usize;
+        self.gpu.read::<f32>(&self.ema_sum, n)
+    }
+
+    /// Assignments (`NONE` = masked) and confidences of the last batch, read back.
+    pub fn read_assignments(&self) -> Result<(Vec<u32>, Vec<f32>), GpuError> {
+        let n = self.last_count as usize;
+        match (&self.codeword_from_feature, &self.confidence_from_feature) {
+            (Some(a), Some(c)) if n > 0 => {
+                Ok((self.gpu.read::<u32>(a, n)?, self.gpu.read::<f32>(c, n)?))
+            }
+            _ => Ok((Vec::new(), Vec::new())),
+        }
+    }
+
+    /// The batch's per-codeword counts c and sums s of the last update, read back.
+    pub fn read_batch_stats(&self) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
+        let l = self.cfg.codewords as usize;
+        Ok((
+            self.gpu.read::<f32>(&self.count_from_codeword, l)?,
+            self.gpu
+                .read::<f32>(&self.sum_from_codeword, l * self.cfg.dim as usize)?,
+        ))
+    }
+
+    /// Restores an EMA state (checkpoints): counts N (L) and sums M (L×D); E is recomputed.
+    pub fn set_state(&mut self, counts: &[f32], sums: &[f32]) -> Result<(), GpuError> {
+        let (l, d) = (self.cfg.codewords as usize, self.cfg.dim as usize);
+        if counts.len() != l || sums.len() != l * d {
+            return Err(GpuError::Input("VQ state of the wrong size".into()));
+        }
+        let e: Vec<f32> = (0..l * d)
+            .map(|i| sums[i] / (counts[i / d] + self.cfg.eps))
+            .collect();
+        self.gpu
+            .queue
+            .write_buffer(&self.ema_count, 0, bytemuck::cast_slice(counts));
+        self.gpu
+            .queue
+            .write_buffer(&self.ema_sum, 0, bytemuck::cast_slice(sums));
+        self.gpu
+            .queue
+            .write_buffer(&self.codebook, 0, bytemuck::cast_slice(&e));
+        Ok(())
+    }
+}

@@ -1,0 +1,97 @@
+// Decoding and loss of the semantic phase, one thread per grid sample. The rendered L-channel
+// weights w(x) decode to F(x) = Eᵀw(x) ∈ R^D with the shared codebook E (L×D, row-major).
+// `decode` writes F (P×D; renders, evaluation). `loss` compares F with the sample's target
+// row of `target_table` (target_row_from_sample = NONE: background or outside the image, mask
+// 0) with λ_sem·[cos + L1] as loss_features does — scale_cos·(1 − cos) + scale_l1·Σ_d|F − t|,
+// norms clamped at 1e-8 — and writes the loss per sample and dL/dw(x) = E·dL/dF (L channels),
+// the input of semantic_rasterize_backward. F is recomputed in the second pass rather than
+// stored (D floats per sample). `WEIGHT_VEC4S` is substituted by the host; the codebook is
+// read by all threads of a workgroup at the same address (a broadcast).
+// Reference: crates/xgs-raster/src/reference/semantic_decode.rs.
+
+const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
+const NONE: u32 = 0xffffffffu;
+
+@group(0) @binding(0) var<uniform> params: SemanticParams;
+@group(0) @binding(1) var<storage, read> codebook: array<f32>;
+@group(0) @binding(2) var<storage, read> weights_from_sample: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> target_table: array<f32>;
+@group(0) @binding(4) var<storage, read> target_row_from_sample: array<u32>;
+@group(0) @binding(5) var<storage, read_write> features_from_sample: array<f32>;
+@group(0) @binding(6) var<storage, read_write> v_weights_from_sample: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> loss_from_sample: array<f32>;
+
+fn codeword4(k: u32, d: u32) -> vec4<f32> {
+    let dim = params.dim;
+    let l = k * 4u;
+    // Padding codewords (l ≥ L) read as 0.
+    return vec4<f32>(
+        select(0.0, codebook[min(l, params.codewords - 1u) * dim + d], l < params.codewords),
+        select(0.0, codebook[min(l + 1u, params.codewords - 1u) * dim + d], l + 1u < params.codewords),
+        select(0.0, codebook[min(l + 2u, params.codewords - 1u) * dim + d], l + 2u < params.codewords),
+        select(0.0, codebook[min(l + 3u, params.codewords - 1u) * dim + d], l + 3u < params.codewords));
+}
+
+fn samples() -> u32 {
+    return params.out_width * params.out_height;
+}
+
+@compute @workgroup_size(64)
+fn decode(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let p = gid.x + gid.y * nwg.x * 64u;
+    if (p >= samples()) {
+        return;
+    }
+{{LOAD_W}}
+    for (var d = 0u; d < params.dim; d++) {
+        var f = 0.0;
+{{DOT_F}}
+        features_from_sample[p * params.dim + d] = f;
+    }
+}
+
+@compute @workgroup_size(64)
+fn loss(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let p = gid.x + gid.y * nwg.x * 64u;
+    if (p >= samples()) {
+        return;
+    }
+    let row = target_row_from_sample[p];
+{{DECL_V}}
+    if (row == NONE) {
+{{STORE_V}}
+        loss_from_sample[p] = 0.0;
+        return;
+    }
+{{LOAD_W}}
+    let tbase = row * params.dim;
+    var ft = 0.0;
+    var ff = 0.0;
+    var tt = 0.0;
+    var l1 = 0.0;
+    for (var d = 0u; d < params.dim; d++) {
+        var f = 0.0;
+{{DOT_F}}
+        let t = target_table[tbase + d];
+        ft += f * t;
+        ff += f * f;
+        tt += t * t;
+        l1 += abs(f - t);
+    }
+    let nf_raw = sqrt(ff);
+    let nf = max(nf_raw, 1e-8);
+    let nt = max(sqrt(tt), 1e-8);
+    let cos = ft / (nf * nt);
+    loss_from_sample[p] = params.scale_cos * (1.0 - cos) + params.scale_l1 * l1;
+    // d(1 − cos)/dF = −t/(|F||t|) + cos·F/|F|² (the second term only where |F| is not clamped).
+    let a = -params.scale_cos / (nf * nt);
+    let b = select(0.0, params.scale_cos * cos / (nf * nf), nf_raw > 1e-8);
+    for (var d = 0u; d < params.dim; d++) {
+        var f = 0.0;
+{{DOT_F}}
+        let t = target_table[tbase + d];
+        let g = a * t + b * f + params.scale_l1 * sign(f - t);
+{{ACC_V}}
+    }
+{{STORE_V}}
+}

@@ -1,0 +1,55 @@
+// The EMA codebook update, per codeword l:
+//   N_l ← λN_l + (1−λ)c_l,  M_l ← λM_l + (1−λ)s_l,  E_l = M_l/(N_l + ε),
+// and a dead code (new N_l < δ) restarts from a reservoir feature: M_l ← x̃, N_l ← 1 + ε, where
+// x̃ = reservoir row `reservoir_row_from_codeword[l]` (picked by the host). λ = 0 is the warm
+// start (N = c, M = s). Two entry points dispatched in this order within one pass:
+// `codewords` (one thread per (l, d)) reads the old N_l and writes M and E; `counts` (one
+// thread per l) then writes N_l, so no thread reads an N_l another has already replaced.
+// Reference: crates/xgs-raster/src/reference/vq_update.rs.
+
+@group(0) @binding(0) var<uniform> params: VqParams;
+@group(0) @binding(1) var<storage, read> count_from_codeword: array<f32>;
+@group(0) @binding(2) var<storage, read> sum_from_codeword: array<f32>;
+@group(0) @binding(3) var<storage, read> reservoir: array<f32>;
+@group(0) @binding(4) var<storage, read> reservoir_row_from_codeword: array<u32>;
+@group(0) @binding(5) var<storage, read_write> ema_count: array<f32>;
+@group(0) @binding(6) var<storage, read_write> ema_sum: array<f32>;
+@group(0) @binding(7) var<storage, read_write> codebook: array<f32>;
+
+fn new_count(l: u32) -> f32 {
+    return params.decay * ema_count[l] + (1.0 - params.decay) * count_from_codeword[l];
+}
+
+fn is_dead(n: f32) -> bool {
+    return n < params.dead_threshold && params.reservoir_rows > 0u;
+}
+
+@compute @workgroup_size(256)
+fn codewords(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 256u;
+    if (i >= params.codewords * params.dim) {
+        return;
+    }
+    let l = i / params.dim;
+    let d = i % params.dim;
+    let n = new_count(l);
+    var m = params.decay * ema_sum[i] + (1.0 - params.decay) * sum_from_codeword[i];
+    var n_used = n;
+    if (is_dead(n)) {
+        let row = min(reservoir_row_from_codeword[l], params.reservoir_rows - 1u);
+        m = reservoir[row * params.dim + d];
+        n_used = 1.0 + params.eps;
+    }
+    ema_sum[i] = m;
+    codebook[i] = m / (n_used + params.eps);
+}
+
+@compute @workgroup_size(64)
+fn counts(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let l = gid.x;
+    if (l >= params.codewords) {
+        return;
+    }
+    let n = new_count(l);
+    ema_count[l] = select(n, 1.0 + params.eps, is_dead(n));
+}
