@@ -16,6 +16,8 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Forward rasterizer timings.
     Raster(RasterArgs),
+    /// Semantic phase timings per grid stride (VQ, targets, forward, backward, render FPS).
+    Semantic(super::bench_semantic::SemanticBenchArgs),
 }
 
 #[derive(clap::Args)]
@@ -79,7 +81,10 @@ fn fmt(v: Option<f64>) -> String {
 }
 
 pub fn run(args: &BenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    let BenchWhat::Raster(a) = &args.what;
+    let a = match &args.what {
+        BenchWhat::Raster(a) => a,
+        BenchWhat::Semantic(s) => return super::bench_semantic::run(s, adapter),
+    };
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;
     let cam = bench_camera();

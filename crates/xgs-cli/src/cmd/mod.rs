@@ -2,6 +2,7 @@
 //! xgs-raster.
 
 pub mod bench;
+pub mod bench_semantic;
 pub mod eval;
 pub mod info;
 pub mod render;

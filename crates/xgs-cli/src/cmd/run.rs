@@ -63,6 +63,12 @@ pub struct RunArgs {
     /// Shrink frames by this integer factor (overrides the config's `downscale`).
     #[arg(long)]
     pub downscale: Option<u32>,
+    /// Read semantic inputs from this folder (layout of `semantic/`) instead of SEQ/semantic/.
+    #[arg(long, value_name = "DIR")]
+    pub semantic_dir: Option<PathBuf>,
+    /// Skip semantic distillation even when the sequence has semantic inputs.
+    #[arg(long)]
+    pub no_semantics: bool,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -92,6 +98,9 @@ pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
     if let Some(d) = args.downscale {
         cfg.downscale = d;
     }
+    if args.no_semantics {
+        cfg.semantic.enabled = false;
+    }
     cfg.validate()?;
     Ok(cfg)
 }
@@ -114,7 +123,8 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     let open = OpenOptions {
         max_frames: args.max_frames,
         stride: args.stride,
-        load_semantics: false,
+        load_semantics: cfg.semantic.enabled,
+        semantic_dir: args.semantic_dir.clone(),
         prior_dir: args.prior_dir.clone(),
         ..OpenOptions::default()
     };
@@ -191,6 +201,12 @@ pub fn run(args: &RunArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             noise: args.prior_noise,
             ..SimPriorConfig::default()
         }),
+        semantic_classes: Some(
+            args.semantic_dir
+                .clone()
+                .unwrap_or_else(|| seq_path.join("semantic"))
+                .join("classes.json"),
+        ),
     };
     if let Some(s) = &opts.simulate_prior {
         s.validate()?;

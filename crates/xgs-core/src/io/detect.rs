@@ -24,6 +24,9 @@ pub struct OpenOptions {
     pub prior_dir: Option<PathBuf>,
     /// Attach `semantic/` contents when present.
     pub load_semantics: bool,
+    /// Where the semantic inputs are: `None` = `<root>/semantic` (used when present); a folder
+    /// given here must exist.
+    pub semantic_dir: Option<PathBuf>,
     /// Seconds within which timestamps are associated (TUM depth/ground truth, prior poses).
     pub max_dt: f64,
     /// Frames decoded ahead by the worker thread.
@@ -44,6 +47,7 @@ impl Default for OpenOptions {
             load_priors: true,
             prior_dir: None,
             load_semantics: true,
+            semantic_dir: None,
             max_dt: 0.02,
             prefetch: crate::io::prefetch::DEFAULT_DEPTH,
             undistort: true,
@@ -184,7 +188,10 @@ pub fn open_sequence(path: &Path, opts: &OpenOptions) -> Result<Box<dyn Sequence
                     stride: opts.stride,
                     max_frames: opts.max_frames,
                     prior_dir,
-                    semantic_dir: beside(opts.load_semantics, "semantic"),
+                    semantic_dir: match &opts.semantic_dir {
+                        Some(d) if opts.load_semantics => Some(d.clone()),
+                        _ => beside(opts.load_semantics, "semantic"),
+                    },
                 },
             )?)
         }

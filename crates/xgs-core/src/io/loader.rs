@@ -68,10 +68,10 @@ impl FrameLoader {
         } else {
             None
         };
-        let semantic = if opts.load_semantics {
-            SemanticSource::open(root)
-        } else {
-            None
+        let semantic = match (&opts.semantic_dir, opts.load_semantics) {
+            (_, false) => None,
+            (Some(dir), true) => Some(SemanticSource::at(dir)?),
+            (None, true) => SemanticSource::open(root),
         };
         Ok(FrameLoader {
             camera,

@@ -20,13 +20,18 @@ use crate::{Error, Result};
 #[derive(Clone, Debug)]
 pub struct SemanticSource {
     dir: PathBuf,
+    /// D of the first file read and that file: every later frame must match it.
+    first_dim: std::sync::Arc<std::sync::OnceLock<(usize, PathBuf)>>,
 }
 
 impl SemanticSource {
     /// `None` when `<root>/semantic` does not exist.
     pub fn open(root: &Path) -> Option<SemanticSource> {
         let dir = root.join("semantic");
-        dir.is_dir().then_some(SemanticSource { dir })
+        dir.is_dir().then_some(SemanticSource {
+            dir,
+            first_dim: Default::default(),
+        })
     }
 
     /// Semantic inputs in the folder `dir` itself (laid out like `<root>/semantic`), which was
@@ -37,7 +42,23 @@ impl SemanticSource {
         }
         Ok(SemanticSource {
             dir: dir.to_path_buf(),
+            first_dim: Default::default(),
         })
+    }
+
+    /// Refuses a feature dimension that differs from the first file's.
+    fn check_dim(&self, dim: usize, path: &Path) -> Result<()> {
+        let (first, first_path) = self.first_dim.get_or_init(|| (dim, path.to_path_buf()));
+        if *first != dim {
+            return Err(Error::mismatch(
+                path,
+                format!(
+                    "features have D = {dim}, but {} has D = {first} (D must not change between frames)",
+                    first_path.display()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The semantic input of the frame whose RGB file has `stem`, checked against the RGB size.
@@ -74,6 +95,7 @@ impl SemanticSource {
             if dim == 0 {
                 return Err(Error::invalid(&feat_path, "feature dimension D is 0"));
             }
+            self.check_dim(dim, &feat_path)?;
             if let Some(i) = ids
                 .iter()
                 .position(|&id| id != SemanticInput::BACKGROUND && usize::from(id) >= rows)
@@ -116,6 +138,13 @@ impl SemanticSource {
                     format!("empty feature map, shape {shape:?}"),
                 ));
             }
+            if wu > width || hu > height {
+                return Err(Error::mismatch(
+                    &dense,
+                    format!("dense map is {wu}×{hu}, larger than the {width}×{height} image"),
+                ));
+            }
+            self.check_dim(dim, &dense)?;
             Ok(Some(SemanticInput::Dense {
                 width: wu,
                 height: hu,
@@ -321,5 +350,27 @@ pub(crate) mod tests {
             assert!(kind(&e), "{stem}: {e}");
             assert!(e.to_string().contains(file), "{stem}: {e}");
         }
+    }
+
+    #[test]
+    fn dimension_must_not_change_and_dense_must_fit() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = dir.path().join("semantic");
+        write_npy_f32(&s.join("dense/a.npy"), &[3, 2, 2], &[0.0; 12]);
+        write_npy_f32(&s.join("dense/b.npy"), &[4, 2, 2], &[0.0; 16]);
+        write_npy_f32(&s.join("dense/big.npy"), &[3, 5, 2], &[0.0; 30]);
+        let src = SemanticSource::open(dir.path()).unwrap();
+        assert!(src.load("a", (6, 4), None).unwrap().is_some());
+        let e = src.load("b", (6, 4), None).unwrap_err();
+        assert!(matches!(e, Error::Mismatch { .. }), "{e}");
+        assert!(
+            e.to_string().contains("dense/b.npy") && e.to_string().contains("D = 4"),
+            "{e}"
+        );
+        // A clone (the prefetch thread's) shares the first dimension.
+        let e = src.clone().load("b", (6, 4), None).unwrap_err();
+        assert!(e.to_string().contains("a.npy"), "{e}");
+        let e = src.load("big", (6, 4), None).unwrap_err();
+        assert!(e.to_string().contains("dense/big.npy"), "{e}");
     }
 }

@@ -73,6 +73,8 @@ pub struct PreparedFrame {
     /// The prior's camera-to-world pose, when it has one.
     pub prior_pose: Option<crate::se3::Pose>,
     pub gt_pose: Option<crate::se3::Pose>,
+    /// The frame's semantic input, for the semantic phase when it becomes a keyframe.
+    pub semantic: Option<crate::io::frame::SemanticInput>,
 }
 
 impl PreparedFrame {
@@ -129,6 +131,7 @@ impl PreparedFrame {
             depth,
             prior_pose: prior.and_then(|p| p.pose),
             gt_pose: frame.gt_pose,
+            semantic: frame.semantic,
             rgb: frame.rgb,
         })
     }
@@ -174,7 +177,26 @@ pub fn downscale(mut frame: Frame, f: u32) -> Frame {
         p.depth = p.depth.take().map(|d| downscale_depth(&d, f));
         p.confidence = p.confidence.take().map(|d| downscale_depth(&d, f));
     }
-    frame.semantic = None;
+    // Region ids shrink by nearest sampling (ids cannot be averaged); dense maps are
+    // already coarse and stay as they are.
+    if let Some(crate::io::frame::SemanticInput::Regions {
+        width,
+        height,
+        region_ids,
+        ..
+    }) = &mut frame.semantic
+    {
+        let (w, h) = (*width / f, *height / f);
+        let src = std::mem::take(region_ids);
+        *region_ids = (0..h)
+            .flat_map(|y| {
+                let src = &src;
+                let row = (y * f) as usize * *width as usize;
+                (0..w).map(move |x| src[row + (x * f) as usize])
+            })
+            .collect();
+        (*width, *height) = (w, h);
+    }
     frame
 }
 

@@ -53,6 +53,8 @@ pub struct StoredKeyframe {
     pub touched: Vec<u32>,
     /// Named in errors.
     pub source: std::path::PathBuf,
+    /// The keyframe's semantic input (the semantic phase's targets and codebook update).
+    pub semantic: Option<crate::io::frame::SemanticInput>,
 }
 
 impl StoredKeyframe {
@@ -89,6 +91,8 @@ pub struct Mapper {
     pub timings: Metrics,
     pub gaussians_inserted: usize,
     pub gaussians_pruned: usize,
+    /// Semantic distillation (`None` when `semantic.enabled` is off).
+    pub semantic: Option<super::semantic::SemanticPhase>,
 }
 
 impl Mapper {
@@ -109,6 +113,15 @@ impl Mapper {
             timings: Metrics::default(),
             gaussians_inserted: 0,
             gaussians_pruned: 0,
+            semantic: cfg.semantic.enabled.then(|| {
+                super::semantic::SemanticPhase::new(
+                    gpu,
+                    &cfg.semantic,
+                    cfg.mapping.semantic_iterations,
+                    (intrinsics.width, intrinsics.height),
+                    cfg.seed,
+                )
+            }),
         }
     }
 
@@ -268,6 +281,9 @@ impl Mapper {
         if self.extent.is_none() {
             self.extent = Some(self.extent_from(&kf));
         }
+        if let (Some(s), Some(input)) = (&mut self.semantic, &kf.semantic) {
+            s.observe(kf.frame, input, &kf.source.display().to_string(), true)?;
+        }
         let rendered = self.render_at(&kf.pose, true)?;
 
         // Pruning: occluders in front of the new observation, near-transparent, oversized.
@@ -291,6 +307,9 @@ impl Mapper {
         let keep: Vec<bool> = remove.iter().map(|r| !r).collect();
         compact(&mut g, &keep)?;
         self.window.compact(&keep);
+        if let Some(s) = self.semantic.as_mut().filter(|s| s.active()) {
+            s.compact(&keep);
+        }
         self.gaussians_pruned += n_old - g.len();
         self.timings.add_time("pruning", ms(t0));
 
@@ -333,6 +352,9 @@ impl Mapper {
         self.keyframes.insert(frame, kf);
         for gone in self.window.insert(keyframe) {
             self.targets.remove(&gone.frame);
+            if let Some(s) = &mut self.semantic {
+                s.forget(gone.frame);
+            }
         }
         let iterations = if self.window.history().len() == 1 {
             self.cfg.mapping.initial_iterations
@@ -342,7 +364,52 @@ impl Mapper {
         self.install(&g)?;
         self.optimise(iterations)?;
         self.refresh_touched()?;
+        self.optimise_semantics()?;
         self.snapshot()
+    }
+
+    /// The semantic phase over the window, geometry frozen (nothing without semantic inputs).
+    fn optimise_semantics(&mut self) -> Result<()> {
+        let views: Vec<(usize, xgs_raster::Camera)> = self
+            .window
+            .keyframes()
+            .iter()
+            .map(|k| (k.frame, self.camera(&k.pose)))
+            .collect();
+        match (&mut self.semantic, &self.map) {
+            (Some(s), Some(map)) if s.active() => s.optimise(map, &views),
+            _ => Ok(()),
+        }
+    }
+
+    /// The map for `map/` and checkpoints: `g` with the logits as its features (channels =
+    /// L) and the codebook, when semantics ran.
+    pub fn map_data(&self, mut g: Gaussians) -> Result<crate::map::MapData> {
+        let state = match &self.semantic {
+            Some(s) => s.state()?,
+            None => None,
+        };
+        let semantic = match state {
+            Some(st) if st.logits.len() == g.len() * st.codewords as usize => {
+                g.channels = st.codewords;
+                g.features = st.logits.clone();
+                Some(st.to_map("semantic-input"))
+            }
+            _ => None,
+        };
+        Ok(crate::map::MapData {
+            gaussians: g,
+            semantic,
+        })
+    }
+
+    pub fn gpu(&self) -> &GpuContext {
+        &self.gpu
+    }
+
+    /// The current geometry on the GPU (semantic renders for evaluation).
+    pub fn gpu_map(&self) -> Option<&GpuGaussians> {
+        self.map.as_ref()
     }
 
     fn target(&mut self, frame: usize) -> Result<&Target> {

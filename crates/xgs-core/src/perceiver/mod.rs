@@ -13,6 +13,10 @@
 pub mod frame;
 pub mod mapper;
 pub mod run;
+pub mod semantic;
+pub mod semantic_eval;
+pub mod semantic_run;
+mod semantic_targets;
 pub mod tracker;
 
 #[cfg(test)]
@@ -351,6 +355,7 @@ impl Perceiver {
                 depth: f.depth,
                 rgb: f.rgb,
                 source: std::path::PathBuf::from(format!("frame {index}")),
+                semantic: f.semantic,
             };
             self.send_keyframe(kf)?;
         }

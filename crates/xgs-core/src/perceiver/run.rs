@@ -41,6 +41,8 @@ pub struct RunOptions {
     /// Replace every frame's prior by one simulated from its sensor depth and ground truth
     /// (benchmarks of RGB + prior mode without a VFM; labelled as simulated in the metrics).
     pub simulate_prior: Option<SimPriorConfig>,
+    /// `classes.json` of the semantic inputs (ground-truth classes: mIoU, class colours).
+    pub semantic_classes: Option<PathBuf>,
 }
 
 /// One progress report, after every frame.
@@ -103,6 +105,7 @@ pub fn run(
         .simulate_prior
         .as_ref()
         .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed)));
+    let mut semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)> = Vec::new();
     for frame in seq.by_ref() {
         let mut frame = super::frame::downscale(frame?, f);
         if let Some((sim, rng)) = &mut simulated {
@@ -129,7 +132,15 @@ pub fn run(
             t_start = Instant::now();
         }
         let p = perceiver.as_mut().expect("created above");
+        let eval_input = super::semantic_run::wanted(index, semantic_eval.len())
+            .then(|| frame.semantic.clone())
+            .flatten();
         let res = p.process(frame)?;
+        if let Some(input) = eval_input
+            && !res.keyframe
+        {
+            semantic_eval.push((res.index, input));
+        }
         processed += 1;
         let fps = processed as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
         progress(&Progress {
@@ -180,6 +191,7 @@ pub fn run(
         .timings_ms
         .iter()
         .chain(&mapper.timings.timings_ms)
+        .chain(mapper.semantic.iter().flat_map(|s| &s.timings.timings_ms))
     {
         let t = metrics.timings_ms.entry(k.clone()).or_default();
         t.total_ms += v.total_ms;
@@ -203,15 +215,25 @@ pub fn run(
     let (psnr_v, ssim_v, renders) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
     metrics.psnr = psnr_v;
     metrics.ssim = ssim_v;
+    let classes = match &opts.semantic_classes {
+        Some(p) if p.is_file() => Some(super::semantic_eval::ClassList::read(p)?),
+        _ => None,
+    };
+    let (miou, panels) = super::semantic_run::semantic_outputs(
+        &mut mapper,
+        out,
+        &intrinsics,
+        &finished.trajectory,
+        &semantic_eval,
+        classes.as_ref(),
+        &keyframe_picks(&finished.keyframes, cfg.output.renders),
+    )?;
+    metrics.semantic_miou = miou;
+    let mut renders = renders;
+    renders.extend(panels);
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
-    write_map(
-        &out.join(MAP_DIR),
-        &MapData {
-            gaussians: g,
-            semantic: None,
-        },
-    )?;
+    write_map(&out.join(MAP_DIR), &mapper.map_data(g)?)?;
     let written = write_outputs(
         out,
         &RunOutputs {
@@ -227,6 +249,16 @@ pub fn run(
         std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
     }
     Ok(written)
+}
+
+/// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
+fn keyframe_picks(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
+    let frames: Vec<usize> = records.iter().map(|k| k.frame).collect();
+    let k = count.min(frames.len());
+    let picked: BTreeSet<usize> = (0..k)
+        .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
+        .collect();
+    picked.into_iter().collect()
 }
 
 fn restored_keyframe(
@@ -251,6 +283,7 @@ fn restored_keyframe(
         exposure: Default::default(),
         touched: Vec::new(),
         source: PathBuf::from(format!("frame {index}")),
+        semantic: f.semantic,
     })
 }
 

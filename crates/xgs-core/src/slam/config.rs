@@ -121,8 +121,8 @@ pub struct MappingConfig {
     /// Iterations on the first keyframe, which starts the map from nothing (MonoGS
     /// `init_itr_num`: 1050).
     pub initial_iterations: u32,
-    /// Semantic-only iterations that follow (paper: 50); used by the semantic phase, which is
-    /// not built yet.
+    /// Logit-only iterations of the semantic phase that follow, geometry frozen (paper: 50;
+    /// the rest of its settings are in `[semantic]`).
     pub semantic_iterations: u32,
     /// Random older keyframes optimised with the window each iteration.
     pub random_older: usize,
@@ -210,6 +210,8 @@ pub struct SlamConfig {
     pub parallel: bool,
     /// Shrink every frame by this integer factor before SLAM (1 = full resolution).
     pub downscale: u32,
+    /// Online semantic distillation (runs only when the sequence has semantic inputs).
+    pub semantic: crate::perceiver::semantic::SemanticConfig,
 }
 
 impl Default for SlamConfig {
@@ -224,6 +226,7 @@ impl Default for SlamConfig {
             seed: 0,
             parallel: true,
             downscale: 1,
+            semantic: Default::default(),
         }
     }
 }
@@ -323,6 +326,7 @@ impl SlamConfig {
         positive("mapping.prune_max_scale", m.prune_max_scale)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
         at_least("downscale", self.downscale as usize, 1)?;
+        self.semantic.validate()?;
         if m.refine_poses {
             return Err(Error::Config(
                 "mapping.refine_poses = true is not implemented yet (keyframe poses stay as tracked)"

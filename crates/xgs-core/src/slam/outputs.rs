@@ -62,6 +62,10 @@ pub struct Metrics {
     /// What a reader of the numbers must know (e.g. "prior: SIMULATED from sensor depth").
     #[serde(default)]
     pub notes: Vec<String>,
+    /// Mean IoU of the argmax class of decoded rendered features against ground-truth classes
+    /// on frames that are not keyframes (runs with semantic inputs and known classes).
+    #[serde(default)]
+    pub semantic_miou: Option<f64>,
 }
 
 impl Metrics {

@@ -1,0 +1,272 @@
+//! `xgs bench semantic`: the semantic phase's per-component GPU times on one view at several
+//! grid strides, measured in one run against stride 1: VQ update (one keyframe's dense
+//! features), target construction (host, per offset), semantic forward (softmax + frozen-view
+//! blend + decode/loss) and backward (frozen-view logit backward + softmax backward), the
+//! frozen view's one-off capture, and the semantic render rate (L weights + decode to D at
+//! full resolution).
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use xgs_core::camera::Intrinsics;
+use xgs_core::perceiver::semantic::TargetSource;
+use xgs_raster::random::{bench_camera, random_gaussians};
+use xgs_raster::reference::semantic_rasterize::SampleGrid;
+use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
+use xgs_raster::vq::{GpuVq, VqConfig};
+use xgs_raster::{GpuContext, GpuGaussians, Renderer};
+
+#[derive(clap::Args)]
+pub struct SemanticBenchArgs {
+    /// A map PLY (e.g. an `xgs run` output's map/map.ply); random Gaussians without it.
+    #[arg(long)]
+    pub ply: Option<std::path::PathBuf>,
+    /// keyframes.txt of the run that made the map: the view is its first keyframe's pose
+    /// (without it: the identity pose, right for random scenes).
+    #[arg(long)]
+    pub keyframes: Option<std::path::PathBuf>,
+    /// Random Gaussians when no --ply is given.
+    #[arg(long, default_value_t = 250_000)]
+    pub gaussians: usize,
+    #[arg(long, default_value_t = 64)]
+    pub codewords: u32,
+    #[arg(long, default_value_t = 512)]
+    pub dim: u32,
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Dense feature map size of the target (and the VQ batch), W_f×H_f.
+    #[arg(long, default_value = "80x60")]
+    pub cells: String,
+    #[arg(long, value_delimiter = ',', default_values_t = [1u32, 2, 4, 8])]
+    pub strides: Vec<u32>,
+    #[arg(long, default_value_t = 20)]
+    pub reps: usize,
+    #[arg(long, default_value_t = 3)]
+    pub warmup: usize,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
+    anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
+    anyhow::ensure!(
+        a.strides.iter().all(|&s| (1..=64).contains(&s)),
+        "--strides must be in 1..=64"
+    );
+    let (wf, hf) = a
+        .cells
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .filter(|&(w, h)| w > 0 && h > 0)
+        .ok_or_else(|| anyhow::anyhow!("--cells must look like 80x60"))?;
+    let gpu = GpuContext::new(adapter)?;
+    let base = bench_camera();
+    let k = Intrinsics {
+        fx: base.fx as f64 * a.width as f64 / 640.0,
+        fy: base.fy as f64 * a.height as f64 / 480.0,
+        cx: base.cx as f64 * a.width as f64 / 640.0,
+        cy: base.cy as f64 * a.height as f64 / 480.0,
+        width: a.width,
+        height: a.height,
+        distortion: None,
+    };
+    let pose = match &a.keyframes {
+        Some(p) => xgs_core::slam::outputs::read_keyframes(p)?
+            .first()
+            .map(|r| r.pose)
+            .ok_or_else(|| anyhow::anyhow!("{}: no keyframes", p.display()))?,
+        None => xgs_core::se3::Pose::identity(),
+    };
+    let cam = xgs_core::perceiver::gpu_camera(&pose, &k);
+    let mut host = match &a.ply {
+        Some(p) => xgs_core::map::read_ply(p)?.gaussians,
+        None => random_gaussians(a.gaussians, 0, -4.5, &cam, 7),
+    };
+    // Geometry only: the logits live in the semantic field.
+    host.channels = 0;
+    host.features.clear();
+    let g = GpuGaussians::upload(&gpu, &host)?;
+    let (l, d) = (a.codewords, a.dim);
+    println!("xgs bench semantic — adapter: {}", gpu.describe());
+    println!(
+        "{} Gaussians ({}), {}×{}, L = {l}, D = {d}, dense targets {wf}×{hf}, median of {} after {} warm-ups",
+        g.len,
+        a.ply
+            .as_ref()
+            .map_or("random".to_string(), |p| p.display().to_string()),
+        a.width,
+        a.height,
+        a.reps,
+        a.warmup
+    );
+    let timestamps = gpu.has_timestamps();
+    if !timestamps {
+        println!("(no timestamp queries: times are wall clock, submit to idle)");
+    }
+
+    // Frozen view: one ordinary render + copies, once per view and keyframe.
+    let mut renderer = Renderer::new(&gpu);
+    let mut cap = Vec::new();
+    let mut view = None;
+    for _ in 0..a.warmup + a.reps {
+        let t0 = Instant::now();
+        view = Some(FrozenView::capture(&mut renderer, &g, &cam)?);
+        gpu.wait();
+        cap.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let view = view.expect("at least one rep");
+    println!(
+        "frozen view capture (once per view): {:.3} ms wall, {} intersections, {:.1} MB",
+        median(&mut cap[a.warmup..]),
+        view.intersections,
+        view.bytes() as f64 / 1e6
+    );
+
+    // VQ update of one keyframe's dense features.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let cells = (wf * hf) as usize;
+    let feats: Vec<f32> = (0..cells * d as usize)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let init = feats[..(l * d) as usize].to_vec();
+    let mut vq = GpuVq::new(
+        &gpu,
+        VqConfig {
+            codewords: l,
+            ..VqConfig::paper(d)
+        },
+        &init,
+    )?;
+    let rows: Vec<u32> = (0..l).map(|i| i * 17 % cells as u32).collect();
+    let reservoir = feats[..(256.min(cells) * d as usize)].to_vec();
+    let mut vq_ms = Vec::new();
+    for i in 0..a.warmup + a.reps {
+        let t0 = Instant::now();
+        vq.update(&feats, &reservoir, &rows)?;
+        gpu.wait();
+        if i >= a.warmup {
+            vq_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    println!(
+        "VQ update ({} features of D = {d}, L = {l}; upload + assign + accumulate + EMA): {:.3} ms wall",
+        cells,
+        median(&mut vq_ms)
+    );
+
+    // Dense target map D×H_f×W_f, as a feature source would give it.
+    let dense: Vec<f32> = (0..cells * d as usize)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let source = TargetSource::dense(a.width, a.height, wf, hf, d as usize, &dense);
+    let table = TargetTable::upload(&gpu, source.table(), d)?;
+    let mut field = SemanticField::new(&gpu, g.len, l)?;
+    let logits: Vec<f32> = (0..g.len as usize * l as usize)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    field.set_logits(&logits)?;
+    println!(
+        "{:>3} {:>9} {:>11} {:>11} {:>11} {:>9} {:>9}  (ms; speed-up vs s=1 and % of s²)",
+        "s", "samples", "targets", "fwd", "bwd", "fwd+bwd", "adam"
+    );
+    let mut base_iter = None;
+    for &s in &a.strides {
+        let mut t_targets = Vec::new();
+        let mut t_fwd = Vec::new();
+        let mut t_bwd = Vec::new();
+        let mut t_adam = Vec::new();
+        let mut t_wall = Vec::new();
+        let mut samples = 0;
+        for i in 0..a.warmup + a.reps {
+            let grid = SampleGrid {
+                stride: s,
+                offset: [rng.random_range(0..s), rng.random_range(0..s)],
+            };
+            let t0 = Instant::now();
+            let target_rows = source.rows(grid);
+            let tt = t0.elapsed().as_secs_f64() * 1e3;
+            samples = target_rows.len();
+            let step = SemanticStep {
+                view: &view,
+                codebook: &vq.codebook,
+                table: &table,
+                rows: &target_rows,
+                grid,
+                loss: SemanticLoss {
+                    lambda_cos: 1.0,
+                    lambda_l1: 1.0,
+                },
+                lr: 0.01,
+            };
+            let t1 = Instant::now();
+            field.step(&step)?;
+            gpu.wait();
+            let wall = t1.elapsed().as_secs_f64() * 1e3;
+            if i >= a.warmup {
+                t_targets.push(tt);
+                t_wall.push(wall);
+                if let Some((f, b, ad)) = field.last_gpu_times()? {
+                    t_fwd.push(f);
+                    t_bwd.push(b);
+                    t_adam.push(ad);
+                }
+            }
+        }
+        let (f, b, ad) = if timestamps {
+            (median(&mut t_fwd), median(&mut t_bwd), median(&mut t_adam))
+        } else {
+            (median(&mut t_wall), 0.0, 0.0)
+        };
+        let iter = f + b;
+        let b0 = *base_iter.get_or_insert(iter);
+        println!(
+            "{s:>3} {samples:>9} {:>11.3} {f:>11.3} {b:>11.3} {iter:>9.3} {ad:>9.3}  ×{:.2} ({:.0}% of s²)",
+            median(&mut t_targets),
+            b0 / iter,
+            100.0 * b0 / iter / (s * s) as f64
+        );
+    }
+
+    // Semantic render: L weights + decode to D at full resolution.
+    let full = SampleGrid {
+        stride: 1,
+        offset: [0, 0],
+    };
+    let mut r_ms = Vec::new();
+    let mut r_gpu = Vec::new();
+    for i in 0..a.warmup + a.reps {
+        let t0 = Instant::now();
+        field.render(&view, full, Some((&vq.codebook, d)))?;
+        if i >= a.warmup {
+            r_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            if let Some((f, _, _)) = field.last_gpu_times()? {
+                r_gpu.push(f);
+            }
+        }
+    }
+    let wall = median(&mut r_ms);
+    match timestamps {
+        true => {
+            let t = median(&mut r_gpu);
+            println!(
+                "semantic render {}×{} (softmax + blend {l} weights + decode to {d}): {t:.3} ms GPU = {:.0} FPS (wall incl. readback of {:.0} MB: {wall:.3} ms)",
+                a.width,
+                a.height,
+                1e3 / t,
+                (a.width * a.height * d * 4) as f64 / 1e6
+            );
+        }
+        false => println!(
+            "semantic render {}×{}: {wall:.3} ms wall incl. readback = {:.0} FPS",
+            a.width,
+            a.height,
+            1e3 / wall
+        ),
+    }
+    Ok(())
+}

@@ -1,0 +1,471 @@
+//! The Perceiver's semantic phase: the EMA codebook, the reservoir of recent features, the
+//! per-Gaussian logits between keyframes, and the schedule.
+//!
+//! Per keyframe (on the mapping thread, off tracking's path): its semantic input arrives with
+//! it and updates the codebook at once (the first one warm-starts it); after the geometric
+//! iterations, `mapping.semantic_iterations` logit-only iterations run over the keyframe
+//! window with geometry frozen: each view is captured once ([`FrozenView`]), each iteration
+//! draws a random grid offset, its target rows come from [`TargetPool`] workers queued before
+//! the loop, and only the logits move (Adam). Logits live on the host between keyframes so
+//! pruning and insertion edit them with the map; new Gaussians start at zero (uniform weights).
+//! Neither the logits nor the codebook ever enter tracking or geometry mapping.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use xgs_raster::reference::semantic_rasterize::SampleGrid;
+use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
+use xgs_raster::vq::{GpuVq, VqConfig};
+use xgs_raster::{Camera, GpuContext, GpuGaussians, Renderer};
+
+pub use super::semantic_targets::{TargetPool, TargetSource};
+use crate::io::frame::SemanticInput;
+use crate::map::Semantic;
+use crate::slam::outputs::Metrics;
+use crate::{Error, Result};
+
+/// `[semantic]` of the config. The iteration count is `mapping.semantic_iterations`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SemanticConfig {
+    /// Distil semantics when the sequence has semantic inputs (`--no-semantics`: false).
+    pub enabled: bool,
+    /// Codewords L (paper: 64).
+    pub codewords: u32,
+    /// EMA decay λ (paper: 0.96).
+    pub decay: f64,
+    /// Confidence temperature τ (paper: 0.7).
+    pub temperature: f64,
+    /// γ: features whose top confidence is below it do not update the codebook.
+    pub min_confidence: f64,
+    /// δ: codewords whose EMA count falls below it restart from the reservoir.
+    pub dead_threshold: f64,
+    /// Recent features kept for restarts (rows).
+    pub reservoir: usize,
+    /// At most this many features of a keyframe update the codebook (80×60 cells).
+    pub vq_features: usize,
+    /// Grid stride s of the supervision.
+    pub stride: u32,
+    /// λ_sem of the cosine and L1 terms.
+    pub cos_weight: f64,
+    pub l1_weight: f64,
+    /// Adam learning rate of the logits.
+    pub lr: f64,
+    /// Worker threads building grid targets ahead of the optimiser.
+    pub workers: usize,
+}
+
+impl Default for SemanticConfig {
+    fn default() -> Self {
+        SemanticConfig {
+            enabled: true,
+            codewords: 64,
+            decay: 0.96,
+            temperature: 0.7,
+            min_confidence: 1.5 / 64.0,
+            dead_threshold: 0.5,
+            reservoir: 4096,
+            vq_features: 4800,
+            stride: 4,
+            cos_weight: 1.0,
+            l1_weight: 1.0,
+            lr: 0.05,
+            workers: 2,
+        }
+    }
+}
+
+impl SemanticConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |k: &str, v: String, want: &str| {
+            Err(Error::Config(format!("semantic.{k} = {v} must be {want}")))
+        };
+        if !(1..=256).contains(&self.codewords) {
+            return bad("codewords", self.codewords.to_string(), "in 1..=256");
+        }
+        if !(self.decay.is_finite() && (0.0..1.0).contains(&self.decay)) {
+            return bad("decay", self.decay.to_string(), "in [0, 1)");
+        }
+        if !(self.temperature.is_finite() && self.temperature > 0.0) {
+            return bad("temperature", self.temperature.to_string(), "positive");
+        }
+        if !(self.min_confidence.is_finite() && (0.0..=1.0).contains(&self.min_confidence)) {
+            return bad(
+                "min_confidence",
+                self.min_confidence.to_string(),
+                "in [0, 1]",
+            );
+        }
+        if !(self.dead_threshold.is_finite() && self.dead_threshold >= 0.0) {
+            return bad("dead_threshold", self.dead_threshold.to_string(), "≥ 0");
+        }
+        if self.reservoir == 0 || self.vq_features == 0 || self.workers == 0 {
+            return Err(Error::Config(
+                "semantic.reservoir, semantic.vq_features and semantic.workers must be ≥ 1".into(),
+            ));
+        }
+        if !(1..=16).contains(&self.stride) {
+            return bad("stride", self.stride.to_string(), "in 1..=16");
+        }
+        for (k, v) in [
+            ("cos_weight", self.cos_weight),
+            ("l1_weight", self.l1_weight),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(k, v.to_string(), "finite and ≥ 0");
+            }
+        }
+        if self.cos_weight + self.l1_weight <= 0.0 {
+            return Err(Error::Config(
+                "semantic.cos_weight + semantic.l1_weight must be > 0".into(),
+            ));
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr", self.lr.to_string(), "positive");
+        }
+        Ok(())
+    }
+}
+
+/// Logits and codebook as the map stores them.
+#[derive(Clone, Debug)]
+pub struct SemanticState {
+    /// `N × L`, row-major.
+    pub logits: Vec<f32>,
+    pub codewords: u32,
+    pub dim: usize,
+    /// `L × D`.
+    pub codebook: Vec<f32>,
+}
+
+impl SemanticState {
+    pub fn to_map(&self, encoder: &str) -> Semantic {
+        Semantic {
+            dim: self.dim,
+            encoder: encoder.to_string(),
+            codebook: self.codebook.clone(),
+        }
+    }
+}
+
+/// One keyframe the phase can supervise.
+struct Supervised {
+    source: Arc<TargetSource>,
+    table: TargetTable,
+}
+
+pub struct SemanticPhase {
+    gpu: GpuContext,
+    cfg: SemanticConfig,
+    iterations: u32,
+    width: u32,
+    height: u32,
+    vq: Option<GpuVq>,
+    dim: usize,
+    reservoir: Vec<f32>,
+    rng: StdRng,
+    logits: Vec<f32>,
+    keyframes: HashMap<usize, Supervised>,
+    renderer: Renderer,
+    pool: TargetPool,
+    pub timings: Metrics,
+}
+
+impl SemanticPhase {
+    pub fn new(
+        gpu: &GpuContext,
+        cfg: &SemanticConfig,
+        iterations: u32,
+        (width, height): (u32, u32),
+        seed: u64,
+    ) -> SemanticPhase {
+        SemanticPhase {
+            gpu: gpu.clone(),
+            cfg: cfg.clone(),
+            iterations,
+            width,
+            height,
+            vq: None,
+            dim: 0,
+            reservoir: Vec::new(),
+            rng: StdRng::seed_from_u64(seed ^ 0x5e4a_471c),
+            logits: Vec::new(),
+            keyframes: HashMap::new(),
+            renderer: Renderer::new(gpu),
+            pool: TargetPool::new(cfg.workers),
+            timings: Metrics::default(),
+        }
+    }
+
+    /// Whether any semantic input has arrived (the phase runs only then).
+    pub fn active(&self) -> bool {
+        self.vq.is_some()
+    }
+
+    fn l(&self) -> usize {
+        self.cfg.codewords as usize
+    }
+
+    /// A keyframe's semantic input: updates the codebook now (with `update_codebook`; off for
+    /// keyframes restored from a checkpoint) and keeps the targets.
+    pub fn observe(
+        &mut self,
+        frame: usize,
+        input: &SemanticInput,
+        what: &str,
+        update_codebook: bool,
+    ) -> Result<()> {
+        let t0 = Instant::now();
+        let source = TargetSource::new(input, self.width, self.height);
+        let d = source.dim();
+        if self.vq.is_some() && d != self.dim {
+            return Err(Error::Config(format!(
+                "{what}: semantic features have D = {d}, earlier keyframes D = {}",
+                self.dim
+            )));
+        }
+        let obs = source.observations(self.cfg.vq_features);
+        if obs.is_empty() || (!update_codebook && self.vq.is_some()) {
+            if !obs.is_empty() {
+                let table = TargetTable::upload(&self.gpu, source.table(), d as u32)?;
+                self.keyframes.insert(
+                    frame,
+                    Supervised {
+                        source: Arc::new(source),
+                        table,
+                    },
+                );
+            }
+            // All background: nothing to learn from or to supervise.
+            return Ok(());
+        }
+        let n_obs = obs.len() / d;
+        let l = self.l();
+        // The reservoir: a ring of recent observations (a random subset of each batch).
+        let cap = self.cfg.reservoir;
+        for _ in 0..n_obs.min(cap / 4).max(1) {
+            let i = self.rng.random_range(0..n_obs);
+            let row = &obs[i * d..(i + 1) * d];
+            if self.reservoir.len() / d.max(1) < cap {
+                self.reservoir.extend_from_slice(row);
+            } else {
+                let j = self.rng.random_range(0..cap);
+                self.reservoir[j * d..(j + 1) * d].copy_from_slice(row);
+            }
+        }
+        let rows = self.reservoir.len() / d;
+        let picks: Vec<u32> = (0..l)
+            .map(|_| self.rng.random_range(0..rows) as u32)
+            .collect();
+        match &mut self.vq {
+            None => {
+                let cfg = VqConfig {
+                    codewords: self.cfg.codewords,
+                    dim: d as u32,
+                    temperature: self.cfg.temperature as f32,
+                    min_confidence: self.cfg.min_confidence as f32,
+                    decay: self.cfg.decay as f32,
+                    eps: 1e-5,
+                    dead_threshold: self.cfg.dead_threshold as f32,
+                };
+                // Warm start: codewords drawn from the first batch, then its statistics.
+                let init: Vec<f32> = (0..l)
+                    .flat_map(|_| {
+                        let i = self.rng.random_range(0..n_obs);
+                        obs[i * d..(i + 1) * d].to_vec()
+                    })
+                    .collect();
+                let mut vq = GpuVq::new(&self.gpu, cfg, &init)?;
+                vq.warm_start(&obs, &self.reservoir, &picks)?;
+                self.vq = Some(vq);
+                self.dim = d;
+            }
+            Some(vq) => vq.update(&obs, &self.reservoir, &picks)?,
+        }
+        self.gpu.wait();
+        self.timings.add_time("semantic_vq_update", ms(t0));
+        let t0 = Instant::now();
+        let table = TargetTable::upload(&self.gpu, source.table(), d as u32)?;
+        self.keyframes.insert(
+            frame,
+            Supervised {
+                source: Arc::new(source),
+                table,
+            },
+        );
+        self.timings.add_time("semantic_target_upload", ms(t0));
+        Ok(())
+    }
+
+    /// Keeps the logits of the Gaussians `keep` says survive a prune.
+    pub fn compact(&mut self, keep: &[bool]) {
+        let l = self.l();
+        if self.logits.len() != keep.len() * l {
+            self.logits.resize(keep.len() * l, 0.0);
+        }
+        let old = std::mem::take(&mut self.logits);
+        self.logits = keep
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| **k)
+            .flat_map(|(i, _)| old[i * l..(i + 1) * l].iter().copied())
+            .collect();
+    }
+
+    /// Matches the map's length: Gaussians appended by insertion get neutral logits.
+    pub fn resize(&mut self, n: usize) {
+        let l = self.l();
+        self.logits.resize(n * l, 0.0);
+    }
+
+    /// Forgets a keyframe that left the window for good.
+    pub fn forget(&mut self, frame: usize) {
+        self.keyframes.remove(&frame);
+    }
+
+    /// The logit-only iterations over `views` (frame, camera), geometry `map` frozen.
+    pub fn optimise(&mut self, map: &GpuGaussians, views: &[(usize, Camera)]) -> Result<()> {
+        let Some(vq) = &self.vq else { return Ok(()) };
+        let views: Vec<&(usize, Camera)> = views
+            .iter()
+            .filter(|(f, _)| self.keyframes.contains_key(f))
+            .collect();
+        if views.is_empty() || self.iterations == 0 {
+            return Ok(());
+        }
+        let t_phase = Instant::now();
+        let l = self.cfg.codewords as usize;
+        self.logits.resize(map.len as usize * l, 0.0);
+        let s = self.cfg.stride;
+        // Plan every iteration and queue its targets first: the workers run ahead.
+        let plan: Vec<(usize, SampleGrid)> = (0..self.iterations as usize)
+            .map(|i| {
+                // Newest every other iteration, the rest in turn (as geometric mapping).
+                let v = if i % 2 == 0 || views.len() == 1 {
+                    0
+                } else {
+                    1 + (i / 2) % (views.len() - 1)
+                };
+                let offset = [self.rng.random_range(0..s), self.rng.random_range(0..s)];
+                (v, SampleGrid { stride: s, offset })
+            })
+            .collect();
+        let tickets: Vec<u64> = plan
+            .iter()
+            .map(|(v, grid)| {
+                let src = Arc::clone(&self.keyframes[&views[*v].0].source);
+                self.pool.submit(src, *grid)
+            })
+            .collect();
+        let t0 = Instant::now();
+        let frozen: Vec<FrozenView> = views
+            .iter()
+            .map(|(_, cam)| FrozenView::capture(&mut self.renderer, map, cam))
+            .collect::<std::result::Result<_, _>>()?;
+        self.timings.add_time("semantic_view_capture", ms(t0));
+        let mut field = SemanticField::new(&self.gpu, map.len, self.cfg.codewords)?;
+        field.set_logits(&self.logits)?;
+        let loss = SemanticLoss {
+            lambda_cos: self.cfg.cos_weight as f32,
+            lambda_l1: self.cfg.l1_weight as f32,
+        };
+        let wait0 = self.pool.wait_time;
+        let build0 = self.pool.build_time;
+        for (i, ((v, grid), ticket)) in plan.iter().zip(tickets).enumerate() {
+            let rows = self
+                .pool
+                .take(ticket)
+                .ok_or_else(|| Error::Config("the target workers stopped".into()))?;
+            let sup = &self.keyframes[&views[*v].0];
+            field.step(&SemanticStep {
+                view: &frozen[*v],
+                codebook: &vq.codebook,
+                table: &sup.table,
+                rows: &rows,
+                grid: *grid,
+                loss,
+                lr: self.cfg.lr as f32,
+            })?;
+            // GPU times of a sample of iterations (each read is a sync).
+            if i % 10 == 0
+                && let Some((f, b, a)) = field.last_gpu_times()?
+            {
+                self.timings.add_time("semantic_fwd", f);
+                self.timings.add_time("semantic_bwd", b);
+                self.timings.add_time("semantic_adam", a);
+            }
+        }
+        self.logits = field.read_logits()?;
+        let secs = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        self.timings
+            .add_time("semantic_target_build", secs(self.pool.build_time - build0));
+        self.timings
+            .add_time("semantic_optimiser_wait", secs(self.pool.wait_time - wait0));
+        self.timings.add_time("semantic_phase", ms(t_phase));
+        Ok(())
+    }
+
+    /// The logits and codebook, for the map.
+    pub fn state(&self) -> Result<Option<SemanticState>> {
+        let Some(vq) = &self.vq else { return Ok(None) };
+        Ok(Some(SemanticState {
+            logits: self.logits.clone(),
+            codewords: self.cfg.codewords,
+            dim: self.dim,
+            codebook: vq.read_codebook()?,
+        }))
+    }
+
+    /// Renders the decoded features of `map` from `cam` at stride `stride` (compact, `P × D`).
+    pub fn render(
+        &mut self,
+        map: &GpuGaussians,
+        cam: &Camera,
+        stride: u32,
+    ) -> Result<Option<(u32, u32, Vec<f32>)>> {
+        let Some(vq) = &self.vq else { return Ok(None) };
+        let view = FrozenView::capture(&mut self.renderer, map, cam)?;
+        let mut field = SemanticField::new(&self.gpu, map.len, self.cfg.codewords)?;
+        let mut logits = self.logits.clone();
+        logits.resize(map.len as usize * self.l(), 0.0);
+        field.set_logits(&logits)?;
+        let grid = SampleGrid {
+            stride,
+            offset: [0, 0],
+        };
+        let (w, h) = grid.size(self.width, self.height);
+        let (_, f) = field.render(&view, grid, Some((&vq.codebook, self.dim as u32)))?;
+        Ok(Some((w, h, f)))
+    }
+
+    /// Restores logits and codebook (resume); the EMA counts restart at 1 per codeword.
+    pub fn restore(&mut self, state: &SemanticState) -> Result<()> {
+        let cfg = VqConfig {
+            codewords: state.codewords,
+            dim: state.dim as u32,
+            temperature: self.cfg.temperature as f32,
+            min_confidence: self.cfg.min_confidence as f32,
+            decay: self.cfg.decay as f32,
+            eps: 1e-5,
+            dead_threshold: self.cfg.dead_threshold as f32,
+        };
+        if state.codewords != self.cfg.codewords {
+            return Err(Error::Config(format!(
+                "the checkpoint's map has {} codewords, semantic.codewords = {}",
+                state.codewords, self.cfg.codewords
+            )));
+        }
+        self.vq = Some(GpuVq::new(&self.gpu, cfg, &state.codebook)?);
+        self.dim = state.dim;
+        self.logits = state.logits.clone();
+        Ok(())
+    }
+}
+
+fn ms(t0: Instant) -> f64 {
+    t0.elapsed().as_secs_f64() * 1e3
+}
