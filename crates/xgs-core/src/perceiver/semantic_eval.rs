@@ -144,6 +144,8 @@ pub fn class_colour(c: usize) -> [u8; 3] {
 
 /// Colours of features (`P × D`) along their first three principal components (power
 /// iteration with deflation), each stretched to [0, 255] over the image.
+// Index loops mirror the power iteration's formulas.
+#[allow(clippy::needless_range_loop)]
 pub fn pca_colours(features: &[f32], dim: usize) -> Vec<[u8; 3]> {
     let n = features.len() / dim.max(1);
     if n == 0 {
