@@ -20,6 +20,8 @@ pub enum BenchWhat {
     Raster(RasterArgs),
     /// Thinker timings: relevance per Gaussian, relevance heatmaps.
     Thinker(crate::cmd::bench_thinker::ThinkerArgs),
+    /// Semantic phase timings per grid stride (VQ, targets, forward, backward, render FPS).
+    Semantic(super::bench_semantic::SemanticBenchArgs),
 }
 
 #[derive(clap::Args)]
@@ -90,6 +92,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let a = match &args.what {
         BenchWhat::Raster(a) => a,
         BenchWhat::Thinker(t) => return crate::cmd::bench_thinker::run(t, t.gpu.adapter()),
+        BenchWhat::Semantic(s) => return super::bench_semantic::run(s, s.gpu.adapter()),
     };
     let adapter = a.gpu.adapter();
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");

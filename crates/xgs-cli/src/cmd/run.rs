@@ -86,6 +86,12 @@ pub struct RunArgs {
     pub compact_ply: bool,
     #[command(flatten)]
     pub gpu: super::GpuArgs,
+    /// Read semantic inputs from this folder (layout of `semantic/`) instead of SEQ/semantic/.
+    #[arg(long, value_name = "DIR")]
+    pub semantic_dir: Option<PathBuf>,
+    /// Skip semantic distillation even when the sequence has semantic inputs.
+    #[arg(long)]
+    pub no_semantics: bool,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -114,6 +120,9 @@ pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
     }
     if let Some(d) = args.downscale {
         cfg.downscale = d;
+    }
+    if args.no_semantics {
+        cfg.semantic.enabled = false;
     }
     cfg.validate()?;
     Ok(cfg)
@@ -185,7 +194,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let open = OpenOptions {
         max_frames: args.max_frames,
         stride: args.stride,
-        load_semantics: false,
+        load_semantics: cfg.semantic.enabled,
+        semantic_dir: args.semantic_dir.clone(),
         prior_dir: args.prior_dir.clone(),
         ..OpenOptions::default()
     };
@@ -301,6 +311,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             ..RunInfo::default()
         },
         source: xgs_core::slam::checkpoint::RunSource::new(&seq_path, &open),
+        semantic_classes: Some(
+            args.semantic_dir
+                .clone()
+                .unwrap_or_else(|| seq_path.join("semantic"))
+                .join("classes.json"),
+        ),
     };
     let result = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame);
     status.set_phase(Phase::Done);

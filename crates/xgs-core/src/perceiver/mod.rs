@@ -15,6 +15,10 @@ pub mod heldout;
 pub mod mapper;
 pub mod run;
 pub mod status;
+pub mod semantic;
+pub mod semantic_eval;
+pub mod semantic_run;
+mod semantic_targets;
 pub mod tracker;
 
 #[cfg(test)]
@@ -387,6 +391,7 @@ impl Perceiver {
                 depth: f.depth,
                 rgb: f.rgb,
                 source: std::path::PathBuf::from(format!("frame {index}")),
+                semantic: f.semantic,
             };
             self.send_keyframe(kf)?;
         } else {

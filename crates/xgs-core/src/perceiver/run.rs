@@ -59,6 +59,8 @@ pub struct RunOptions {
     /// prior folder with `SIMULATED.txt` labels the metrics. The frame count and the
     /// simulated prior are filled in here.
     pub source: RunSource,
+    /// `classes.json` of the semantic inputs (ground-truth classes: mIoU, class colours).
+    pub semantic_classes: Option<PathBuf>,
 }
 
 /// One progress report, after every frame.
@@ -141,6 +143,7 @@ pub fn run(
         .simulate_prior
         .as_ref()
         .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed)));
+    let mut semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)> = Vec::new();
     for frame in seq.by_ref() {
         let mut frame = super::frame::downscale(frame?, f);
         if let Some((sim, rng)) = &mut simulated {
@@ -186,8 +189,16 @@ pub fn run(
         } else {
             Phase::FirstKeyframe
         });
+        let eval_input = super::semantic_run::wanted(index, semantic_eval.len())
+            .then(|| frame.semantic.clone())
+            .flatten();
         let res = p.process(frame)?;
         tracked_once |= res.iterations > 0;
+        if let Some(input) = eval_input
+            && !res.keyframe
+        {
+            semantic_eval.push((res.index, input));
+        }
         processed += 1;
         let fps = processed as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
         progress(&Progress {
@@ -292,6 +303,7 @@ pub fn run(
         .timings_ms
         .iter()
         .chain(&mapper.timings.timings_ms)
+        .chain(mapper.semantic.iter().flat_map(|s| &s.timings.timings_ms))
     {
         let t = metrics.timings_ms.entry(k.clone()).or_default();
         t.total_ms += v.total_ms;
@@ -329,14 +341,29 @@ pub fn run(
     metrics.nonkeyframe_ssim = held.ssim;
     metrics.nonkeyframes_evaluated = held.evaluated;
     metrics.nonkeyframe_psnr_exact = held.exact;
+    let classes = match &opts.semantic_classes {
+        Some(p) if p.is_file() => Some(super::semantic_eval::ClassList::read(p)?),
+        _ => None,
+    };
+    let (miou, panels) = super::semantic_run::semantic_outputs(
+        &mut mapper,
+        out,
+        &intrinsics,
+        &finished.trajectory,
+        &semantic_eval,
+        classes.as_ref(),
+        &keyframe_picks(&finished.keyframes, cfg.output.renders),
+    )?;
+    metrics.semantic_miou = miou;
+    // Semantic panels have no depth panel, hence no depth scale.
+    let (mut renders, mut render_depth_m) = (renders, render_depth_m);
+    render_depth_m.extend(panels.iter().map(|_| None));
+    renders.extend(panels);
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
     write_map_with(
         &out.join(MAP_DIR),
-        &MapData {
-            gaussians: g,
-            semantic: None,
-        },
+        &mapper.map_data(g)?,
         &PlyOptions {
             compact: opts.compact_ply,
         },
@@ -362,6 +389,16 @@ pub fn run(
     Ok(written)
 }
 
+/// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
+fn keyframe_picks(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
+    let frames: Vec<usize> = records.iter().map(|k| k.frame).collect();
+    let k = count.min(frames.len());
+    let picked: BTreeSet<usize> = (0..k)
+        .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
+        .collect();
+    picked.into_iter().collect()
+}
+
 fn restored_keyframe(
     ck: &Checkpoint,
     frame: crate::io::Frame,
@@ -384,6 +421,7 @@ fn restored_keyframe(
         exposure: Default::default(),
         touched: Vec::new(),
         source: PathBuf::from(format!("frame {index}")),
+        semantic: f.semantic,
     })
 }
 

@@ -157,6 +157,58 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "output.checkpoint_every",
         "write a checkpoint every K keyframes (0 = never)",
     ),
+    (
+        "semantic.enabled",
+        "distil semantics when the sequence has semantic inputs (semantic/ or --semantic-dir); false = off, like --no-semantics",
+    ),
+    (
+        "semantic.codewords",
+        "codebook size L (codewords shared by every Gaussian), 1..=256 (paper: 64)",
+    ),
+    (
+        "semantic.decay",
+        "EMA decay λ of the codebook's counts and sums, in [0, 1) (paper: 0.96)",
+    ),
+    (
+        "semantic.temperature",
+        "confidence temperature τ of p = softmax(−‖x − e‖/τ), > 0 (paper: 0.7)",
+    ),
+    (
+        "semantic.min_confidence",
+        "γ: features whose top confidence is below it do not update the codebook, in [0, 1]",
+    ),
+    (
+        "semantic.dead_threshold",
+        "δ: a codeword whose EMA count falls below it restarts from the reservoir, ≥ 0",
+    ),
+    (
+        "semantic.reservoir",
+        "recent features kept for dead-code restarts, rows, ≥ 1",
+    ),
+    (
+        "semantic.vq_features",
+        "at most this many features of a keyframe update the codebook, ≥ 1",
+    ),
+    (
+        "semantic.stride",
+        "grid stride s of the semantic supervision (s² fewer supervised pixels), 1..=16",
+    ),
+    (
+        "semantic.cos_weight",
+        "weight of the cosine term of the semantic loss, ≥ 0 (with l1_weight not both 0)",
+    ),
+    (
+        "semantic.l1_weight",
+        "weight of the L1 term of the semantic loss, ≥ 0",
+    ),
+    (
+        "semantic.lr",
+        "Adam learning rate of the semantic logits, > 0",
+    ),
+    (
+        "semantic.workers",
+        "threads building grid targets ahead of the optimiser, ≥ 1",
+    ),
 ];
 
 /// The comment of `key`, if documented.

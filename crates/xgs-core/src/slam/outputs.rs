@@ -93,6 +93,10 @@ pub struct Metrics {
     /// What was run, when and by which xgs (for the report).
     #[serde(default)]
     pub run: Option<RunInfo>,
+    /// Mean IoU of the argmax class of decoded rendered features against ground-truth classes
+    /// on frames that are not keyframes (runs with semantic inputs and known classes).
+    #[serde(default)]
+    pub semantic_miou: Option<f64>,
 }
 
 /// What a run was: the report's header.
