@@ -2,8 +2,8 @@
 //! xgs-raster.
 
 pub mod bench;
-pub mod bench_thinker;
 pub mod bench_semantic;
+pub mod bench_thinker;
 pub mod eval;
 pub mod eval_grounding;
 pub mod info;

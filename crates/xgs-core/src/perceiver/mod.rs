@@ -14,11 +14,11 @@ pub mod frame;
 pub mod heldout;
 pub mod mapper;
 pub mod run;
-pub mod status;
 pub mod semantic;
 pub mod semantic_eval;
 pub mod semantic_run;
 mod semantic_targets;
+pub mod status;
 pub mod tracker;
 
 #[cfg(test)]

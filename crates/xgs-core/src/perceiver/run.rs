@@ -327,8 +327,7 @@ pub fn run(
         mapper.gaussians_inserted,
         mapper.gaussians_pruned
     ));
-    let (kf, renders, render_depth_m) =
-        evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
+    let (kf, renders, render_depth_m) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
     metrics.psnr = kf.psnr;
     metrics.psnr_exact = kf.exact;
     metrics.ssim = kf.ssim;
