@@ -244,17 +244,20 @@ fn parallel_resume_with_checkpoints_every_two_keyframes() {
     cfg.keyframes.window = 1;
     cfg.keyframes.protected = 1;
     cfg.keyframes.translation_factor = 1e-6;
+    cfg.keyframes.min_translation_factor = 1e-7;
     let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let s = xgs_core::io::open_sequence(&seq, &open).unwrap();
         let opts = RunOptions {
             source: RunSource::new(&seq, &open),
             ..run_opts(&out)
         };
-        let _ = xgs_core::perceiver::run::run(&gpu, s, &cfg, &opts, &mut |p| {
+        let r = xgs_core::perceiver::run::run(&gpu, s, &cfg, &opts, &mut |p| {
             if p.frame.index == FRAMES - 1 {
                 panic!("killed at frame {}", p.frame.index);
             }
         });
+        // Reaching here means the run ended before the kill: say how.
+        eprintln!("run returned: {:?}", r.map(|m| m.frames));
     }));
     assert!(killed.is_err(), "the run was not killed");
     assert!(!out.join("metrics.json").exists());
