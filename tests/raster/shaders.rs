@@ -1,5 +1,5 @@
 //! Every shader in shaders/ parses and validates with naga, behind the shared preamble (and,
-//! for the templated rasterizer, at several feature widths).
+//! for the templated kernels — rasterizer, semantic rasterizer and decode — at several widths).
 
 fn validate(name: &str, source: &str) {
     let full = xgs_raster::kernels::compose(source);
@@ -44,6 +44,28 @@ fn all_shaders_validate() {
                                 subgroups,
                                 float_atomics,
                             },
+                        ),
+                    );
+                }
+            }
+        } else if name == "semantic_rasterize" || name == "semantic_decode" {
+            use xgs_raster::kernels::{semantic_decode, semantic_rasterize};
+            for wv in [1, 16] {
+                let src = if name == "semantic_decode" {
+                    semantic_decode::source(wv)
+                } else {
+                    semantic_rasterize::source(wv)
+                };
+                validate(&name, &src);
+            }
+        } else if name == "semantic_rasterize_backward" {
+            for wv in [1, 16] {
+                for float_atomics in [true, false] {
+                    validate(
+                        &name,
+                        &xgs_raster::kernels::semantic_rasterize_backward::source(
+                            wv,
+                            float_atomics,
                         ),
                     );
                 }
