@@ -33,8 +33,11 @@ def test_save_load_round_trip(tmp_path, small_map):
         "map.ply",
     ]
     back = xgs.Map.load(str(tmp_path / "map"))
-    for name in ("positions", "scales", "rotations", "opacities", "colours", "logits", "codebook"):
+    for name in ("positions", "scales", "opacities", "colours", "logits", "codebook"):
         np.testing.assert_allclose(getattr(back, name), getattr(m, name), rtol=1e-6, atol=1e-7)
+    # map.ply stores unit quaternions (the Inria layout's convention): the file normalises them.
+    unit = m.rotations / np.linalg.norm(m.rotations, axis=1, keepdims=True)
+    np.testing.assert_allclose(back.rotations, unit, rtol=1e-6, atol=1e-6)
     assert back.encoder == "test"
 
 
