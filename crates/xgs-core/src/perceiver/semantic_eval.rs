@@ -2,10 +2,8 @@
 //! (cosine against class embeddings), mean IoU against ground-truth classes, and the semantic
 //! panel of `renders/` (class colours when classes are known, else a 3-component PCA).
 
-use std::io::Cursor;
 use std::path::Path;
 
-use crate::error::write_atomic;
 use crate::io::frame::SemanticInput;
 use crate::{Error, Result};
 
@@ -218,13 +216,7 @@ pub fn write_panel(path: &Path, w: u32, h: u32, colours: &[[u8; 3]]) -> Result<(
     let img = image::RgbImage::from_fn(w, h, |x, y| {
         image::Rgb(colours.get((y * w + x) as usize).copied().unwrap_or([0; 3]))
     });
-    let mut buf = Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png)
-        .map_err(|e| Error::invalid(path, format!("PNG encoding: {e}")))?;
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    write_atomic(path, &buf.into_inner())
+    crate::slam::renders::write_png_atomic(path, &img)
 }
 
 #[cfg(test)]

@@ -146,6 +146,11 @@ pub fn write_keyframe_render(
     alpha: &[f32],
 ) -> Result<()> {
     let img = keyframe_panels(path, gt, render_rgb, render_depth, alpha)?;
+    write_png_atomic(path, &img)
+}
+
+/// Encodes `img` as PNG and writes it atomically (the parent folder is created).
+pub fn write_png_atomic(path: &Path, img: &image::RgbImage) -> Result<()> {
     let mut buf = Cursor::new(Vec::new());
     img.write_to(&mut buf, image::ImageFormat::Png)
         .map_err(|e| Error::invalid(path, format!("PNG encoding: {e}")))?;
