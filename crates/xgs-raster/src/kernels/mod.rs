@@ -131,15 +131,11 @@ pub(crate) fn dispatch(
     pass.dispatch_workgroups(x, y, 1);
 }
 
-/// Source of one shader file in `shaders/`.
+/// Source of one shader file in `shaders/` (`build.rs` says where that folder is, inside the
+/// packaged crate or the workspace).
 macro_rules! shader_source {
     ($name:literal) => {
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shaders/",
-            $name,
-            ".wgsl"
-        ))
+        include_str!(concat!(env!("XGS_SHADER_DIR"), "/", $name, ".wgsl"))
     };
 }
 pub(crate) use shader_source;

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# What a Rust user of xgs meets, checked the way CI checks it: API docs without warnings, both
+# library crates packaged (and built from the package), the examples on tiny inputs, and a crate
+# outside this workspace that depends on xgs by path (tests/consumer) building and rendering.
+# Needs a Vulkan adapter (lavapipe is enough).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+step() { echo "check-crates: $*"; }
+
+step "cargo doc (warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps -p xgs-raster -p xgs-core
+
+step "cargo package (verified: each crate builds from its .crate file alone)"
+cargo package --locked --allow-dirty -p xgs-raster -p xgs-core
+for c in xgs-raster xgs-core; do
+  # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
+  list=$(cargo package --locked --allow-dirty --list -p "$c")
+  [ "$c" != xgs-raster ] || echo "$list" | grep -qx 'shaders/project.wgsl' \
+    || { echo "check-crates: xgs-raster's package lacks shaders/project.wgsl" >&2; exit 1; }
+done
+
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+step "examples"
+cargo run --locked -q -p xgs-cli -- synth --out "$work/seq" --frames 4 --width 48 --height 36
+cargo run --locked -q -p xgs-core --example run_tum -- "$work/seq" "$work/map.ply"
+test -s "$work/map.ply"
+cargo run --locked -q -p xgs-core --example render_ply -- "$work/map.ply" "$work/view.png" 48 36
+test -s "$work/view.png"
+traj="$root/../shared/data/trajectories"
+cargo run --locked -q -p xgs-core --example eval_trajectory -- \
+  "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
+
+step "a crate outside the workspace (tests/consumer)"
+CARGO_TARGET_DIR="$root/target/consumer" cargo run --locked -q --manifest-path tests/consumer/Cargo.toml -- "$work/consumer.png"
+test -s "$work/consumer.png"
+step "all passed"
