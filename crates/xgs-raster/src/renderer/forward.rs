@@ -1,0 +1,349 @@
+//! The forward pass: two halves around the intersection count, then the blend.
+
+use super::{GpuGaussians, RenderStats, Renderer, camera_pose, render_params};
+use crate::gpu::GpuError;
+use crate::kernels::emit_isects::EmitBindings;
+use crate::kernels::layout::SortParams;
+use crate::kernels::project::ProjectBindings;
+use crate::kernels::rasterize::RasterizeBindings;
+use crate::scene::{Camera, RenderOptions, RenderOutput};
+
+impl Renderer {
+    /// Renders and reads every output back.
+    pub fn render(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderOutput, GpuError> {
+        let stats = self.render_gpu(g, cam, opts)?;
+        self.read_output(g, opts.count_touched, stats)
+    }
+
+    /// Renders into the GPU output buffers without reading images back.
+    pub fn render_gpu(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderStats, GpuError> {
+        self.gpu
+            .queue
+            .write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        let pose = self.own_pose.clone();
+        self.render_gpu_posed(g, cam, opts, &pose)
+    }
+
+    /// As [`Renderer::render_gpu`], with the pose read from `pose` (a [`CameraPose`] buffer, e.g.
+    /// updated on the GPU by tracking) instead of `cam`'s rotation and translation; `cam`
+    /// still gives intrinsics, size and clip planes.
+    pub fn render_gpu_posed(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+    ) -> Result<RenderStats, GpuError> {
+        self.render_gpu_sized(g, cam, opts, pose, self.gpu_driven)
+    }
+
+    /// As [`Renderer::render`], exactly sized for this call alone (one 4-byte count readback)
+    /// whatever the GPU-driven capacity: e.g. a full-size render from an optimiser whose
+    /// capacity fits its grid renders only.
+    pub fn render_exact(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<RenderOutput, GpuError> {
+        self.gpu
+            .queue
+            .write_buffer(&self.own_pose, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        let pose = self.own_pose.clone();
+        let stats = self.render_gpu_sized(g, cam, opts, &pose, None)?;
+        self.read_output(g, opts.count_touched, stats)
+    }
+
+    /// One render; `capacity` as [`Renderer::set_gpu_driven`]'s, for this call only.
+    fn render_gpu_sized(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+        capacity: Option<u32>,
+    ) -> Result<RenderStats, GpuError> {
+        self.last_pose = Some(pose.clone());
+        let mut params = render_params(cam, opts, g)?;
+        params.isect_capacity = capacity.unwrap_or(u32::MAX);
+        let gpu = self.gpu.clone();
+        // Past the device's buffer limits wgpu would panic while allocating; and pixel counts
+        // are u32 everywhere downstream.
+        let out_px = u64::from(params.out_width) * u64::from(params.out_height);
+        let px_bytes = out_px * 16 * u64::from(g.feature_vec4s().max(1));
+        if out_px > u64::from(u32::MAX) || px_bytes > gpu.limits.max_storage_buffer_binding_size {
+            return Err(GpuError::Input(format!(
+                "a {}×{} output needs {px_bytes} bytes per pixel buffer, the device binds at most {}",
+                params.out_width, params.out_height, gpu.limits.max_storage_buffer_binding_size
+            )));
+        }
+        let n = g.len;
+        let pixels = (params.out_width * params.out_height) as u64;
+        let tiles = (params.tiles_x * params.tiles_y) as u64;
+        let fv = g.feature_vec4s();
+
+        // First half: project, sort by depth, count intersections.
+        self.arena.reset();
+        let params_slot = self.arena.push(&params);
+        self.splats.ensure(&gpu, n as u64);
+        self.rgb_from_gaussian.ensure(&gpu, n as u64);
+        for k in 0..2 {
+            self.depth_keys[k].ensure(&gpu, n as u64);
+            self.gaussian_from_key[k].ensure(&gpu, n as u64);
+        }
+        self.isect_offset_from_sorted.ensure(&gpu, n as u64);
+        self.touched_from_gaussian.ensure(&gpu, n as u64);
+        let project_bg = self.project.bind(
+            &gpu,
+            ProjectBindings {
+                params: self.arena.binding(params_slot),
+                means: &g.means,
+                quats: &g.quats,
+                log_scales: &g.log_scales,
+                opacity_logits: &g.opacity_logits,
+                sh: &g.sh,
+                features: &g.features,
+                splats: self.splats.get(),
+                rgb_from_gaussian: self.rgb_from_gaussian.get(),
+                depth_key_from_gaussian: self.depth_keys[0].get(),
+                gaussian_from_key: self.gaussian_from_key[0].get(),
+                camera: pose,
+            },
+        );
+        let depth_plan = self.sort.plan(
+            &gpu,
+            &mut self.arena,
+            &self.prefix,
+            &mut self.depth_sort,
+            [self.depth_keys[0].get(), self.depth_keys[1].get()],
+            [
+                self.gaussian_from_key[0].get(),
+                self.gaussian_from_key[1].get(),
+            ],
+            n,
+            32,
+            None,
+        );
+        let sorted = depth_plan.result;
+        self.gaussian_from_sorted_idx = sorted;
+        let scan_plan = self.prefix.plan(
+            &gpu,
+            &mut self.arena,
+            &mut self.depth_sort.scan,
+            self.isect_offset_from_sorted.get(),
+            n,
+        );
+        let total = self.prefix.total(&self.depth_sort.scan, &scan_plan).clone();
+        self.isect_total = Some(total.clone());
+
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.write_timestamp(&mut enc, 0);
+        // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
+        // 4-byte readback of the count between the halves.
+        let first_size = capacity.unwrap_or(1) as u64;
+        self.tile_from_isect[0].ensure(&gpu, first_size);
+        self.gaussian_from_isect[0].ensure(&gpu, first_size);
+        self.encode_first_half(
+            &mut enc,
+            &project_bg,
+            &depth_plan,
+            &scan_plan,
+            params_slot,
+            &total,
+            n,
+        );
+        self.write_timestamp(&mut enc, 1);
+        let m = match capacity {
+            Some(capacity) => capacity,
+            None => {
+                enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
+                self.arena.upload(&gpu);
+                gpu.queue.submit([enc.finish()]);
+                let m = self.read_count()?;
+                enc = gpu.device.create_command_encoder(&Default::default());
+                m
+            }
+        };
+        self.write_timestamp(&mut enc, 2);
+        let dynamic = capacity.is_some().then_some(&total);
+
+        // Second half: emit intersections, sort them by tile, find each tile's run, blend.
+        for k in 0..2 {
+            self.tile_from_isect[k].ensure(&gpu, m as u64);
+            self.gaussian_from_isect[k].ensure(&gpu, m as u64);
+        }
+        self.isect_range_from_tile.ensure(&gpu, tiles);
+        self.rgbd_from_pixel.ensure(&gpu, pixels);
+        self.t_from_pixel.ensure(&gpu, pixels);
+        self.last_isect_from_pixel.ensure(&gpu, pixels);
+        self.count_from_pixel.ensure(&gpu, pixels);
+        self.features_from_pixel
+            .ensure(&gpu, pixels * fv.max(1) as u64);
+        self.v_rgbd_from_pixel.ensure(&gpu, pixels);
+        self.v_alpha_from_pixel.ensure(&gpu, pixels);
+        self.v_features_from_pixel
+            .ensure(&gpu, pixels * fv.max(1) as u64);
+        let (_, emit_bg) = self.emit.bind(
+            &gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: self.tile_from_isect[0].get(),
+                gaussian_from_isect: self.gaussian_from_isect[0].get(),
+            },
+        );
+        let tile_bits = 32 - (tiles.max(1) as u32 - 1).leading_zeros();
+        let tile_plan = self.sort.plan(
+            &gpu,
+            &mut self.arena,
+            &self.prefix,
+            &mut self.tile_sort,
+            [self.tile_from_isect[0].get(), self.tile_from_isect[1].get()],
+            [
+                self.gaussian_from_isect[0].get(),
+                self.gaussian_from_isect[1].get(),
+            ],
+            m,
+            tile_bits,
+            dynamic,
+        );
+        let isect = tile_plan.result;
+        self.isect_idx = isect;
+        let ranges_slot = self.arena.push(&SortParams {
+            count: m,
+            shift: 0,
+            num_blocks: 0,
+            dynamic: dynamic.is_some() as u32,
+        });
+        let ranges_bg = self.ranges.bind(
+            &gpu,
+            self.arena.binding(ranges_slot),
+            self.tile_from_isect[isect].get(),
+            self.isect_range_from_tile.get(),
+            dynamic,
+        );
+        let raster_bg = self.raster.bind(
+            &gpu,
+            fv,
+            params.tile_size,
+            RasterizeBindings {
+                params: self.arena.binding(params_slot),
+                isect_range_from_tile: self.isect_range_from_tile.get(),
+                gaussian_from_isect: self.gaussian_from_isect[isect].get(),
+                splats: self.splats.get(),
+                rgb_from_gaussian: self.rgb_from_gaussian.get(),
+                features: &g.features,
+                rgbd_from_pixel: self.rgbd_from_pixel.get(),
+                t_from_pixel: self.t_from_pixel.get(),
+                last_isect_from_pixel: self.last_isect_from_pixel.get(),
+                count_from_pixel: self.count_from_pixel.get(),
+                features_from_pixel: self.features_from_pixel.get(),
+                touched_from_gaussian: self.touched_from_gaussian.get(),
+            },
+        );
+        self.arena.upload(&gpu);
+
+        enc.clear_buffer(self.isect_range_from_tile.get(), 0, Some(tiles * 8));
+        if opts.count_touched {
+            enc.clear_buffer(
+                self.touched_from_gaussian.get(),
+                0,
+                Some((n as u64 * 4).max(4)),
+            );
+        }
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            if m > 0 {
+                self.emit.dispatch_emit(&mut pass, &emit_bg, n);
+                self.sort.dispatch(&mut pass, &self.prefix, &tile_plan);
+                self.ranges.dispatch(&mut pass, &ranges_bg, m);
+            }
+            self.raster.dispatch(
+                &gpu,
+                &mut pass,
+                fv,
+                params.tile_size,
+                &raster_bg,
+                (params.tiles_x, params.tiles_y),
+            );
+        }
+        self.write_timestamp(&mut enc, 3);
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.resolve_query_set(qs, 0..4, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
+        }
+        gpu.queue.submit([enc.finish()]);
+        self.last = RenderStats {
+            intersections: m,
+            out_width: params.out_width,
+            out_height: params.out_height,
+        };
+        self.last_params = params;
+        Ok(self.last)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn encode_first_half(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        project_bg: &wgpu::BindGroup,
+        depth_plan: &crate::kernels::radix_sort::SortPlan,
+        scan_plan: &crate::kernels::prefix_sum::ScanPlan,
+        params_slot: crate::arena::Slot,
+        total: &wgpu::Buffer,
+        n: u32,
+    ) {
+        let sorted = depth_plan.result;
+        let (count_bg, _) = self.emit.bind(
+            &self.gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: self.tile_from_isect[0].get(),
+                gaussian_from_isect: self.gaussian_from_isect[0].get(),
+            },
+        );
+        if n > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.project.dispatch(&mut pass, project_bg, n);
+            self.sort.dispatch(&mut pass, &self.prefix, depth_plan);
+            self.emit.dispatch_count(&mut pass, &count_bg, n);
+            self.prefix.dispatch(&mut pass, scan_plan);
+        } else {
+            enc.clear_buffer(total, 0, None);
+        }
+    }
+
+    fn read_count(&self) -> Result<u32, GpuError> {
+        let slice = self.count_readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.gpu.wait();
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let v = u32::from_le_bytes(view[..4].try_into().unwrap_or([0; 4]));
+        drop(view);
+        self.count_readback.unmap();
+        Ok(v)
+    }
+}
