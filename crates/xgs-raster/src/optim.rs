@@ -11,26 +11,30 @@
 
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::adam::AdamConfig;
 use crate::kernels::adam::{Adam, AdamState, ParamGroup};
 use crate::kernels::isotropic::Isotropic;
+use crate::kernels::layout::CameraPose;
+use crate::kernels::loss_rgbd::LossRgbdConfig;
 use crate::kernels::loss_rgbd::{LossRgbd, LossRgbdBindings, loss_params};
 use crate::kernels::pose_update::PoseUpdate;
 use crate::kernels::prefix_sum::storage;
 use crate::kernels::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
-use crate::layout::CameraPose;
-use crate::reference::adam::AdamConfig;
-use crate::reference::loss_rgbd::LossRgbdConfig;
 use crate::renderer::{GpuGaussians, GpuGradients, Renderer, camera_pose};
 use crate::scene::{Camera, RenderOptions, sh_coeffs};
 
 /// A target image on the GPU: RGB and depth (metres, ≤ 0 = invalid) per output pixel.
 pub struct Target {
+    /// Width of the output grid it is compared with.
     pub width: u32,
+    /// Its height.
     pub height: u32,
+    /// `vec4` (r, g, b, depth) per pixel, as the loss kernel reads it.
     pub rgbd: wgpu::Buffer,
 }
 
 impl Target {
+    /// Uploads a `width × height` target; lengths other than `width·height` are an `Err`.
     pub fn upload(
         gpu: &GpuContext,
         width: u32,
@@ -73,11 +77,17 @@ impl Target {
 /// Per-group learning rates; `None` freezes the group.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LearningRates {
+    /// Rate of [`Gaussians::means`](crate::Gaussians::means).
     pub means: Option<f32>,
+    /// Rate of the raw quaternions.
     pub quats: Option<f32>,
+    /// Rate of the log-scales.
     pub log_scales: Option<f32>,
+    /// Rate of the opacity logits.
     pub opacity_logits: Option<f32>,
+    /// Rate of every SH coefficient.
     pub sh: Option<f32>,
+    /// Rate of the feature channels.
     pub features: Option<f32>,
 }
 
@@ -95,7 +105,10 @@ impl Default for LearningRates {
     }
 }
 
+/// Adam over the Gaussians or the pose, with the renderer, gradients, loss and moments it needs
+/// kept on the GPU between steps.
 pub struct Optimizer {
+    /// The renderer it steps through (GPU-driven; see the module docs).
     pub renderer: Renderer,
     grads: GpuGradients,
     /// Adam moments of means, quats, log_scales, opacity_logits, sh, features.
@@ -203,6 +216,7 @@ impl Optimizer {
         self.grads.len
     }
 
+    /// Whether it is sized for no Gaussians.
     pub fn is_empty(&self) -> bool {
         self.grads.len == 0
     }

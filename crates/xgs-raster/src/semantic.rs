@@ -13,15 +13,39 @@
 
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::{Adam, AdamConfig, AdamState, ParamGroup};
+use crate::kernels::layout::{SemanticParams, Splat};
 use crate::kernels::prefix_sum::storage;
 use crate::kernels::semantic_decode::{DecodeBindings, SemanticDecode};
 use crate::kernels::semantic_rasterize::{FrozenBindings, SemanticRasterize};
 use crate::kernels::semantic_rasterize_backward::SemanticRasterizeBackward;
 use crate::kernels::semantic_softmax::SemanticSoftmax;
-use crate::layout::{SemanticParams, Splat};
-use crate::reference::semantic_rasterize::{FrozenView64, SampleGrid};
 use crate::renderer::{GpuGaussians, Renderer};
 use crate::scene::{Camera, RenderOptions};
+
+/// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,
+/// `⌈H/s⌉ × ⌈W/s⌉`, with samples past the image edge masked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SampleGrid {
+    /// Samples are every `stride`-th pixel.
+    pub stride: u32,
+    /// Pixel `(row, column)` of sample (0, 0), each `< stride`.
+    pub offset: [u32; 2],
+}
+
+impl SampleGrid {
+    /// Compact grid size `(columns, rows)` over a `width × height` image.
+    pub fn size(&self, width: u32, height: u32) -> (u32, u32) {
+        let s = self.stride.max(1);
+        (width.div_ceil(s), height.div_ceil(s))
+    }
+
+    /// The full-resolution pixel `(u, v)` of compact sample `(m, n)`, `None` outside.
+    pub fn pixel(&self, m: u32, n: u32, width: u32, height: u32) -> Option<(u32, u32)> {
+        let u = self.offset[0] + m * self.stride;
+        let v = self.offset[1] + n * self.stride;
+        (u < height && v < width).then_some((u, v))
+    }
+}
 
 /// Target row of a masked sample (background, outside the image).
 pub const NO_TARGET: u32 = u32::MAX;
@@ -37,16 +61,22 @@ pub fn upload_f32(gpu: &GpuContext, label: &str, data: &[f32]) -> wgpu::Buffer {
 
 /// One view's frozen geometry, captured from a full-resolution render.
 pub struct FrozenView {
+    /// Image width of the captured render.
     pub width: u32,
+    /// Its height.
     pub height: u32,
+    /// Tiles per row of its tile grid.
     pub tiles_x: u32,
+    /// Tile side in pixels.
     pub tile_size: u32,
+    /// Gaussians the view was captured with (the field must have as many).
     pub num_gaussians: u32,
+    /// Length of its tile-sorted Gaussian list.
     pub intersections: u32,
-    splats: wgpu::Buffer,
-    isect_range_from_tile: wgpu::Buffer,
-    gaussian_from_isect: wgpu::Buffer,
-    last_isect_from_pixel: wgpu::Buffer,
+    pub(crate) splats: wgpu::Buffer,
+    pub(crate) isect_range_from_tile: wgpu::Buffer,
+    pub(crate) gaussian_from_isect: wgpu::Buffer,
+    pub(crate) last_isect_from_pixel: wgpu::Buffer,
 }
 
 impl FrozenView {
@@ -116,38 +146,6 @@ impl FrozenView {
             + self.last_isect_from_pixel.size()
     }
 
-    /// The view on the host, for the reference.
-    pub fn download(&self, gpu: &GpuContext) -> Result<FrozenView64, GpuError> {
-        let n = self.num_gaussians as usize;
-        let splats = gpu.read::<Splat>(&self.splats, n)?;
-        let tiles = (self.tiles_x * self.height.div_ceil(self.tile_size)) as usize;
-        Ok(FrozenView64 {
-            width: self.width,
-            height: self.height,
-            tiles_x: self.tiles_x,
-            tile_size: self.tile_size,
-            xy: splats
-                .iter()
-                .map(|s| [s.xy_depth_opacity[0] as f64, s.xy_depth_opacity[1] as f64])
-                .collect(),
-            conic: splats
-                .iter()
-                .map(|s| [s.conic[0] as f64, s.conic[1] as f64, s.conic[2] as f64])
-                .collect(),
-            opacity: splats
-                .iter()
-                .map(|s| s.xy_depth_opacity[3] as f64)
-                .collect(),
-            isect_range_from_tile: gpu.read::<[u32; 2]>(&self.isect_range_from_tile, tiles)?,
-            gaussian_from_isect: gpu
-                .read::<u32>(&self.gaussian_from_isect, self.intersections as usize)?,
-            last_isect_from_pixel: gpu.read::<u32>(
-                &self.last_isect_from_pixel,
-                (self.width * self.height) as usize,
-            )?,
-        })
-    }
-
     fn bindings<'a>(&'a self, params: wgpu::BindingResource<'a>) -> FrozenBindings<'a> {
         FrozenBindings {
             params,
@@ -162,12 +160,16 @@ impl FrozenView {
 /// A table of D-dimensional target rows on the GPU (a region-feature table, or a dense map's
 /// cells in row-major cell order).
 pub struct TargetTable {
+    /// Number of rows.
     pub rows: u32,
+    /// D, the length of a row.
     pub dim: u32,
     buffer: wgpu::Buffer,
 }
 
 impl TargetTable {
+    /// Uploads `table` (row-major, `dim` per row); a length that is no multiple of `dim`, or
+    /// `dim = 0`, is an `Err`.
     pub fn upload(gpu: &GpuContext, table: &[f32], dim: u32) -> Result<TargetTable, GpuError> {
         if dim == 0 || !table.len().is_multiple_of(dim as usize) {
             return Err(GpuError::Input(format!(
@@ -191,20 +193,27 @@ impl TargetTable {
 /// Loss weights: `λ_cos·Σ(1 − cos)/P + λ_l1·Σ|F − t|/(D·P)` over valid samples.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SemanticLoss {
+    /// Weight of the cosine term.
     pub lambda_cos: f32,
+    /// Weight of the L1 term.
     pub lambda_l1: f32,
 }
 
 /// One semantic iteration's inputs.
 pub struct SemanticStep<'a> {
+    /// The view's frozen geometry.
     pub view: &'a FrozenView,
     /// `L×D` codebook (e.g. `vq::GpuVq::codebook`).
     pub codebook: &'a wgpu::Buffer,
+    /// The target rows.
     pub table: &'a TargetTable,
     /// One row of `table` per compact sample (row-major), [`NO_TARGET`] = masked.
     pub rows: &'a [u32],
+    /// Where the samples are.
     pub grid: SampleGrid,
+    /// The loss weights.
     pub loss: SemanticLoss,
+    /// Adam's learning rate for the logits.
     pub lr: f32,
 }
 
@@ -218,9 +227,12 @@ enum Stage {
 /// Per-Gaussian codebook logits on the GPU with their Adam state and the semantic kernels.
 pub struct SemanticField {
     gpu: GpuContext,
+    /// Number of Gaussians.
     pub len: u32,
+    /// L, logits per Gaussian.
     pub codewords: u32,
     weight_vec4s: u32,
+    /// `len × codewords` logits, zero-padded to whole vec4s per Gaussian.
     pub logits: wgpu::Buffer,
     weights: wgpu::Buffer,
     v_weights: wgpu::Buffer,

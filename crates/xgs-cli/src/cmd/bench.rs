@@ -218,8 +218,8 @@ fn optimiser_iterations(
     cam: &xgs_raster::Camera,
     a: &RasterArgs,
 ) -> anyhow::Result<(f64, f64)> {
+    use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
     use xgs_raster::optim::{LearningRates, Optimizer, Target};
-    use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
     let opts = RenderOptions::default();
     let mut opt = Optimizer::new(gpu, g, cam, &opts)?;
     let px = (cam.width * cam.height) as usize;

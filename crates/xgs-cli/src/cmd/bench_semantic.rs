@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use xgs_core::camera::Intrinsics;
 use xgs_core::perceiver::semantic::TargetSource;
 use xgs_raster::random::{bench_camera, random_gaussians};
-use xgs_raster::reference::semantic_rasterize::SampleGrid;
+use xgs_raster::semantic::SampleGrid;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
 use xgs_raster::vq::{GpuVq, VqConfig};
 use xgs_raster::{GpuContext, GpuGaussians, Renderer};

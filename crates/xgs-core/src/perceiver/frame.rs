@@ -7,7 +7,7 @@
 //! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
 //! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
 
-use xgs_raster::reference::exposure::fit_affine;
+use crate::slam::exposure::fit_affine;
 
 use crate::io::{DepthImage, Frame};
 use crate::slam::Mode;

@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{LearningRates, Optimizer, Target};
-use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
 use super::frame::{Exposure, loss_weights};

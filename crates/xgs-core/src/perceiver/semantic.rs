@@ -17,7 +17,7 @@ use std::time::Instant;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
-use xgs_raster::reference::semantic_rasterize::SampleGrid;
+use xgs_raster::semantic::SampleGrid;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
 use xgs_raster::vq::{GpuVq, VqConfig};
 use xgs_raster::{Camera, GpuContext, GpuGaussians, Renderer};

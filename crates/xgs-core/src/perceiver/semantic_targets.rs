@@ -15,8 +15,8 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use xgs_raster::reference::semantic_rasterize::SampleGrid;
 use xgs_raster::semantic::NO_TARGET;
+use xgs_raster::semantic::SampleGrid;
 
 use crate::io::frame::SemanticInput;
 

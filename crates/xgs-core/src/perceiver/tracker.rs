@@ -10,8 +10,8 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{Optimizer, Target};
-use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{GpuContext, RenderOptions};
 
 use super::frame::{Exposure, PreparedFrame, loss_weights};

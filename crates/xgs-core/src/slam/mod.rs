@@ -8,6 +8,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod config_doc;
+pub mod exposure;
 pub mod insert;
 pub mod keyframes;
 pub mod outputs;

@@ -8,18 +8,49 @@
 
 use super::loss_rgbd::{check_len, upload};
 use super::prefix_sum::storage;
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::AdamParams;
-pub use crate::reference::adam::{AdamConfig, bias_corrections};
+use crate::kernels::layout::AdamParams;
 
+/// Adam's constants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdamConfig {
+    /// β1, the first moment's decay.
+    pub beta1: f64,
+    /// β2, the second moment's decay.
+    pub beta2: f64,
+    /// ε added to the root of the second moment.
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-15,
+        }
+    }
+}
+
+/// Bias corrections `(1 − β1ᵗ, 1 − β2ᵗ)` of step `t` (1-based; 0 reads as 1), in f64. The GPU
+/// kernel takes them as uniforms, rounded to f32 once.
+pub fn bias_corrections(t: u32, cfg: &AdamConfig) -> (f64, f64) {
+    let t = t.max(1) as i32;
+    (1.0 - cfg.beta1.powi(t), 1.0 - cfg.beta2.powi(t))
+}
+
+/// The pipelines of `shaders/adam.wgsl`.
 pub struct Adam {
     pipeline: wgpu::ComputePipeline,
     /// One slot per group of a step; [`Adam::step`] re-fills it each call.
     arena: UniformArena,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/adam.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct AdamBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub values: &'a wgpu::Buffer,
@@ -30,12 +61,16 @@ pub struct AdamBindings<'a> {
 
 /// Adam's moments for one GPU buffer of `len` parameters (zero at creation).
 pub struct AdamState {
+    /// Parameters covered.
     pub len: u32,
+    /// First moments, `len` f32s.
     pub m: wgpu::Buffer,
+    /// Second moments, `len` f32s.
     pub v: wgpu::Buffer,
 }
 
 impl AdamState {
+    /// Zeroed moments for `len` parameters.
     pub fn new(gpu: &GpuContext, len: u32) -> Self {
         let bytes = u64::from(len) * 4;
         AdamState {
@@ -57,10 +92,15 @@ impl AdamState {
 /// One parameter group of a step: its buffers (the first `state.len` floats are stepped) and
 /// learning rate. `frozen` groups are skipped.
 pub struct ParamGroup<'a> {
+    /// The parameters, stepped in place.
     pub values: &'a wgpu::Buffer,
+    /// Their gradient.
     pub grads: &'a wgpu::Buffer,
+    /// Their moments.
     pub state: &'a AdamState,
+    /// Learning rate.
     pub lr: f32,
+    /// Skip the group (values and moments stay).
     pub frozen: bool,
 }
 
@@ -87,6 +127,7 @@ pub fn adam_params(lr: f32, t: u32, cfg: &AdamConfig, count: u32, zero_grads: bo
 pub const MAX_GROUPS: u64 = 64;
 
 impl Adam {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "adam", shader_source!("adam"));
         Adam {
@@ -95,6 +136,7 @@ impl Adam {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: AdamBindings) -> wgpu::BindGroup {
         bind(
             gpu,
@@ -109,8 +151,9 @@ impl Adam {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
-        dispatch(pass, &self.pipeline, bg, count.div_ceil(256));
+        dispatch(pass, &self.pipeline, bg, count.div_ceil(WORKGROUP_SIZE));
     }
 
     /// Records step `t` of every unfrozen group into `enc` (one compute pass) and queues its
@@ -179,10 +222,15 @@ impl Adam {
 /// A host copy of one group for [`adam_steps`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostGroup {
+    /// The parameters (the stepped ones on return).
     pub values: Vec<f32>,
+    /// First moments.
     pub m: Vec<f32>,
+    /// Second moments.
     pub v: Vec<f32>,
+    /// Learning rate.
     pub lr: f32,
+    /// Skip the group.
     pub frozen: bool,
 }
 

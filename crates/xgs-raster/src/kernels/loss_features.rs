@@ -9,13 +9,25 @@ use super::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::LossParams;
-pub use crate::reference::losses::FeatureLossWeights;
+use crate::kernels::layout::LossParams;
 
+/// Weights of the feature loss's two terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FeatureLossWeights {
+    /// Weight of `1 − cos`.
+    pub cosine: f64,
+    /// Weight of the per-channel L1.
+    pub l1: f64,
+}
+
+/// The pipelines of `shaders/loss_features.wgsl`.
 pub struct LossFeatures {
     pipeline: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/loss_features.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct LossFeaturesBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     /// `P·⌈C/4⌉` vec4s each.
@@ -44,6 +56,7 @@ pub fn loss_params(weights: FeatureLossWeights, pixels: u32, channels: u32) -> L
 }
 
 impl LossFeatures {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "loss_features", shader_source!("loss_features"));
         LossFeatures {
@@ -51,6 +64,7 @@ impl LossFeatures {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: LossFeaturesBindings) -> wgpu::BindGroup {
         bind(
             gpu,
@@ -66,7 +80,7 @@ impl LossFeatures {
         )
     }
 
-    /// One workgroup of 256 pixels per partial.
+    /// One workgroup of [`WORKGROUP_SIZE`](super::WORKGROUP_SIZE) pixels per partial.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, pixels: u32) {
         dispatch(pass, &self.pipeline, bg, partial_count(pixels));
     }
@@ -75,6 +89,7 @@ impl LossFeatures {
 /// What [`loss_features`] reads back.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LossFeaturesResult {
+    /// From the loss history (the GPU's fixed-order sum).
     pub loss: f32,
     /// Padded as on the GPU: `P·⌈C/4⌉·4` values, pixel-major.
     pub v_features: Vec<f32>,

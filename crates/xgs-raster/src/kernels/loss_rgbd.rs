@@ -8,19 +8,48 @@ use super::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::LossParams;
-pub use crate::reference::loss_rgbd::LossRgbdConfig;
+use crate::kernels::layout::LossParams;
 
-/// `LossParams::flags` bits.
+/// Weights and masks of the RGB-D loss.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LossRgbdConfig {
+    /// Weight of the colour L1.
+    pub lambda_rgb: f64,
+    /// Weight of the depth L1.
+    pub lambda_depth: f64,
+    /// Depth counts only where the render's alpha exceeds this (its depth is reliable).
+    pub alpha_threshold: f64,
+    /// Colour counts only where depth does (MonoGS's tracking loss).
+    pub rgb_uses_depth_mask: bool,
+}
+
+impl Default for LossRgbdConfig {
+    /// MonoGS's RGB-D tracking loss: 0.9 colour, 0.1 depth, pixels with alpha > 0.95.
+    fn default() -> Self {
+        LossRgbdConfig {
+            lambda_rgb: 0.9,
+            lambda_depth: 0.1,
+            alpha_threshold: 0.95,
+            rgb_uses_depth_mask: true,
+        }
+    }
+}
+
+/// `LossParams::flags` bit: read `weight_from_pixel`.
 pub const USE_WEIGHT: u32 = 1;
+/// `LossParams::flags` bit: colour uses the depth mask.
 pub const RGB_USES_DEPTH_MASK: u32 = 2;
 
+/// The pipelines of `shaders/loss_rgbd.wgsl`.
 pub struct LossRgbd {
     pipeline: wgpu::ComputePipeline,
     /// Bound in place of `weight_from_pixel` when there is none (never read then).
     no_weight: wgpu::Buffer,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/loss_rgbd.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct LossRgbdBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub rgbd_from_pixel: &'a wgpu::Buffer,
@@ -58,6 +87,7 @@ pub fn loss_params(cfg: &LossRgbdConfig, pixels: u32, use_weight: bool) -> LossP
 }
 
 impl LossRgbd {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "loss_rgbd", shader_source!("loss_rgbd"));
         LossRgbd {
@@ -66,6 +96,7 @@ impl LossRgbd {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: LossRgbdBindings) -> wgpu::BindGroup {
         bind(
             gpu,
@@ -85,7 +116,7 @@ impl LossRgbd {
         )
     }
 
-    /// One workgroup of 256 pixels per partial.
+    /// One workgroup of [`WORKGROUP_SIZE`](super::WORKGROUP_SIZE) pixels per partial.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, pixels: u32) {
         dispatch(pass, &self.pipeline, bg, partial_count(pixels));
     }
@@ -96,7 +127,9 @@ impl LossRgbd {
 pub struct LossRgbdResult {
     /// From the loss history (the GPU's fixed-order sum).
     pub loss: f32,
+    /// dL/d(r, g, b, depth) per pixel.
     pub v_rgbd: Vec<[f32; 4]>,
+    /// dL/d(alpha) per pixel (0: the loss does not differentiate its mask).
     pub v_alpha: Vec<f32>,
 }
 

@@ -5,42 +5,23 @@
 //! should agree to a few ulps.
 
 use super::losses::SizeError;
-
-/// Adam's constants.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AdamConfig {
-    pub beta1: f64,
-    pub beta2: f64,
-    pub eps: f64,
-}
-
-impl Default for AdamConfig {
-    fn default() -> Self {
-        AdamConfig {
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-15,
-        }
-    }
-}
+pub use crate::kernels::adam::{AdamConfig, bias_corrections};
 
 /// One parameter group: its values, their gradient, Adam's moments, and how to step it.
 #[derive(Debug)]
 pub struct AdamGroup<'a> {
+    /// Values, stepped in place.
     pub params: &'a mut [f32],
+    /// Their gradient.
     pub grads: &'a [f32],
+    /// First moment, updated in place.
     pub m: &'a mut [f32],
+    /// Second moment, updated in place.
     pub v: &'a mut [f32],
+    /// Learning rate.
     pub lr: f32,
     /// A frozen group is left as it is: parameters and moments.
     pub frozen: bool,
-}
-
-/// Bias corrections `(1 − β1ᵗ, 1 − β2ᵗ)` of step `t` (1-based; 0 reads as 1), in f64. The GPU
-/// kernel takes them as uniforms, rounded to f32 once.
-pub fn bias_corrections(t: u32, cfg: &AdamConfig) -> (f64, f64) {
-    let t = t.max(1) as i32;
-    (1.0 - cfg.beta1.powi(t), 1.0 - cfg.beta2.powi(t))
 }
 
 /// One Adam step `t` (1-based, shared by all groups) over every group.

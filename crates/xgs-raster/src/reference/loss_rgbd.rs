@@ -8,27 +8,7 @@
 //! Masks are not differentiated; the loss does not depend on alpha (dL/dalpha = 0).
 
 use super::losses::{SizeError, check, sign};
-
-/// Weights and masks of the RGB-D loss.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LossRgbdConfig {
-    pub lambda_rgb: f64,
-    pub lambda_depth: f64,
-    pub alpha_threshold: f64,
-    pub rgb_uses_depth_mask: bool,
-}
-
-impl Default for LossRgbdConfig {
-    /// MonoGS's RGB-D tracking loss: 0.9 colour, 0.1 depth, pixels with alpha > 0.95.
-    fn default() -> Self {
-        LossRgbdConfig {
-            lambda_rgb: 0.9,
-            lambda_depth: 0.1,
-            alpha_threshold: 0.95,
-            rgb_uses_depth_mask: true,
-        }
-    }
-}
+pub use crate::kernels::loss_rgbd::LossRgbdConfig;
 
 /// `(L, dL/d(r, g, b, depth))` of rendered `rgbd` with final transmittance `t` against
 /// `target` (r, g, b, depth; depth ≤ 0 invalid), with an optional per-pixel weight.

@@ -8,12 +8,17 @@
 //! the constant pixel count instead (no extra reduction pass), and their references are
 //! [`super::loss_rgbd`] and [`super::loss_features`].
 
+pub use crate::kernels::loss_features::FeatureLossWeights;
+
 /// Inputs whose sizes disagree.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{what}: {got} entries, expected {want}")]
 pub struct SizeError {
+    /// Which input.
     pub what: &'static str,
+    /// Its length.
     pub got: usize,
+    /// The length it must have.
     pub want: usize,
 }
 
@@ -101,13 +106,6 @@ pub fn l1_depth(
 
 /// Norms below this are clamped (as torch's `cosine_similarity`).
 pub const COS_EPS: f64 = 1e-8;
-
-/// Weights of the feature loss's two terms.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FeatureLossWeights {
-    pub cosine: f64,
-    pub l1: f64,
-}
 
 /// Feature loss: the mean over valid pixels of
 /// `cosine·(1 − cos(f, t)) + l1·(1/C) Σ_c |f_c − t_c|`, with

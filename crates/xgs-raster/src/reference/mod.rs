@@ -1,6 +1,5 @@
 //! CPU reference of every kernel, in f64: the ground truth the GPU kernels are tested against.
-//! One module per kernel, named as the kernel's `.wgsl` file and host struct; [`exposure`] is a
-//! CPU-only helper with no kernel behind it.
+//! One module per kernel, named as the kernel's `.wgsl` file and host struct.
 //!
 //! [`render`] / [`render_backward`] take the f32 scene types the GPU takes; the `_f64`
 //! variants take their f64 mirrors ([`types`]) so finite differences see no f32 rounding.
@@ -12,7 +11,6 @@
 pub mod adam;
 pub mod emit_isects;
 pub mod entropy;
-pub mod exposure;
 pub mod fragile;
 pub mod isotropic;
 pub mod loss_features;

@@ -5,43 +5,33 @@
 
 use super::project::ALPHA_MIN;
 use super::rasterize::ALPHA_MAX;
+use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::layout::Splat;
+pub use crate::semantic::SampleGrid;
 
 /// What a frozen view holds, on the host (f32 splats read as f64).
 #[derive(Clone, Debug, Default)]
 pub struct FrozenView64 {
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
+    /// Tiles per row.
     pub tiles_x: u32,
+    /// Tile side, pixels.
     pub tile_size: u32,
-    /// Per Gaussian: centre (x, y) in pixels, conic (A, B, C), opacity.
+    /// Per Gaussian: centre (x, y) in pixels.
     pub xy: Vec<[f64; 2]>,
+    /// Per Gaussian: conic (A, B, C).
     pub conic: Vec<[f64; 3]>,
+    /// Per Gaussian: opacity.
     pub opacity: Vec<f64>,
+    /// Per tile: its run `[start, end)` of `gaussian_from_isect`.
     pub isect_range_from_tile: Vec<[u32; 2]>,
+    /// Gaussians in tile then depth order.
     pub gaussian_from_isect: Vec<u32>,
+    /// Per pixel: one past the last intersection blended.
     pub last_isect_from_pixel: Vec<u32>,
-}
-
-/// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,
-/// `⌈H/s⌉ × ⌈W/s⌉`, with samples past the image edge masked.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct SampleGrid {
-    pub stride: u32,
-    pub offset: [u32; 2],
-}
-
-impl SampleGrid {
-    pub fn size(&self, width: u32, height: u32) -> (u32, u32) {
-        let s = self.stride.max(1);
-        (width.div_ceil(s), height.div_ceil(s))
-    }
-
-    /// The full-resolution pixel `(u, v)` of compact sample `(m, n)`, `None` outside.
-    pub fn pixel(&self, m: u32, n: u32, width: u32, height: u32) -> Option<(u32, u32)> {
-        let u = self.offset[0] + m * self.stride;
-        let v = self.offset[1] + n * self.stride;
-        (u < height && v < width).then_some((u, v))
-    }
 }
 
 impl FrozenView64 {
@@ -121,4 +111,40 @@ pub fn semantic_rasterize_backward(
         }
     }
     out
+}
+
+// The GPU view's download lives with the oracle so production code never names a reference
+// type.
+impl crate::semantic::FrozenView {
+    /// The view on the host, for the reference.
+    pub fn download(&self, gpu: &GpuContext) -> Result<FrozenView64, GpuError> {
+        let n = self.num_gaussians as usize;
+        let splats = gpu.read::<Splat>(&self.splats, n)?;
+        let tiles = (self.tiles_x * self.height.div_ceil(self.tile_size)) as usize;
+        Ok(FrozenView64 {
+            width: self.width,
+            height: self.height,
+            tiles_x: self.tiles_x,
+            tile_size: self.tile_size,
+            xy: splats
+                .iter()
+                .map(|s| [s.xy_depth_opacity[0] as f64, s.xy_depth_opacity[1] as f64])
+                .collect(),
+            conic: splats
+                .iter()
+                .map(|s| [s.conic[0] as f64, s.conic[1] as f64, s.conic[2] as f64])
+                .collect(),
+            opacity: splats
+                .iter()
+                .map(|s| s.xy_depth_opacity[3] as f64)
+                .collect(),
+            isect_range_from_tile: gpu.read::<[u32; 2]>(&self.isect_range_from_tile, tiles)?,
+            gaussian_from_isect: gpu
+                .read::<u32>(&self.gaussian_from_isect, self.intersections as usize)?,
+            last_isect_from_pixel: gpu.read::<u32>(
+                &self.last_isect_from_pixel,
+                (self.width * self.height) as usize,
+            )?,
+        })
+    }
 }

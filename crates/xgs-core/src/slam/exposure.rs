@@ -1,4 +1,4 @@
-//! Exposure compensation on the CPU: the affine brightness change `target ≈ a·render + b`
+//! Exposure compensation (SLAM logic, CPU only): the affine brightness change `target ≈ a·render + b`
 //! (one `a` and one `b` shared by all channels) that best explains a frame, by least squares.
 //!
 //! Auto-exposure makes a camera's frames brighter or darker as a whole; fitting `(a, b)` and
@@ -9,7 +9,25 @@
 //! which makes `(a, b)` the exact least-squares optimum under that constraint. Pixels with any
 //! non-finite value are skipped.
 
-use super::losses::{SizeError, check};
+/// Inputs whose sizes disagree.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{what}: {got} entries, expected {want}")]
+pub struct SizeError {
+    /// Which input.
+    pub what: &'static str,
+    /// Its length.
+    pub got: usize,
+    /// The length it must have.
+    pub want: usize,
+}
+
+fn check(what: &'static str, got: usize, want: usize) -> Result<(), SizeError> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(SizeError { what, got, want })
+    }
+}
 
 /// Bounds of the fitted gain `a`.
 pub const GAIN_RANGE: (f64, f64) = (0.5, 2.0);
