@@ -10,10 +10,10 @@
 mod common;
 
 use rand::{Rng, SeedableRng};
+use xgs_raster::kernels::layout::CameraPose;
+use xgs_raster::kernels::pose_buffer;
 use xgs_raster::kernels::pose_update::PoseUpdate;
-use xgs_raster::layout::CameraPose;
 use xgs_raster::reference::pose_update::{pose_update, pose_update_scaled};
-use xgs_raster::renderer::pose_buffer;
 use xgs_raster::{Camera, GpuContext, wgpu};
 
 const ID: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];

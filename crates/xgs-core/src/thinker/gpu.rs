@@ -2,8 +2,8 @@
 //! weights for renders), then relevance per Gaussian, relevance images and entropy tokens.
 
 use xgs_raster::kernels::entropy::{Entropy, EntropyBuffers};
+use xgs_raster::kernels::layout::RelevanceParams;
 use xgs_raster::kernels::relevance::{MAX_CODEWORDS, Relevance, pad_rows, tables};
-use xgs_raster::layout::RelevanceParams;
 use xgs_raster::{Camera, GpuContext, GpuGaussians, RenderOptions, Renderer, wgpu};
 
 use super::decode::decode_weights;

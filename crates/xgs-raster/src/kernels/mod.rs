@@ -1,10 +1,17 @@
+//! The low-level pipeline API, for people who build their own GPU pipelines from xgs's kernels.
+//!
 //! One host struct per kernel, each owning the pipelines of its `shaders/<name>.wgsl` file and
-//! knowing how to bind and dispatch it. Orchestration lives in `renderer.rs`.
+//! knowing how to bind and dispatch it; [`layout`] holds the structs Rust and WGSL share. Each
+//! kernel has a CPU oracle of the same name in [`crate::reference`]. Nothing here orders the
+//! kernels or checks that one ran before another: that is [`crate::Renderer`]'s job (and
+//! [`crate::render`]'s, which makes the order a type). Prefer those unless you need a kernel
+//! on its own.
 
 pub mod adam;
 pub mod emit_isects;
 pub mod entropy;
 pub mod isotropic;
+pub mod layout;
 pub mod loss_features;
 pub mod loss_rgbd;
 pub mod pose_update;
@@ -26,17 +33,23 @@ pub mod vq_assign;
 pub mod vq_update;
 
 use crate::gpu::GpuContext;
-use crate::layout::wgsl_preamble;
+pub use layout::WORKGROUP_SIZE;
+use layout::wgsl_preamble;
 
-/// The full WGSL of a kernel: its `enable` directives, the shared struct preamble, the rest.
+pub use crate::renderer::{camera_pose, pose_buffer, render_params, tile_size};
+
+/// The full WGSL of a kernel: its `enable` directives (WGSL wants them first), the generated
+/// preamble (shared structs and constants), the shared helpers of `shaders/prelude.wgsl`, then
+/// the kernel's own code.
 pub fn compose(source: &str) -> String {
     let (directives, body): (Vec<&str>, Vec<&str>) = source
         .lines()
         .partition(|l| l.trim_start().starts_with("enable "));
     format!(
-        "{}\n{}\n{}",
+        "{}\n{}\n{}\n{}",
         directives.join("\n"),
         wgsl_preamble(),
+        crate::kernels::shader_source!("prelude"),
         body.join("\n")
     )
 }

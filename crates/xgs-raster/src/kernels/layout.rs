@@ -7,6 +7,7 @@
 
 /// WGSL spelling of a Rust field type.
 pub trait WgslType {
+    /// The type as WGSL spells it.
     const WGSL: &'static str;
 }
 
@@ -44,7 +45,7 @@ macro_rules! gpu_struct {
             /// The WGSL declaration of this struct.
             pub fn wgsl() -> String {
                 let mut s = format!("struct {} {{\n", stringify!($name));
-                $( s.push_str(&format!("    {}: {},\n", stringify!($field), <$ty as $crate::layout::WgslType>::WGSL)); )*
+                $( s.push_str(&format!("    {}: {},\n", stringify!($field), <$ty as $crate::kernels::layout::WgslType>::WGSL)); )*
                 s.push_str("}\n");
                 s
             }
@@ -63,29 +64,43 @@ gpu_struct! {
     pub struct RenderParams {
         /// Background colour (a unused).
         pub background: [f32; 4],
+        /// Focal length x, pixels.
         pub fx: f32,
+        /// Focal length y, pixels.
         pub fy: f32,
+        /// Principal point x, pixels.
         pub cx: f32,
+        /// Principal point y, pixels.
         pub cy: f32,
-        /// Full-resolution image size.
+        /// Full-resolution width.
         pub width: u32,
+        /// Full-resolution height (with `width` above).
         pub height: u32,
+        /// Near clip plane (camera z).
         pub near: f32,
+        /// Far clip plane (camera z).
         pub far: f32,
-        /// Grid stride and offset (`stride = 1`, offset 0: full render).
+        /// Grid stride (`stride = 1`, offset 0: full render).
         pub stride: u32,
+        /// Grid column offset, `< stride`.
         pub offset_x: u32,
+        /// Grid row offset, `< stride`.
         pub offset_y: u32,
-        /// Compact output size.
+        /// Compact output width.
         pub out_width: u32,
+        /// Compact output height.
         pub out_height: u32,
-        /// Output tiles (16×16 output pixels each).
+        /// Output tile columns (tiles of `tile_size` output pixels).
         pub tiles_x: u32,
+        /// Output tile rows.
         pub tiles_y: u32,
+        /// Gaussians in the buffers.
         pub num_gaussians: u32,
+        /// SH degree, 0..=3.
         pub sh_degree: u32,
         /// Feature channels rounded up to vec4s.
         pub feature_vec4s: u32,
+        /// Nonzero: count, per Gaussian, the output pixels it was blended into.
         pub count_touched: u32,
         /// Backward only: skip every gradient the camera pose does not need (tracking).
         pub pose_only: u32,
@@ -94,7 +109,9 @@ gpu_struct! {
         /// Side of an output tile in output pixels (16 for full renders, smaller for grids so a
         /// tile keeps covering a small image region).
         pub tile_size: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad3: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad4: u32,
     }
 }
@@ -127,7 +144,9 @@ gpu_struct! {
     pub struct SortParams {
         /// Element count, or with `dynamic` the capacity bound of a count read on the GPU.
         pub count: u32,
+        /// Radix pass: the key bit its digit starts at.
         pub shift: u32,
+        /// Blocks of `BLOCK` elements the pass covers.
         pub num_blocks: u32,
         /// Nonzero: the element count is `min(count, dynamic_count[0])`, written by an
         /// earlier kernel of the same submission (no readback).
@@ -142,16 +161,19 @@ gpu_struct! {
     pub struct LossParams {
         /// Pixels of the compact render (`out_width·out_height`).
         pub pixels: u32,
-        /// `loss_features`: channels used, and channels rounded up to vec4s.
+        /// `loss_features`: channels used.
         pub channels: u32,
+        /// `loss_features`: channels rounded up to vec4s.
         pub feature_vec4s: u32,
         /// Bit 0: read `weight_from_pixel`; bit 1: RGB uses the depth mask (`loss_rgbd`).
         pub flags: u32,
         /// `loss_rgbd`: `λ_rgb/(3P)`, `λ_depth/P`; `loss_features`: `λ_cos/P`, `λ_l1/(C·P)`.
         pub scale_a: f32,
+        /// Second term's scale (see `scale_a`).
         pub scale_b: f32,
         /// Depth mask: rendered alpha must exceed this.
         pub alpha_threshold: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad: u32,
     }
 }
@@ -159,12 +181,14 @@ gpu_struct! {
 gpu_struct! {
     /// Constants of one fixed-order sum of loss partials into the loss history.
     pub struct ReduceParams {
+        /// Partials to sum.
         pub count: u32,
         /// Slot of `loss_history` written.
         pub slot: u32,
         /// Nonzero: add to the slot (a second loss term of the same iteration) instead of
         /// overwriting it.
         pub accumulate: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad: u32,
     }
 }
@@ -172,21 +196,29 @@ gpu_struct! {
 gpu_struct! {
     /// Constants of one Adam step over one parameter group.
     pub struct AdamParams {
+        /// Learning rate of the group.
         pub lr: f32,
+        /// β1 (first-moment decay).
         pub beta1: f32,
+        /// β2 (second-moment decay).
         pub beta2: f32,
+        /// ε added to the root of the second moment.
         pub eps: f32,
         /// `1 − β1`, `1 − β2` rounded from f64: `1.0 − 0.999` in f32 is off by 5e-5 relative.
         pub one_minus_beta1: f32,
+        /// `1 − β2` (see `one_minus_beta1`).
         pub one_minus_beta2: f32,
         /// `1 − β1ᵗ` and `1 − β2ᵗ`, computed on the host in f64 (it knows `t`).
         pub bias_correction1: f32,
+        /// `1 − β2ᵗ` (see `bias_correction1`).
         pub bias_correction2: f32,
         /// Values in the group (flat f32).
         pub count: u32,
         /// Nonzero: zero the gradient after reading it (the backward accumulates).
         pub zero_grads: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad1: u32,
     }
 }
@@ -208,6 +240,7 @@ gpu_struct! {
         pub eps: f32,
         /// Rows whose weights sum below this get relevance 0 (pixels nothing covers).
         pub min_mass: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
     }
 }
@@ -215,9 +248,13 @@ gpu_struct! {
 gpu_struct! {
     /// Constants of one `entropy` dispatch (Shannon entropy of softmax rows, sort keys).
     pub struct EntropyParams {
+        /// Rows, one thread each.
         pub count: u32,
+        /// Logits per row.
         pub codewords: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad1: u32,
     }
 }
@@ -229,7 +266,9 @@ gpu_struct! {
         pub count: u32,
         /// λ of `L_iso = λ/(3N) Σ_i Σ_j |s_ij − s̄_i|` (N = `count`).
         pub weight: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad1: u32,
     }
 }
@@ -237,21 +276,29 @@ gpu_struct! {
 gpu_struct! {
     /// Constants of the VQ kernels (`vq_assign`, `vq_accumulate`, `vq_update`).
     pub struct VqParams {
-        /// Features in the batch (N), their dimension (D), codewords (L).
+        /// Features in the batch, N.
         pub count: u32,
+        /// Feature dimension D.
         pub dim: u32,
+        /// Codewords L.
         pub codewords: u32,
         /// Reservoir rows `vq_update` may draw dead-code replacements from.
         pub reservoir_rows: u32,
-        /// Confidence temperature τ and the mask threshold γ on `max_k p_nk`.
+        /// Confidence temperature τ.
         pub temperature: f32,
+        /// γ: features whose top confidence is below it are not counted.
         pub min_confidence: f32,
-        /// EMA decay λ (0: replace, the warm start), ε, dead-code threshold δ.
+        /// EMA decay λ (0: replace, the warm start).
         pub decay: f32,
+        /// ε added to EMA counts before dividing.
         pub eps: f32,
+        /// δ: codewords whose EMA count falls below it restart from the reservoir.
         pub dead_threshold: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad1: u32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad2: u32,
     }
 }
@@ -260,33 +307,70 @@ gpu_struct! {
     /// Constants of the semantic kernels (`semantic_softmax`, `semantic_rasterize`,
     /// `semantic_rasterize_backward`, `semantic_decode`) over one frozen view.
     pub struct SemanticParams {
-        /// Gaussians and codewords L (logit channels; `weight_vec4s` = ⌈L/4⌉).
+        /// Gaussians.
         pub num_gaussians: u32,
+        /// Codewords L.
         pub codewords: u32,
+        /// `⌈L/4⌉`.
         pub weight_vec4s: u32,
         /// Embedding dimension D.
         pub dim: u32,
-        /// Full-resolution size and the frozen view's 16×16 tiles per row.
+        /// Full-resolution width.
         pub width: u32,
+        /// Full-resolution height.
         pub height: u32,
+        /// Tiles per row of the frozen view.
         pub tiles_x: u32,
+        /// Tile side of the frozen view, pixels.
         pub tile_size: u32,
-        /// Grid stride and offset; compact size `out_width × out_height`.
+        /// Grid stride; compact size `out_width × out_height`.
         pub stride: u32,
+        /// Grid column offset.
         pub offset_x: u32,
+        /// Grid row offset.
         pub offset_y: u32,
+        /// Compact output width.
         pub out_width: u32,
+        /// Compact output height.
         pub out_height: u32,
-        /// `λ_cos/P` and `λ_l1/(D·P)` (P = compact samples).
+        /// `λ_cos/P` (P = compact samples).
         pub scale_cos: f32,
+        /// `λ_l1/(D·P)`.
         pub scale_l1: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
     }
 }
 
-/// The WGSL preamble every kernel is compiled behind.
+/// Threads per workgroup of the one-thread-per-item kernels (and of the loss and pose
+/// reductions, whose trees are this wide). The shaders read it as `WORKGROUP_SIZE`, the host
+/// dispatches `count.div_ceil(WORKGROUP_SIZE)` workgroups: change it here and both follow.
+/// Radix sort and prefix sum keep their own block layouts.
+pub const WORKGROUP_SIZE: u32 = 256;
+
+/// A Gaussian whose alpha at a pixel is below this is skipped there (3DGS: 1/255, invisible in
+/// 8-bit colour); also the opacity below which projection culls it.
+pub const ALPHA_MIN: f64 = 1.0 / 255.0;
+/// Alpha is capped here so that transmittance never reaches 0 (the backward divides by it).
+pub const ALPHA_MAX: f64 = 0.99;
+/// Blending stops before a Gaussian that would drop a pixel's transmittance below this.
+pub const T_MIN: f64 = 1e-4;
+
+/// `x` as a WGSL float literal: Rust's shortest round-trip digits, with a point so WGSL reads
+/// a float, so the shader's f32 is the same f32 as `x`.
+fn wgsl_f32(x: f32) -> String {
+    let s = format!("{x}");
+    if s.contains('.') || s.contains('e') || !x.is_finite() {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+/// The WGSL preamble every kernel is compiled behind: the shared structs and constants.
 pub fn wgsl_preamble() -> String {
-    let mut s = String::from("// Generated from crates/xgs-raster/src/layout.rs; do not edit.\n");
+    let mut s =
+        String::from("// Generated from crates/xgs-raster/src/kernels/layout.rs; do not edit.\n");
     s.push_str(&RenderParams::wgsl());
     s.push_str(&CameraPose::wgsl());
     s.push_str(&Splat::wgsl());
@@ -299,13 +383,36 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&IsotropicParams::wgsl());
     s.push_str(&VqParams::wgsl());
     s.push_str(&SemanticParams::wgsl());
-    s.push_str("const ALPHA_MIN: f32 = 0.003921569;\nconst ALPHA_MAX: f32 = 0.99;\nconst T_MIN: f32 = 0.0001;\n");
+    for (name, value) in [
+        ("ALPHA_MIN", ALPHA_MIN),
+        ("ALPHA_MAX", ALPHA_MAX),
+        ("T_MIN", T_MIN),
+    ] {
+        s.push_str(&format!(
+            "const {name}: f32 = {};\n",
+            wgsl_f32(value as f32)
+        ));
+    }
+    s.push_str(&format!("const WORKGROUP_SIZE: u32 = {WORKGROUP_SIZE}u;\n"));
     s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn constants_reach_wgsl_exactly() {
+        let pre = wgsl_preamble();
+        assert!(pre.contains("const ALPHA_MIN: f32 = 0.003921569;"), "{pre}");
+        assert!(pre.contains("const ALPHA_MAX: f32 = 0.99;"));
+        assert!(pre.contains("const T_MIN: f32 = 0.0001;"));
+        assert!(pre.contains("const WORKGROUP_SIZE: u32 = 256u;"));
+        assert_eq!(wgsl_f32(1.0), "1.0");
+        for x in [ALPHA_MIN, ALPHA_MAX, T_MIN] {
+            assert_eq!(wgsl_f32(x as f32).parse::<f32>().unwrap(), x as f32);
+        }
+    }
 
     fn check<T>(name: &str, rust: Vec<(&'static str, usize)>) {
         let module = naga::front::wgsl::parse_str(&wgsl_preamble()).expect("preamble parses");
