@@ -17,18 +17,18 @@ fn rect_area(r: vec4<u32>) -> u32 {
     return (r.z - r.x + 1u) * (r.w - r.y + 1u);
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn count_isects(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let k = gid.x + gid.y * nwg.x * 256u;
+    let k = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (k >= params.num_gaussians) {
         return;
     }
     isect_offset_from_sorted[k] = rect_area(splats[gaussian_from_sorted[k]].tile_rect);
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn emit(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let k = gid.x + gid.y * nwg.x * 256u;
+    let k = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (k >= params.num_gaussians) {
         return;
     }

@@ -12,9 +12,9 @@
 @group(0) @binding(1) var<storage, read> log_scales: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read_write> v_log_scales: array<vec4<f32>>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= ip.count) {
         return;
     }

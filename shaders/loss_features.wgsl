@@ -15,19 +15,17 @@
 
 const COS_EPS: f32 = 1e-8;
 
-var<workgroup> partial: array<f32, 256>;
-
 // 1 on the lanes of vec4 `k` that hold a real channel.
 fn lanes(k: u32) -> vec4<f32> {
     let c = vec4<u32>(4u * k) + vec4<u32>(0u, 1u, 2u, 3u);
     return select(vec4<f32>(0.0), vec4<f32>(1.0), c < vec4<u32>(lp.channels));
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>) {
     let group = wid.x + wid.y * nwg.x;
-    let pix = group * 256u + lid;
+    let pix = group * WORKGROUP_SIZE + lid;
     var loss = 0.0;
     if (pix < lp.pixels) {
         let base = pix * lp.feature_vec4s;
@@ -68,15 +66,8 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             }
         }
     }
-    partial[lid] = loss;
-    workgroupBarrier();
-    for (var s = 128u; s > 0u; s >>= 1u) {
-        if (lid < s) {
-            partial[lid] += partial[lid + s];
-        }
-        workgroupBarrier();
-    }
+    let total = workgroup_tree_sum(lid, loss);
     if (lid == 0u) {
-        loss_partial_from_workgroup[group] = partial[0];
+        loss_partial_from_workgroup[group] = total;
     }
 }

@@ -18,13 +18,11 @@ const USE_WEIGHT: u32 = 1u;
 const RGB_USES_DEPTH_MASK: u32 = 2u;
 const F32_MAX: f32 = 3.40282347e38;
 
-var<workgroup> partial: array<f32, 256>;
-
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>) {
     let group = wid.x + wid.y * nwg.x;
-    let pix = group * 256u + lid;
+    let pix = group * WORKGROUP_SIZE + lid;
     var loss = 0.0;
     if (pix < lp.pixels) {
         let r = rgbd_from_pixel[pix];
@@ -59,15 +57,8 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         v_rgbd_from_pixel[pix] = v;
         v_alpha_from_pixel[pix] = 0.0;
     }
-    partial[lid] = loss;
-    workgroupBarrier();
-    for (var s = 128u; s > 0u; s >>= 1u) {
-        if (lid < s) {
-            partial[lid] += partial[lid + s];
-        }
-        workgroupBarrier();
-    }
+    let total = workgroup_tree_sum(lid, loss);
     if (lid == 0u) {
-        loss_partial_from_workgroup[group] = partial[0];
+        loss_partial_from_workgroup[group] = total;
     }
 }

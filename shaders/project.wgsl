@@ -68,9 +68,9 @@ fn cull(i: u32) {
     depth_key_from_gaussian[i] = 0xffffffffu;
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= params.num_gaussians) {
         return;
     }
@@ -107,15 +107,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
     // Σ = M Mᵀ with M = R(q)·diag(s); Σ_c = W Σ Wᵀ.
     let q = quat / qn;
-    let w = q.x;
-    let x = q.y;
-    let y = q.z;
-    let z = q.w;
-    let rq = mat3x3<f32>(
-        vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
-        vec3<f32>(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
-        vec3<f32>(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
-    );
+    let rq = rotation_from_quat(q);
     let s = exp(log_scale.xyz);
     let m = mat3x3<f32>(rq[0] * s.x, rq[1] * s.y, rq[2] * s.z);
     let sigma = m * transpose(m);

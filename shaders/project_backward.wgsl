@@ -26,7 +26,7 @@ const SH_C1: f32 = 0.4886025119029199;
 const C2 = array<f32, 5>(1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396);
 const C3 = array<f32, 7>(-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154, -0.4570457994644658, 1.445305721320277, -0.5900435899266435);
 
-var<workgroup> pose_partial: array<array<f32, 6>, 256>;
+var<workgroup> pose_partial: array<array<f32, 6>, WORKGROUP_SIZE>;
 
 fn outer(u: vec3<f32>, v: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(u * v.x, u * v.y, u * v.z);
@@ -62,10 +62,10 @@ fn sh_basis(k: u32, d: vec3<f32>) -> Basis {
     }
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     var v_rho = vec3<f32>(0.0);
     var v_theta = vec3<f32>(0.0);
     let pose_only = params.pose_only != 0u;
@@ -96,11 +96,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let x = q.y;
         let y = q.z;
         let z = q.w;
-        let rq = mat3x3<f32>(
-            vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
-            vec3<f32>(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
-            vec3<f32>(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
-        );
+        let rq = rotation_from_quat(q);
         let s = exp(log_scales[i].xyz);
         let m = mat3x3<f32>(rq[0] * s.x, rq[1] * s.y, rq[2] * s.z);
         let sigma_c = view3 * (m * transpose(m)) * transpose(view3);
@@ -211,7 +207,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     pose_partial[lid] = array<f32, 6>(v_rho.x, v_rho.y, v_rho.z, v_theta.x, v_theta.y, v_theta.z);
     workgroupBarrier();
-    for (var stride = 128u; stride > 0u; stride >>= 1u) {
+    for (var stride = WORKGROUP_SIZE / 2u; stride > 0u; stride >>= 1u) {
         if (lid < stride) {
             for (var k = 0u; k < 6u; k++) {
                 pose_partial[lid][k] += pose_partial[lid + stride][k];
@@ -229,20 +225,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 @group(0) @binding(21) var<storage, read> v_pose_partials: array<f32>;
 @group(0) @binding(22) var<storage, read_write> v_pose: array<f32>;
 
-var<workgroup> pose_sum: array<array<f32, 6>, 256>;
+var<workgroup> pose_sum: array<array<f32, 6>, WORKGROUP_SIZE>;
 
 // Sums `sp.count` workgroup partials in a fixed order into v_pose[0..6].
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn reduce_pose(@builtin(local_invocation_index) lid: u32) {
     var acc = array<f32, 6>(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (var w = lid; w < sp.count; w += 256u) {
+    for (var w = lid; w < sp.count; w += WORKGROUP_SIZE) {
         for (var k = 0u; k < 6u; k++) {
             acc[k] += v_pose_partials[w * 8u + k];
         }
     }
     pose_sum[lid] = acc;
     workgroupBarrier();
-    for (var stride = 128u; stride > 0u; stride >>= 1u) {
+    for (var stride = WORKGROUP_SIZE / 2u; stride > 0u; stride >>= 1u) {
         if (lid < stride) {
             for (var k = 0u; k < 6u; k++) {
                 pose_sum[lid][k] += pose_sum[lid + stride][k];

@@ -6,9 +6,9 @@
 @group(0) @binding(2) var<storage, read_write> isect_range_from_tile: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read> dynamic_count: array<u32>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     var count = sp.count;
     if (sp.dynamic != 0u) {
         count = min(count, dynamic_count[0]);

@@ -24,9 +24,9 @@ fn is_dead(n: f32) -> bool {
     return n < params.dead_threshold && params.reservoir_rows > 0u;
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn codewords(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 256u;
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
     if (i >= params.codewords * params.dim) {
         return;
     }

@@ -1,5 +1,6 @@
-//! Every shader in shaders/ parses and validates with naga, behind the shared preamble (and,
-//! for the templated kernels — rasterizer, semantic rasterizer and decode — at several widths).
+//! Every shader in shaders/ parses and validates with naga, behind the shared preamble and
+//! prelude (and, for the templated kernels — rasterizer, semantic rasterizer and decode — at
+//! several widths). `prelude.wgsl` itself is no kernel: it validates as part of each.
 
 fn validate(name: &str, source: &str) {
     let full = xgs_raster::kernels::compose(source);
@@ -23,6 +24,9 @@ fn all_shaders_validate() {
             continue;
         }
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        if name == "prelude" {
+            continue;
+        }
         if name == "rasterize" {
             for fv in [0, 1, 16] {
                 for tile in [4, 8, 16] {
@@ -76,4 +80,31 @@ fn all_shaders_validate() {
         seen += 1;
     }
     assert!(seen >= 6, "expected the kernels in {}", dir.display());
+}
+
+/// The helpers kernels share are composed in once, and the constants they read come from Rust.
+#[test]
+fn prelude_is_composed_into_every_kernel() {
+    let full = xgs_raster::kernels::compose("@compute @workgroup_size(1) fn main() {}");
+    assert_eq!(full.matches("fn workgroup_tree_sum(").count(), 1);
+    assert_eq!(full.matches("fn rotation_from_quat(").count(), 1);
+    let size = xgs_raster::kernels::WORKGROUP_SIZE;
+    assert!(full.contains(&format!("const WORKGROUP_SIZE: u32 = {size}u;")));
+    for f in [
+        "loss_rgbd",
+        "loss_features",
+        "reduce_sum",
+        "project",
+        "project_backward",
+    ] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../shaders")
+            .join(format!("{f}.wgsl"));
+        let src = std::fs::read_to_string(path).unwrap();
+        assert!(
+            src.contains("workgroup_tree_sum(") || src.contains("rotation_from_quat("),
+            "{f} uses the shared helper"
+        );
+        assert!(!src.contains("@workgroup_size(256)"), "{f}: size from Rust");
+    }
 }

@@ -1,13 +1,17 @@
 //! Host side of `shaders/emit_isects.wgsl` (entry points `count_isects` and `emit`).
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/emit_isects.wgsl`.
 pub struct EmitIsects {
     count: wgpu::ComputePipeline,
     emit: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/emit_isects.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct EmitBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub splats: &'a wgpu::Buffer,
@@ -18,6 +22,7 @@ pub struct EmitBindings<'a> {
 }
 
 impl EmitIsects {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "emit_isects", shader_source!("emit_isects"));
         EmitIsects {
@@ -53,11 +58,13 @@ impl EmitIsects {
         (count, emit)
     }
 
+    /// Records the count pass: intersections per Gaussian, for the scan that places them.
     pub fn dispatch_count(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, n: u32) {
-        dispatch(pass, &self.count, bg, n.div_ceil(256));
+        dispatch(pass, &self.count, bg, n.div_ceil(WORKGROUP_SIZE));
     }
 
+    /// Records the emit pass: each Gaussian writes its (tile, Gaussian) pairs at its offset.
     pub fn dispatch_emit(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, n: u32) {
-        dispatch(pass, &self.emit, bg, n.div_ceil(256));
+        dispatch(pass, &self.emit, bg, n.div_ceil(WORKGROUP_SIZE));
     }
 }

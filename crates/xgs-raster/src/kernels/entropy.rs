@@ -6,11 +6,12 @@ use super::loss_rgbd::upload;
 use super::prefix_sum::{PrefixSum, storage};
 use super::radix_sort::{RadixSort, SortScratch};
 use super::relevance::{MAX_CODEWORDS, pad_rows};
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::EntropyParams;
+use crate::kernels::layout::EntropyParams;
 
+/// The pipelines of `shaders/entropy.wgsl`.
 pub struct Entropy {
     pipeline: wgpu::ComputePipeline,
     sort: RadixSort,
@@ -21,7 +22,9 @@ pub struct Entropy {
 
 /// GPU buffers of one entropy ranking of `count` rows.
 pub struct EntropyBuffers {
+    /// Rows ranked.
     pub count: u32,
+    /// Entropy per row.
     pub entropy: wgpu::Buffer,
     keys: [wgpu::Buffer; 2],
     rows: [wgpu::Buffer; 2],
@@ -30,6 +33,7 @@ pub struct EntropyBuffers {
 }
 
 impl EntropyBuffers {
+    /// Buffers for `count` rows.
     pub fn new(gpu: &GpuContext, count: u32) -> Self {
         let b = u64::from(count) * 4;
         EntropyBuffers {
@@ -54,6 +58,7 @@ impl EntropyBuffers {
 }
 
 impl Entropy {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "entropy", shader_source!("entropy"));
         Entropy {
@@ -123,7 +128,12 @@ impl Entropy {
         bufs.result = plan.result;
         self.arena.upload(gpu);
         let mut pass = enc.begin_compute_pass(&Default::default());
-        dispatch(&mut pass, &self.pipeline, &bg, bufs.count.div_ceil(256));
+        dispatch(
+            &mut pass,
+            &self.pipeline,
+            &bg,
+            bufs.count.div_ceil(WORKGROUP_SIZE),
+        );
         self.sort.dispatch(&mut pass, &self.prefix, &plan);
         Ok(())
     }

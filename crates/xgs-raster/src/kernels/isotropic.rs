@@ -5,11 +5,12 @@
 //! [`crate::GpuGradients`] hold them); the padding lane of the gradient is left untouched.
 
 use super::loss_rgbd::{check_len, upload};
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::IsotropicParams;
+use crate::kernels::layout::IsotropicParams;
 
+/// The pipelines of `shaders/isotropic.wgsl`.
 pub struct Isotropic {
     pipeline: wgpu::ComputePipeline,
     /// The uniform of [`Isotropic::encode`]'s one dispatch, re-filled each call.
@@ -17,6 +18,7 @@ pub struct Isotropic {
 }
 
 impl Isotropic {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "isotropic", shader_source!("isotropic"));
         Isotropic {
@@ -44,8 +46,9 @@ impl Isotropic {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
-        dispatch(pass, &self.pipeline, bg, count.div_ceil(256));
+        dispatch(pass, &self.pipeline, bg, count.div_ceil(WORKGROUP_SIZE));
     }
 
     /// Records one dispatch adding `weight`'s regulariser gradient over the first `count`

@@ -7,11 +7,13 @@
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/pose_update.wgsl`.
 pub struct PoseUpdate {
     pipeline: wgpu::ComputePipeline,
 }
 
 impl PoseUpdate {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "pose_update", shader_source!("pose_update"));
         PoseUpdate {
@@ -19,7 +21,7 @@ impl PoseUpdate {
         }
     }
 
-    /// `camera`: a [`crate::layout::CameraPose`] buffer; `tau`: 8 floats, laid out as the
+    /// `camera`: a [`crate::kernels::layout::CameraPose`] buffer; `tau`: 8 floats, laid out as the
     /// module's header says.
     pub fn bind(
         &self,
@@ -34,6 +36,7 @@ impl PoseUpdate {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, bg, &[]);

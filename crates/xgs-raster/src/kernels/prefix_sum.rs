@@ -4,10 +4,12 @@
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
-use crate::layout::SortParams;
+use crate::kernels::layout::SortParams;
 
+/// Values one workgroup scans (4 per thread).
 pub const BLOCK: u32 = 1024;
 
+/// The pipelines of `shaders/prefix_sum.wgsl`.
 pub struct PrefixSum {
     scan: wgpu::ComputePipeline,
     add: wgpu::ComputePipeline,
@@ -60,6 +62,7 @@ pub struct ScanPlan {
 }
 
 impl PrefixSum {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "prefix_sum", shader_source!("prefix_sum"));
         PrefixSum {
@@ -138,6 +141,7 @@ impl PrefixSum {
         }
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, plan: &ScanPlan) {
         for (is_scan, bg, blocks) in &plan.steps {
             dispatch(

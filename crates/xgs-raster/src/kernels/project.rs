@@ -1,12 +1,16 @@
 //! Host side of `shaders/project.wgsl`.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/project.wgsl`.
 pub struct Project {
     pipeline: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/project.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct ProjectBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub means: &'a wgpu::Buffer,
@@ -23,6 +27,7 @@ pub struct ProjectBindings<'a> {
 }
 
 impl Project {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "project", shader_source!("project"));
         Project {
@@ -30,6 +35,7 @@ impl Project {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: ProjectBindings) -> wgpu::BindGroup {
         bind(
             gpu,
@@ -51,7 +57,13 @@ impl Project {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, num_gaussians: u32) {
-        dispatch(pass, &self.pipeline, bg, num_gaussians.div_ceil(256));
+        dispatch(
+            pass,
+            &self.pipeline,
+            bg,
+            num_gaussians.div_ceil(WORKGROUP_SIZE),
+        );
     }
 }

@@ -1,13 +1,17 @@
 //! Host side of `shaders/project_backward.wgsl` (entry points `main` and `reduce_pose`).
 
-use super::{bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/project_backward.wgsl`.
 pub struct ProjectBackward {
     main: wgpu::ComputePipeline,
     reduce: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/project_backward.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct ProjectBackwardBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub means: &'a wgpu::Buffer,
@@ -27,6 +31,7 @@ pub struct ProjectBackwardBindings<'a> {
 }
 
 impl ProjectBackward {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "project_backward", shader_source!("project_backward"));
         ProjectBackward {
@@ -35,6 +40,7 @@ impl ProjectBackward {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: ProjectBackwardBindings) -> wgpu::BindGroup {
         bind_numbered(
             gpu,
@@ -80,9 +86,10 @@ impl ProjectBackward {
 
     /// Workgroups `main` runs for `n` Gaussians (= partials `reduce_pose` sums).
     pub fn workgroups(n: u32) -> u32 {
-        n.div_ceil(256).max(1)
+        n.div_ceil(WORKGROUP_SIZE).max(1)
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(
         &self,
         pass: &mut wgpu::ComputePass,

@@ -5,11 +5,14 @@ use super::prefix_sum::{PrefixSum, ScanPlan, ScanScratch, storage};
 use super::{bind, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
-use crate::layout::SortParams;
+use crate::kernels::layout::SortParams;
 
+/// Keys one workgroup histograms and scatters per pass.
 pub const BLOCK: u32 = 1024;
+/// Key bits per pass (16 buckets).
 pub const BITS_PER_PASS: u32 = 4;
 
+/// The pipelines of `shaders/radix_sort.wgsl`.
 pub struct RadixSort {
     histogram: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
@@ -19,6 +22,7 @@ pub struct RadixSort {
 #[derive(Default)]
 pub struct SortScratch {
     digit_offsets: Option<(u64, wgpu::Buffer)>,
+    /// The prefix sum's scratch, reused by every pass.
     pub scan: ScanScratch,
 }
 
@@ -28,6 +32,7 @@ struct Pass {
     scatter: wgpu::BindGroup,
 }
 
+/// A sort's bind groups, made before encoding so one submission can hold it.
 pub struct SortPlan {
     passes: Vec<Pass>,
     blocks: u32,
@@ -36,6 +41,7 @@ pub struct SortPlan {
 }
 
 impl RadixSort {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "radix_sort", shader_source!("radix_sort"));
         RadixSort {
@@ -122,6 +128,7 @@ impl RadixSort {
         }
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, prefix: &PrefixSum, plan: &SortPlan) {
         for p in &plan.passes {
             dispatch(pass, &self.histogram, &p.histogram, plan.blocks);

@@ -6,10 +6,14 @@ use std::collections::HashMap;
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/rasterize.wgsl`.
 pub struct Rasterize {
     pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/rasterize.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct RasterizeBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub isect_range_from_tile: &'a wgpu::Buffer,
@@ -54,6 +58,7 @@ pub fn source(feature_vec4s: u32, tile: u32) -> String {
 }
 
 impl Rasterize {
+    /// No pipelines yet: each variant (feature width, tile size) is compiled on first use.
     pub fn new() -> Self {
         Rasterize {
             pipelines: HashMap::new(),
@@ -74,6 +79,7 @@ impl Rasterize {
             })
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &mut self,
         gpu: &GpuContext,

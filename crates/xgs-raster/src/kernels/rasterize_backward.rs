@@ -16,6 +16,7 @@ pub struct Accumulation {
 }
 
 impl Accumulation {
+    /// The fastest strategy `gpu` supports.
     pub fn for_gpu(gpu: &GpuContext) -> Self {
         Accumulation {
             subgroups: gpu.features.contains(wgpu::Features::SUBGROUP),
@@ -117,11 +118,15 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
         .replace("{{ANY}}", if acc.subgroups { "subgroupAny" } else { "" })
 }
 
+/// The pipelines of `shaders/rasterize_backward.wgsl`.
 pub struct RasterizeBackward {
     acc: Accumulation,
     pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/rasterize_backward.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct RasterizeBackwardBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub isect_range_from_tile: &'a wgpu::Buffer,
@@ -140,6 +145,7 @@ pub struct RasterizeBackwardBindings<'a> {
 }
 
 impl RasterizeBackward {
+    /// A kernel that accumulates with `acc`; pipelines are compiled per width on first use.
     pub fn new(acc: Accumulation) -> Self {
         RasterizeBackward {
             acc,
@@ -147,6 +153,7 @@ impl RasterizeBackward {
         }
     }
 
+    /// The strategy it accumulates with.
     pub fn accumulation(&self) -> Accumulation {
         self.acc
     }
@@ -170,6 +177,7 @@ impl RasterizeBackward {
             .clone()
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &mut self,
         gpu: &GpuContext,
@@ -200,6 +208,7 @@ impl RasterizeBackward {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(
         &mut self,
         gpu: &GpuContext,

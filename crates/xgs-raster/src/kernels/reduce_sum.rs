@@ -4,15 +4,17 @@
 //! gives a bit-identical loss on one device.
 
 use super::prefix_sum::storage;
-use super::{bind, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, pipeline, shader, shader_source};
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::ReduceParams;
+use crate::kernels::layout::ReduceParams;
 
+/// The pipelines of `shaders/reduce_sum.wgsl`.
 pub struct ReduceSum {
     pipeline: wgpu::ComputePipeline,
 }
 
 impl ReduceSum {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "reduce_sum", shader_source!("reduce_sum"));
         ReduceSum {
@@ -60,10 +62,12 @@ pub fn reduce_params(count: u32, iteration: u64, accumulate: bool) -> ReducePara
 
 /// A ring of loss values on the GPU: iteration `i` writes slot `i % SLOTS`.
 pub struct LossHistory {
+    /// `SLOTS` f32s.
     pub buffer: wgpu::Buffer,
 }
 
 impl LossHistory {
+    /// Length of the ring: how many iterations may pass between readbacks.
     pub const SLOTS: u32 = 64;
 
     /// A zeroed history.
@@ -73,6 +77,7 @@ impl LossHistory {
         }
     }
 
+    /// The slot iteration `iteration` writes.
     pub fn slot(iteration: u64) -> u32 {
         (iteration % u64::from(Self::SLOTS)) as u32
     }
@@ -85,5 +90,5 @@ impl LossHistory {
 
 /// Workgroups (hence partials) of a loss kernel over `pixels` pixels.
 pub fn partial_count(pixels: u32) -> u32 {
-    pixels.div_ceil(256).max(1)
+    pixels.div_ceil(WORKGROUP_SIZE).max(1)
 }

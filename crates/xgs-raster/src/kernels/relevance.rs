@@ -9,7 +9,7 @@ use super::prefix_sum::storage;
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::RelevanceParams;
+use crate::kernels::layout::RelevanceParams;
 
 /// Most codewords a row may have (the kernel keeps a row in 32 private vec4s).
 pub const MAX_CODEWORDS: usize = 128;
@@ -65,12 +65,14 @@ pub fn tables(
         .collect())
 }
 
+/// The pipelines of `shaders/relevance.wgsl`.
 pub struct Relevance {
     pipeline: wgpu::ComputePipeline,
     arena: UniformArena,
 }
 
 impl Relevance {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "relevance", shader_source!("relevance"));
         Relevance {

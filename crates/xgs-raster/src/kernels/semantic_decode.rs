@@ -7,10 +7,14 @@ use super::semantic_rasterize::each;
 use super::{bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/semantic_decode.wgsl`.
 pub struct SemanticDecode {
     pipelines: HashMap<u32, (wgpu::ComputePipeline, wgpu::ComputePipeline)>,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_decode.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct DecodeBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub codebook: &'a wgpu::Buffer,
@@ -52,6 +56,7 @@ pub fn source(weight_vec4s: u32) -> String {
 }
 
 impl SemanticDecode {
+    /// No pipelines yet: each width is compiled on first use.
     pub fn new() -> Self {
         SemanticDecode {
             pipelines: HashMap::new(),
@@ -72,6 +77,7 @@ impl SemanticDecode {
         })
     }
 
+    /// A bind group of the `decode` entry point: F = Eᵀw per sample into `features_from_sample`.
     pub fn bind_decode(
         &mut self,
         gpu: &GpuContext,
@@ -92,6 +98,7 @@ impl SemanticDecode {
         )
     }
 
+    /// A bind group of the `loss` entry point.
     #[allow(clippy::too_many_arguments)]
     pub fn bind_loss(
         &mut self,
@@ -119,6 +126,7 @@ impl SemanticDecode {
         )
     }
 
+    /// Records `decode` over `samples` samples.
     pub fn dispatch_decode(
         &mut self,
         gpu: &GpuContext,
@@ -131,6 +139,7 @@ impl SemanticDecode {
         dispatch(pass, p, bg, samples.div_ceil(64));
     }
 
+    /// Records `loss` over `samples` samples.
     pub fn dispatch_loss(
         &mut self,
         gpu: &GpuContext,

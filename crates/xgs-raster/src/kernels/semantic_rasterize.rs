@@ -6,10 +6,14 @@ use std::collections::HashMap;
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/semantic_rasterize.wgsl`.
 pub struct SemanticRasterize {
     pipelines: HashMap<u32, wgpu::ComputePipeline>,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_rasterize.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct FrozenBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub isect_range_from_tile: &'a wgpu::Buffer,
@@ -48,6 +52,7 @@ pub fn source(weight_vec4s: u32) -> String {
 }
 
 impl SemanticRasterize {
+    /// No pipelines yet: each width is compiled on first use.
     pub fn new() -> Self {
         SemanticRasterize {
             pipelines: HashMap::new(),
@@ -61,6 +66,7 @@ impl SemanticRasterize {
         })
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &mut self,
         gpu: &GpuContext,

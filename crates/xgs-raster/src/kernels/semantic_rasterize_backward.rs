@@ -7,6 +7,7 @@ use super::semantic_rasterize::{FrozenBindings, each};
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/semantic_rasterize_backward.wgsl`.
 pub struct SemanticRasterizeBackward {
     float_atomics: bool,
     pipelines: HashMap<u32, wgpu::ComputePipeline>,
@@ -53,6 +54,7 @@ pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
 }
 
 impl SemanticRasterizeBackward {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         Self::with_float_atomics(gpu.has_f32_atomics())
     }
@@ -77,6 +79,7 @@ impl SemanticRasterizeBackward {
         })
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &mut self,
         gpu: &GpuContext,
@@ -101,6 +104,7 @@ impl SemanticRasterizeBackward {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(
         &mut self,
         gpu: &GpuContext,

@@ -1,15 +1,17 @@
 //! Host side of `shaders/semantic_softmax.wgsl`: per-Gaussian softmax of the codebook logits
 //! (`forward`) and its backward (`backward`).
 
-use super::{bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/semantic_softmax.wgsl`.
 pub struct SemanticSoftmax {
     forward: wgpu::ComputePipeline,
     backward: wgpu::ComputePipeline,
 }
 
 impl SemanticSoftmax {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "semantic_softmax", shader_source!("semantic_softmax"));
         SemanticSoftmax {
@@ -58,11 +60,13 @@ impl SemanticSoftmax {
         )
     }
 
+    /// Records `w = softmax(z)` for `n` Gaussians.
     pub fn dispatch_forward(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, n: u32) {
-        dispatch(pass, &self.forward, bg, n.div_ceil(256));
+        dispatch(pass, &self.forward, bg, n.div_ceil(WORKGROUP_SIZE));
     }
 
+    /// Records dL/dz from dL/dw for `n` Gaussians.
     pub fn dispatch_backward(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, n: u32) {
-        dispatch(pass, &self.backward, bg, n.div_ceil(256));
+        dispatch(pass, &self.backward, bg, n.div_ceil(WORKGROUP_SIZE));
     }
 }

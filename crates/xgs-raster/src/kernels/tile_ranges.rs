@@ -1,13 +1,15 @@
 //! Host side of `shaders/tile_ranges.wgsl`.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/tile_ranges.wgsl`.
 pub struct TileRanges {
     pipeline: wgpu::ComputePipeline,
 }
 
 impl TileRanges {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "tile_ranges", shader_source!("tile_ranges"));
         TileRanges {
@@ -15,6 +17,7 @@ impl TileRanges {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &self,
         gpu: &GpuContext,
@@ -35,7 +38,13 @@ impl TileRanges {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, num_isects: u32) {
-        dispatch(pass, &self.pipeline, bg, num_isects.div_ceil(256));
+        dispatch(
+            pass,
+            &self.pipeline,
+            bg,
+            num_isects.div_ceil(WORKGROUP_SIZE),
+        );
     }
 }

@@ -3,10 +3,14 @@
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/vq_accumulate.wgsl`.
 pub struct VqAccumulate {
     pipeline: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/vq_accumulate.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct VqAccumulateBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub features: &'a wgpu::Buffer,
@@ -16,6 +20,7 @@ pub struct VqAccumulateBindings<'a> {
 }
 
 impl VqAccumulate {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "vq_accumulate", shader_source!("vq_accumulate"));
         VqAccumulate {
@@ -23,6 +28,7 @@ impl VqAccumulate {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: VqAccumulateBindings) -> wgpu::BindGroup {
         bind(
             gpu,

@@ -6,10 +6,14 @@ use crate::gpu::GpuContext;
 /// Assignment of a masked (low-confidence) feature.
 pub const NONE: u32 = u32::MAX;
 
+/// The pipelines of `shaders/vq_assign.wgsl`.
 pub struct VqAssign {
     pipeline: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/vq_assign.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct VqAssignBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub features: &'a wgpu::Buffer,
@@ -19,6 +23,7 @@ pub struct VqAssignBindings<'a> {
 }
 
 impl VqAssign {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "vq_assign", shader_source!("vq_assign"));
         VqAssign {
@@ -26,6 +31,7 @@ impl VqAssign {
         }
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(&self, gpu: &GpuContext, b: VqAssignBindings) -> wgpu::BindGroup {
         bind(
             gpu,

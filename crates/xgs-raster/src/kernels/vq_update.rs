@@ -1,14 +1,18 @@
 //! Host side of `shaders/vq_update.wgsl`: the EMA update with dead-code restarts (two entry
 //! points, dispatched in order in one pass).
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/vq_update.wgsl`.
 pub struct VqUpdate {
     codewords: wgpu::ComputePipeline,
     counts: wgpu::ComputePipeline,
 }
 
+/// The buffers this kernel binds, named and ordered as the bindings of `shaders/vq_update.wgsl`
+/// (whose comments say what each holds).
+#[allow(missing_docs)]
 pub struct VqUpdateBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub count_from_codeword: &'a wgpu::Buffer,
@@ -21,6 +25,7 @@ pub struct VqUpdateBindings<'a> {
 }
 
 impl VqUpdate {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "vq_update", shader_source!("vq_update"));
         VqUpdate {
@@ -73,7 +78,7 @@ impl VqUpdate {
             pass,
             &self.codewords,
             &bgs.0,
-            (codewords * dim).div_ceil(256),
+            (codewords * dim).div_ceil(WORKGROUP_SIZE),
         );
         dispatch(pass, &self.counts, &bgs.1, codewords.div_ceil(64));
     }

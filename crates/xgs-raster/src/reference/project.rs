@@ -9,8 +9,8 @@ use super::types::{Camera64, Gaussians64, Mat3, mat_mul, mat_vec, transpose};
 
 /// Low-pass dilation added to the 2D covariance (pixels²).
 pub const DILATION: f64 = 0.3;
-/// Gaussians (and pixel contributions) below this opacity are dropped.
-pub const ALPHA_MIN: f64 = 1.0 / 255.0;
+/// Gaussians (and pixel contributions) below this opacity are dropped; shared with the kernels.
+pub use crate::kernels::layout::ALPHA_MIN;
 
 /// One Gaussian's projection, the input of the rasterizer.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -21,23 +21,32 @@ pub struct Projected {
     pub depth: f64,
     /// Inverse 2D covariance `(A, B, C)`: power `= −½(A dx² + C dy²) − B dx dy`.
     pub conic: [f64; 3],
+    /// `sigmoid(logit)`.
     pub opacity: f64,
+    /// SH colour seen from the camera, clamped at 0.
     pub rgb: [f64; 3],
     /// Half-widths `(rx, ry)` in pixels of the box holding `alpha ≥ 1/255`.
     pub extent: [f64; 2],
+    /// False when culled (non-finite, outside near/far, too faint, degenerate).
     pub visible: bool,
 }
 
 /// Every intermediate of one visible Gaussian's projection.
 #[derive(Clone, Copy, Debug)]
 pub struct ProjectInter {
+    /// Mean in the camera frame.
     pub p_c: [f64; 3],
+    /// Length of the raw quaternion.
     pub q_norm: f64,
     /// Normalised quaternion `w, x, y, z`.
     pub q: [f64; 4],
+    /// Rotation of the normalised quaternion.
     pub r_q: Mat3,
+    /// `exp(log_scale)`.
     pub scale: [f64; 3],
+    /// `M = R(q)·diag(s)`, so `Σ = M Mᵀ`.
     pub m: Mat3,
+    /// Covariance in the camera frame, `W Σ Wᵀ`.
     pub sigma_c: Mat3,
     /// Rows of the 2×3 Jacobian.
     pub jac: [[f64; 3]; 2],
@@ -45,13 +54,17 @@ pub struct ProjectInter {
     pub clamped: [Option<f64>; 2],
     /// `(a, b, c)` of the dilated 2D covariance.
     pub cov2d: [f64; 3],
+    /// Determinant of the dilated 2D covariance.
     pub det: f64,
     /// Unnormalised view vector `p_world − centre` and its length.
     pub view: [f64; 3],
+    /// Length of `view`.
     pub view_len: f64,
+    /// `view / view_len`, the SH direction.
     pub dir: [f64; 3],
     /// SH sum + 0.5 per channel, before the clamp at 0.
     pub rgb_raw: [f64; 3],
+    /// The projection itself.
     pub out: Projected,
 }
 

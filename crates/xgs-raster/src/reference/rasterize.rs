@@ -12,18 +12,19 @@ use crate::scene::RenderOptions;
 
 /// Tile edge, in output pixels.
 pub const TILE: usize = 16;
-/// Per-pixel alpha cap.
-pub const ALPHA_MAX: f64 = 0.99;
-/// Blending stops before a Gaussian that would drop the transmittance below this.
-pub const T_MIN: f64 = 1e-4;
+/// Per-pixel alpha cap and the transmittance floor, shared with the kernels.
+pub use crate::kernels::layout::{ALPHA_MAX, T_MIN};
 
 /// The output pixel grid of a render.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {
+    /// Every `stride`-th pixel.
     pub stride: u32,
     /// `(o_h, o_w)`.
     pub offset: [u32; 2],
+    /// Compact output width.
     pub width: usize,
+    /// Compact output height.
     pub height: usize,
 }
 
@@ -71,8 +72,11 @@ impl Grid {
 /// Per-tile lists of Gaussian indices, each in (depth, index) order.
 #[derive(Clone, Debug, Default)]
 pub struct TileBins {
+    /// Tile columns.
     pub tiles_x: usize,
+    /// Tile rows.
     pub tiles_y: usize,
+    /// Row-major over tiles.
     pub lists: Vec<Vec<usize>>,
 }
 
@@ -121,7 +125,9 @@ pub fn bin(proj: &[Projected], grid: &Grid) -> TileBins {
 /// One Gaussian blended into a pixel.
 #[derive(Clone, Copy, Debug)]
 pub struct Contribution {
+    /// The Gaussian.
     pub index: usize,
+    /// Its alpha at the pixel, after the cap.
     pub alpha: f64,
     /// `exp(power)`.
     pub gauss: f64,
