@@ -6,12 +6,14 @@ use crate::gpu::GpuContext;
 
 const SLOT: u64 = 256;
 
+/// A uniform buffer of `slots` 256-byte slots (256: the strictest uniform offset alignment).
 pub struct UniformArena {
     buffer: wgpu::Buffer,
     staging: Vec<u8>,
     slots: u64,
 }
 
+/// Where one pushed uniform lives in the arena.
 #[derive(Clone, Copy, Debug)]
 pub struct Slot {
     offset: u64,
@@ -19,6 +21,7 @@ pub struct Slot {
 }
 
 impl UniformArena {
+    /// An arena of `slots` slots.
     pub fn new(gpu: &GpuContext, slots: u64) -> Self {
         let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniform arena"),
@@ -55,6 +58,7 @@ impl UniformArena {
         }
     }
 
+    /// The binding of one slot, for a bind group.
     pub fn binding(&self, slot: Slot) -> wgpu::BindingResource<'_> {
         wgpu::BindingResource::Buffer(wgpu::BufferBinding {
             buffer: &self.buffer,

@@ -5,33 +5,51 @@ use std::sync::Arc;
 /// Environment variable that picks an adapter by (case-insensitive) name substring.
 pub const ADAPTER_ENV: &str = "XGS_ADAPTER";
 
+/// What can go wrong on the GPU side: no adapter, no device, a failed readback, bad input.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
     #[error(
         "no GPU adapter found (wgpu saw none; on a machine without a GPU install Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
     )]
+    /// wgpu found no adapter at all.
     NoAdapter,
     #[error("no adapter matches {wanted:?}; available: {available}")]
-    NoMatch { wanted: String, available: String },
+    /// No adapter's name contains the one asked for (see [`ADAPTER_ENV`]).
+    NoMatch {
+        /// The name asked for.
+        wanted: String,
+        /// The adapters there are.
+        available: String,
+    },
     #[error("device request failed on {adapter}: {source}")]
+    /// The adapter refused a device with the features and limits xgs asks for.
     Device {
+        /// The adapter.
         adapter: String,
+        /// wgpu's reason.
         #[source]
         source: wgpu::RequestDeviceError,
     },
     #[error("GPU readback failed: {0}")]
+    /// Mapping a buffer for reading failed.
     Readback(String),
     #[error("invalid input: {0}")]
+    /// The caller's input is inconsistent or out of range; nothing was dispatched.
     Input(String),
 }
 
 /// One device and queue, shared (cheaply cloned) by every kernel and thread.
 #[derive(Clone)]
 pub struct GpuContext {
+    /// The device every buffer and pipeline of this context lives on.
     pub device: wgpu::Device,
+    /// Its queue.
     pub queue: wgpu::Queue,
+    /// The adapter it came from.
     pub info: Arc<wgpu::AdapterInfo>,
+    /// The optional features that were granted (the kernels pick paths by them).
     pub features: wgpu::Features,
+    /// The limits that were requested: the adapter's own where buffers may grow large.
     pub limits: wgpu::Limits,
 }
 
@@ -136,11 +154,13 @@ impl GpuContext {
         })
     }
 
+    /// Whether float atomics are there (the backward's fast accumulation path).
     pub fn has_f32_atomics(&self) -> bool {
         self.features
             .contains(wgpu::Features::SHADER_FLOAT32_ATOMIC)
     }
 
+    /// Whether GPU timestamps are there (for [`crate::Renderer::last_gpu_times`]).
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(
             wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,

@@ -14,10 +14,13 @@
 /// Gaussians, struct-of-arrays, as uploaded to the GPU.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gaussians {
+    /// Centres in world coordinates.
     pub means: Vec<[f32; 3]>,
-    /// `w, x, y, z`.
+    /// Rotations, `w, x, y, z`, normalised by the kernels (any non-zero length works).
     pub quats: Vec<[f32; 4]>,
+    /// Natural logs of the axis scales, so any real value is a valid scale to optimise.
     pub log_scales: Vec<[f32; 3]>,
+    /// Opacities as logits (opacity = sigmoid), for the same reason.
     pub opacity_logits: Vec<f32>,
     /// Spherical-harmonics degree, 0..=3.
     pub sh_degree: u32,
@@ -33,10 +36,12 @@ pub struct Gaussians {
 pub const SH_C0: f32 = 0.282_094_8;
 
 impl Gaussians {
+    /// Number of Gaussians (the length of `means`).
     pub fn len(&self) -> usize {
         self.means.len()
     }
 
+    /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.means.is_empty()
     }
@@ -88,6 +93,7 @@ impl Gaussians {
     }
 }
 
+/// SH coefficients per colour channel of degree `degree`: `(degree + 1)²`.
 pub fn sh_coeffs(degree: u32) -> usize {
     ((degree + 1) * (degree + 1)) as usize
 }
@@ -97,14 +103,23 @@ pub fn sh_coeffs(degree: u32) -> usize {
 pub struct Camera {
     /// Row-major 3×3 rotation of world-to-camera.
     pub rotation: [[f32; 3]; 3],
+    /// Translation of world-to-camera: `p_c = R p_w + t`.
     pub translation: [f32; 3],
+    /// Focal length along x, in pixels.
     pub fx: f32,
+    /// Focal length along y, in pixels.
     pub fy: f32,
+    /// Principal point x, in pixels from the left edge.
     pub cx: f32,
+    /// Principal point y, in pixels from the top edge.
     pub cy: f32,
+    /// Image width in pixels (full resolution, before any grid stride).
     pub width: u32,
+    /// Image height in pixels.
     pub height: u32,
+    /// Gaussians whose centre is nearer than this (camera z) are culled.
     pub near: f32,
+    /// Gaussians whose centre is farther than this are culled.
     pub far: f32,
 }
 
@@ -162,6 +177,7 @@ impl Default for RenderOptions {
 }
 
 impl RenderOptions {
+    /// A strided-grid render: every `stride`-th pixel from row `offset_h`, column `offset_w`.
     pub fn grid(stride: u32, offset_h: u32, offset_w: u32) -> Self {
         RenderOptions {
             stride,
@@ -182,8 +198,11 @@ impl RenderOptions {
 /// Per-pixel outputs of a render, row-major over the (compact) output grid.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RenderOutput {
+    /// Output width: the camera's, or the grid's compact width.
     pub width: u32,
+    /// Output height.
     pub height: u32,
+    /// Colour, composited over the background.
     pub rgb: Vec<[f32; 3]>,
     /// Expected depth `Σ wᵢ zᵢ` (not divided by alpha).
     pub depth: Vec<f32>,
@@ -202,20 +221,30 @@ pub struct RenderOutput {
 /// dL/d(outputs) of a render, laid out as [`RenderOutput`] (empty vectors mean zero).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OutputGrads {
+    /// dL/d[`RenderOutput::rgb`].
     pub rgb: Vec<[f32; 3]>,
+    /// dL/d[`RenderOutput::depth`].
     pub depth: Vec<f32>,
+    /// dL/d[`RenderOutput::alpha`].
     pub alpha: Vec<f32>,
+    /// dL/d[`RenderOutput::features`].
     pub features: Vec<f32>,
 }
 
 /// dL/d(every parameter) of [`Gaussians`], same layout, plus the camera pose.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gradients {
+    /// dL/d[`Gaussians::means`].
     pub means: Vec<[f32; 3]>,
+    /// dL/d[`Gaussians::quats`] (of the raw, unnormalised quaternion).
     pub quats: Vec<[f32; 4]>,
+    /// dL/d[`Gaussians::log_scales`].
     pub log_scales: Vec<[f32; 3]>,
+    /// dL/d[`Gaussians::opacity_logits`].
     pub opacity_logits: Vec<f32>,
+    /// dL/d[`Gaussians::sh`].
     pub sh: Vec<[f32; 3]>,
+    /// dL/d[`Gaussians::features`].
     pub features: Vec<f32>,
     /// dL/dτ for the left perturbation `T_cw ← exp(τ)·T_cw`, `τ = (ρ, θ)`.
     pub pose: [f32; 6],

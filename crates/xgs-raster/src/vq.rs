@@ -4,16 +4,18 @@
 //! codes restart from (it owns the random state); everything per feature stays on the GPU.
 
 use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::layout::VqParams;
 use crate::kernels::prefix_sum::storage;
 use crate::kernels::vq_accumulate::{VqAccumulate, VqAccumulateBindings};
 use crate::kernels::vq_assign::{VqAssign, VqAssignBindings};
 use crate::kernels::vq_update::{VqUpdate, VqUpdateBindings};
-use crate::layout::VqParams;
 
 /// Constants of the quantiser (the paper's defaults in [`VqConfig::paper`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VqConfig {
+    /// L, the number of codewords.
     pub codewords: u32,
+    /// D, the feature dimension.
     pub dim: u32,
     /// τ of the confidence softmax.
     pub temperature: f32,
@@ -21,6 +23,7 @@ pub struct VqConfig {
     pub min_confidence: f32,
     /// λ of the EMA.
     pub decay: f32,
+    /// Added to EMA counts before dividing, so a codeword that got nothing stays finite.
     pub eps: f32,
     /// δ: codewords whose EMA count falls below it restart from the reservoir.
     pub dead_threshold: f32,
@@ -60,11 +63,13 @@ impl VqConfig {
 /// A codebook and its EMA state on the GPU.
 pub struct GpuVq {
     gpu: GpuContext,
+    /// The constants it was made with.
     pub cfg: VqConfig,
     assign: VqAssign,
     accumulate: VqAccumulate,
     update: VqUpdate,
     params: wgpu::Buffer,
+    /// `L × D` codewords, row-major.
     pub codebook: wgpu::Buffer,
     ema_count: wgpu::Buffer,
     ema_sum: wgpu::Buffer,

@@ -19,6 +19,7 @@ pub struct PixelReport {
     /// Some visited (pixel, Gaussian) pair has raw alpha within `margin` (relative) of 1/255 or
     /// 0.99, or a transmittance step within `margin` of 1e-4.
     pub fragile: bool,
+    /// Gaussians blended into the pixel.
     pub contributions: usize,
     /// Contributions whose alpha was capped at 0.99.
     pub capped: usize,

@@ -1,5 +1,6 @@
 //! Reference of `radix_sort`: a stable sort of (key, value) pairs by the key's low `bits`.
 
+/// `(keys, values)` stably sorted by the low `bits` bits of the keys.
 pub fn radix_sort(keys: &[u32], values: &[u32], bits: u32) -> (Vec<u32>, Vec<u32>) {
     let mask = if bits >= 32 {
         u32::MAX

@@ -15,16 +15,22 @@ use crate::scene::RenderOptions;
 /// dL/d(one Gaussian's projection).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ProjectedGrad {
+    /// dL/d[`Projected::mean2d`](super::project::Projected::mean2d).
     pub mean2d: [f64; 2],
+    /// dL/d(conic).
     pub conic: [f64; 3],
+    /// dL/d(opacity).
     pub opacity: f64,
+    /// dL/d(colour).
     pub rgb: [f64; 3],
+    /// dL/d(depth).
     pub depth: f64,
 }
 
 /// Output of [`rasterize_backward`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RasterGrads {
+    /// Per Gaussian.
     pub proj: Vec<ProjectedGrad>,
     /// dL/d(raw features), Gaussian-major.
     pub features: Vec<f64>,

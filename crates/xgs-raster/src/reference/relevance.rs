@@ -10,20 +10,27 @@
 pub struct RelevanceInput<'a> {
     /// `rows × L`.
     pub rows: &'a [f32],
+    /// L, weights per row.
     pub codewords: usize,
+    /// Rows are logits (softmax applied) rather than weights.
     pub logits: bool,
     /// `L × D`.
     pub codebook: &'a [f32],
+    /// D, embedding dimension.
     pub dim: usize,
     /// `D`.
     pub positive: &'a [f32],
     /// `K × D`.
     pub negatives: &'a [f32],
+    /// τ, the contrast temperature.
     pub tau: f64,
+    /// ε of the normalisation `f̂ / (‖f̂‖ + ε)`.
     pub eps: f64,
+    /// Rows whose weights sum below this get 0.
     pub min_mass: f64,
 }
 
+/// Relevance of every row, as defined in the module docs.
 pub fn relevance(x: &RelevanceInput) -> Vec<f64> {
     let (l, d) = (x.codewords, x.dim);
     x.rows

@@ -20,7 +20,9 @@ pub fn semantic_decode(weights: &[f64], codebook: &[f64], l: usize, dim: usize) 
 /// samples (P = all samples of the compact grid, as `loss_features` normalises).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SemanticLossConfig {
+    /// λ_cos.
     pub lambda_cos: f64,
+    /// λ_l1.
     pub lambda_l1: f64,
 }
 

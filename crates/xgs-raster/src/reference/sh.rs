@@ -5,8 +5,11 @@
 //! differentiates those polynomials, and the caller chains through the direction's
 //! normalisation.
 
+/// Degree-0 basis constant.
 pub const C0: f64 = 0.282_094_791_773_878_14;
+/// Degree-1 basis constant.
 pub const C1: f64 = 0.488_602_511_902_919_9;
+/// Degree-2 basis constants, in 3DGS's order.
 pub const C2: [f64; 5] = [
     1.092_548_430_592_079_2,
     -1.092_548_430_592_079_2,
@@ -14,6 +17,7 @@ pub const C2: [f64; 5] = [
     -1.092_548_430_592_079_2,
     0.546_274_215_296_039_6,
 ];
+/// Degree-3 basis constants, in 3DGS's order.
 pub const C3: [f64; 7] = [
     -0.590_043_589_926_643_5,
     2.890_611_442_640_554,

@@ -9,63 +9,101 @@ use crate::scene::{Camera, Gaussians, Gradients, OutputGrads, RenderOutput};
 /// [`Gaussians`] in f64, same layout.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gaussians64 {
+    /// [`Gaussians::means`], in f64.
     pub means: Vec<[f64; 3]>,
+    /// [`Gaussians::quats`], in f64.
     pub quats: Vec<[f64; 4]>,
+    /// [`Gaussians::log_scales`], in f64.
     pub log_scales: Vec<[f64; 3]>,
+    /// [`Gaussians::opacity_logits`], in f64.
     pub opacity_logits: Vec<f64>,
+    /// [`Gaussians::sh_degree`], in f64.
     pub sh_degree: u32,
+    /// [`Gaussians::sh`], in f64.
     pub sh: Vec<[f64; 3]>,
+    /// [`Gaussians::channels`], in f64.
     pub channels: usize,
+    /// [`Gaussians::features`], in f64.
     pub features: Vec<f64>,
 }
 
 /// [`Camera`] in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera64 {
+    /// [`Camera::rotation`], in f64.
     pub rotation: [[f64; 3]; 3],
+    /// [`Camera::translation`], in f64.
     pub translation: [f64; 3],
+    /// [`Camera::fx`], in f64.
     pub fx: f64,
+    /// [`Camera::fy`], in f64.
     pub fy: f64,
+    /// [`Camera::cx`], in f64.
     pub cx: f64,
+    /// [`Camera::cy`], in f64.
     pub cy: f64,
+    /// [`Camera::width`], in f64.
     pub width: u32,
+    /// [`Camera::height`], in f64.
     pub height: u32,
+    /// [`Camera::near`], in f64.
     pub near: f64,
+    /// [`Camera::far`], in f64.
     pub far: f64,
 }
 
 /// [`RenderOutput`] in f64.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Render64 {
+    /// [`RenderOutput::width`], in f64.
     pub width: u32,
+    /// [`RenderOutput::height`], in f64.
     pub height: u32,
+    /// [`RenderOutput::rgb`], in f64.
     pub rgb: Vec<[f64; 3]>,
+    /// [`RenderOutput::depth`], in f64.
     pub depth: Vec<f64>,
+    /// [`RenderOutput::alpha`], in f64.
     pub alpha: Vec<f64>,
+    /// [`RenderOutput::features`], in f64.
     pub features: Vec<f64>,
+    /// [`RenderOutput::final_t`], in f64.
     pub final_t: Vec<f64>,
+    /// [`RenderOutput::n_contrib`], in f64.
     pub n_contrib: Vec<u32>,
+    /// [`RenderOutput::touched`], in f64.
     pub touched: Vec<u32>,
 }
 
 /// [`OutputGrads`] in f64 (empty vectors, or missing entries, mean zero).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OutputGrads64 {
+    /// [`OutputGrads::rgb`], in f64.
     pub rgb: Vec<[f64; 3]>,
+    /// [`OutputGrads::depth`], in f64.
     pub depth: Vec<f64>,
+    /// [`OutputGrads::alpha`], in f64.
     pub alpha: Vec<f64>,
+    /// [`OutputGrads::features`], in f64.
     pub features: Vec<f64>,
 }
 
 /// [`Gradients`] in f64.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gradients64 {
+    /// [`Gradients::means`], in f64.
     pub means: Vec<[f64; 3]>,
+    /// [`Gradients::quats`], in f64.
     pub quats: Vec<[f64; 4]>,
+    /// [`Gradients::log_scales`], in f64.
     pub log_scales: Vec<[f64; 3]>,
+    /// [`Gradients::opacity_logits`], in f64.
     pub opacity_logits: Vec<f64>,
+    /// [`Gradients::sh`], in f64.
     pub sh: Vec<[f64; 3]>,
+    /// [`Gradients::features`], in f64.
     pub features: Vec<f64>,
+    /// [`Gradients::pose`], in f64.
     pub pose: [f64; 6],
 }
 
@@ -105,14 +143,17 @@ impl From<&Gaussians> for Gaussians64 {
 }
 
 impl Gaussians64 {
+    /// Number of Gaussians.
     pub fn len(&self) -> usize {
         self.means.len()
     }
 
+    /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.means.is_empty()
     }
 
+    /// SH coefficients per colour channel.
     pub fn sh_coeffs(&self) -> usize {
         crate::scene::sh_coeffs(self.sh_degree)
     }
@@ -175,6 +216,7 @@ impl Camera64 {
 }
 
 impl Render64 {
+    /// Rounds to the f32 type the GPU returns, to compare with it.
     pub fn to_f32(&self) -> RenderOutput {
         RenderOutput {
             width: self.width,
@@ -215,6 +257,7 @@ impl Gradients64 {
         }
     }
 
+    /// Rounds to the f32 type the GPU returns, to compare with it.
     pub fn to_f32(&self) -> Gradients {
         Gradients {
             means: self.means.iter().map(|m| narrow(*m)).collect(),

@@ -4,9 +4,13 @@
 /// codebook `E = M/(N + ε)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VqState {
+    /// Feature dimension.
     pub dim: usize,
+    /// `N`, per codeword.
     pub ema_count: Vec<f64>,
+    /// `M`, row-major.
     pub ema_sum: Vec<f64>,
+    /// `E`, row-major.
     pub codebook: Vec<f64>,
 }
 
@@ -15,6 +19,7 @@ pub struct VqState {
 pub struct VqUpdateConfig {
     /// λ (0: the warm start, N = c and M = s).
     pub decay: f64,
+    /// ε of `E = M/(N + ε)`.
     pub eps: f64,
     /// δ: a codeword whose new N falls below it restarts from a reservoir feature.
     pub dead_threshold: f64,
