@@ -49,9 +49,9 @@
 //! - [`optim`], [`semantic`], [`vq`]: GPU optimisation of Gaussians and poses, the semantic
 //!   phase, vector quantisation of features, built on the same kernels.
 //! - [`kernels`]: the kernel-by-kernel API, for building other pipelines.
-//! - [`reference`]: the CPU oracle (f64) of every kernel and of the whole render, to check a
+//! - [`reference`](mod@reference): the CPU oracle (f64) of every kernel and of the whole render, to check a
 //!   GPU against. Each kernel has the same name in three places: `shaders/<name>.wgsl`, the host
-//!   struct in [`kernels`]`::<name>`, and the CPU reference in [`reference`]`::<name>`.
+//!   struct in [`kernels`]`::<name>`, and the CPU reference in [`reference`](mod@reference)`::<name>`.
 
 #![warn(missing_docs)]
 

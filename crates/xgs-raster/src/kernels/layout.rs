@@ -1,6 +1,6 @@
 //! Structs shared by WGSL and Rust, defined once.
 //!
-//! Each struct is declared here, in Rust, through [`gpu_struct!`]; the macro also emits the WGSL
+//! Each struct is declared here, in Rust, through `gpu_struct!`; the macro also emits the WGSL
 //! declaration, and every kernel's source is compiled behind [`wgsl_preamble`]. The `layouts_agree`
 //! test parses that WGSL with naga and checks every member offset and struct size against
 //! Rust's, so the two sides cannot drift apart.

@@ -34,7 +34,7 @@ impl Renderer {
         self.render_gpu_posed(g, cam, opts, &pose)
     }
 
-    /// As [`Renderer::render_gpu`], with the pose read from `pose` (a [`CameraPose`] buffer, e.g.
+    /// As [`Renderer::render_gpu`], with the pose read from `pose` (a [`CameraPose`](crate::kernels::layout::CameraPose) buffer, e.g.
     /// updated on the GPU by tracking) instead of `cam`'s rotation and translation; `cam`
     /// still gives intrinsics, size and clip planes.
     pub fn render_gpu_posed(
