@@ -13,9 +13,10 @@ use crate::scene::{Camera, Gradients, OutputGrads, RenderOptions, RenderOutput};
 /// colour, expected depth, alpha, feature channels (see [`RenderOutput`]).
 ///
 /// The result also owns what the backward needs; call [`Rendered::backward`] with
-/// dL/d(outputs) to get dL/d(every Gaussian parameter) and dL/d(camera pose). Bad input
-/// (a camera of size 0, non-finite intrinsics or pose, a grid offset past its stride, an
-/// output larger than the device's buffers, Gaussians whose arrays disagree) is an `Err`.
+/// dL/d(outputs) to get dL/d(every Gaussian parameter) and dL/d(camera pose). Bad input (a
+/// camera of size 0, non-finite intrinsics or pose, near/far out of order, a grid offset past
+/// its stride, an output larger than the device's buffers) is an `Err`; Gaussians whose arrays
+/// disagree were already refused by [`GpuGaussians::upload`].
 ///
 /// ```compile_fail
 /// # fn f(r: &mut xgs_raster::Renderer, g: &xgs_raster::GpuGaussians,
