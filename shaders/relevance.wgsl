@@ -22,9 +22,9 @@ fn lane_valid(v: u32, l: u32) -> vec4<bool> {
     return vec4<bool>(base < l, base + 1u < l, base + 2u < l, base + 3u < l);
 }
 
-@compute @workgroup_size(128)
+@compute @workgroup_size(RELEVANCE_WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 128u;
+    let i = gid.x + gid.y * nwg.x * RELEVANCE_WORKGROUP_SIZE;
     if (i >= rp.count) {
         return;
     }

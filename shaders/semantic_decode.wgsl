@@ -36,9 +36,9 @@ fn samples() -> u32 {
     return params.out_width * params.out_height;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROW_WORKGROUP_SIZE)
 fn decode(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let p = gid.x + gid.y * nwg.x * 64u;
+    let p = gid.x + gid.y * nwg.x * ROW_WORKGROUP_SIZE;
     if (p >= samples()) {
         return;
     }
@@ -50,9 +50,9 @@ fn decode(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROW_WORKGROUP_SIZE)
 fn loss(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let p = gid.x + gid.y * nwg.x * 64u;
+    let p = gid.x + gid.y * nwg.x * ROW_WORKGROUP_SIZE;
     if (p >= samples()) {
         return;
     }

@@ -20,7 +20,7 @@ const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
 @group(0) @binding(5) var<storage, read> weights: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> weights_from_sample: array<vec4<f32>>;
 
-@compute @workgroup_size(8, 8)
+@compute @workgroup_size(SAMPLE_TILE, SAMPLE_TILE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = gid.x;
     let m = gid.y;

@@ -28,7 +28,7 @@ fn add4(i: u32, v: vec4<f32>) {
     }
 }
 
-@compute @workgroup_size(8, 8)
+@compute @workgroup_size(SAMPLE_TILE, SAMPLE_TILE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = gid.x;
     let m = gid.y;

@@ -13,16 +13,16 @@ const NONE: u32 = 0xffffffffu;
 @group(0) @binding(3) var<storage, read_write> count_from_codeword: array<f32>;
 @group(0) @binding(4) var<storage, read_write> sum_from_codeword: array<f32>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROW_WORKGROUP_SIZE)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>) {
     let group = wid.x + wid.y * nwg.x;
-    let chunks = (params.dim + 63u) / 64u;
+    let chunks = (params.dim + ROW_WORKGROUP_SIZE - 1u) / ROW_WORKGROUP_SIZE;
     let l = group / chunks;
     if (l >= params.codewords) {
         return;
     }
-    let d = (group % chunks) * 64u + lid;
+    let d = (group % chunks) * ROW_WORKGROUP_SIZE + lid;
     var sum = 0.0;
     var count = 0.0;
     for (var n = 0u; n < params.count; n++) {

@@ -13,9 +13,9 @@ const NONE: u32 = 0xffffffffu;
 @group(0) @binding(3) var<storage, read_write> codeword_from_feature: array<u32>;
 @group(0) @binding(4) var<storage, read_write> confidence_from_feature: array<f32>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROW_WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let n = gid.x + gid.y * nwg.x * 64u;
+    let n = gid.x + gid.y * nwg.x * ROW_WORKGROUP_SIZE;
     if (n >= params.count) {
         return;
     }

@@ -44,7 +44,7 @@ fn codewords(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     codebook[i] = m / (n_used + params.eps);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(ROW_WORKGROUP_SIZE)
 fn counts(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l = gid.x;
     if (l >= params.codewords) {

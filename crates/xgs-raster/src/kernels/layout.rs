@@ -348,6 +348,18 @@ gpu_struct! {
 /// Radix sort and prefix sum keep their own block layouts.
 pub const WORKGROUP_SIZE: u32 = 256;
 
+/// Threads per workgroup of the kernels where each thread walks a whole D-dimensional row
+/// (`semantic_decode`, `vq_assign`, `vq_accumulate`, `vq_update`'s counts): heavier threads,
+/// smaller groups. Read as `ROW_WORKGROUP_SIZE` by the shaders.
+pub const ROW_WORKGROUP_SIZE: u32 = 64;
+
+/// Threads per workgroup of `relevance` (`RELEVANCE_WORKGROUP_SIZE` in WGSL).
+pub const RELEVANCE_WORKGROUP_SIZE: u32 = 128;
+
+/// Side of the square workgroups of the semantic rasterizers, one thread per grid sample
+/// (`SAMPLE_TILE` in WGSL).
+pub const SAMPLE_TILE: u32 = 8;
+
 /// A Gaussian whose alpha at a pixel is below this is skipped there (3DGS: 1/255, invisible in
 /// 8-bit colour); also the opacity below which projection culls it.
 pub const ALPHA_MIN: f64 = 1.0 / 255.0;
@@ -393,7 +405,14 @@ pub fn wgsl_preamble() -> String {
             wgsl_f32(value as f32)
         ));
     }
-    s.push_str(&format!("const WORKGROUP_SIZE: u32 = {WORKGROUP_SIZE}u;\n"));
+    for (name, value) in [
+        ("WORKGROUP_SIZE", WORKGROUP_SIZE),
+        ("ROW_WORKGROUP_SIZE", ROW_WORKGROUP_SIZE),
+        ("RELEVANCE_WORKGROUP_SIZE", RELEVANCE_WORKGROUP_SIZE),
+        ("SAMPLE_TILE", SAMPLE_TILE),
+    ] {
+        s.push_str(&format!("const {name}: u32 = {value}u;\n"));
+    }
     s
 }
 

@@ -33,8 +33,8 @@ pub mod vq_assign;
 pub mod vq_update;
 
 use crate::gpu::GpuContext;
-pub use layout::WORKGROUP_SIZE;
 use layout::wgsl_preamble;
+pub use layout::{RELEVANCE_WORKGROUP_SIZE, ROW_WORKGROUP_SIZE, SAMPLE_TILE, WORKGROUP_SIZE};
 
 pub use crate::renderer::{camera_pose, pose_buffer, render_params, tile_size};
 

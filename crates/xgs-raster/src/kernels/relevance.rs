@@ -6,7 +6,7 @@
 
 use super::loss_rgbd::{check_len, upload};
 use super::prefix_sum::storage;
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{RELEVANCE_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::RelevanceParams;
@@ -136,7 +136,12 @@ impl Relevance {
         );
         self.arena.upload(gpu);
         let mut pass = enc.begin_compute_pass(&Default::default());
-        dispatch(&mut pass, &self.pipeline, &bg, params.count.div_ceil(128));
+        dispatch(
+            &mut pass,
+            &self.pipeline,
+            &bg,
+            params.count.div_ceil(RELEVANCE_WORKGROUP_SIZE),
+        );
         Ok(())
     }
 }

@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 
 use super::semantic_rasterize::each;
-use super::{bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_decode.wgsl`.
@@ -136,7 +136,7 @@ impl SemanticDecode {
         samples: u32,
     ) {
         let p = &self.pipelines(gpu, weight_vec4s).0;
-        dispatch(pass, p, bg, samples.div_ceil(64));
+        dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
     }
 
     /// Records `loss` over `samples` samples.
@@ -149,7 +149,7 @@ impl SemanticDecode {
         samples: u32,
     ) {
         let p = &self.pipelines(gpu, weight_vec4s).1;
-        dispatch(pass, p, bg, samples.div_ceil(64));
+        dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
     }
 }
 

@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use super::{bind, pipeline, shader, shader_source};
+use super::{SAMPLE_TILE, bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_rasterize.wgsl`.
@@ -102,7 +102,11 @@ impl SemanticRasterize {
     ) {
         pass.set_pipeline(self.pipeline(gpu, weight_vec4s));
         pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(out.0.div_ceil(8).max(1), out.1.div_ceil(8).max(1), 1);
+        pass.dispatch_workgroups(
+            out.0.div_ceil(SAMPLE_TILE).max(1),
+            out.1.div_ceil(SAMPLE_TILE).max(1),
+            1,
+        );
     }
 }
 

@@ -1,6 +1,6 @@
 //! Host side of `shaders/vq_accumulate.wgsl`: per-codeword counts and sums, in a fixed order.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{ROW_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/vq_accumulate.wgsl`.
@@ -51,6 +51,11 @@ impl VqAccumulate {
         codewords: u32,
         dim: u32,
     ) {
-        dispatch(pass, &self.pipeline, bg, codewords * dim.div_ceil(64));
+        dispatch(
+            pass,
+            &self.pipeline,
+            bg,
+            codewords * dim.div_ceil(ROW_WORKGROUP_SIZE),
+        );
     }
 }

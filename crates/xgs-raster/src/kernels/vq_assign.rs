@@ -1,6 +1,6 @@
 //! Host side of `shaders/vq_assign.wgsl`: nearest codeword and confidence per feature.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{ROW_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// Assignment of a masked (low-confidence) feature.
@@ -48,6 +48,6 @@ impl VqAssign {
 
     /// One thread per feature.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
-        dispatch(pass, &self.pipeline, bg, count.div_ceil(64));
+        dispatch(pass, &self.pipeline, bg, count.div_ceil(ROW_WORKGROUP_SIZE));
     }
 }

@@ -1,7 +1,7 @@
 //! Host side of `shaders/vq_update.wgsl`: the EMA update with dead-code restarts (two entry
 //! points, dispatched in order in one pass).
 
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{ROW_WORKGROUP_SIZE, WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/vq_update.wgsl`.
@@ -80,6 +80,11 @@ impl VqUpdate {
             &bgs.0,
             (codewords * dim).div_ceil(WORKGROUP_SIZE),
         );
-        dispatch(pass, &self.counts, &bgs.1, codewords.div_ceil(64));
+        dispatch(
+            pass,
+            &self.counts,
+            &bgs.1,
+            codewords.div_ceil(ROW_WORKGROUP_SIZE),
+        );
     }
 }
