@@ -6,10 +6,10 @@
 
 use super::loss_rgbd::{check_len, upload};
 use super::prefix_sum::storage;
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::{RELEVANCE_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::layout::RelevanceParams;
+use crate::kernels::layout::RelevanceParams;
 
 /// Most codewords a row may have (the kernel keeps a row in 32 private vec4s).
 pub const MAX_CODEWORDS: usize = 128;
@@ -65,12 +65,14 @@ pub fn tables(
         .collect())
 }
 
+/// The pipelines of `shaders/relevance.wgsl`.
 pub struct Relevance {
     pipeline: wgpu::ComputePipeline,
     arena: UniformArena,
 }
 
 impl Relevance {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         let module = shader(gpu, "relevance", shader_source!("relevance"));
         Relevance {
@@ -134,7 +136,12 @@ impl Relevance {
         );
         self.arena.upload(gpu);
         let mut pass = enc.begin_compute_pass(&Default::default());
-        dispatch(&mut pass, &self.pipeline, &bg, params.count.div_ceil(128));
+        dispatch(
+            &mut pass,
+            &self.pipeline,
+            &bg,
+            params.count.div_ceil(RELEVANCE_WORKGROUP_SIZE),
+        );
         Ok(())
     }
 }

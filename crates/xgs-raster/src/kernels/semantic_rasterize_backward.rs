@@ -4,9 +4,10 @@
 use std::collections::HashMap;
 
 use super::semantic_rasterize::{FrozenBindings, each};
-use super::{bind, pipeline, shader, shader_source};
+use super::{SAMPLE_TILE, bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The pipelines of `shaders/semantic_rasterize_backward.wgsl`.
 pub struct SemanticRasterizeBackward {
     float_atomics: bool,
     pipelines: HashMap<u32, wgpu::ComputePipeline>,
@@ -53,6 +54,7 @@ pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
 }
 
 impl SemanticRasterizeBackward {
+    /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
         Self::with_float_atomics(gpu.has_f32_atomics())
     }
@@ -77,6 +79,7 @@ impl SemanticRasterizeBackward {
         })
     }
 
+    /// A bind group of these buffers for the kernel.
     pub fn bind(
         &mut self,
         gpu: &GpuContext,
@@ -101,6 +104,7 @@ impl SemanticRasterizeBackward {
         )
     }
 
+    /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(
         &mut self,
         gpu: &GpuContext,
@@ -111,6 +115,10 @@ impl SemanticRasterizeBackward {
     ) {
         pass.set_pipeline(self.pipeline(gpu, weight_vec4s));
         pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(out.0.div_ceil(8).max(1), out.1.div_ceil(8).max(1), 1);
+        pass.dispatch_workgroups(
+            out.0.div_ceil(SAMPLE_TILE).max(1),
+            out.1.div_ceil(SAMPLE_TILE).max(1),
+            1,
+        );
     }
 }
