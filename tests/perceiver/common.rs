@@ -10,7 +10,7 @@ use std::time::Instant;
 use xgs_core::io::{Layout, OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{RunOptions, run};
 use xgs_core::slam::checkpoint::RunSource;
-use xgs_core::slam::outputs::Metrics;
+use xgs_core::slam::metrics::Metrics;
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::export::write_scene_as;
 use xgs_core::synth::{SynthConfig, write_scene};

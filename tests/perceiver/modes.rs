@@ -9,7 +9,8 @@ use common::*;
 use xgs_core::io::Layout;
 use xgs_core::io::trajectory::Trajectory;
 use xgs_core::slam::Mode;
-use xgs_core::slam::outputs::{Metrics, ate_rmse, read_metrics};
+use xgs_core::slam::metrics::Metrics;
+use xgs_core::slam::outputs::{ate_rmse, read_metrics};
 use xgs_core::synth::prior_sim::{SimPriorConfig, write_simulated_prior_with};
 
 const FRAMES: usize = 6;

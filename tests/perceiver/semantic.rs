@@ -17,7 +17,7 @@ use xgs_core::slam::Mode;
 use xgs_core::synth::embed::ClassEmbeddings;
 use xgs_core::synth::write_scene;
 
-fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::outputs::Metrics {
+fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::metrics::Metrics {
     let gpu = gpu();
     let out = dir.join("out");
     let mut cfg = fast_config(Mode::Rgbd);

@@ -8,16 +8,24 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
+use crate::error::Source;
 use crate::{Error, Result};
 
+/// A pinhole camera (OpenCV conventions: integer pixel centres, x right, y down), with optional radial-tangential distortion.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Intrinsics {
+    /// Focal length along x (pixels).
     pub fx: f64,
+    /// Focal length along y (pixels).
     pub fy: f64,
+    /// Principal point x (pixels).
     pub cx: f64,
+    /// Principal point y (pixels).
     pub cy: f64,
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
     /// OpenCV order (k1, k2, p1, p2, k3); `None` for an undistorted pinhole.
     #[serde(default)]
@@ -30,9 +38,11 @@ pub const MAX_SIDE: u32 = 1 << 15;
 
 impl Intrinsics {
     /// Checks that the values are usable: fx, fy positive and finite, cx, cy and the distortion
-    /// coefficients finite, sizes in 1..=[`MAX_SIDE`]. `path` names the source in the error.
-    pub fn validate(&self, path: &Path) -> Result<()> {
-        let bad = |what: String| Err(Error::invalid(path, format!("bad intrinsics: {what}")));
+    /// coefficients finite, sizes in 1..=[`MAX_SIDE`]. `at` (a file or a frame) is named in the
+    /// error.
+    pub fn validate(&self, at: impl Into<Source>) -> Result<()> {
+        let at = at.into();
+        let bad = |what: String| Err(Error::invalid(&at, format!("bad intrinsics: {what}")));
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} (must be positive and finite)"));

@@ -13,6 +13,7 @@ pub use nalgebra::{
 
 use nalgebra::Quaternion;
 
+/// A rigid transform in metres; xgs's poses are camera-to-world unless a name says otherwise.
 pub type Pose = Isometry3<f64>;
 
 /// Below this angle (radians) the Taylor branches are used; their truncation error there is

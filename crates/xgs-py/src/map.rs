@@ -52,7 +52,7 @@ impl Map {
             }
             match guard.as_mut() {
                 Some(t) => f(t),
-                None => Err(xgs_core::Error::Config("Thinker not ready".into())),
+                None => Err(xgs_core::Error::Invariant("Thinker not ready".into())),
             }
         })
     }

@@ -12,7 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use xgs_core::io::{OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
 use xgs_core::perceiver::status::{Phase, RunStatus};
-use xgs_core::slam::outputs::RunInfo;
+use xgs_core::slam::metrics::RunInfo;
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_core::synth::{SynthConfig, write_scene};

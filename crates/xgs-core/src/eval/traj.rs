@@ -45,14 +45,18 @@ impl std::str::FromStr for Alignment {
 /// Index pairs of associated poses, in order of time.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Association {
+    /// Indices into the reference.
     pub reference: Vec<usize>,
+    /// Indices into the estimate, pairwise with `reference`.
     pub estimate: Vec<usize>,
 }
 
 impl Association {
+    /// Number of pairs.
     pub fn len(&self) -> usize {
         self.reference.len()
     }
+    /// No pair associated.
     pub fn is_empty(&self) -> bool {
         self.reference.is_empty()
     }
@@ -110,12 +114,16 @@ pub fn associate(reference: &Trajectory, estimate: &Trajectory, max_diff: f64) -
 /// A similarity transform `x ↦ s·R·x + t` (scale 1 for SE(3)).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sim3 {
+    /// Rotation R.
     pub rotation: Matrix3<f64>,
+    /// Translation t.
     pub translation: Vector3<f64>,
+    /// Scale s (1 for SE(3)).
     pub scale: f64,
 }
 
 impl Sim3 {
+    /// The identity transform.
     pub fn identity() -> Self {
         Sim3 {
             rotation: Matrix3::identity(),
@@ -184,12 +192,19 @@ pub fn umeyama(x: &[Vector3<f64>], y: &[Vector3<f64>], with_scale: bool) -> Opti
 /// evo's statistics of an error vector (population `std`, numpy's `median`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Stats {
+    /// Root mean square.
     pub rmse: f64,
+    /// Mean.
     pub mean: f64,
+    /// Median.
     pub median: f64,
+    /// Population standard deviation.
     pub std: f64,
+    /// Smallest error.
     pub min: f64,
+    /// Largest error.
     pub max: f64,
+    /// Sum of squared errors.
     pub sse: f64,
     /// Number of error samples.
     pub count: usize,
@@ -229,6 +244,7 @@ impl Stats {
 /// Everything one evaluation produces.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrajEval {
+    /// The alignment used.
     pub alignment: Alignment,
     /// The transform applied to the estimate (identity for [`Alignment::None`]).
     pub transform: Sim3,
@@ -236,6 +252,7 @@ pub struct TrajEval {
     pub matched: usize,
     /// Per associated pair: ‖t_ref − t_est,aligned‖ in metres.
     pub ate_errors: Vec<f64>,
+    /// Absolute trajectory error (metres) over `ate_errors`.
     pub ate: Stats,
     /// Relative translation error between consecutive associated poses (metres); `None` with
     /// fewer than two pairs.
@@ -346,12 +363,12 @@ pub fn read_tum_for_eval(path: &Path) -> Result<Trajectory> {
             continue;
         }
         let one = Trajectory::parse_tum(trimmed, path).map_err(|e| match e {
-            Error::Corrupt { path, detail } => Error::Corrupt {
-                path,
+            Error::Corrupt { at, detail } => Error::Corrupt {
+                at,
                 detail: detail.replacen("line 1", &format!("line {}", lineno + 1), 1),
             },
-            Error::Invalid { path, detail } => Error::Invalid {
-                path,
+            Error::Invalid { at, detail } => Error::Invalid {
+                at,
                 detail: detail.replacen("line 1", &format!("line {}", lineno + 1), 1),
             },
             other => other,

@@ -26,18 +26,28 @@ use crate::{Error, Result};
 /// The file name looked for in a sequence root.
 pub const FILE_NAME: &str = "camera.toml";
 
+/// `camera.toml`: the camera of a generic image folder.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct CameraToml {
+    /// Focal length along x (pixels).
     pub fx: f64,
+    /// Focal length along y (pixels).
     pub fy: f64,
+    /// Principal point x (pixels).
     pub cx: f64,
+    /// Principal point y (pixels).
     pub cy: f64,
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
+    /// OpenCV distortion (k1, k2, p1, p2[, k3]).
     #[serde(default)]
     pub distortion: Option<Vec<f64>>,
+    /// Depth PNG units per metre.
     #[serde(default)]
     pub depth_scale: Option<f64>,
+    /// Prior depth PNG units per metre.
     #[serde(default)]
     pub prior_depth_scale: Option<f64>,
 }

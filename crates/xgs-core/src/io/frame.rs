@@ -4,21 +4,8 @@ use std::path::PathBuf;
 
 use crate::Result;
 use crate::camera::Intrinsics;
+use crate::depth::DepthImage;
 use crate::se3::Pose;
-
-/// A depth map in metres, row-major; 0 marks an invalid pixel.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DepthImage {
-    pub width: u32,
-    pub height: u32,
-    pub data: Vec<f32>,
-}
-
-impl DepthImage {
-    pub fn get(&self, x: u32, y: u32) -> f32 {
-        self.data[(y * self.width + x) as usize]
-    }
-}
 
 /// Depth (and optionally pose) predicted by a vision foundation model for one frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,17 +24,26 @@ pub enum SemanticInput {
     /// Region ids per pixel (`region_ids[y·w + x]`, [`SemanticInput::BACKGROUND`] = no label)
     /// and a feature table `features[r·dim .. (r+1)·dim]` for region `r`.
     Regions {
+        /// Columns of the region map.
         width: u32,
+        /// Rows of the region map.
         height: u32,
+        /// Region id per pixel, row-major.
         region_ids: Vec<u16>,
+        /// Feature dimension D.
         dim: usize,
+        /// One D-vector per region, row-major.
         features: Vec<f32>,
     },
     /// A dense `dim × height × width` feature map (usually lower resolution than the image).
     Dense {
+        /// Columns of the feature map.
         width: u32,
+        /// Rows of the feature map.
         height: u32,
+        /// Feature dimension D.
         dim: usize,
+        /// `dim × height × width`, channel-major.
         features: Vec<f32>,
     },
 }
@@ -70,7 +66,9 @@ pub struct Frame {
     pub depth: Option<DepthImage>,
     /// Ground-truth camera-to-world pose, when the dataset has one for this frame.
     pub gt_pose: Option<Pose>,
+    /// The VFM prior for this frame, when the sequence has priors (`prior/` or a prior folder).
     pub prior: Option<Prior>,
+    /// Semantic supervision for this frame, when the sequence has semantic inputs.
     pub semantic: Option<SemanticInput>,
     /// The RGB file (or container) the frame came from, for messages.
     pub source: PathBuf,
@@ -79,11 +77,18 @@ pub struct Frame {
 /// Which dataset layout a sequence folder was detected as.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Layout {
+    /// TUM RGB-D: `rgb.txt`, `depth.txt`, `groundtruth.txt`.
     Tum,
+    /// Replica as NICE-SLAM ships it: `results/`, `traj.txt`.
     Replica,
+    /// A ScanNet `SensReader` export: `color/`, `depth/`, `pose/`, `intrinsic/`.
     ScanNet,
+    /// A ROS 2 recording (`.mcap`).
     Mcap,
+    /// Any image folder with a `camera.toml`.
     Generic,
+    /// xgs's built-in synthetic scene (what `xgs run` renders without a sequence); not a
+    /// layout on disk.
     Synthetic,
 }
 
@@ -103,7 +108,9 @@ impl std::fmt::Display for Layout {
 /// A stream of frames with its camera. Readers prefetch a little ahead; they never hold the
 /// whole sequence.
 pub trait Sequence: Iterator<Item = Result<Frame>> + Send {
+    /// The camera of every frame (without distortion once frames are undistorted).
     fn intrinsics(&self) -> &Intrinsics;
+    /// The layout the sequence was read as.
     fn layout(&self) -> Layout;
     /// Number of frames, when known up front.
     fn len_hint(&self) -> Option<usize>;

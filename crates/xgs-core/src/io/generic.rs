@@ -10,8 +10,8 @@ use std::path::Path;
 
 use crate::io::Layout;
 use crate::io::camera_toml::{CameraToml, FILE_NAME as CAMERA_TOML};
-use crate::io::detect::OpenOptions;
 use crate::io::loader::{FrameLoader, FrameSpec, list_files, stream};
+use crate::io::options::OpenOptions;
 use crate::io::prefetch::Streamed;
 use crate::io::prior::DEFAULT_PRIOR_DEPTH_SCALE;
 use crate::io::trajectory::Trajectory;

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use image::DynamicImage;
 
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
 use crate::{Error, Result};
 
 fn read_image(path: &Path) -> Result<DynamicImage> {

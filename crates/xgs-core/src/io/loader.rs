@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::camera::{Intrinsics, Undistorter};
-use crate::io::detect::OpenOptions;
 use crate::io::images::{read_depth_png, read_rgb};
+use crate::io::options::OpenOptions;
 use crate::io::prefetch::{Prefetch, Streamed};
 use crate::io::prior::PriorSource;
 use crate::io::semantic::SemanticSource;

@@ -15,6 +15,8 @@
 mod bad_input;
 mod guard;
 mod index;
+// Pixel decoders the fuzz targets drive directly; not an API.
+#[doc(hidden)]
 pub mod pixels;
 mod select;
 #[cfg(test)]
@@ -42,8 +44,11 @@ use crate::{Error, Result};
 /// Which topics to read; `None` chooses automatically where that is unambiguous.
 #[derive(Clone, Debug, PartialEq)]
 pub struct McapOptions {
+    /// The colour image topic (`Image` or `CompressedImage`).
     pub rgb_topic: Option<String>,
+    /// The depth image topic.
     pub depth_topic: Option<String>,
+    /// The `CameraInfo` topic of the colour camera.
     pub camera_info_topic: Option<String>,
     /// A `PoseStamped` or `TFMessage` topic with ground truth.
     pub pose_topic: Option<String>,
@@ -93,20 +98,30 @@ impl Default for McapOptions {
 /// Topic choices [`crate::io::OpenOptions`] passes on to the MCAP reader (see [`McapOptions`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct McapTopics {
+    /// See [`McapOptions::rgb_topic`].
     pub rgb_topic: Option<String>,
+    /// See [`McapOptions::depth_topic`].
     pub depth_topic: Option<String>,
+    /// See [`McapOptions::camera_info_topic`].
     pub camera_info_topic: Option<String>,
+    /// See [`McapOptions::pose_topic`].
     pub pose_topic: Option<String>,
+    /// See [`McapOptions::tf_child_frame`].
     pub tf_child_frame: Option<String>,
 }
 
 /// The topics a sequence reads, for messages.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct McapSelection {
+    /// Colour images.
     pub rgb: String,
+    /// Depth images.
     pub depth: Option<String>,
+    /// The camera.
     pub camera_info: String,
+    /// Ground-truth poses.
     pub pose: Option<String>,
+    /// The TF child frame of the camera, for TF ground truth.
     pub tf_child_frame: Option<String>,
 }
 
@@ -141,6 +156,7 @@ impl McapSequence {
         McapSequence::open(Source::Bytes(bytes.into()), name, opts)
     }
 
+    /// The topics this sequence reads.
     pub fn selection(&self) -> &McapSelection {
         &self.selection
     }

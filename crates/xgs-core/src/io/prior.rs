@@ -14,9 +14,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::camera::Undistorter;
+use crate::depth::DepthImage;
+use crate::io::frame::Prior;
 use crate::io::images::{read_depth_png, read_exr};
 use crate::io::trajectory::Trajectory;
-use crate::io::{DepthImage, frame::Prior};
 use crate::{Error, Result};
 
 /// Default units per metre of 16-bit PNG depth priors.

@@ -12,14 +12,18 @@ use crate::{Error, Result};
 /// A timestamped trajectory, sorted by time.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trajectory {
+    /// Timestamps (seconds), one per pose.
     pub stamps: Vec<f64>,
+    /// Camera-to-world poses.
     pub poses: Vec<Pose>,
 }
 
 impl Trajectory {
+    /// Number of poses.
     pub fn len(&self) -> usize {
         self.stamps.len()
     }
+    /// No pose.
     pub fn is_empty(&self) -> bool {
         self.stamps.is_empty()
     }

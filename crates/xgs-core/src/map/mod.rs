@@ -21,8 +21,11 @@ pub const FORMAT_VERSION: u32 = 1;
 /// Default number of semantic codewords (the paper's L).
 pub const DEFAULT_CODEWORDS: usize = 64;
 
+/// The map's Gaussians in a map folder.
 pub const PLY_NAME: &str = "map.ply";
+/// The manifest in a map folder.
 pub const MANIFEST_NAME: &str = "map.json";
+/// The semantic codebook in a map folder (only with semantics).
 pub const CODEBOOK_NAME: &str = "codebook.npy";
 /// The convention `map.json` states for the map and the run's trajectories.
 pub const COORDINATES: &str = "world frame of the run's first camera pose (the ground truth's when the sequence has it); poses camera-to-world; camera axes OpenCV (x right, y down, z forward); metres";
@@ -42,30 +45,42 @@ pub struct Semantic {
 /// A map in memory.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MapData {
+    /// The Gaussians (with semantic logits as features when `semantic` is set).
     pub gaussians: Gaussians,
     /// `None` for a colour-only map (the PLY alone never carries it).
     pub semantic: Option<Semantic>,
 }
 
+/// `map.json`'s `semantic` section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SemanticManifest {
+    /// Codewords L (`sem_*` properties per Gaussian).
     pub codewords: usize,
+    /// Embedding dimension D.
     pub dim: usize,
+    /// The encoder the embeddings come from.
     pub encoder: String,
+    /// The codebook's file name, relative to the map folder.
     pub codebook: String,
 }
 
 /// `map.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// [`FORMAT_VERSION`] of the writer.
     pub format_version: u32,
     /// How to read positions and poses: [`COORDINATES`].
     #[serde(default)]
     pub coordinates: String,
+    /// Gaussians in the PLY.
     pub num_gaussians: usize,
+    /// Spherical-harmonics degree of the PLY.
     pub sh_degree: u32,
+    /// The PLY's file name, relative to the map folder.
     pub ply: String,
+    /// The semantic side, `None` for a colour-only map.
     pub semantic: Option<SemanticManifest>,
+    /// `xgs <version>`.
     pub created_by: String,
 }
 
@@ -178,8 +193,10 @@ pub fn write_map_with(dir: &Path, map: &MapData, ply: &PlyOptions) -> Result<()>
         semantic,
         created_by: format!("xgs {}", env!("CARGO_PKG_VERSION")),
     };
-    let json = serde_json::to_string_pretty(&manifest).map_err(|e| Error::Config(e.to_string()))?;
-    write_atomic(&dir.join(MANIFEST_NAME), json.as_bytes())
+    let manifest_path = dir.join(MANIFEST_NAME);
+    let json =
+        serde_json::to_string_pretty(&manifest).map_err(|e| Error::serde(&manifest_path, e))?;
+    write_atomic(&manifest_path, json.as_bytes())
 }
 
 /// A file named by the manifest, kept inside the map folder.

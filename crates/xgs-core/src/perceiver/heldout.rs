@@ -7,8 +7,8 @@
 //! dropped and only every `2k`-th frame is kept from then on, so the frames evaluated stay
 //! evenly spread over the run (all of them on short sequences such as TUM fr1/xyz).
 
-use super::frame::Exposure;
 use super::mapper::Mapper;
+use super::prepared_frame::Exposure;
 use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::trajectory::Trajectory;
 use crate::{Error, Result};
@@ -100,7 +100,7 @@ impl HeldOut {
         let (mut psnrs, mut sum_s) = (Vec::new(), 0.0);
         for f in &self.frames {
             let pose = trajectory.poses.get(f.frame).ok_or_else(|| {
-                Error::Config(format!(
+                Error::Invariant(format!(
                     "held-out frame {} has no pose ({} tracked)",
                     f.frame,
                     trajectory.poses.len()

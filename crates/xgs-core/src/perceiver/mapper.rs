@@ -18,17 +18,18 @@ use xgs_raster::optim::{LearningRates, Optimizer, Target};
 use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
-use super::frame::{Exposure, loss_weights};
+use super::prepared_frame::{Exposure, loss_weights};
 use super::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
+use crate::error::Source;
 use crate::se3::Pose;
 use crate::slam::SlamConfig;
 use crate::slam::insert::{
     InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask,
 };
 use crate::slam::keyframes::{Keyframe, KeyframeWindow};
-use crate::slam::outputs::Metrics;
+use crate::slam::metrics::Metrics;
 use crate::{Error, Result};
 
 /// The depth assumed for unseen pixels in RGB-only mode before the map says otherwise (MonoGS's
@@ -52,7 +53,7 @@ pub struct StoredKeyframe {
     /// Touched counts of the tracker's render, for the window's first covisibility test.
     pub touched: Vec<u32>,
     /// Named in errors.
-    pub source: std::path::PathBuf,
+    pub source: Source,
     /// The keyframe's semantic input (the semantic phase's targets and codebook update).
     pub semantic: Option<crate::io::frame::SemanticInput>,
 }
@@ -282,7 +283,7 @@ impl Mapper {
             self.extent = Some(self.extent_from(&kf));
         }
         if let (Some(s), Some(input)) = (&mut self.semantic, &kf.semantic) {
-            s.observe(kf.frame, input, &kf.source.display().to_string(), true)?;
+            s.observe(kf.frame, input, &kf.source.to_string(), true)?;
         }
         let rendered = self.render_at(&kf.pose, true)?;
 
@@ -417,7 +418,7 @@ impl Mapper {
             let kf = self
                 .keyframes
                 .get(&frame)
-                .ok_or_else(|| Error::Config(format!("keyframe {frame} is not stored")))?;
+                .ok_or_else(|| Error::Invariant(format!("keyframe {frame} is not stored")))?;
             let (rgb, depth) = kf.target_data();
             let t = Target::upload(
                 &self.gpu,
@@ -533,9 +534,9 @@ impl Mapper {
         let g = self
             .map
             .as_ref()
-            .ok_or_else(|| Error::Config("snapshot of an empty map".into()))?;
+            .ok_or_else(|| Error::Invariant("snapshot of an empty map".into()))?;
         if self.window.is_empty() {
-            return Err(Error::Config("snapshot without keyframes".into()));
+            return Err(Error::Invariant("snapshot without keyframes".into()));
         }
         Ok(Arc::new(MapSnapshot {
             gaussians: g.duplicate(&self.gpu),

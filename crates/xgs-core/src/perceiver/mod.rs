@@ -9,20 +9,36 @@
 //! host. While a keyframe is being mapped, tracking keeps using the previous snapshot and
 //! takes no new keyframe. [`run`] wraps this into a whole run over a sequence with outputs,
 //! checkpoints and resume.
+//!
+//! One loop, two halves: this module is the GPU half (everything that holds a wgpu device or
+//! GPU buffers: [`tracker`], [`mapper`], the mapping thread, held-out rendering, semantic
+//! distillation); [`crate::slam`] is the CPU half it calls for policy (keyframes, insertion,
+//! pruning), configuration and the files a run writes. A frame's way through:
+//! [`crate::io::Frame`] → [`PreparedFrame`] (linear colour, the depth this mode uses) →
+//! [`Tracker::track`] → [`Mapper::add_keyframe`] when it is a keyframe.
 
-pub mod frame;
+// The loop's parts are public for xgs-cli's benchmarks and the integration tests, not as an
+// API: `Perceiver` and `run` are the entry points.
+#[doc(hidden)]
 pub mod heldout;
+#[doc(hidden)]
 pub mod mapper;
+#[doc(hidden)]
+pub mod prepared_frame;
 pub mod run;
+#[doc(hidden)]
 pub mod semantic;
+#[doc(hidden)]
 pub mod semantic_eval;
+#[doc(hidden)]
 pub mod semantic_run;
 mod semantic_targets;
 pub mod status;
+#[doc(hidden)]
 pub mod tracker;
 
 #[cfg(test)]
-mod frame_tests;
+mod prepared_frame_tests;
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -31,22 +47,26 @@ use std::time::Instant;
 
 use xgs_raster::{Camera, GpuContext, GpuGaussians};
 
-pub use frame::{Exposure, PreparedFrame};
 pub use heldout::HeldOut;
 pub use mapper::{Mapper, StoredKeyframe};
+pub use prepared_frame::{Exposure, PreparedFrame};
 pub use tracker::{Tracked, Tracker};
 
 use crate::camera::Intrinsics;
+use crate::error::Source;
 use crate::io::Frame;
 use crate::io::trajectory::Trajectory;
+use crate::map::MapData;
 use crate::se3::{Pose, to_gpu_camera};
 use crate::slam::SlamConfig;
 use crate::slam::keyframes::KeyframeWindow;
-use crate::slam::outputs::{KeyframeRecord, Metrics};
+use crate::slam::metrics::Metrics;
+use crate::slam::outputs::KeyframeRecord;
 use crate::{Error, Result};
 
-/// Clip planes of every render (metres).
+/// Near clip plane of every render (metres).
 pub const NEAR: f32 = 0.01;
+/// Far clip plane of every render (metres).
 pub const FAR: f32 = 100.0;
 
 /// The GPU camera of a camera-to-world pose.
@@ -57,13 +77,16 @@ pub fn gpu_camera(pose: &Pose, intrinsics: &Intrinsics) -> Camera {
 /// A frozen map for tracking: a GPU copy of the Gaussians and the keyframe window as mapping
 /// left it (touched counts refer to this copy's indices).
 pub struct MapSnapshot {
+    /// The GPU copy tracking renders.
     pub gaussians: GpuGaussians,
     /// Increases with every map edit; tracking re-sizes its buffers when it changes.
     pub version: u64,
+    /// The keyframe window as mapping left it.
     pub window: KeyframeWindow,
 }
 
 impl MapSnapshot {
+    /// The newest keyframe of the window.
     pub fn newest(&self) -> &crate::slam::keyframes::Keyframe {
         self.window
             .newest()
@@ -76,15 +99,23 @@ impl MapSnapshot {
 pub struct FrameResult {
     /// Position in the stream (0-based).
     pub index: usize,
+    /// The frame's timestamp (seconds).
     pub stamp: f64,
+    /// Estimated camera-to-world pose.
     pub pose: Pose,
+    /// The frame became a keyframe (and went to mapping).
     pub keyframe: bool,
+    /// Tracking failed; the pose is the prior's or the constant-velocity guess.
     pub lost: bool,
+    /// Why tracking was lost (empty when it was not).
     pub lost_reason: String,
+    /// Tracking iterations spent on this frame (0 for the first frame).
     pub iterations: u32,
+    /// Tracking stopped because the pose update fell below its threshold.
     pub converged: bool,
     /// Gaussians in the map tracking used.
     pub gaussians: usize,
+    /// Keyframes so far, this one included.
     pub keyframes: usize,
 }
 
@@ -108,9 +139,13 @@ enum Mapping {
 pub struct Resumed {
     /// Restored with [`Mapper::restore`].
     pub mapper: Mapper,
+    /// The map tracking resumes against.
     pub snapshot: Arc<MapSnapshot>,
+    /// Poses of every frame so far.
     pub trajectory: Trajectory,
+    /// Keyframes so far.
     pub keyframes: Vec<KeyframeRecord>,
+    /// Frames where tracking was lost.
     pub lost: Vec<usize>,
     /// The prior's pose of every frame so far (re-read from the sequence), for the next
     /// frame's initial pose.
@@ -125,9 +160,13 @@ pub struct Resumed {
 
 /// Everything a finished run hands back.
 pub struct Finished {
+    /// Mapping's final state: the map (see [`Finished::map`]), keyframes, timers.
     pub mapper: Mapper,
+    /// Estimated camera-to-world pose of every frame.
     pub trajectory: Trajectory,
+    /// The keyframes, in order.
     pub keyframes: Vec<KeyframeRecord>,
+    /// Frames where tracking was lost.
     pub lost: Vec<usize>,
     /// Tracking's timers (mapping's are in `mapper.timings`).
     pub timings: Metrics,
@@ -135,6 +174,8 @@ pub struct Finished {
     pub held_out: HeldOut,
 }
 
+/// Online Gaussian-splatting SLAM, one frame at a time: [`Perceiver::new`], then
+/// [`Perceiver::process`] for every frame in order, then [`Perceiver::finish`].
 pub struct Perceiver {
     gpu: GpuContext,
     cfg: SlamConfig,
@@ -153,6 +194,8 @@ pub struct Perceiver {
 }
 
 impl Perceiver {
+    /// A Perceiver for frames of `intrinsics`'s size (undistorted), under `cfg` (validated
+    /// here). With `cfg.parallel` it starts the mapping thread.
     pub fn new(gpu: &GpuContext, intrinsics: &Intrinsics, cfg: &SlamConfig) -> Result<Perceiver> {
         cfg.validate()?;
         let mapper = Mapper::new(gpu, intrinsics, cfg);
@@ -224,6 +267,7 @@ impl Perceiver {
         Ok(p)
     }
 
+    /// The GPU device it runs on.
     pub fn gpu(&self) -> &GpuContext {
         &self.gpu
     }
@@ -233,14 +277,17 @@ impl Perceiver {
         self.trajectory.poses.len()
     }
 
+    /// Keyframes so far.
     pub fn keyframes(&self) -> &[KeyframeRecord] {
         &self.keyframes
     }
 
+    /// Estimated poses of the frames so far.
     pub fn trajectory(&self) -> &Trajectory {
         &self.trajectory
     }
 
+    /// Frames where tracking was lost so far.
     pub fn lost_frames(&self) -> &[usize] {
         &self.lost
     }
@@ -272,7 +319,7 @@ impl Perceiver {
         {
             let snap = from
                 .recv()
-                .map_err(|_| Error::Config("the mapping thread stopped".into()))??;
+                .map_err(|_| Error::Thread("mapping thread".into()))??;
             self.map = Some(snap);
             self.pending = false;
         }
@@ -307,7 +354,10 @@ impl Perceiver {
         }
     }
 
-    /// Tracks one frame, and maps it if it becomes a keyframe.
+    /// Tracks one frame, and maps it if it becomes a keyframe. Frames must come in stream
+    /// order and at the size of the intrinsics given to [`Perceiver::new`], with the
+    /// inputs the mode needs (depth for RGB-D, a prior for RGB + prior); else an error naming
+    /// the frame's file.
     pub fn process(&mut self, frame: Frame) -> Result<FrameResult> {
         let f = PreparedFrame::new(
             frame,
@@ -390,7 +440,7 @@ impl Perceiver {
                 exposure: self.exposure,
                 depth: f.depth,
                 rgb: f.rgb,
-                source: std::path::PathBuf::from(format!("frame {index}")),
+                source: Source::Frame(index),
                 semantic: f.semantic,
             };
             self.send_keyframe(kf)?;
@@ -418,7 +468,7 @@ impl Perceiver {
             }
             Mapping::Thread { to, .. } => {
                 to.send(Msg::Keyframe(Box::new(kf)))
-                    .map_err(|_| Error::Config("the mapping thread stopped".into()))?;
+                    .map_err(|_| Error::Thread("mapping thread".into()))?;
                 self.pending = true;
             }
             Mapping::Gone => unreachable!("mapping is only gone inside finish"),
@@ -440,7 +490,7 @@ impl Perceiver {
             Mapping::Thread { to, join, .. } => {
                 let _ = to.send(Msg::Finish);
                 join.join()
-                    .map_err(|_| Error::Config("the mapping thread panicked".into()))?
+                    .map_err(|_| Error::Thread("mapping thread (it panicked)".into()))?
             }
             Mapping::Gone => unreachable!("finish runs once"),
         };
@@ -459,6 +509,14 @@ impl Perceiver {
             timings: self.timings,
             held_out: self.held_out,
         })
+    }
+}
+
+impl Finished {
+    /// The finished map on the host (with the semantic codebook when semantics ran), ready for
+    /// [`crate::map::write_map`] or [`crate::map::write_ply`].
+    pub fn map(&self) -> Result<MapData> {
+        self.mapper.map_data(self.mapper.gaussians()?)
     }
 }
 

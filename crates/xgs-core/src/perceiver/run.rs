@@ -17,10 +17,11 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
-use super::frame::PreparedFrame;
 use super::heldout::HeldOutScores;
+use super::prepared_frame::PreparedFrame;
 use super::status::{Phase, PhaseClock, RunStatus};
 use super::{FrameResult, HeldOut, Mapper, Perceiver, Resumed, StoredKeyframe};
+use crate::error::Source;
 use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
@@ -29,7 +30,8 @@ use crate::slam::SlamConfig;
 use crate::slam::checkpoint::{
     CHECKPOINT_DIR, Checkpoint, RunSource, read_checkpoint, write_checkpoint,
 };
-use crate::slam::outputs::{Metrics, RunInfo, RunOutputs, utc_string, write_outputs};
+use crate::slam::metrics::{Metrics, RunInfo, utc_string};
+use crate::slam::outputs::{RunOutputs, write_outputs};
 use crate::slam::renders::{depth_range, surface_depth, write_keyframe_render};
 use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
 use crate::{Error, Result};
@@ -40,6 +42,7 @@ pub const MAP_DIR: &str = "map";
 /// How to run.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
+    /// The output folder (created if missing).
     pub out: PathBuf,
     /// Continue from `out/checkpoint/`.
     pub resume: bool,
@@ -65,7 +68,9 @@ pub struct RunOptions {
 
 /// One progress report, after every frame.
 pub struct Progress<'a> {
+    /// The frame just processed.
     pub frame: &'a FrameResult,
+    /// Frames in the sequence, when known up front.
     pub total: Option<usize>,
     /// Frames per second since the run (or resume) started.
     pub fps: f64,
@@ -145,7 +150,7 @@ pub fn run(
         .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed)));
     let mut semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)> = Vec::new();
     for frame in seq.by_ref() {
-        let mut frame = super::frame::downscale(frame?, f);
+        let mut frame = super::prepared_frame::downscale(frame?, f);
         if let Some((sim, rng)) = &mut simulated {
             frame.prior = simulate_prior(&frame, sim, rng);
         }
@@ -419,7 +424,7 @@ fn restored_keyframe(
         depth: f.depth,
         exposure: Default::default(),
         touched: Vec::new(),
-        source: PathBuf::from(format!("frame {index}")),
+        source: Source::Frame(index),
         semantic: f.semantic,
     })
 }

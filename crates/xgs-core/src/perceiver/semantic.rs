@@ -16,7 +16,6 @@ use std::time::Instant;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use serde::{Deserialize, Serialize};
 use xgs_raster::reference::semantic_rasterize::SampleGrid;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
 use xgs_raster::vq::{GpuVq, VqConfig};
@@ -25,111 +24,9 @@ use xgs_raster::{Camera, GpuContext, GpuGaussians, Renderer};
 pub use super::semantic_targets::{TargetPool, TargetSource};
 use crate::io::frame::SemanticInput;
 use crate::map::Semantic;
-use crate::slam::outputs::Metrics;
+use crate::slam::metrics::Metrics;
+use crate::slam::semantic_config::SemanticConfig;
 use crate::{Error, Result};
-
-/// `[semantic]` of the config. The iteration count is `mapping.semantic_iterations`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SemanticConfig {
-    /// Distil semantics when the sequence has semantic inputs (`--no-semantics`: false).
-    pub enabled: bool,
-    /// Codewords L (paper: 64).
-    pub codewords: u32,
-    /// EMA decay λ (paper: 0.96).
-    pub decay: f64,
-    /// Confidence temperature τ (paper: 0.7).
-    pub temperature: f64,
-    /// γ: features whose top confidence is below it do not update the codebook.
-    pub min_confidence: f64,
-    /// δ: codewords whose EMA count falls below it restart from the reservoir.
-    pub dead_threshold: f64,
-    /// Recent features kept for restarts (rows).
-    pub reservoir: usize,
-    /// At most this many features of a keyframe update the codebook (80×60 cells).
-    pub vq_features: usize,
-    /// Grid stride s of the supervision.
-    pub stride: u32,
-    /// λ_sem of the cosine and L1 terms.
-    pub cos_weight: f64,
-    pub l1_weight: f64,
-    /// Adam learning rate of the logits.
-    pub lr: f64,
-    /// Worker threads building grid targets ahead of the optimiser.
-    pub workers: usize,
-}
-
-impl Default for SemanticConfig {
-    fn default() -> Self {
-        SemanticConfig {
-            enabled: true,
-            codewords: 64,
-            decay: 0.96,
-            temperature: 0.7,
-            min_confidence: 1.5 / 64.0,
-            dead_threshold: 0.5,
-            reservoir: 4096,
-            vq_features: 4800,
-            stride: 4,
-            cos_weight: 1.0,
-            l1_weight: 1.0,
-            lr: 0.05,
-            workers: 2,
-        }
-    }
-}
-
-impl SemanticConfig {
-    pub fn validate(&self) -> Result<()> {
-        let bad = |k: &str, v: String, want: &str| {
-            Err(Error::Config(format!("semantic.{k} = {v} must be {want}")))
-        };
-        if !(1..=256).contains(&self.codewords) {
-            return bad("codewords", self.codewords.to_string(), "in 1..=256");
-        }
-        if !(self.decay.is_finite() && (0.0..1.0).contains(&self.decay)) {
-            return bad("decay", self.decay.to_string(), "in [0, 1)");
-        }
-        if !(self.temperature.is_finite() && self.temperature > 0.0) {
-            return bad("temperature", self.temperature.to_string(), "positive");
-        }
-        if !(self.min_confidence.is_finite() && (0.0..=1.0).contains(&self.min_confidence)) {
-            return bad(
-                "min_confidence",
-                self.min_confidence.to_string(),
-                "in [0, 1]",
-            );
-        }
-        if !(self.dead_threshold.is_finite() && self.dead_threshold >= 0.0) {
-            return bad("dead_threshold", self.dead_threshold.to_string(), "≥ 0");
-        }
-        if self.reservoir == 0 || self.vq_features == 0 || self.workers == 0 {
-            return Err(Error::Config(
-                "semantic.reservoir, semantic.vq_features and semantic.workers must be ≥ 1".into(),
-            ));
-        }
-        if !(1..=16).contains(&self.stride) {
-            return bad("stride", self.stride.to_string(), "in 1..=16");
-        }
-        for (k, v) in [
-            ("cos_weight", self.cos_weight),
-            ("l1_weight", self.l1_weight),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(k, v.to_string(), "finite and ≥ 0");
-            }
-        }
-        if self.cos_weight + self.l1_weight <= 0.0 {
-            return Err(Error::Config(
-                "semantic.cos_weight + semantic.l1_weight must be > 0".into(),
-            ));
-        }
-        if !(self.lr.is_finite() && self.lr > 0.0) {
-            return bad("lr", self.lr.to_string(), "positive");
-        }
-        Ok(())
-    }
-}
 
 /// Logits and codebook as the map stores them.
 #[derive(Clone, Debug)]
@@ -379,7 +276,7 @@ impl SemanticPhase {
             let rows = self
                 .pool
                 .take(ticket)
-                .ok_or_else(|| Error::Config("the target workers stopped".into()))?;
+                .ok_or_else(|| Error::Thread("semantic target workers".into()))?;
             let sup = &self.keyframes[&views[*v].0];
             field.step(&SemanticStep {
                 view: &frozen[*v],

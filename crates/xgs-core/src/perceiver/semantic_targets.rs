@@ -83,6 +83,7 @@ impl TargetSource {
         }
     }
 
+    /// Feature dimension D.
     pub fn dim(&self) -> usize {
         self.dim
     }
@@ -174,12 +175,14 @@ pub struct TargetPool {
     workers: Vec<JoinHandle<()>>,
     ready: HashMap<u64, Vec<u32>>,
     next_id: u64,
-    /// Time the workers spent building, and the optimiser spent waiting for them.
+    /// Time the workers spent building targets.
     pub build_time: Duration,
+    /// Time the optimiser spent waiting for a target.
     pub wait_time: Duration,
 }
 
 impl TargetPool {
+    /// Starts `workers` threads building grid targets.
     pub fn new(workers: usize) -> TargetPool {
         let (jobs, rx) = channel::<Job>();
         let rx = Arc::new(std::sync::Mutex::new(rx));

@@ -19,6 +19,7 @@ pub enum Phase {
     Refinement = 3,
     /// Evaluating keyframes and writing the map, renders and report.
     WritingOutputs = 4,
+    /// The run is over.
     Done = 5,
 }
 
@@ -55,10 +56,12 @@ pub struct RunStatus {
 }
 
 impl RunStatus {
+    /// The phase the run is in now.
     pub fn phase(&self) -> Phase {
         Phase::from_u8(self.phase.load(Ordering::Relaxed))
     }
 
+    /// Enters phase `p`.
     pub fn set_phase(&self, p: Phase) {
         self.phase.store(p as u8, Ordering::Relaxed);
     }
@@ -69,6 +72,7 @@ impl RunStatus {
         self.stop.store(true, Ordering::SeqCst);
     }
 
+    /// Whether [`RunStatus::request_stop`] was called.
     pub fn stop_requested(&self) -> bool {
         self.stop.load(Ordering::SeqCst)
     }
@@ -82,6 +86,7 @@ pub struct PhaseClock<'a> {
 }
 
 impl<'a> PhaseClock<'a> {
+    /// Starts the clock in [`Phase::Starting`].
     pub fn new(status: &'a RunStatus) -> Self {
         status.set_phase(Phase::Starting);
         PhaseClock {

@@ -14,7 +14,7 @@ use xgs_raster::optim::{Optimizer, Target};
 use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
 use xgs_raster::{GpuContext, RenderOptions};
 
-use super::frame::{Exposure, PreparedFrame, loss_weights};
+use super::prepared_frame::{Exposure, PreparedFrame, loss_weights};
 use super::{MapSnapshot, gpu_camera};
 use crate::Result;
 use crate::camera::Intrinsics;

@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{KeyframeConfig, SlamConfig};
 use super::keyframes::{Keyframe, KeyframeWindow};
-use super::outputs::{KeyframeRecord, Metrics, keyframes_to_string, read_keyframes};
+use super::metrics::Metrics;
+use super::outputs::{KeyframeRecord, keyframes_to_string, read_keyframes};
 use crate::error::write_atomic;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, read_map, write_map};
@@ -25,6 +26,7 @@ use crate::{Error, Result};
 
 /// The `state.json` version this build writes and reads.
 pub const CHECKPOINT_VERSION: u32 = 2;
+/// The checkpoint's folder inside the output folder.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
 const TMP_DIR: &str = "checkpoint.tmp";
 const OLD_DIR: &str = "checkpoint.old";
@@ -37,6 +39,7 @@ const TOUCHED: &str = "touched.bin";
 /// A resumable run state.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
+    /// The map at the checkpoint.
     pub map: MapData,
     /// Poses of frames `0..next_frame` that were tracked.
     pub trajectory: Trajectory,
@@ -52,6 +55,7 @@ pub struct Checkpoint {
     pub source: RunSource,
     /// The tracker's recent final losses (its divergence test's history), oldest first.
     pub tracking_losses: Vec<f32>,
+    /// Metrics so far (timers, lost frames).
     pub metrics: Metrics,
 }
 
@@ -64,7 +68,9 @@ pub struct RunSource {
     pub sequence: Option<String>,
     /// Frames the sequence reports up front (after stride and the frame limit), when known.
     pub frames: Option<usize>,
+    /// The reader's stride.
     pub stride: usize,
+    /// The reader's frame limit.
     pub max_frames: Option<usize>,
     /// The prior folder the reader attaches (`None`: no prior folder).
     pub prior_dir: Option<String>,
@@ -288,7 +294,8 @@ pub fn write_checkpoint(dir: &Path, ck: &Checkpoint) -> Result<()> {
         metrics: ck.metrics.sanitized(),
         created_by: format!("xgs {}", env!("CARGO_PKG_VERSION")),
     };
-    let json = serde_json::to_string_pretty(&state).map_err(|e| Error::Config(e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(&state).map_err(|e| Error::serde(tmp.join(STATE), e))?;
     // state.json last: a folder with it is complete.
     write_atomic(&tmp.join(STATE), json.as_bytes())?;
 

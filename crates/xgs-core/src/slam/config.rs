@@ -33,6 +33,7 @@ pub enum Sampling {
     Random,
 }
 
+/// `[tracking]`: per-frame pose optimisation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {
@@ -87,6 +88,7 @@ impl Default for TrackingConfig {
     }
 }
 
+/// `[keyframes]`: when a frame becomes a keyframe, and the window.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KeyframeConfig {
@@ -124,6 +126,7 @@ impl Default for KeyframeConfig {
     }
 }
 
+/// `[mapping]`: per-keyframe map optimisation, insertion and pruning.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MappingConfig {
@@ -141,6 +144,7 @@ pub struct MappingConfig {
     pub position_lr_scale: f64,
     /// Linear downsample factor of insertion: stride, or keep 1/d² at random.
     pub insert_downsample: u32,
+    /// How insertion thins the selected pixels (with `insert_downsample`).
     pub insert_sampling: Sampling,
     /// Pixels whose rendered alpha is below this are "thin" and get new Gaussians.
     pub thin_alpha: f64,
@@ -184,6 +188,7 @@ impl Default for MappingConfig {
     }
 }
 
+/// `[output]`: renders in the report, checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputConfig {
@@ -202,13 +207,19 @@ impl Default for OutputConfig {
     }
 }
 
+/// The Perceiver's whole configuration (`xgs run --config`, TOML; `xgs config` prints it documented).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlamConfig {
+    /// Which inputs drive geometry.
     pub mode: Mode,
+    /// `[tracking]`.
     pub tracking: TrackingConfig,
+    /// `[keyframes]`.
     pub keyframes: KeyframeConfig,
+    /// `[mapping]`.
     pub mapping: MappingConfig,
+    /// `[output]`.
     pub output: OutputConfig,
     /// End-of-run colour refinement iterations (0 = off). MonoGS runs 26000 after 2000-frame
     /// Replica sequences; runs here are often short, and 1000 (about 1 s on an H100 at 640×480)
@@ -222,7 +233,7 @@ pub struct SlamConfig {
     /// Shrink every frame by this integer factor before SLAM (1 = full resolution).
     pub downscale: u32,
     /// Online semantic distillation (runs only when the sequence has semantic inputs).
-    pub semantic: crate::perceiver::semantic::SemanticConfig,
+    pub semantic: super::semantic_config::SemanticConfig,
 }
 
 impl Default for SlamConfig {

@@ -7,8 +7,6 @@
 //! Gaussians start as MonoGS/SplaTAM initialise them: isotropic, one pixel footprint at their
 //! depth times the downsample factor, opacity 0.5, colour the pixel's RGB as degree-0 SH.
 
-use std::path::Path;
-
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand::seq::index::sample;
@@ -16,25 +14,28 @@ use xgs_raster::{Gaussians, SH_C0};
 
 use super::config::{MappingConfig, Sampling};
 use crate::camera::Intrinsics;
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
+use crate::error::Source;
 use crate::se3::Pose;
 use crate::{Error, Result};
 
 /// The observation one insertion works from.
 #[derive(Clone, Copy, Debug)]
 pub struct InsertInput<'a> {
+    /// The keyframe's image.
     pub rgb: &'a image::RgbImage,
     /// Sensor or prior depth in metres, 0 = invalid; same size as `rgb`.
     pub depth: &'a DepthImage,
     /// Pinhole intrinsics of this size (the frame is undistorted already).
     pub intrinsics: &'a Intrinsics,
+    /// The keyframe's pose.
     pub camera_to_world: &'a Pose,
     /// Rendered `(alpha, depth)` of the current map from this pose, full resolution, as
     /// `RenderOutput` gives them: depth is the expected depth Σwᵢzᵢ, *not* divided by alpha.
     /// `None` for an empty map (every valid pixel is thin).
     pub rendered: Option<(&'a [f32], &'a [f32])>,
     /// Named in errors (the frame's file).
-    pub source: &'a Path,
+    pub source: &'a Source,
 }
 
 impl InsertInput<'_> {
@@ -151,7 +152,7 @@ pub fn back_project(
 ) -> Result<usize> {
     let (w, _) = input.check()?;
     out.validate()
-        .map_err(|e| Error::Config(format!("back_project: map arrays disagree: {e}")))?;
+        .map_err(|e| Error::Invariant(format!("back_project: map arrays disagree: {e}")))?;
     let mask = insertion_mask(input, cfg)?;
     let pixels = downsample(&mask, w, cfg, seed);
     let k = input.intrinsics;
@@ -257,9 +258,9 @@ pub fn prune_mask(
 /// length, leaving `g` untouched.
 pub fn compact(g: &mut Gaussians, keep: &[bool]) -> Result<()> {
     g.validate()
-        .map_err(|e| Error::Config(format!("compact: map arrays disagree: {e}")))?;
+        .map_err(|e| Error::Invariant(format!("compact: map arrays disagree: {e}")))?;
     if keep.len() != g.len() {
-        return Err(Error::Config(format!(
+        return Err(Error::Invariant(format!(
             "compact: keep mask has {} entries for {} Gaussians",
             keep.len(),
             g.len()

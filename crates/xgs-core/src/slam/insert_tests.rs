@@ -1,12 +1,11 @@
-use std::path::Path;
-
 use nalgebra::{Point3, Translation3, UnitQuaternion};
 use xgs_raster::{Gaussians, SH_C0};
 
 use super::config::{MappingConfig, Sampling};
 use super::insert::*;
 use crate::camera::Intrinsics;
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
+use crate::error::Source;
 use crate::se3::Pose;
 
 const W: u32 = 32;
@@ -51,6 +50,8 @@ fn cfg(f: u32, s: Sampling) -> MappingConfig {
     }
 }
 
+static FRAME_0: Source = Source::Frame(0);
+
 fn input<'a>(
     rgb: &'a image::RgbImage,
     depth: &'a DepthImage,
@@ -64,7 +65,7 @@ fn input<'a>(
         intrinsics: k,
         camera_to_world: pose,
         rendered,
-        source: Path::new("frame_0.png"),
+        source: &FRAME_0,
     }
 }
 

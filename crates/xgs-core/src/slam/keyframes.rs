@@ -88,6 +88,7 @@ pub fn should_add_keyframe(
 pub struct Keyframe {
     /// Index of the frame in the sequence.
     pub frame: usize,
+    /// Timestamp (seconds).
     pub stamp: f64,
     /// Camera-to-world.
     pub pose: Pose,
@@ -118,12 +119,15 @@ impl KeyframeWindow {
         }
     }
 
+    /// Window size N_win.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
+    /// Keyframes in the window.
     pub fn len(&self) -> usize {
         self.entries.len()
     }
+    /// No keyframe yet.
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
     }
@@ -131,6 +135,7 @@ impl KeyframeWindow {
     pub fn keyframes(&self) -> &[Keyframe] {
         &self.entries
     }
+    /// The most recent keyframe.
     pub fn newest(&self) -> Option<&Keyframe> {
         self.entries.first()
     }

@@ -1,18 +1,28 @@
-//! The CPU side of the Perceiver's SLAM loop: its configuration, the keyframe policy, Gaussian
-//! insertion and pruning rules, the run outputs and checkpoints.
+//! The CPU half of the Perceiver's SLAM loop: its configuration, the keyframe policy, Gaussian
+//! insertion and pruning rules, run metrics, outputs and checkpoints.
 //!
-//! Nothing here touches the GPU: the tracking/mapping loop on xgs-raster calls these with the
-//! data the rasterizer hands back (touched counts, rendered alpha and depth) and gets back
-//! decisions, new Gaussians and files.
+//! One loop, two halves: [`crate::perceiver`] is the GPU half (tracking and mapping on
+//! xgs-raster, the thread that runs them) and calls into this module with what the rasterizer
+//! hands back (touched counts, rendered alpha and depth); this module returns decisions, new
+//! Gaussians and files, and never touches the GPU. Anything testable without a device belongs
+//! here.
 
 pub mod checkpoint;
 pub mod config;
+// Policy and file internals the Perceiver and xgs-cli call; not an API.
+#[doc(hidden)]
 pub mod config_doc;
+#[doc(hidden)]
 pub mod insert;
+#[doc(hidden)]
 pub mod keyframes;
+pub mod metrics;
 pub mod outputs;
+#[doc(hidden)]
 pub mod renders;
+#[doc(hidden)]
 pub mod report;
+pub mod semantic_config;
 
 pub use config::{Mode, Sampling, SlamConfig};
 

@@ -6,171 +6,31 @@
 //! one. ATE is computed here (SE(3) Umeyama alignment, as `evo_ape -a`) when ground truth is
 //! given, so every caller reports it the same way.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-use serde::{Deserialize, Serialize};
 
 use crate::error::write_atomic;
 use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
 use crate::io::trajectory::Trajectory;
 use crate::se3::Pose;
+use crate::slam::metrics::Metrics;
 use crate::{Error, Result};
 
+/// Every frame's pose (TUM format).
 pub const TRAJECTORY_NAME: &str = "trajectory.txt";
+/// The keyframes: `frame stamp tx ty tz qx qy qz qw` per line.
 pub const KEYFRAMES_NAME: &str = "keyframes.txt";
+/// [`Metrics`] as JSON.
 pub const METRICS_NAME: &str = "metrics.json";
+/// The self-contained HTML report.
 pub const REPORT_NAME: &str = "report.html";
-
-/// The per-component timers of the paper's Table 3, in the order the report lists them.
-pub const COMPONENTS: [&str; 6] = [
-    "tracking_fwd",
-    "tracking_bwd",
-    "mapping_fwd",
-    "mapping_bwd",
-    "insertion",
-    "pruning",
-];
-
-/// Accumulated time of one component.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ComponentTime {
-    pub total_ms: f64,
-    pub calls: u64,
-}
-
-/// `metrics.json`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Metrics {
-    /// ATE RMSE in metres after SE(3) alignment; `None` without ground truth.
-    pub ate_rmse_m: Option<f64>,
-    /// Mean PSNR (dB) / SSIM over keyframes (PSNR: over the finite values, see `psnr_exact`).
-    pub psnr: Option<f64>,
-    pub ssim: Option<f64>,
-    /// ATE RMSE in metres after Sim(3) alignment (`evo -as`), for RGB-only runs whose scale is
-    /// unobservable; `None` in the other modes.
-    #[serde(default)]
-    pub ate_sim3_m: Option<f64>,
-    /// Keyframes rendered exactly (PSNR +∞), left out of `psnr`'s mean and counted here.
-    #[serde(default)]
-    pub psnr_exact: usize,
-    /// MonoGS's protocol: after the run, every non-keyframe rendered at its estimated pose
-    /// against its image, exposure-compensated; mean PSNR (finite values) / SSIM.
-    #[serde(default)]
-    pub nonkeyframe_psnr: Option<f64>,
-    #[serde(default)]
-    pub nonkeyframe_ssim: Option<f64>,
-    /// Non-keyframes those two average over, and how many of them rendered exactly.
-    #[serde(default)]
-    pub nonkeyframes_evaluated: usize,
-    #[serde(default)]
-    pub nonkeyframe_psnr_exact: usize,
-    pub fps: f64,
-    pub frames: usize,
-    pub keyframes: usize,
-    pub gaussians: usize,
-    /// Tracking iterations over every tracked frame (the first frame is not tracked).
-    #[serde(default)]
-    pub tracking_iterations: u64,
-    /// Frames where tracking was lost and the pose fell back to the prior/velocity model.
-    pub lost_frames: Vec<usize>,
-    /// Per component (see [`COMPONENTS`]; others may be added).
-    pub timings_ms: BTreeMap<String, ComponentTime>,
-    /// GPU adapter the run used, for the report.
-    #[serde(default)]
-    pub device: Option<String>,
-    /// What a reader of the numbers must know (e.g. "prior: SIMULATED from sensor depth").
-    #[serde(default)]
-    pub notes: Vec<String>,
-    /// The run was stopped early (Ctrl-C): these are the frames so far, without the final
-    /// colour refinement, and `checkpoint/` is kept for `--resume`.
-    #[serde(default)]
-    pub partial: bool,
-    /// Wall seconds of each phase of the run (see `perceiver::status::Phase`), in run order.
-    #[serde(default)]
-    pub phases_s: Vec<(String, f64)>,
-    /// What was run, when and by which xgs (for the report).
-    #[serde(default)]
-    pub run: Option<RunInfo>,
-    /// Mean IoU of the argmax class of decoded rendered features against ground-truth classes
-    /// on frames that are not keyframes (runs with semantic inputs and known classes).
-    #[serde(default)]
-    pub semantic_miou: Option<f64>,
-}
-
-/// What a run was: the report's header.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RunInfo {
-    /// The sequence as given (folder or file).
-    pub sequence: String,
-    /// The command line that started the run.
-    pub command_line: String,
-    /// Start of the run, UTC, `YYYY-MM-DD HH:MM:SS`.
-    pub date_utc: String,
-    /// `xgs <version>`.
-    pub xgs_version: String,
-    /// The configuration in effect (TOML).
-    pub config_toml: String,
-}
-
-/// `now` as `YYYY-MM-DD HH:MM:SS` (UTC; civil-from-days, Howard Hinnant's algorithm).
-pub fn utc_string(now: std::time::SystemTime) -> String {
-    let secs = now
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
-impl Metrics {
-    /// Adds one timed call of `component`.
-    pub fn add_time(&mut self, component: &str, ms: f64) {
-        let t = self.timings_ms.entry(component.to_string()).or_default();
-        t.total_ms += ms;
-        t.calls += 1;
-    }
-
-    /// Non-finite numbers do not survive JSON (they become `null`); store them as absent/0.
-    pub fn sanitized(&self) -> Metrics {
-        let opt = |v: Option<f64>| v.filter(|x| x.is_finite());
-        let mut m = self.clone();
-        m.ate_rmse_m = opt(m.ate_rmse_m);
-        m.psnr = opt(m.psnr);
-        m.ssim = opt(m.ssim);
-        m.ate_sim3_m = opt(m.ate_sim3_m);
-        m.nonkeyframe_psnr = opt(m.nonkeyframe_psnr);
-        m.nonkeyframe_ssim = opt(m.nonkeyframe_ssim);
-        if !m.fps.is_finite() {
-            m.fps = 0.0;
-        }
-        for t in m.timings_ms.values_mut() {
-            if !t.total_ms.is_finite() {
-                t.total_ms = 0.0;
-            }
-        }
-        m
-    }
-}
 
 /// One line of `keyframes.txt`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KeyframeRecord {
+    /// Position of the frame in the stream.
     pub frame: usize,
+    /// Timestamp (seconds).
     pub stamp: f64,
     /// Camera-to-world.
     pub pose: Pose,
@@ -181,8 +41,11 @@ pub struct KeyframeRecord {
 pub struct RunOutputs {
     /// Every frame, camera-to-world.
     pub trajectory: Trajectory,
+    /// The keyframes, in order.
     pub keyframes: Vec<KeyframeRecord>,
+    /// The sequence's ground truth, for ATE and the plot.
     pub ground_truth: Option<Trajectory>,
+    /// The metrics so far (ATE is filled in here).
     pub metrics: Metrics,
     /// Render images (GT | render | depth) relative to the output folder, e.g. `renders/kf_0012.png`.
     pub renders: Vec<PathBuf>,
@@ -302,8 +165,10 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         &dir.join(KEYFRAMES_NAME),
         keyframes_to_string(&out.keyframes).as_bytes(),
     )?;
-    let json = serde_json::to_string_pretty(&metrics).map_err(|e| Error::Config(e.to_string()))?;
-    write_atomic(&dir.join(METRICS_NAME), json.as_bytes())?;
+    let metrics_path = dir.join(METRICS_NAME);
+    let json =
+        serde_json::to_string_pretty(&metrics).map_err(|e| Error::serde(&metrics_path, e))?;
+    write_atomic(&metrics_path, json.as_bytes())?;
     // The plot shows the estimate in the ground truth's frame, as evo does after `-a`.
     let aligned = match &eval {
         Some(e) => Trajectory {

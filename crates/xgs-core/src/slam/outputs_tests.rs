@@ -2,6 +2,7 @@ use std::path::PathBuf;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
+use super::metrics::*;
 use super::outputs::*;
 use super::report::{escape, trajectory_svg};
 use crate::io::trajectory::Trajectory;

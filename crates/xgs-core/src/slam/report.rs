@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::outputs::{COMPONENTS, Metrics};
+use super::metrics::{COMPONENTS, Metrics};
 use super::renders::turbo;
 use crate::io::trajectory::Trajectory;
 

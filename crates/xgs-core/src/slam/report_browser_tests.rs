@@ -7,7 +7,8 @@ use std::process::Command;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
-use super::outputs::{Metrics, REPORT_NAME, RunInfo, RunOutputs, write_outputs};
+use super::metrics::{Metrics, RunInfo};
+use super::outputs::{REPORT_NAME, RunOutputs, write_outputs};
 use super::renders::write_keyframe_render;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, write_map};

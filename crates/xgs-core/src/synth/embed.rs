@@ -13,7 +13,9 @@ use crate::{Error, Result};
 /// A class → embedding table with one dimension for all classes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClassEmbeddings {
+    /// Embedding dimension, the same for every class.
     pub dim: usize,
+    /// Class name → embedding.
     pub table: BTreeMap<String, Vec<f32>>,
     /// The file it came from (for messages); empty for generated tables.
     pub source: PathBuf,
@@ -100,6 +102,7 @@ impl ClassEmbeddings {
         }
     }
 
+    /// The embedding of `class`, if the table has it.
     pub fn get(&self, class: &str) -> Option<&[f32]> {
         self.table.get(class).map(Vec::as_slice)
     }

@@ -40,9 +40,13 @@ use crate::{Error, Result};
 pub const GENERIC_DEPTH_SCALE: f64 = 5000.0;
 /// Name of the exported MCAP file inside the output folder.
 pub const MCAP_FILE: &str = "synth.mcap";
+/// Topic of the exported MCAP's colour images.
 pub const RGB_TOPIC: &str = "/camera/color/image_raw";
+/// Topic of the exported MCAP's depth images.
 pub const DEPTH_TOPIC: &str = "/camera/depth/image_raw";
+/// Topic of the exported MCAP's `CameraInfo`.
 pub const CAMERA_INFO_TOPIC: &str = "/camera/color/camera_info";
+/// Topic of the exported MCAP's ground-truth `PoseStamped`.
 pub const POSE_TOPIC: &str = "/camera/pose";
 
 /// Renders the synthetic scene of `cfg` into `dir` (created if needed) in `layout`, with
@@ -189,8 +193,9 @@ impl Semantics {
             "background": NO_INSTANCE,
             "feature_dim": self.dim,
         });
-        let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Config(e.to_string()))?;
-        write_atomic(&dir.join("semantic/classes.json"), text.as_bytes())
+        let path = dir.join("semantic/classes.json");
+        let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
+        write_atomic(&path, text.as_bytes())
     }
 }
 
@@ -285,9 +290,9 @@ fn write_folder(
                 "w": w, "h": h, "fx": cfg.fx, "fy": cfg.fy, "cx": cfg.cx, "cy": cfg.cy,
                 "scale": crate::io::replica::DEPTH_SCALE,
             }});
-            let text =
-                serde_json::to_string_pretty(&json).map_err(|e| Error::Config(e.to_string()))?;
-            write_atomic(&dir.join("cam_params.json"), text.as_bytes())?;
+            let path = dir.join("cam_params.json");
+            let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
+            write_atomic(&path, text.as_bytes())?;
         }
         Layout::ScanNet => {
             for name in ["intrinsic_color.txt", "intrinsic_depth.txt"] {

@@ -8,6 +8,8 @@
 pub mod embed;
 pub mod export;
 pub mod prior_sim;
+// The ray-cast room behind `write_scene`; public for xgs-cli, not an API.
+#[doc(hidden)]
 pub mod room;
 
 use std::io::Cursor;
@@ -29,14 +31,21 @@ pub const DEPTH_SCALE: f64 = 5000.0;
 /// What to render. Defaults are small so a scene renders in well under a second in debug.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SynthConfig {
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
+    /// Frames along the camera arc.
     pub frames: usize,
     /// Seeds the layout, textures and random class embeddings.
     pub seed: u64,
+    /// Focal length along x (pixels).
     pub fx: f64,
+    /// Focal length along y (pixels).
     pub fy: f64,
+    /// Principal point x (pixels).
     pub cx: f64,
+    /// Principal point y (pixels).
     pub cy: f64,
     /// Radius of the camera arc around the room's vertical axis, metres.
     pub arc_radius: f64,
@@ -44,6 +53,7 @@ pub struct SynthConfig {
     pub arc_degrees: f64,
     /// Camera height above the floor, metres.
     pub camera_height: f64,
+    /// Close the room with a ceiling.
     pub ceiling: bool,
     /// Dimension of the random class embeddings (ignored with a user table).
     pub feature_dim: usize,
@@ -82,6 +92,7 @@ impl SynthConfig {
         }
     }
 
+    /// The pinhole camera of the rendered images.
     pub fn intrinsics(&self) -> Intrinsics {
         Intrinsics {
             fx: self.fx,
@@ -140,8 +151,11 @@ impl SynthConfig {
 /// What [`write_scene`] produced.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneInfo {
+    /// The folder written.
     pub dir: PathBuf,
+    /// The camera.
     pub intrinsics: Intrinsics,
+    /// Frames written.
     pub frames: usize,
     /// Ground truth, camera-to-world, with the written timestamps.
     pub trajectory: Trajectory,
@@ -149,6 +163,7 @@ pub struct SceneInfo {
     pub instance_classes: Vec<String>,
     /// Distinct class names, sorted.
     pub classes: Vec<String>,
+    /// Dimension of the per-frame semantic features.
     pub feature_dim: usize,
 }
 
@@ -263,8 +278,9 @@ pub fn write_scene(
         "background": NO_INSTANCE,
         "feature_dim": dim,
     });
-    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Config(e.to_string()))?;
-    write_atomic(&dir.join("semantic/classes.json"), text.as_bytes())?;
+    let path = dir.join("semantic/classes.json");
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
+    write_atomic(&path, text.as_bytes())?;
     Ok(SceneInfo {
         dir: dir.to_path_buf(),
         intrinsics: cfg.intrinsics(),

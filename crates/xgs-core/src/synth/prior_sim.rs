@@ -15,8 +15,9 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
+use crate::depth::DepthImage;
 use crate::error::write_atomic;
-use crate::io::frame::{DepthImage, Frame, Layout, Prior};
+use crate::io::frame::{Frame, Layout, Prior};
 use crate::io::trajectory::Trajectory;
 use crate::io::{OpenOptions, open_sequence};
 use crate::se3::Pose;
@@ -36,6 +37,7 @@ pub struct SimPriorConfig {
     pub pose_noise_m: f64,
     /// Per-axis Gaussian rotation noise, radians (rotation vector, applied in the camera frame).
     pub pose_noise_rad: f64,
+    /// Seeds the noise.
     pub seed: u64,
 }
 
@@ -52,6 +54,7 @@ impl Default for SimPriorConfig {
 }
 
 impl SimPriorConfig {
+    /// Errors ([`crate::Error::Config`]) on a non-finite or out-of-range value.
     pub fn validate(&self) -> Result<()> {
         if !(self.scale.is_finite() && self.scale > 0.0) {
             return Err(Error::Config(format!(
@@ -125,8 +128,11 @@ pub fn simulate_prior(frame: &Frame, cfg: &SimPriorConfig, rng: &mut impl Rng) -
 /// What [`write_simulated_prior`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimPriorSummary {
+    /// Frames seen.
     pub frames: usize,
+    /// Depth priors written.
     pub depth_maps: usize,
+    /// Pose priors written.
     pub poses: usize,
 }
 

@@ -38,27 +38,38 @@ fn upload<T: bytemuck::Pod>(gpu: &GpuContext, label: &str, data: &[T]) -> wgpu::
 /// A relevance image and the render it came from, row-major `height × width`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RelevanceImage {
+    /// Columns.
     pub width: u32,
+    /// Rows.
     pub height: u32,
+    /// Per-pixel relevance to the prompt.
     pub relevance: Vec<f32>,
+    /// The colour render.
     pub rgb: Vec<[f32; 3]>,
+    /// Accumulated opacity.
     pub alpha: Vec<f32>,
 }
 
 /// The `M` most ambiguous Gaussians as a VLM token sequence, by descending entropy.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tokens {
+    /// Gaussian index of each token.
     pub indices: Vec<u32>,
     /// Entropy (nats) of each token's codebook distribution.
     pub entropy: Vec<f32>,
+    /// Each token's Gaussian centre (world, metres).
     pub positions: Vec<[f32; 3]>,
     /// `M × D` decoded features `Eᵀ softmax(z)`.
     pub features: Vec<f32>,
+    /// Feature dimension D.
     pub dim: usize,
 }
 
+/// A semantic map on the GPU, ready for prompt relevance, renders and entropy tokens.
 pub struct Thinker {
+    /// The device the map lives on.
     pub gpu: GpuContext,
+    /// The renderer of its views.
     pub renderer: Renderer,
     relevance: Relevance,
     entropy: Entropy,
@@ -114,6 +125,7 @@ impl Thinker {
         })
     }
 
+    /// Gaussians in the map.
     pub fn len(&self) -> usize {
         self.n as usize
     }
@@ -131,6 +143,7 @@ impl Thinker {
         Ok(isects)
     }
 
+    /// The map has no Gaussian.
     pub fn is_empty(&self) -> bool {
         self.n == 0
     }
@@ -174,10 +187,9 @@ impl Thinker {
     ) -> Result<()> {
         self.tables_for(prompt)?;
         let params = self.params(prompt, self.n, true, 0.0);
-        let (_, t) = self
-            .tables
-            .as_ref()
-            .ok_or_else(|| Error::Config("no tables".into()))?;
+        let (_, t) = self.tables.as_ref().ok_or_else(|| {
+            Error::Invariant("relevance tables used before tables_for built them".into())
+        })?;
         self.relevance
             .encode(&self.gpu, enc, &self.logits, t, out, params)?;
         Ok(())
@@ -212,10 +224,9 @@ impl Thinker {
             .render_gpu(&self.weights, camera, &RenderOptions::default())?;
         let px = stats.out_width * stats.out_height;
         let params = self.params(prompt, px, false, PIXEL_MIN_MASS);
-        let (_, t) = self
-            .tables
-            .as_ref()
-            .ok_or_else(|| Error::Config("no tables".into()))?;
+        let (_, t) = self.tables.as_ref().ok_or_else(|| {
+            Error::Invariant("relevance tables used before tables_for built them".into())
+        })?;
         self.relevance.encode(
             &self.gpu,
             enc,

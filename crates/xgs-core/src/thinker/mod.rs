@@ -9,7 +9,10 @@
 
 pub mod decode;
 pub mod gpu;
+// The grounding benchmark and its oracle serve `xgs bench-thinker`; not an API.
+#[doc(hidden)]
 pub mod grounding;
+#[doc(hidden)]
 pub mod oracle;
 pub mod prompt;
 pub mod render;

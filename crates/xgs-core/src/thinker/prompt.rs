@@ -3,8 +3,10 @@
 
 use crate::{Error, Result};
 
+/// A text prompt as embeddings: the positive phrase and the negatives of the contrastive relevance.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prompt {
+    /// Embedding dimension D.
     pub dim: usize,
     /// `t⁺`, normalised.
     pub positive: Vec<f32>,
@@ -48,6 +50,7 @@ impl Prompt {
         })
     }
 
+    /// Number of negative phrases.
     pub fn num_negatives(&self) -> usize {
         self.negatives.len() / self.dim
     }

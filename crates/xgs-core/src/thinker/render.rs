@@ -10,14 +10,19 @@ use crate::map::MapData;
 /// One view of a map, row-major `height × width`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SemanticRender {
+    /// Columns.
     pub width: u32,
+    /// Rows.
     pub height: u32,
+    /// Colour.
     pub rgb: Vec<[f32; 3]>,
     /// Depth `Σ wᵢzᵢ / α` where `α > 1e-4`, else 0.
     pub depth: Vec<f32>,
+    /// Accumulated opacity.
     pub alpha: Vec<f32>,
     /// `L` blended codebook weights per pixel (empty for a colour-only map).
     pub weights: Vec<f32>,
+    /// L (0 for a colour-only map).
     pub codewords: usize,
 }
 

@@ -11,19 +11,25 @@ use crate::se3::to_gpu_camera;
 /// The Gaussians whose relevance exceeds δ.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Selection {
+    /// δ.
     pub threshold: f32,
+    /// Gaussians selected.
     pub count: usize,
+    /// Their indices.
     pub indices: Vec<u32>,
     /// Opacity-weighted mean of the selected centres (None when nothing is selected).
     pub centroid: Option<[f32; 3]>,
     /// Axis-aligned box of the selected centres: per axis the 2nd..98th percentile once 50 or
     /// more are selected (so a few stray Gaussians do not stretch it), else min..max.
     pub box_min: Option<[f32; 3]>,
+    /// Upper corner of that box.
     pub box_max: Option<[f32; 3]>,
+    /// The largest relevance of any Gaussian.
     pub max_relevance: f32,
 }
 
 impl Selection {
+    /// Selects the Gaussians of `g` whose `relevance` exceeds `threshold`.
     pub fn new(g: &Gaussians, relevance: &[f32], threshold: f32) -> Selection {
         let indices: Vec<u32> = relevance
             .iter()

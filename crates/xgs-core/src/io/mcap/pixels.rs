@@ -7,8 +7,8 @@ use std::io::Cursor;
 
 use image::{DynamicImage, ImageReader, Limits, RgbImage};
 
+use crate::depth::DepthImage;
 use crate::io::cdr::{RosCompressedImage, RosImage};
-use crate::io::frame::DepthImage;
 
 /// Largest side accepted from any image message.
 const MAX_SIDE: u32 = 16384;

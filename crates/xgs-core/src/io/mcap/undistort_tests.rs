@@ -6,7 +6,7 @@ use std::sync::Arc;
 use super::tests::{Bag, IMAGE, INFO, collect, depth_mm, pattern};
 use super::*;
 use crate::camera::Undistorter;
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
 use crate::io::cdr::encode;
 
 const W: u32 = 32;
@@ -125,7 +125,7 @@ fn open_sequence_passes_the_undistort_option_to_mcap() {
     let path = dir.path().join("d.mcap");
     std::fs::write(&path, &*distorted_bag()).unwrap();
     for undistort in [true, false] {
-        let o = crate::io::detect::OpenOptions {
+        let o = crate::io::options::OpenOptions {
             undistort,
             ..Default::default()
         };

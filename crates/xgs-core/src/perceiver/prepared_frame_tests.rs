@@ -1,5 +1,6 @@
-use super::frame::*;
-use crate::io::{DepthImage, Frame};
+use super::prepared_frame::*;
+use crate::depth::DepthImage;
+use crate::io::Frame;
 use crate::slam::Mode;
 
 fn frame(w: u32, h: u32, depth: Option<Vec<f32>>) -> Frame {

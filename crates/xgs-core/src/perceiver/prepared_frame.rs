@@ -9,14 +9,17 @@
 
 use xgs_raster::reference::exposure::fit_affine;
 
-use crate::io::{DepthImage, Frame};
+use crate::depth::DepthImage;
+use crate::io::Frame;
 use crate::slam::Mode;
 use crate::{Error, Result};
 
 /// Affine exposure `observed ≈ a · rendered + b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Exposure {
+    /// Gain.
     pub a: f32,
+    /// Offset.
     pub b: f32,
 }
 
@@ -63,8 +66,11 @@ pub fn loss_weights(cfg: &crate::slam::config::TrackingConfig, mode: Mode) -> (f
 
 /// A frame as the optimisers see it.
 pub struct PreparedFrame {
+    /// Position in the stream (0-based).
     pub index: usize,
+    /// Timestamp (seconds).
     pub stamp: f64,
+    /// The 8-bit image (kept for keyframes and held-out evaluation).
     pub rgb: image::RgbImage,
     /// The observed colours in [0, 1], before exposure correction.
     pub colour: Vec<[f32; 3]>,
@@ -72,6 +78,7 @@ pub struct PreparedFrame {
     pub depth: Option<DepthImage>,
     /// The prior's camera-to-world pose, when it has one.
     pub prior_pose: Option<crate::se3::Pose>,
+    /// Ground-truth camera-to-world pose, when the dataset has one.
     pub gt_pose: Option<crate::se3::Pose>,
     /// The frame's semantic input, for the semantic phase when it becomes a keyframe.
     pub semantic: Option<crate::io::frame::SemanticInput>,

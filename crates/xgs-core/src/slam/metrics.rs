@@ -1,0 +1,159 @@
+//! `metrics.json`'s contents: what a run measured. Both the output writer and the HTML
+//! report read it, so it lives below both.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// The per-component timers of the paper's Table 3, in the order the report lists them.
+pub const COMPONENTS: [&str; 6] = [
+    "tracking_fwd",
+    "tracking_bwd",
+    "mapping_fwd",
+    "mapping_bwd",
+    "insertion",
+    "pruning",
+];
+
+/// Accumulated time of one component.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComponentTime {
+    /// Milliseconds over all calls.
+    pub total_ms: f64,
+    /// Number of timed calls.
+    pub calls: u64,
+}
+
+/// `metrics.json`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// ATE RMSE in metres after SE(3) alignment; `None` without ground truth.
+    pub ate_rmse_m: Option<f64>,
+    /// Mean PSNR (dB) / SSIM over keyframes (PSNR: over the finite values, see `psnr_exact`).
+    pub psnr: Option<f64>,
+    /// Mean SSIM over keyframes.
+    pub ssim: Option<f64>,
+    /// ATE RMSE in metres after Sim(3) alignment (`evo -as`), for RGB-only runs whose scale is
+    /// unobservable; `None` in the other modes.
+    #[serde(default)]
+    pub ate_sim3_m: Option<f64>,
+    /// Keyframes rendered exactly (PSNR +∞), left out of `psnr`'s mean and counted here.
+    #[serde(default)]
+    pub psnr_exact: usize,
+    /// MonoGS's protocol: after the run, every non-keyframe rendered at its estimated pose
+    /// against its image, exposure-compensated; mean PSNR (finite values) / SSIM.
+    #[serde(default)]
+    pub nonkeyframe_psnr: Option<f64>,
+    /// Mean SSIM of the non-keyframes (same protocol).
+    #[serde(default)]
+    pub nonkeyframe_ssim: Option<f64>,
+    /// Non-keyframes those two average over, and how many of them rendered exactly.
+    #[serde(default)]
+    pub nonkeyframes_evaluated: usize,
+    /// Non-keyframes rendered exactly (PSNR +∞), left out of the mean.
+    #[serde(default)]
+    pub nonkeyframe_psnr_exact: usize,
+    /// Frames per second over the whole run.
+    pub fps: f64,
+    /// Frames processed.
+    pub frames: usize,
+    /// Keyframes taken.
+    pub keyframes: usize,
+    /// Gaussians in the final map.
+    pub gaussians: usize,
+    /// Tracking iterations over every tracked frame (the first frame is not tracked).
+    #[serde(default)]
+    pub tracking_iterations: u64,
+    /// Frames where tracking was lost and the pose fell back to the prior/velocity model.
+    pub lost_frames: Vec<usize>,
+    /// Per component (see [`COMPONENTS`]; others may be added).
+    pub timings_ms: BTreeMap<String, ComponentTime>,
+    /// GPU adapter the run used, for the report.
+    #[serde(default)]
+    pub device: Option<String>,
+    /// What a reader of the numbers must know (e.g. "prior: SIMULATED from sensor depth").
+    #[serde(default)]
+    pub notes: Vec<String>,
+    /// The run was stopped early (Ctrl-C): these are the frames so far, without the final
+    /// colour refinement, and `checkpoint/` is kept for `--resume`.
+    #[serde(default)]
+    pub partial: bool,
+    /// Wall seconds of each phase of the run (see `perceiver::status::Phase`), in run order.
+    #[serde(default)]
+    pub phases_s: Vec<(String, f64)>,
+    /// What was run, when and by which xgs (for the report).
+    #[serde(default)]
+    pub run: Option<RunInfo>,
+    /// Mean IoU of the argmax class of decoded rendered features against ground-truth classes
+    /// on frames that are not keyframes (runs with semantic inputs and known classes).
+    #[serde(default)]
+    pub semantic_miou: Option<f64>,
+}
+
+/// What a run was: the report's header.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The sequence as given (folder or file).
+    pub sequence: String,
+    /// The command line that started the run.
+    pub command_line: String,
+    /// Start of the run, UTC, `YYYY-MM-DD HH:MM:SS`.
+    pub date_utc: String,
+    /// `xgs <version>`.
+    pub xgs_version: String,
+    /// The configuration in effect (TOML).
+    pub config_toml: String,
+}
+
+/// `now` as `YYYY-MM-DD HH:MM:SS` (UTC; civil-from-days, Howard Hinnant's algorithm).
+pub fn utc_string(now: std::time::SystemTime) -> String {
+    let secs = now
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+impl Metrics {
+    /// Adds one timed call of `component`.
+    pub fn add_time(&mut self, component: &str, ms: f64) {
+        let t = self.timings_ms.entry(component.to_string()).or_default();
+        t.total_ms += ms;
+        t.calls += 1;
+    }
+
+    /// Non-finite numbers do not survive JSON (they become `null`); store them as absent/0.
+    pub fn sanitized(&self) -> Metrics {
+        let opt = |v: Option<f64>| v.filter(|x| x.is_finite());
+        let mut m = self.clone();
+        m.ate_rmse_m = opt(m.ate_rmse_m);
+        m.psnr = opt(m.psnr);
+        m.ssim = opt(m.ssim);
+        m.ate_sim3_m = opt(m.ate_sim3_m);
+        m.nonkeyframe_psnr = opt(m.nonkeyframe_psnr);
+        m.nonkeyframe_ssim = opt(m.nonkeyframe_ssim);
+        if !m.fps.is_finite() {
+            m.fps = 0.0;
+        }
+        for t in m.timings_ms.values_mut() {
+            if !t.total_ms.is_finite() {
+                t.total_ms = 0.0;
+            }
+        }
+        m
+    }
+}
