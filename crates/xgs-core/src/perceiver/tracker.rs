@@ -91,7 +91,7 @@ impl Tracker {
         self.recent_losses.iter().copied().collect()
     }
 
-    /// Restores [`Tracker::recent_losses`] after a resume (the newest [`RECENT`] kept).
+    /// Restores [`Tracker::recent_losses`] after a resume (keeping the newest, as many as the divergence test uses).
     pub fn restore_losses(&mut self, losses: &[f32]) {
         let skip = losses.len().saturating_sub(RECENT);
         self.recent_losses = losses[skip..].iter().copied().collect();

@@ -181,7 +181,7 @@ fn size_mismatches_are_errors() {
     let c = cfg(1, Sampling::Stride);
     let mut g = Gaussians::default();
     let e = back_project(&input(&img, &small, &k, &p, None), &c, 0, &mut g).unwrap_err();
-    assert!(e.to_string().contains("frame_0.png"), "{e}");
+    assert!(e.to_string().starts_with("frame 0: size mismatch"), "{e}");
     let d = wall(1.0);
     let short = vec![0.0f32; 5];
     let e = insertion_mask(&input(&img, &d, &k, &p, Some((&short, &short))), &c);
