@@ -195,7 +195,9 @@ pub struct Perceiver {
 
 impl Perceiver {
     /// A Perceiver for frames of `intrinsics`'s size (undistorted), under `cfg` (validated
-    /// here). With `cfg.parallel` it starts the mapping thread.
+    /// here). With `cfg.parallel` it starts the mapping thread. `cfg.downscale` is applied by
+    /// [`run::run`], not here: frames given to [`Perceiver::process`] must already be at
+    /// `intrinsics`'s size.
     pub fn new(gpu: &GpuContext, intrinsics: &Intrinsics, cfg: &SlamConfig) -> Result<Perceiver> {
         cfg.validate()?;
         let mapper = Mapper::new(gpu, intrinsics, cfg);
