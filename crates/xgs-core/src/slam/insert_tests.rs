@@ -1,12 +1,11 @@
-use std::path::Path;
-
 use nalgebra::{Point3, Translation3, UnitQuaternion};
 use xgs_raster::{Gaussians, SH_C0};
 
 use super::config::{MappingConfig, Sampling};
 use super::insert::*;
 use crate::camera::Intrinsics;
-use crate::io::DepthImage;
+use crate::depth::DepthImage;
+use crate::error::Source;
 use crate::se3::Pose;
 
 const W: u32 = 32;
@@ -51,6 +50,8 @@ fn cfg(f: u32, s: Sampling) -> MappingConfig {
     }
 }
 
+static FRAME_0: Source = Source::Frame(0);
+
 fn input<'a>(
     rgb: &'a image::RgbImage,
     depth: &'a DepthImage,
@@ -64,7 +65,7 @@ fn input<'a>(
         intrinsics: k,
         camera_to_world: pose,
         rendered,
-        source: Path::new("frame_0.png"),
+        source: &FRAME_0,
     }
 }
 
@@ -180,7 +181,7 @@ fn size_mismatches_are_errors() {
     let c = cfg(1, Sampling::Stride);
     let mut g = Gaussians::default();
     let e = back_project(&input(&img, &small, &k, &p, None), &c, 0, &mut g).unwrap_err();
-    assert!(e.to_string().contains("frame_0.png"), "{e}");
+    assert!(e.to_string().starts_with("frame 0: size mismatch"), "{e}");
     let d = wall(1.0);
     let short = vec![0.0f32; 5];
     let e = insertion_mask(&input(&img, &d, &k, &p, Some((&short, &short))), &c);
