@@ -7,12 +7,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 step() { echo "check-crates: $*"; }
+# Scratch space, builds of the packaged and outside crates included (they share no artifacts
+# with the workspace's target: other profiles and features), removed at the end.
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps -p xgs-raster -p xgs-core
 
 step "cargo package (verified: each crate builds from its .crate file alone)"
-cargo package --locked --allow-dirty -p xgs-raster -p xgs-core
+CARGO_TARGET_DIR="$work/package-target" cargo package --locked --allow-dirty -p xgs-raster -p xgs-core
+rm -rf "$work/package-target"
 for c in xgs-raster xgs-core; do
   # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
   list=$(cargo package --locked --allow-dirty --list -p "$c")
@@ -20,11 +25,18 @@ for c in xgs-raster xgs-core; do
     || { echo "check-crates: xgs-raster's package lacks shaders/project.wgsl" >&2; exit 1; }
 done
 
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
 step "examples"
 cargo run --locked -q -p xgs-cli -- synth --out "$work/seq" --frames 4 --width 48 --height 36
-cargo run --locked -q -p xgs-core --example run_tum -- "$work/seq" "$work/map.ply"
+# A doctest-sized configuration: lavapipe on 2 cores, not a benchmark.
+cat > "$work/tiny.toml" <<'TOML'
+color_refinement_iterations = 0
+[tracking]
+iterations = 20
+[mapping]
+iterations = 20
+initial_iterations = 60
+TOML
+cargo run --locked -q -p xgs-core --example run_tum -- "$work/seq" "$work/map.ply" 4 "$work/tiny.toml"
 test -s "$work/map.ply"
 cargo run --locked -q -p xgs-core --example render_ply -- "$work/map.ply" "$work/view.png" 48 36
 test -s "$work/view.png"
@@ -33,6 +45,6 @@ cargo run --locked -q -p xgs-core --example eval_trajectory -- \
   "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
 
 step "a crate outside the workspace (tests/consumer)"
-CARGO_TARGET_DIR="$root/target/consumer" cargo run --locked -q --manifest-path tests/consumer/Cargo.toml -- "$work/consumer.png"
+CARGO_TARGET_DIR="$work/consumer-target" cargo run --locked -q --manifest-path tests/consumer/Cargo.toml -- "$work/consumer.png"
 test -s "$work/consumer.png"
 step "all passed"
