@@ -26,7 +26,20 @@ for c in xgs-raster xgs-core; do
 done
 
 step "examples"
-cargo run --locked -q -p xgs-cli -- synth --out "$work/seq" --frames 4 --width 48 --height 36
+# `cargo test --workspace` builds the examples and the xgs binary with the workspace's unified
+# features; `cargo run -p …` would resolve another feature set and rebuild wgpu and naga.
+cargo test --workspace --locked --no-run -q
+bin="${CARGO_TARGET_DIR:-$root/target}/debug"
+# Falls back to `cargo run` (slower, correct) should the built example not be where expected.
+example() {
+  local name=$1; shift
+  if [ -x "$bin/examples/$name" ]; then "$bin/examples/$name" "$@"
+  else cargo run --locked -q -p xgs-core --example "$name" -- "$@"; fi
+}
+xgs() {
+  if [ -x "$bin/xgs" ]; then "$bin/xgs" "$@"; else cargo run --locked -q -p xgs-cli -- "$@"; fi
+}
+xgs synth --out "$work/seq" --frames 4 --width 48 --height 36
 # A doctest-sized configuration: lavapipe on 2 cores, not a benchmark.
 cat > "$work/tiny.toml" <<'TOML'
 color_refinement_iterations = 0
@@ -36,12 +49,12 @@ iterations = 20
 iterations = 20
 initial_iterations = 60
 TOML
-cargo run --locked -q -p xgs-core --example run_tum -- "$work/seq" "$work/map.ply" 4 "$work/tiny.toml"
+example run_tum "$work/seq" "$work/map.ply" 4 "$work/tiny.toml"
 test -s "$work/map.ply"
-cargo run --locked -q -p xgs-core --example render_ply -- "$work/map.ply" "$work/view.png" 48 36
+example render_ply "$work/map.ply" "$work/view.png" 48 36
 test -s "$work/view.png"
 traj="$root/../shared/data/trajectories"
-cargo run --locked -q -p xgs-core --example eval_trajectory -- \
+example eval_trajectory \
   "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
 
 step "a crate outside the workspace (tests/consumer)"
