@@ -46,6 +46,7 @@
 //! - [`Renderer`]'s own methods: GPU-resident renders and backwards for optimisation loops
 //!   (`render_gpu`, `backward_gpu`), grid renders, GPU-driven mode, timings. Their call order
 //!   is the caller's to keep.
+//! - [`odometry`]: dense RGB-D odometry of a frame against a render (the tracker's fast path).
 //! - [`optim`], [`semantic`], [`vq`]: GPU optimisation of Gaussians and poses, the semantic
 //!   phase, vector quantisation of features, built on the same kernels.
 //! - [`kernels`]: the kernel-by-kernel API, for building other pipelines.
@@ -59,6 +60,7 @@ pub(crate) mod arena;
 mod front;
 pub mod gpu;
 pub mod kernels;
+pub mod odometry;
 pub mod optim;
 #[doc(hidden)]
 pub mod random;

@@ -29,6 +29,11 @@ impl WgslType for [u32; 4] {
 impl WgslType for [[f32; 4]; 4] {
     const WGSL: &'static str = "mat4x4<f32>";
 }
+impl WgslType for [[f32; 4]; ODOMETRY_SYSTEM_VEC4S] {
+    const WGSL: &'static str = "array<vec4<f32>, 9>";
+}
+// The WGSL spelling above writes the length out.
+const _: () = assert!(ODOMETRY_SYSTEM_VEC4S == 9);
 
 /// A struct with one definition for Rust (`#[repr(C)]`, `Pod`) and WGSL.
 ///
@@ -342,6 +347,100 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Constants of one odometry dispatch (`odometry_pyramid`, `odometry_system`,
+    /// `odometry_solve`) at one pyramid level. Intrinsics are the level's (level 0's divided by
+    /// 2ˡ: pixel edges sit on integers, so the scaling is exact).
+    pub struct OdometryParams {
+        /// Focal length x of the level, pixels.
+        pub fx: f32,
+        /// Focal length y of the level, pixels.
+        pub fy: f32,
+        /// Principal point x of the level, pixels.
+        pub cx: f32,
+        /// Principal point y of the level, pixels.
+        pub cy: f32,
+        /// Level width.
+        pub width: u32,
+        /// Level height.
+        pub height: u32,
+        /// First pixel of the level in the pyramid buffers.
+        pub offset: u32,
+        /// `odometry_pyramid` downsampling: first pixel of the finer source level.
+        pub src_offset: u32,
+        /// Width of the finer source level.
+        pub src_width: u32,
+        /// Height of the finer source level.
+        pub src_height: u32,
+        /// Step within the level: 0 is accepted unconditionally and clears `converged`.
+        pub step: u32,
+        /// Workgroups of the `odometry_system` dispatch (its grid-stride loop).
+        pub groups: u32,
+        /// Reference pixels need rendered alpha above this to have a depth.
+        pub alpha_threshold: f32,
+        /// σ of the photometric residual (intensity units).
+        pub photometric_sigma: f32,
+        /// σ of the point-to-plane residual (metres).
+        pub geometric_sigma: f32,
+        /// Weight of the photometric term (0: off).
+        pub photometric_weight: f32,
+        /// Weight of the point-to-plane term (0: off, e.g. RGB-only).
+        pub geometric_weight: f32,
+        /// Huber threshold, in σ.
+        pub huber_k: f32,
+        /// Point pairs farther apart than this (metres) are not associated.
+        pub max_point_distance: f32,
+        /// Points nearer than this (camera z, metres) are ignored.
+        pub min_depth: f32,
+        /// A step whose ‖ρ‖ + ‖θ‖ is below this ends the level.
+        pub convergence: f32,
+        /// Levenberg–Marquardt damping at the first step of a level.
+        pub lambda_init: f32,
+        /// Downsampling averages the depths within this fraction of the nearest one.
+        pub depth_merge: f32,
+        /// `odometry_solve`: partials to sum (the system dispatch's workgroups).
+        pub partials: u32,
+    }
+}
+
+gpu_struct! {
+    /// The odometry's state on the GPU, updated by `odometry_solve` between system
+    /// evaluations so a whole frame's Gauss–Newton steps run without a readback.
+    /// `T_cr` maps points of the reference (rendered) camera into the current one.
+    pub struct OdometryState {
+        /// `T_cr` the next system evaluation linearises at (column-major).
+        pub pose: [[f32; 4]; 4],
+        /// The best evaluated `T_cr` of the current level (column-major).
+        pub accepted: [[f32; 4]; 4],
+        /// The last evaluated normal-equation system (layout: `ODOMETRY_*` indices).
+        pub system: [[f32; 4]; ODOMETRY_SYSTEM_VEC4S],
+        /// The system at `accepted`.
+        pub accepted_system: [[f32; 4]; ODOMETRY_SYSTEM_VEC4S],
+        /// (λ, mean cost at `accepted`, norm of the last step, unused).
+        pub lm: [f32; 4],
+        /// (steps evaluated, converged flag, rejected steps, failed solves).
+        pub counters: [u32; 4],
+    }
+}
+
+/// Floats of one odometry normal-equation system: `JᵀWJ`'s upper triangle (21, row-major),
+/// `JᵀWr` (6), the robust cost, the residual count, then the exposure sums over photometric
+/// pairs (Σ rendered, Σ observed, Σ rendered², Σ rendered·observed, count) and padding.
+pub const ODOMETRY_SYSTEM_LEN: u32 = 36;
+/// `ODOMETRY_SYSTEM_LEN / 4`.
+pub const ODOMETRY_SYSTEM_VEC4S: usize = 9;
+/// Index of `JᵀWr` in an odometry system.
+pub const ODOMETRY_G: u32 = 21;
+/// Index of the robust cost.
+pub const ODOMETRY_COST: u32 = 27;
+/// Index of the residual count.
+pub const ODOMETRY_COUNT: u32 = 28;
+/// Index of the first exposure sum.
+pub const ODOMETRY_EXPOSURE: u32 = 29;
+/// Threads per workgroup of `odometry_system` and `odometry_solve`: each keeps a whole system
+/// in workgroup memory for the tree sum (64 × 36 floats = 9 KiB, inside WebGPU's 16 KiB).
+pub const ODOMETRY_WORKGROUP_SIZE: u32 = 64;
+
 /// Threads per workgroup of the one-thread-per-item kernels (and of the loss and pose
 /// reductions, whose trees are this wide). The shaders read it as `WORKGROUP_SIZE`, the host
 /// dispatches `count.div_ceil(WORKGROUP_SIZE)` workgroups: change it here and both follow.
@@ -395,6 +494,8 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&IsotropicParams::wgsl());
     s.push_str(&VqParams::wgsl());
     s.push_str(&SemanticParams::wgsl());
+    s.push_str(&OdometryParams::wgsl());
+    s.push_str(&OdometryState::wgsl());
     for (name, value) in [
         ("ALPHA_MIN", ALPHA_MIN),
         ("ALPHA_MAX", ALPHA_MAX),
@@ -410,6 +511,16 @@ pub fn wgsl_preamble() -> String {
         ("ROW_WORKGROUP_SIZE", ROW_WORKGROUP_SIZE),
         ("RELEVANCE_WORKGROUP_SIZE", RELEVANCE_WORKGROUP_SIZE),
         ("SAMPLE_TILE", SAMPLE_TILE),
+        ("ODOMETRY_WORKGROUP_SIZE", ODOMETRY_WORKGROUP_SIZE),
+        ("ODOMETRY_SYSTEM_LEN", ODOMETRY_SYSTEM_LEN),
+        (
+            "ODOMETRY_SCRATCH_LEN",
+            ODOMETRY_WORKGROUP_SIZE * ODOMETRY_SYSTEM_LEN,
+        ),
+        ("ODOMETRY_G", ODOMETRY_G),
+        ("ODOMETRY_COST", ODOMETRY_COST),
+        ("ODOMETRY_COUNT", ODOMETRY_COUNT),
+        ("ODOMETRY_EXPOSURE", ODOMETRY_EXPOSURE),
     ] {
         s.push_str(&format!("const {name}: u32 = {value}u;\n"));
     }
@@ -473,5 +584,8 @@ mod tests {
         check::<IsotropicParams>("IsotropicParams", IsotropicParams::rust_offsets());
         check::<VqParams>("VqParams", VqParams::rust_offsets());
         check::<SemanticParams>("SemanticParams", SemanticParams::rust_offsets());
+        check::<OdometryParams>("OdometryParams", OdometryParams::rust_offsets());
+        check::<OdometryState>("OdometryState", OdometryState::rust_offsets());
+        assert_eq!(ODOMETRY_SYSTEM_VEC4S as u32 * 4, ODOMETRY_SYSTEM_LEN);
     }
 }

@@ -87,6 +87,18 @@ impl Renderer {
         self.features_from_pixel.get()
     }
 
+    /// The last render's per-pixel outputs on the GPU, for kernels that read them in place
+    /// (odometry): `(r, g, b, Σ wᵢ zᵢ)` and the final transmittance, per output pixel.
+    pub fn output_buffers(&self) -> (&wgpu::Buffer, &wgpu::Buffer) {
+        (self.rgbd_from_pixel.get(), self.t_from_pixel.get())
+    }
+
+    /// The last render's per-Gaussian touched counts on the GPU (written when it counted
+    /// them), for a copy into a caller's own readback.
+    pub fn touched_buffer(&self) -> &wgpu::Buffer {
+        self.touched_from_gaussian.get()
+    }
+
     /// Colour and alpha of the last render's first `px` pixels.
     pub fn read_rgb_alpha(&self, px: u32) -> Result<(Vec<[f32; 3]>, Vec<f32>), GpuError> {
         let rgbd = self

@@ -1,0 +1,48 @@
+//! Host side of `shaders/odometry_solve.wgsl`: sums the system partials and takes one
+//! Levenberg–Marquardt step on the [`OdometryState`](crate::kernels::layout::OdometryState)
+//! buffer, on the GPU, so a frame's steps need no readback.
+
+use super::{bind, pipeline, shader, shader_source};
+use crate::gpu::GpuContext;
+
+/// The pipelines of `shaders/odometry_solve.wgsl`.
+pub struct OdometrySolve {
+    pipeline: wgpu::ComputePipeline,
+}
+
+impl OdometrySolve {
+    /// Compiles the kernel's pipelines.
+    pub fn new(gpu: &GpuContext) -> Self {
+        let module = shader(gpu, "odometry_solve", shader_source!("odometry_solve"));
+        OdometrySolve {
+            pipeline: pipeline(gpu, &module, "main"),
+        }
+    }
+
+    /// `params`: the step's [`OdometryParams`](crate::kernels::layout::OdometryParams)
+    /// (`partials` = the system dispatch's workgroups).
+    pub fn bind(
+        &self,
+        gpu: &GpuContext,
+        params: wgpu::BindingResource,
+        system_partial_from_workgroup: &wgpu::Buffer,
+        state: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &self.pipeline,
+            &[
+                params,
+                system_partial_from_workgroup.as_entire_binding(),
+                state.as_entire_binding(),
+            ],
+        )
+    }
+
+    /// One workgroup.
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, bg, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+}

@@ -1,0 +1,516 @@
+//! Dense RGB-D odometry against a render: the tracker's fast path.
+//!
+//! Instead of differentiating the rasterizer at every pose step, the map is rendered once at a
+//! predicted pose (the *reference*) and the observed frame is aligned to that render by
+//! Gauss–Newton / Levenberg–Marquardt on the 6-DoF pose, coarse to fine over image pyramids:
+//! photometric residuals (DVO) plus point-to-plane residuals against the observed depth
+//! (KinectFusion), robust (Huber) weights, analytic Jacobians. Every step — the pyramid, each
+//! level's linearisations (`odometry_system`) and LM updates (`odometry_solve`) — is recorded
+//! into **one submission**, and one readback returns the pose (plus whatever the caller asked
+//! to copy along, e.g. the render's touched counts). After the first call at a size, nothing
+//! is allocated: buffers, uniform slots and bind groups are reused.
+
+use crate::arena::UniformArena;
+use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::layout::{
+    ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_SYSTEM_LEN, ODOMETRY_SYSTEM_VEC4S, OdometryParams,
+    OdometryState,
+};
+use crate::kernels::odometry_pyramid::{
+    OdometryPyramid, OdometryPyramidBindings, OdometryPyramidGroups,
+};
+use crate::kernels::odometry_solve::OdometrySolve;
+use crate::kernels::odometry_system::{
+    OdometrySystem, OdometrySystemBindings, partials_bytes, system_groups,
+};
+use crate::kernels::prefix_sum::storage;
+use crate::renderer::Renderer;
+use crate::scene::Camera;
+
+/// The coarsest level keeps at least this many pixels on its shorter side.
+pub const MIN_LEVEL_SIDE: u32 = 20;
+
+/// Weights, gates and the schedule of one alignment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OdometryConfig {
+    /// Steps per pyramid level, coarsest first; its length is the level count wanted (fewer
+    /// when the image is too small: levels are dropped from the coarse end).
+    pub iterations: Vec<u32>,
+    /// σ of the photometric residual (intensity in [0, 1]).
+    pub photometric_sigma: f32,
+    /// σ of the point-to-plane residual (metres).
+    pub geometric_sigma: f32,
+    /// Weight of the photometric term (0: off).
+    pub photometric_weight: f32,
+    /// Weight of the point-to-plane term (0: off — no observed depth).
+    pub geometric_weight: f32,
+    /// Huber threshold in σ.
+    pub huber_k: f32,
+    /// Point pairs farther apart than this (metres) are not associated.
+    pub max_point_distance: f32,
+    /// Reference pixels need rendered alpha above this.
+    pub alpha_threshold: f32,
+    /// Points nearer than this (metres) are ignored.
+    pub min_depth: f32,
+    /// A step with ‖ρ‖ + ‖θ‖ below this ends its level.
+    pub convergence: f32,
+    /// Levenberg–Marquardt damping at each level's first step.
+    pub lambda_init: f32,
+    /// Downsampling merges depths within this fraction of a block's nearest.
+    pub depth_merge: f32,
+}
+
+impl Default for OdometryConfig {
+    fn default() -> Self {
+        OdometryConfig {
+            iterations: vec![10, 8, 6, 4],
+            photometric_sigma: 0.03,
+            geometric_sigma: 0.01,
+            photometric_weight: 1.0,
+            geometric_weight: 1.0,
+            huber_k: 1.345,
+            max_point_distance: 0.1,
+            alpha_threshold: 0.95,
+            min_depth: 0.05,
+            convergence: 5e-5,
+            lambda_init: 1e-4,
+            depth_merge: 0.05,
+        }
+    }
+}
+
+/// What one alignment found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OdometryResult {
+    /// `T_cr`: reference camera → current camera, row-major.
+    pub current_from_reference: [[f64; 4]; 4],
+    /// Mean robust cost of the accepted pose at the finest level.
+    pub mean_cost: f32,
+    /// Residuals at that evaluation.
+    pub residuals: u32,
+    /// System evaluations over all levels (converged levels skip theirs).
+    pub steps: u32,
+    /// Steps Levenberg–Marquardt rejected (cost went up).
+    pub rejected: u32,
+    /// Solves that failed (system not positive definite).
+    pub failed: u32,
+    /// The finest level converged before its last step.
+    pub converged: bool,
+    /// Over the finest level's last photometric pairs: Σ rendered, Σ observed, Σ rendered²,
+    /// Σ rendered·observed intensity, count — the affine exposure's least squares.
+    pub exposure_sums: [f64; 5],
+    /// `(intensity, depth)` of the reference pyramid's coarsest level, row-major.
+    pub coarse_reference: Vec<[f32; 2]>,
+    /// Its size.
+    pub coarse_size: (u32, u32),
+    /// The extra buffer's bytes copied back with the result (see [`Odometry::align`]).
+    pub extra: Vec<u8>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Level {
+    width: u32,
+    height: u32,
+    offset: u32,
+}
+
+/// Bind groups of one schedule, valid while the buffers they bind stay.
+struct Bound {
+    key: (wgpu::Buffer, wgpu::Buffer, Vec<u32>),
+    pyramid: Vec<OdometryPyramidGroups>,
+    system: Vec<wgpu::BindGroup>,
+    solve: Vec<wgpu::BindGroup>,
+}
+
+/// The odometry's kernels and buffers for one image size.
+pub struct Odometry {
+    gpu: GpuContext,
+    pyramid: OdometryPyramid,
+    system: OdometrySystem,
+    solve: OdometrySolve,
+    levels: Vec<Level>,
+    arena: UniformArena,
+    observed_rgbd_from_pixel: wgpu::Buffer,
+    reference_from_pixel: wgpu::Buffer,
+    observed_from_pixel: wgpu::Buffer,
+    observed_gradient_from_pixel: wgpu::Buffer,
+    system_partial_from_workgroup: wgpu::Buffer,
+    state: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    readback_size: u64,
+    bound: Option<Bound>,
+}
+
+const STATE_BYTES: u64 = std::mem::size_of::<OdometryState>() as u64;
+
+/// Pyramid levels for `width × height` when `wanted` are asked for.
+pub fn level_count(width: u32, height: u32, wanted: usize) -> usize {
+    let mut n = 1;
+    while n < wanted && (width.min(height) >> n) >= MIN_LEVEL_SIDE {
+        n += 1;
+    }
+    n
+}
+
+impl Odometry {
+    /// Kernels and buffers for frames of `width × height`, with up to `max_levels` levels.
+    pub fn new(gpu: &GpuContext, width: u32, height: u32, max_levels: usize) -> Self {
+        let n = level_count(width, height, max_levels.max(1));
+        let mut levels = Vec::with_capacity(n);
+        let (mut w, mut h, mut offset) = (width, height, 0);
+        for _ in 0..n {
+            levels.push(Level {
+                width: w,
+                height: h,
+                offset,
+            });
+            offset += w * h;
+            (w, h) = (w / 2, h / 2);
+        }
+        let total = u64::from(offset);
+        let px = u64::from(width * height);
+        Odometry {
+            gpu: gpu.clone(),
+            pyramid: OdometryPyramid::new(gpu),
+            system: OdometrySystem::new(gpu),
+            solve: OdometrySolve::new(gpu),
+            levels,
+            arena: UniformArena::new(gpu, 256),
+            observed_rgbd_from_pixel: storage(gpu, "observed_rgbd_from_pixel", px * 16),
+            reference_from_pixel: storage(gpu, "reference_from_pixel", total * 8),
+            observed_from_pixel: storage(gpu, "observed_from_pixel", total * 8),
+            observed_gradient_from_pixel: storage(gpu, "observed_gradient_from_pixel", total * 8),
+            system_partial_from_workgroup: storage(
+                gpu,
+                "system_partial_from_workgroup",
+                partials_bytes(),
+            ),
+            state: storage(gpu, "odometry_state", STATE_BYTES),
+            readback: Self::readback_buffer(gpu, 0),
+            readback_size: 0,
+            bound: None,
+        }
+    }
+
+    fn readback_buffer(gpu: &GpuContext, size: u64) -> wgpu::Buffer {
+        gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("odometry readback"),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Pyramid levels in use.
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Level 0's size.
+    pub fn size(&self) -> (u32, u32) {
+        (self.levels[0].width, self.levels[0].height)
+    }
+
+    /// Writes the observed frame: exposure-corrected colour and depth (≤ 0: none) per pixel.
+    pub fn write_observed(&self, rgbd: &[[f32; 4]]) -> Result<(), GpuError> {
+        let (w, h) = self.size();
+        if rgbd.len() != (w * h) as usize {
+            return Err(GpuError::Input(format!(
+                "odometry frame: {} pixels, the odometry was made for {w}×{h}",
+                rgbd.len()
+            )));
+        }
+        self.gpu.queue.write_buffer(
+            &self.observed_rgbd_from_pixel,
+            0,
+            bytemuck::cast_slice(rgbd),
+        );
+        Ok(())
+    }
+
+    fn params(&self, cam: &Camera, level: usize, cfg: &OdometryConfig) -> OdometryParams {
+        let l = self.levels[level];
+        let s = f32::from(1u16 << level);
+        let src = self.levels[level.saturating_sub(1)];
+        let groups = system_groups(l.width * l.height);
+        OdometryParams {
+            fx: cam.fx / s,
+            fy: cam.fy / s,
+            cx: cam.cx / s,
+            cy: cam.cy / s,
+            width: l.width,
+            height: l.height,
+            offset: l.offset,
+            src_offset: src.offset,
+            src_width: src.width,
+            src_height: src.height,
+            step: 0,
+            groups,
+            alpha_threshold: cfg.alpha_threshold,
+            photometric_sigma: cfg.photometric_sigma,
+            geometric_sigma: cfg.geometric_sigma,
+            photometric_weight: cfg.photometric_weight,
+            geometric_weight: cfg.geometric_weight,
+            huber_k: cfg.huber_k,
+            max_point_distance: cfg.max_point_distance,
+            min_depth: cfg.min_depth,
+            convergence: cfg.convergence,
+            lambda_init: cfg.lambda_init,
+            depth_merge: cfg.depth_merge,
+            partials: groups,
+        }
+    }
+
+    /// The per-level steps of `cfg` for the levels in use, finest last.
+    fn schedule(&self, cfg: &OdometryConfig) -> Vec<u32> {
+        let n = self.levels.len();
+        let it = &cfg.iterations;
+        // Drop levels from the coarse end when the image has fewer.
+        it[it.len().saturating_sub(n)..].to_vec()
+    }
+
+    /// Aligns the observed frame ([`Odometry::write_observed`]) to `renderer`'s last render,
+    /// a full-size render through `cam` (whose pose is the reference). `init` is the first
+    /// guess of `T_cr` (row-major; identity when the render is at the predicted pose).
+    /// `extra`, when given, is copied back in the same readback (e.g. the render's touched
+    /// counts: `(buffer, bytes)`).
+    pub fn align(
+        &mut self,
+        renderer: &Renderer,
+        cam: &Camera,
+        init: &[[f64; 4]; 4],
+        cfg: &OdometryConfig,
+        extra: Option<(&wgpu::Buffer, u64)>,
+    ) -> Result<OdometryResult, GpuError> {
+        let (w, h) = self.size();
+        let stats = renderer.last_stats();
+        if (cam.width, cam.height) != (w, h) || (stats.out_width, stats.out_height) != (w, h) {
+            return Err(GpuError::Input(format!(
+                "odometry at {w}×{h}: the camera is {}×{} and the last render {}×{}",
+                cam.width, cam.height, stats.out_width, stats.out_height
+            )));
+        }
+        if cfg.iterations.is_empty() || cfg.iterations.iter().all(|&i| i == 0) {
+            return Err(GpuError::Input("odometry: no iterations".into()));
+        }
+        let schedule = self.schedule(cfg);
+        let (rgbd, t) = renderer.output_buffers();
+        let key = (rgbd.clone(), t.clone(), schedule.clone());
+
+        // Uniform slots in a fixed order, so cached bind groups keep pointing at the right ones.
+        self.arena.reset();
+        let level_slots: Vec<_> = (0..self.levels.len())
+            .map(|l| self.arena.push(&self.params(cam, l, cfg)))
+            .collect();
+        let mut step_slots = Vec::new();
+        for (l, &steps) in schedule
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (schedule.len() - 1 - i, s))
+        {
+            for step in 0..steps {
+                let p = OdometryParams {
+                    step,
+                    ..self.params(cam, l, cfg)
+                };
+                step_slots.push((l, self.arena.push(&p)));
+            }
+        }
+        if self.bound.as_ref().is_none_or(|b| b.key != key) {
+            let gpu = &self.gpu;
+            let pyramid = level_slots
+                .iter()
+                .map(|&s| {
+                    self.pyramid.bind(
+                        gpu,
+                        self.arena.binding(s),
+                        &OdometryPyramidBindings {
+                            rgbd_from_pixel: rgbd,
+                            t_from_pixel: t,
+                            observed_rgbd_from_pixel: &self.observed_rgbd_from_pixel,
+                            reference_from_pixel: &self.reference_from_pixel,
+                            observed_from_pixel: &self.observed_from_pixel,
+                            observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
+                        },
+                    )
+                })
+                .collect();
+            let system = step_slots
+                .iter()
+                .map(|&(_, s)| {
+                    self.system.bind(
+                        gpu,
+                        OdometrySystemBindings {
+                            params: self.arena.binding(s),
+                            reference_from_pixel: &self.reference_from_pixel,
+                            observed_from_pixel: &self.observed_from_pixel,
+                            observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
+                            state: &self.state,
+                            system_partial_from_workgroup: &self.system_partial_from_workgroup,
+                        },
+                    )
+                })
+                .collect();
+            let solve = step_slots
+                .iter()
+                .map(|&(_, s)| {
+                    self.solve.bind(
+                        gpu,
+                        self.arena.binding(s),
+                        &self.system_partial_from_workgroup,
+                        &self.state,
+                    )
+                })
+                .collect();
+            self.bound = Some(Bound {
+                key,
+                pyramid,
+                system,
+                solve,
+            });
+        }
+        let coarse = *self.levels.last().expect("at least one level");
+        let coarse_bytes = u64::from(coarse.width * coarse.height) * 8;
+        let extra_bytes = extra.map_or(0, |(_, b)| b.next_multiple_of(4));
+        let need = STATE_BYTES + coarse_bytes + extra_bytes;
+        if self.readback_size < need {
+            self.readback = Self::readback_buffer(&self.gpu, need);
+            self.readback_size = need;
+        }
+
+        let init_gpu = column_major(init);
+        let state = OdometryState {
+            pose: init_gpu,
+            accepted: init_gpu,
+            ..Default::default()
+        };
+        let gpu = &self.gpu;
+        gpu.queue
+            .write_buffer(&self.state, 0, bytemuck::bytes_of(&state));
+        self.arena.upload(gpu);
+        let bound = self.bound.as_ref().expect("bound above");
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            let px = |l: usize| self.levels[l].width * self.levels[l].height;
+            self.pyramid
+                .dispatch_base(&mut pass, &bound.pyramid[0], px(0));
+            self.pyramid
+                .dispatch_gradients(&mut pass, &bound.pyramid[0], px(0));
+            for l in 1..self.levels.len() {
+                self.pyramid
+                    .dispatch_downsample(&mut pass, &bound.pyramid[l], px(l));
+                self.pyramid
+                    .dispatch_gradients(&mut pass, &bound.pyramid[l], px(l));
+            }
+            for (i, &(l, _)) in step_slots.iter().enumerate() {
+                self.system
+                    .dispatch(&mut pass, &bound.system[i], system_groups(px(l)));
+                self.solve.dispatch(&mut pass, &bound.solve[i]);
+            }
+        }
+        enc.copy_buffer_to_buffer(&self.state, 0, &self.readback, 0, STATE_BYTES);
+        enc.copy_buffer_to_buffer(
+            &self.reference_from_pixel,
+            u64::from(coarse.offset) * 8,
+            &self.readback,
+            STATE_BYTES,
+            coarse_bytes,
+        );
+        if let Some((buf, bytes)) = extra
+            && bytes > 0
+        {
+            enc.copy_buffer_to_buffer(buf, 0, &self.readback, STATE_BYTES + coarse_bytes, bytes);
+        }
+        let index = gpu.queue.submit([enc.finish()]);
+        let bytes = read_mapped(gpu, &self.readback, need, index)?;
+        let state: OdometryState = bytemuck::pod_read_unaligned(&bytes[..STATE_BYTES as usize]);
+        let coarse_reference = bytemuck::pod_collect_to_vec(
+            &bytes[STATE_BYTES as usize..(STATE_BYTES + coarse_bytes) as usize],
+        );
+        let extra = match extra {
+            Some((_, b)) => {
+                let at = (STATE_BYTES + coarse_bytes) as usize;
+                bytes[at..at + b as usize].to_vec()
+            }
+            None => Vec::new(),
+        };
+        let sys = flatten(&state.accepted_system);
+        let last = flatten(&state.system);
+        let e = ODOMETRY_EXPOSURE as usize;
+        Ok(OdometryResult {
+            current_from_reference: row_major(&state.accepted),
+            mean_cost: state.lm[1],
+            residuals: sys[ODOMETRY_COUNT as usize] as u32,
+            steps: state.counters[0],
+            rejected: state.counters[2],
+            failed: state.counters[3],
+            converged: state.counters[1] != 0,
+            exposure_sums: [0, 1, 2, 3, 4].map(|k| f64::from(last[e + k])),
+            coarse_reference,
+            coarse_size: (coarse.width, coarse.height),
+            extra,
+        })
+    }
+}
+
+fn flatten(v: &[[f32; 4]; ODOMETRY_SYSTEM_VEC4S]) -> [f32; ODOMETRY_SYSTEM_LEN as usize] {
+    let mut out = [0.0; ODOMETRY_SYSTEM_LEN as usize];
+    for (i, x) in v.iter().flatten().enumerate() {
+        out[i] = *x;
+    }
+    out
+}
+
+/// A row-major f64 4×4 as WGSL's column-major `mat4x4<f32>`.
+pub fn column_major(m: &[[f64; 4]; 4]) -> [[f32; 4]; 4] {
+    let mut c = [[0.0f32; 4]; 4];
+    for (i, row) in m.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            c[j][i] = *v as f32;
+        }
+    }
+    c
+}
+
+/// WGSL's column-major `mat4x4<f32>` as a row-major f64 4×4.
+pub fn row_major(c: &[[f32; 4]; 4]) -> [[f64; 4]; 4] {
+    let mut m = [[0.0f64; 4]; 4];
+    for (j, col) in c.iter().enumerate() {
+        for (i, v) in col.iter().enumerate() {
+            m[i][j] = f64::from(*v);
+        }
+    }
+    m
+}
+
+/// Maps `buffer[..size]` after submission `index` and copies it out (no staging buffer: the
+/// caller's buffer is `MAP_READ`). Waits for that submission only, not for later ones of other
+/// threads.
+fn read_mapped(
+    gpu: &GpuContext,
+    buffer: &wgpu::Buffer,
+    size: u64,
+    index: wgpu::SubmissionIndex,
+) -> Result<Vec<u8>, GpuError> {
+    let slice = buffer.slice(..size);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    gpu.device
+        .poll(wgpu::PollType::Wait {
+            submission_index: Some(index),
+            timeout: None,
+        })
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let data = slice
+        .get_mapped_range()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .to_vec();
+    buffer.unmap();
+    Ok(data)
+}
