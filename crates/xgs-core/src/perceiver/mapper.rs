@@ -1,6 +1,7 @@
 //! Mapping: per new keyframe, grow and prune the map on the CPU, then optimise it on the GPU
-//! over the keyframe window (plus a few random older keyframes), and publish a frozen snapshot
-//! for tracking.
+//! over the keyframe window (plus a few random older keyframes), and publish frozen snapshots
+//! for tracking: one right after insertion (tracking need not wait for the optimisation),
+//! more while it optimises, one when it is done.
 //!
 //! Map edits (occluder/opacity/size pruning, insertion where the map is thin) happen once per
 //! keyframe on a host copy — a few megabytes, negligible next to the 150 iterations that
@@ -94,6 +95,27 @@ pub struct Mapper {
     pub gaussians_pruned: usize,
     /// Semantic distillation (`None` when `semantic.enabled` is off).
     pub semantic: Option<super::semantic::SemanticPhase>,
+    /// The optimisation the newest keyframe still owes (see [`Mapper::begin_keyframe`]).
+    work: Option<Work>,
+    /// Mapping iterations run so far (all keyframes).
+    pub iterations_done: u64,
+    /// Start and end of every optimisation chunk, milliseconds since `epoch` (the metrics'
+    /// timeline).
+    pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
+    /// The clock the timeline counts from (the Perceiver shares it).
+    pub epoch: Instant,
+}
+
+/// The pending optimisation of the newest keyframe: which keyframes the schedule alternates
+/// over and how many iterations are left.
+struct Work {
+    newest: usize,
+    others: Vec<usize>,
+    /// Random older keyframes whose targets are dropped once the work is done.
+    older: Vec<usize>,
+    remaining: u32,
+    /// Iterations already run (the schedule's position).
+    done: u32,
 }
 
 impl Mapper {
@@ -123,6 +145,10 @@ impl Mapper {
                     cfg.seed,
                 )
             }),
+            work: None,
+            iterations_done: 0,
+            timeline: Vec::new(),
+            epoch: Instant::now(),
         }
     }
 
@@ -276,8 +302,35 @@ impl Mapper {
         }
     }
 
-    /// Adds a keyframe: prune, insert, optimise, and return the snapshot tracking uses next.
+    /// Adds a keyframe: prune, insert, optimise, and return the snapshot tracking uses next
+    /// (all at once: [`Mapper::begin_keyframe`], every owed iteration, [`Mapper::end_keyframe`]).
     pub fn add_keyframe(&mut self, kf: StoredKeyframe) -> Result<Arc<MapSnapshot>> {
+        self.begin_keyframe(kf)?;
+        self.optimise_chunk(u32::MAX)?;
+        self.end_keyframe()
+    }
+
+    /// Iterations the newest keyframe still owes.
+    pub fn owed_iterations(&self) -> u32 {
+        self.work.as_ref().map_or(0, |w| w.remaining)
+    }
+
+    /// The first half of a keyframe: prune, insert its Gaussians and put it in the window, and
+    /// return a snapshot tracking can use at once (the new Gaussians come straight from the
+    /// keyframe's depth). Its optimisation is owed: `mapping.iterations` (the first keyframe:
+    /// `initial_iterations`) plus what the previous keyframe had left, capped at
+    /// `initial_iterations` so a mapper that cannot keep up drops the oldest work rather than
+    /// falling further behind. Spend it with [`Mapper::optimise_chunk`].
+    pub fn begin_keyframe(&mut self, kf: StoredKeyframe) -> Result<Arc<MapSnapshot>> {
+        let carried = match self.work.take() {
+            Some(w) => {
+                for f in w.older {
+                    self.targets.remove(&f);
+                }
+                w.remaining
+            }
+            None => 0,
+        };
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         if self.extent.is_none() {
             self.extent = Some(self.extent_from(&kf));
@@ -363,7 +416,75 @@ impl Mapper {
             self.cfg.mapping.iterations
         };
         self.install(&g)?;
-        self.optimise(iterations)?;
+        let cap = self.cfg.mapping.initial_iterations.max(iterations);
+        let window = self.window.frames();
+        let older = self
+            .window
+            .pick_random_older(self.cfg.mapping.random_older, &mut self.rng);
+        let others: Vec<usize> = window[1..].iter().chain(&older).copied().collect();
+        self.work = Some(Work {
+            newest: window[0],
+            others,
+            older,
+            remaining: iterations.saturating_add(carried).min(cap),
+            done: 0,
+        });
+        self.snapshot()
+    }
+
+    /// Runs up to `max` of the owed iterations (each its own submission, waited for, so a
+    /// tracking submission never queues behind more than one) and returns how many are left.
+    pub fn optimise_chunk(&mut self, max: u32) -> Result<u32> {
+        let Some(w) = self.work.as_mut() else {
+            return Ok(0);
+        };
+        let n = max.min(w.remaining);
+        if n == 0 {
+            return Ok(0);
+        }
+        let start = self.epoch.elapsed().as_secs_f64() * 1e3;
+        let (newest, others, done) = (w.newest, w.others.clone(), w.done);
+        let loss = self.loss_config();
+        let lr = self.learning_rates();
+        for i in done as usize..(done + n) as usize {
+            let f = if i % 2 == 0 || others.is_empty() {
+                newest
+            } else {
+                others[(i / 2) % others.len()]
+            };
+            self.step(f, &loss, &lr)?;
+            if max != u32::MAX {
+                self.gpu.wait();
+            }
+        }
+        self.sync()?;
+        if let Some(opt) = &self.opt
+            && let Some((f, b)) = opt.renderer.last_gpu_times()?
+        {
+            self.timings.add_time("mapping_fwd", f);
+            self.timings.add_time("mapping_bwd", b);
+        }
+        self.iterations_done += u64::from(n);
+        let w = self.work.as_mut().expect("checked above");
+        w.done += n;
+        w.remaining -= n;
+        self.timeline.push(crate::slam::metrics::TimelineEvent {
+            thread: "mapping".into(),
+            what: format!("keyframe {newest}: {n} iterations"),
+            start_ms: start,
+            end_ms: self.epoch.elapsed().as_secs_f64() * 1e3,
+        });
+        Ok(w.remaining)
+    }
+
+    /// The second half of a keyframe, once its owed iterations are spent: the window's
+    /// touched counts against the optimised map, the semantic phase, and the snapshot.
+    pub fn end_keyframe(&mut self) -> Result<Arc<MapSnapshot>> {
+        if let Some(w) = self.work.take() {
+            for f in w.older {
+                self.targets.remove(&f);
+            }
+        }
         self.refresh_touched()?;
         self.optimise_semantics()?;
         self.snapshot()
@@ -432,23 +553,6 @@ impl Mapper {
         Ok(&self.targets[&frame])
     }
 
-    /// `iterations` mapping steps over the window and `random_older` older keyframes.
-    pub fn optimise(&mut self, iterations: u32) -> Result<()> {
-        let window = self.window.frames();
-        let Some(&newest) = window.first() else {
-            return Ok(());
-        };
-        let older = self
-            .window
-            .pick_random_older(self.cfg.mapping.random_older, &mut self.rng);
-        let others: Vec<usize> = window[1..].iter().chain(&older).copied().collect();
-        self.schedule(iterations, newest, &others)?;
-        for f in older {
-            self.targets.remove(&f);
-        }
-        Ok(())
-    }
-
     /// End-of-run colour refinement: every keyframe in turn, positions frozen (MonoGS refines
     /// colour only after the run).
     pub fn refine_colour(&mut self, iterations: u32) -> Result<()> {
@@ -469,27 +573,6 @@ impl Mapper {
             }
         }
         self.sync()?;
-        Ok(())
-    }
-
-    fn schedule(&mut self, iterations: u32, newest: usize, others: &[usize]) -> Result<()> {
-        let loss = self.loss_config();
-        let lr = self.learning_rates();
-        for i in 0..iterations as usize {
-            let f = if i % 2 == 0 || others.is_empty() {
-                newest
-            } else {
-                others[(i / 2) % others.len()]
-            };
-            self.step(f, &loss, &lr)?;
-        }
-        self.sync()?;
-        if let Some(opt) = &self.opt
-            && let Some((f, b)) = opt.renderer.last_gpu_times()?
-        {
-            self.timings.add_time("mapping_fwd", f);
-            self.timings.add_time("mapping_bwd", b);
-        }
         Ok(())
     }
 

@@ -124,11 +124,32 @@ enum Msg {
     Finish,
 }
 
+/// What a mapping-thread snapshot reflects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Stage {
+    /// The keyframe is pruned, inserted and in the window; its optimisation is owed.
+    Inserted,
+    /// Part of the optimisation is done.
+    Progress,
+    /// Every owed iteration is done and the mapper is idle: a consistent state to checkpoint.
+    Settled,
+}
+
+/// A snapshot from the mapping thread, for the `seq`-th keyframe sent (1-based).
+struct Update {
+    seq: u64,
+    stage: Stage,
+    snapshot: Arc<MapSnapshot>,
+}
+
+/// Mapping iterations between intermediate snapshots (each is a GPU copy of the map).
+const PUBLISH_EVERY: u32 = 20;
+
 enum Mapping {
     Inline(Box<Mapper>),
     Thread {
         to: Sender<Msg>,
-        from: Receiver<Result<Arc<MapSnapshot>>>,
+        from: Receiver<Result<Update>>,
         join: JoinHandle<Mapper>,
     },
     /// Transient, while switching states.
@@ -172,6 +193,10 @@ pub struct Finished {
     pub timings: Metrics,
     /// Non-keyframes for the end-of-run evaluation.
     pub held_out: HeldOut,
+    /// Wall milliseconds of every tracked frame.
+    pub track_ms: Vec<f64>,
+    /// Both threads' spans of work, by start time.
+    pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
 }
 
 /// Online Gaussian-splatting SLAM, one frame at a time: [`Perceiver::new`], then
@@ -183,7 +208,16 @@ pub struct Perceiver {
     tracker: Tracker,
     mapping: Mapping,
     map: Option<Arc<MapSnapshot>>,
+    /// A keyframe was sent whose insertion no snapshot reflects yet.
     pending: bool,
+    /// Keyframes sent to mapping, and the newest the mapping thread reported settled.
+    sent: u64,
+    settled: u64,
+    /// The clock of the timeline (the mapper's).
+    epoch: Instant,
+    /// Wall milliseconds of every tracked frame.
+    track_ms: Vec<f64>,
+    timeline: Vec<crate::slam::metrics::TimelineEvent>,
     trajectory: Trajectory,
     prior_poses: Vec<Option<Pose>>,
     keyframes: Vec<KeyframeRecord>,
@@ -210,6 +244,7 @@ impl Perceiver {
         cfg: &SlamConfig,
         mapper: Mapper,
     ) -> Perceiver {
+        let epoch = mapper.epoch;
         let mapping = if cfg.parallel {
             spawn_mapping(mapper)
         } else {
@@ -223,6 +258,11 @@ impl Perceiver {
             mapping,
             map: None,
             pending: false,
+            sent: 0,
+            settled: 0,
+            epoch,
+            track_ms: Vec::new(),
+            timeline: Vec::new(),
             trajectory: Trajectory {
                 stamps: Vec::new(),
                 poses: Vec::new(),
@@ -307,35 +347,73 @@ impl Perceiver {
     /// The newest snapshot, if mapping has caught up with every keyframe (what a consistent
     /// checkpoint needs).
     pub fn settled_map(&self) -> Option<&Arc<MapSnapshot>> {
-        if self.pending {
+        if self.settled != self.sent {
             None
         } else {
             self.map.as_ref()
         }
     }
 
-    /// Waits for mapping to finish the pending keyframe, if any.
+    /// The newest map snapshot tracking uses, if there is a map yet (it may still be
+    /// optimising: see [`Perceiver::settled_map`]).
+    pub fn current_map(&self) -> Option<&Arc<MapSnapshot>> {
+        self.map.as_ref()
+    }
+
+    fn take_update(&mut self, u: Update) {
+        self.map = Some(u.snapshot);
+        if u.seq == self.sent {
+            self.pending = false;
+            if u.stage == Stage::Settled {
+                self.settled = u.seq;
+            }
+        }
+    }
+
+    /// Waits until mapping has spent every iteration it owes (the mapper is idle).
     pub fn settle(&mut self) -> Result<()> {
-        if let Mapping::Thread { from, .. } = &self.mapping
-            && self.pending
-        {
-            let snap = from
+        while self.settled != self.sent {
+            let Mapping::Thread { from, .. } = &self.mapping else {
+                break;
+            };
+            let u = from
                 .recv()
                 .map_err(|_| Error::Thread("mapping thread".into()))??;
-            self.map = Some(snap);
-            self.pending = false;
+            self.take_update(u);
+        }
+        Ok(())
+    }
+
+    /// Waits until the newest keyframe is inserted (a map to track against exists).
+    fn wait_inserted(&mut self) -> Result<()> {
+        while self.pending || self.map.is_none() {
+            let Mapping::Thread { from, .. } = &self.mapping else {
+                break;
+            };
+            let u = from
+                .recv()
+                .map_err(|_| Error::Thread("mapping thread".into()))??;
+            self.take_update(u);
         }
         Ok(())
     }
 
     fn poll_mapping(&mut self) -> Result<()> {
-        if let Mapping::Thread { from, .. } = &self.mapping {
-            while let Ok(snap) = from.try_recv() {
-                self.map = Some(snap?);
-                self.pending = false;
+        loop {
+            let Mapping::Thread { from, .. } = &self.mapping else {
+                return Ok(());
+            };
+            match from.try_recv() {
+                Ok(u) => self.take_update(u?),
+                Err(_) => return Ok(()),
             }
         }
-        Ok(())
+    }
+
+    /// Tracking's wall milliseconds per tracked frame, and the timeline of both threads so
+    /// far (the mapping thread's part arrives with [`Perceiver::finish`]).
+    pub fn tracking_times(&self) -> &[f64] {
+        &self.track_ms
     }
 
     /// The initial pose of the next frame: the prior's relative motion when this and the
@@ -370,8 +448,9 @@ impl Perceiver {
         let index = self.frames();
         self.poll_mapping()?;
         if self.map.is_none() {
-            // Nothing to track against until the first keyframe is mapped.
-            self.settle()?;
+            // Nothing to track against until the first keyframe is inserted (not optimised:
+            // its Gaussians come from its depth).
+            self.wait_inserted()?;
         }
         let init = self.initial_pose(f.prior_pose.as_ref(), f.gt_pose.as_ref());
         let t0 = Instant::now();
@@ -381,6 +460,16 @@ impl Perceiver {
         };
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.timings.add_time("tracking", track_ms);
+        if tracked.is_some() {
+            self.track_ms.push(track_ms);
+            let end = self.epoch.elapsed().as_secs_f64() * 1e3;
+            self.timeline.push(crate::slam::metrics::TimelineEvent {
+                thread: "tracking".into(),
+                what: format!("frame {index}"),
+                start_ms: end - track_ms,
+                end_ms: end,
+            });
+        }
         if let Some(t) = &tracked {
             self.timings.tracking_iterations += t.iterations as u64;
             if let Some(ms) = t.fwd_ms {
@@ -472,6 +561,7 @@ impl Perceiver {
                 to.send(Msg::Keyframe(Box::new(kf)))
                     .map_err(|_| Error::Thread("mapping thread".into()))?;
                 self.pending = true;
+                self.sent += 1;
             }
             Mapping::Gone => unreachable!("mapping is only gone inside finish"),
         }
@@ -503,6 +593,9 @@ impl Perceiver {
                 .timings
                 .add_time("color_refinement", t0.elapsed().as_secs_f64() * 1e3);
         }
+        let mut timeline = self.timeline;
+        timeline.append(&mut mapper.timeline);
+        timeline.sort_by(|a, b| a.start_ms.total_cmp(&b.start_ms));
         Ok(Finished {
             mapper,
             trajectory: self.trajectory,
@@ -510,6 +603,8 @@ impl Perceiver {
             lost: self.lost,
             timings: self.timings,
             held_out: self.held_out,
+            track_ms: self.track_ms,
+            timeline,
         })
     }
 }
@@ -522,14 +617,75 @@ impl Finished {
     }
 }
 
+/// The mapping thread: inserts each keyframe as it arrives and publishes a snapshot at once,
+/// then spends the owed iterations one submission at a time, checking for the next keyframe
+/// between them, publishing a snapshot every [`PUBLISH_EVERY`] iterations and a settled one
+/// when the work is done. A new keyframe takes over the rest of the old one's work
+/// ([`Mapper::begin_keyframe`]): the budget is the time until the next keyframe, not a count.
 fn spawn_mapping(mut mapper: Mapper) -> Mapping {
+    use std::sync::mpsc::TryRecvError;
     let (to, rx) = channel::<Msg>();
     let (tx, from) = channel();
     let join = std::thread::Builder::new()
         .name("xgs-mapping".into())
         .spawn(move || {
-            while let Ok(Msg::Keyframe(kf)) = rx.recv() {
-                if tx.send(mapper.add_keyframe(*kf)).is_err() {
+            let mut seq = 0u64;
+            let mut working = false;
+            let mut since_publish = 0u32;
+            loop {
+                let msg = if working {
+                    match rx.try_recv() {
+                        Ok(m) => Some(m),
+                        Err(TryRecvError::Empty) => None,
+                        Err(TryRecvError::Disconnected) => break,
+                    }
+                } else {
+                    match rx.recv() {
+                        Ok(m) => Some(m),
+                        Err(_) => break,
+                    }
+                };
+                let update = match msg {
+                    Some(Msg::Finish) => break,
+                    Some(Msg::Keyframe(kf)) => {
+                        seq += 1;
+                        since_publish = 0;
+                        let r = mapper.begin_keyframe(*kf);
+                        working = r.is_ok();
+                        r.map(|snapshot| Update {
+                            seq,
+                            stage: Stage::Inserted,
+                            snapshot,
+                        })
+                    }
+                    None => match mapper.optimise_chunk(1) {
+                        Ok(0) => {
+                            working = false;
+                            mapper.end_keyframe().map(|snapshot| Update {
+                                seq,
+                                stage: Stage::Settled,
+                                snapshot,
+                            })
+                        }
+                        Ok(_) => {
+                            since_publish += 1;
+                            if since_publish < PUBLISH_EVERY {
+                                continue;
+                            }
+                            since_publish = 0;
+                            mapper.snapshot().map(|snapshot| Update {
+                                seq,
+                                stage: Stage::Progress,
+                                snapshot,
+                            })
+                        }
+                        Err(e) => {
+                            working = false;
+                            Err(e)
+                        }
+                    },
+                };
+                if tx.send(update).is_err() {
                     break;
                 }
             }

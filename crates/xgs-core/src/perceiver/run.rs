@@ -291,6 +291,8 @@ pub fn run(
         keyframes: finished.keyframes.len(),
         lost_frames: finished.lost.clone(),
         tracking_iterations: finished.timings.tracking_iterations,
+        tracking_ms: crate::slam::metrics::Percentiles::of(&finished.track_ms),
+        timeline: finished.timeline.clone(),
         device: Some(xgs_raster::gpu::describe(&gpu.info)),
         timings_ms: prior_metrics.timings_ms,
         partial: interrupted,

@@ -1,18 +1,27 @@
-//! Tracking: each frame's camera pose by analysis-by-synthesis against a frozen map snapshot.
+//! Tracking: each frame's camera pose against a frozen map snapshot.
 //!
-//! The pose lives in a GPU buffer; every iteration renders from it, takes the pose-only
-//! backward and an Adam step on τ, and `pose_update` composes `exp(τ)` in place, so nothing is
-//! read back until the convergence check (every [`CHECK_EVERY`] iterations, 4 bytes: the
-//! norm of the last step). One exact render at the converged pose then gives what the frame
-//! decisions need: touched counts (covisibility), rendered depth (median depth), colour
-//! (exposure fit) and the visible-Gaussian count (lost-frame test).
+//! Two methods (`tracking.method`):
+//! - **Gauss–Newton** (default): the map is rendered once, at the predicted pose, and the
+//!   frame is aligned to that render by dense RGB-D odometry on the GPU
+//!   ([`xgs_raster::odometry`]: photometric + point-to-plane residuals, coarse to fine, all
+//!   steps in one submission). The same render gives what the frame decisions need: touched
+//!   counts (covisibility, lost test), the median depth and the exposure sums, copied back in
+//!   the odometry's one readback. Optionally a few Adam iterations follow
+//!   (`refine_iterations`).
+//! - **Adam**: analysis-by-synthesis through the rasterizer's backward. The pose lives in a GPU
+//!   buffer; every iteration renders from it, takes the pose-only backward and an Adam step on
+//!   τ, and `pose_update` composes `exp(τ)` in place, so nothing is read back until the
+//!   convergence check (every [`CHECK_EVERY`] iterations). One exact render at the converged
+//!   pose then gives touched counts, depth and colour.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
+use xgs_raster::odometry::{Odometry, OdometryConfig};
 use xgs_raster::optim::{Optimizer, Target};
-use xgs_raster::{GpuContext, RenderOptions};
+use xgs_raster::{GpuContext, RenderOptions, Renderer};
 
 use super::prepared_frame::{Exposure, PreparedFrame, loss_weights};
 use super::{MapSnapshot, gpu_camera};
@@ -20,7 +29,7 @@ use crate::Result;
 use crate::camera::Intrinsics;
 use crate::se3::{Pose, from_gpu_extrinsics};
 use crate::slam::Mode;
-use crate::slam::config::TrackingConfig;
+use crate::slam::config::{TrackingConfig, TrackingMethod};
 use crate::slam::keyframes::median_depth;
 
 /// Iterations between convergence checks (each is a small blocking readback).
@@ -65,6 +74,11 @@ pub struct Tracker {
     /// The frame's target, rewritten in place every frame.
     target: Option<Target>,
     recent_losses: VecDeque<f32>,
+    /// Gauss–Newton: the reference render's renderer, the odometry and the observed frame's
+    /// staging (reused: no allocation per frame).
+    renderer: Option<Renderer>,
+    odometry: Option<Odometry>,
+    observed: Vec<[f32; 4]>,
 }
 
 impl Tracker {
@@ -83,6 +97,9 @@ impl Tracker {
             sized_for: u64::MAX,
             target: None,
             recent_losses: VecDeque::new(),
+            renderer: None,
+            odometry: None,
+            observed: Vec::new(),
         }
     }
 
@@ -116,6 +133,180 @@ impl Tracker {
         init: &Pose,
         exposure: Exposure,
     ) -> Result<Tracked> {
+        match self.cfg.method {
+            TrackingMethod::Adam => {
+                self.track_adam(map, frame, init, exposure, self.cfg.iterations)
+            }
+            TrackingMethod::GaussNewton => {
+                let t = self.track_gauss_newton(map, frame, init, exposure)?;
+                if self.cfg.refine_iterations == 0 || t.lost {
+                    return Ok(t);
+                }
+                let mut r =
+                    self.track_adam(map, frame, &t.pose, t.exposure, self.cfg.refine_iterations)?;
+                r.iterations += t.iterations;
+                Ok(r)
+            }
+        }
+    }
+
+    /// The odometry's weights in this mode: point-to-plane against sensor depth, against the
+    /// prior's at its relative weight, none without depth.
+    fn odometry_config(&self) -> OdometryConfig {
+        let geometric_weight = match self.mode {
+            Mode::Rgbd => 1.0,
+            Mode::RgbPrior => {
+                (self.cfg.prior_depth_weight / self.cfg.depth_weight.max(1e-6)).min(1.0)
+            }
+            Mode::Rgb => 0.0,
+        };
+        let c = &self.cfg;
+        OdometryConfig {
+            iterations: vec![c.gn_iterations; c.gn_levels as usize],
+            photometric_sigma: c.photometric_sigma as f32,
+            geometric_sigma: c.geometric_sigma as f32,
+            geometric_weight: geometric_weight as f32,
+            max_point_distance: c.max_point_distance as f32,
+            alpha_threshold: c.alpha_threshold as f32,
+            convergence: c.gn_convergence as f32,
+            ..OdometryConfig::default()
+        }
+    }
+
+    /// One render at `init`, then dense odometry of the frame against it.
+    fn track_gauss_newton(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        init: &Pose,
+        exposure: Exposure,
+    ) -> Result<Tracked> {
+        let g = &map.gaussians;
+        let cam = gpu_camera(init, &self.intrinsics);
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let cfg = self.odometry_config();
+        let renderer = self
+            .renderer
+            .get_or_insert_with(|| Renderer::new(&self.gpu));
+        renderer.render_gpu(
+            g,
+            &cam,
+            &RenderOptions {
+                count_touched: true,
+                ..RenderOptions::default()
+            },
+        )?;
+        let odometry = match &mut self.odometry {
+            Some(o) if o.size() == (w, h) => o,
+            slot => slot.insert(Odometry::new(&self.gpu, w, h, self.cfg.gn_levels as usize)),
+        };
+        self.observed.clear();
+        let depth = frame.depth.as_ref().map(|d| &d.data[..]);
+        self.observed
+            .extend(frame.colour.iter().enumerate().map(|(i, &c)| {
+                let c = exposure.correct(c);
+                [c[0], c[1], c[2], depth.map_or(0.0, |d| d[i])]
+            }));
+        odometry.write_observed(&self.observed)?;
+        let n = u64::from(g.len);
+        let identity = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let r = odometry.align(
+            renderer,
+            &cam,
+            &identity,
+            &cfg,
+            Some((renderer.touched_buffer(), n * 4)),
+        )?;
+        let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&r.extra);
+        let visible = touched.iter().filter(|&&c| c > 0).count();
+        let current_from_reference = pose_of_matrix(&r.current_from_reference);
+        // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
+        let mut pose = init * current_from_reference.inverse();
+        let mut depths: Vec<f32> = r
+            .coarse_reference
+            .iter()
+            .map(|p| p[1])
+            .filter(|&z| z > 0.0)
+            .collect();
+        let median_depth = if depths.is_empty() {
+            f64::NAN
+        } else {
+            let mid = (depths.len() - 1) / 2;
+            f64::from(*depths.select_nth_unstable_by(mid, f32::total_cmp).1)
+        };
+        let fitted = if self.cfg.exposure {
+            exposure_from_sums(&r.exposure_sums, exposure, (w * h) as f64 / 10.0)
+        } else {
+            Exposure::default()
+        };
+        let last_loss = r.mean_cost;
+        let lost_reason = self.lost_reason(&pose, last_loss, visible, map);
+        let lost = !lost_reason.is_empty();
+        if lost {
+            pose = *init;
+        } else {
+            self.remember_loss(last_loss);
+        }
+        Ok(Tracked {
+            pose,
+            iterations: r.steps,
+            converged: r.converged,
+            lost,
+            lost_reason,
+            loss: last_loss,
+            touched,
+            visible,
+            median_depth,
+            exposure: if lost { Exposure::default() } else { fitted },
+            fwd_ms: None,
+            bwd_ms: None,
+        })
+    }
+
+    /// Why a frame counts as lost (empty when it does not).
+    fn lost_reason(
+        &self,
+        pose: &Pose,
+        last_loss: f32,
+        visible: usize,
+        map: &MapSnapshot,
+    ) -> String {
+        let kf_visible = map.newest().touched.iter().filter(|&&c| c > 0).count();
+        if !pose_finite(pose) || !last_loss.is_finite() {
+            "non-finite pose or loss".into()
+        } else if (visible as f64) < MIN_VISIBLE_FRACTION * kf_visible as f64 {
+            format!("sees {visible} Gaussians, the newest keyframe {kf_visible}")
+        } else if let Some(m) = median(&self.recent_losses)
+            && self.recent_losses.len() >= 4
+            && last_loss > DIVERGENCE_FACTOR * m
+        {
+            format!("loss {last_loss:.4} vs recent median {m:.4}")
+        } else {
+            String::new()
+        }
+    }
+
+    fn remember_loss(&mut self, loss: f32) {
+        self.recent_losses.push_back(loss);
+        if self.recent_losses.len() > RECENT {
+            self.recent_losses.pop_front();
+        }
+    }
+
+    /// The Adam tracker: up to `max_iterations` iterations from `init`.
+    fn track_adam(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        init: &Pose,
+        exposure: Exposure,
+        max_iterations: u32,
+    ) -> Result<Tracked> {
         let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
         let s = self.cfg.stride.max(1);
@@ -143,7 +334,7 @@ impl Tracker {
         opt.reset_pose_state((self.cfg.lr_rotation / self.cfg.lr_translation) as f32);
         let pose_buf = opt.pose_buffer(&cam);
         let (mut iterations, mut converged) = (0, false);
-        while iterations < self.cfg.iterations {
+        while iterations < max_iterations {
             opt.step_pose(g, &cam, &opts, &pose_buf, target, &loss, lr)?;
             iterations += 1;
             if iterations % CHECK_EVERY == 0 && opt.last_pose_step()? < self.cfg.convergence as f32
@@ -181,26 +372,12 @@ impl Tracker {
             Exposure::default()
         };
 
-        let mut lost_reason = String::new();
-        let kf_visible = map.newest().touched.iter().filter(|&&c| c > 0).count();
-        if !pose_finite(&pose) || !last_loss.is_finite() {
-            lost_reason = "non-finite pose or loss".into();
-        } else if (visible as f64) < MIN_VISIBLE_FRACTION * kf_visible as f64 {
-            lost_reason = format!("sees {visible} Gaussians, the newest keyframe {kf_visible}");
-        } else if let Some(m) = median(&self.recent_losses)
-            && self.recent_losses.len() >= 4
-            && last_loss > DIVERGENCE_FACTOR * m
-        {
-            lost_reason = format!("loss {last_loss:.4} vs recent median {m:.4}");
-        }
+        let lost_reason = self.lost_reason(&pose, last_loss, visible, map);
         let lost = !lost_reason.is_empty();
         if lost {
             pose = *init;
         } else {
-            self.recent_losses.push_back(last_loss);
-            if self.recent_losses.len() > RECENT {
-                self.recent_losses.pop_front();
-            }
+            self.remember_loss(last_loss);
         }
         Ok(Tracked {
             pose,
@@ -256,4 +433,35 @@ fn on_grid(
         ow,
         oh,
     )
+}
+
+/// A row-major rigid 4×4 as a pose (the rotation re-orthonormalised).
+fn pose_of_matrix(m: &[[f64; 4]; 4]) -> Pose {
+    let r = Matrix3::from_fn(|i, j| m[i][j]);
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
+    Pose::from_parts(Translation3::new(m[0][3], m[1][3], m[2][3]), q)
+}
+
+/// The frame's exposure `observed ≈ a·rendered + b` from the odometry's intensity sums over
+/// its photometric pairs, which compared the *corrected* frame `(observed − b₀)/a₀` with the
+/// render: that fit `(a′, b′)` composes with the previous `(a₀, b₀)`. `a` is clamped to
+/// [0.5, 2] as [`Exposure::fit`] does; too few pairs keep the previous exposure.
+fn exposure_from_sums(s: &[f64; 5], previous: Exposure, min_pairs: f64) -> Exposure {
+    let [sr, so, srr, sro, n] = *s;
+    let det = n * srr - sr * sr;
+    if n < min_pairs.max(1.0) || !(det.abs() > 1e-12 * n * n) {
+        return previous;
+    }
+    let a1 = (n * sro - sr * so) / det;
+    let b1 = (so - a1 * sr) / n;
+    let (a0, b0) = (f64::from(previous.a), f64::from(previous.b));
+    let a = (a0 * a1).clamp(0.5, 2.0);
+    let b = a0 * b1 + b0;
+    if !(a.is_finite() && b.is_finite()) {
+        return previous;
+    }
+    Exposure {
+        a: a as f32,
+        b: b as f32,
+    }
 }

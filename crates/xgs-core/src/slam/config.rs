@@ -33,10 +33,38 @@ pub enum Sampling {
     Random,
 }
 
+/// How tracking refines a frame's pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingMethod {
+    /// Dense RGB-D odometry against one render of the map at the predicted pose:
+    /// Gauss–Newton / Levenberg–Marquardt over an image pyramid (`xgs_raster::odometry`).
+    GaussNewton,
+    /// Analysis-by-synthesis: Adam on the pose through the rasterizer's backward, one render
+    /// per iteration (MonoGS's tracker).
+    Adam,
+}
+
 /// `[tracking]`: per-frame pose optimisation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {
+    /// Gauss–Newton odometry (default) or the Adam tracker.
+    pub method: TrackingMethod,
+    /// Gauss–Newton: image pyramid levels (fewer when the image is small).
+    pub gn_levels: u32,
+    /// Gauss–Newton: most steps per level (a level that converges stops early).
+    pub gn_iterations: u32,
+    /// Gauss–Newton: a step with ‖ρ‖ + ‖θ‖ below this ends its level (metres + radians).
+    pub gn_convergence: f64,
+    /// Gauss–Newton: σ of the photometric residual (intensity in [0, 1]).
+    pub photometric_sigma: f64,
+    /// Gauss–Newton: σ of the point-to-plane residual (metres).
+    pub geometric_sigma: f64,
+    /// Gauss–Newton: point pairs farther apart than this are not associated (metres).
+    pub max_point_distance: f64,
+    /// Adam iterations after Gauss–Newton (0 = none); with `method = "adam"` ignored.
+    pub refine_iterations: u32,
     /// Adam iterations per frame (issue: up to 100).
     pub iterations: u32,
     /// Adam learning rate of the rotation part θ of τ (MonoGS `cam_rot_delta`).
@@ -74,6 +102,14 @@ impl Mode {
 impl Default for TrackingConfig {
     fn default() -> Self {
         TrackingConfig {
+            method: TrackingMethod::GaussNewton,
+            gn_levels: 4,
+            gn_iterations: 8,
+            gn_convergence: 5e-5,
+            photometric_sigma: 0.03,
+            geometric_sigma: 0.01,
+            max_point_distance: 0.1,
+            refine_iterations: 0,
             iterations: 100,
             lr_rotation: 0.003,
             lr_translation: 0.001,
@@ -313,6 +349,18 @@ impl SlamConfig {
         unit("tracking.alpha_threshold", t.alpha_threshold)?;
         unit("tracking.prior_depth_weight", t.prior_depth_weight)?;
         within("tracking.iterations", t.iterations as usize, 1, 10_000)?;
+        within("tracking.gn_levels", t.gn_levels as usize, 1, 6)?;
+        within("tracking.gn_iterations", t.gn_iterations as usize, 1, 100)?;
+        up_to("tracking.gn_convergence", t.gn_convergence, 1.0)?;
+        up_to("tracking.photometric_sigma", t.photometric_sigma, 1.0)?;
+        up_to("tracking.geometric_sigma", t.geometric_sigma, 1.0)?;
+        up_to("tracking.max_point_distance", t.max_point_distance, 10.0)?;
+        within(
+            "tracking.refine_iterations",
+            t.refine_iterations as usize,
+            0,
+            10_000,
+        )?;
         if !(1..=8).contains(&t.stride) {
             return Err(Error::Config(format!(
                 "tracking.stride = {} must be in 1..=8",

@@ -26,8 +26,40 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "shrink every frame by this integer factor before SLAM, 1..=16 (1 = full resolution)",
     ),
     (
+        "tracking.method",
+        "\"gauss_newton\" (dense RGB-D odometry against one render per frame, coarse to fine) or \"adam\" (Adam on the pose through the rasterizer, one render per iteration)",
+    ),
+    (
+        "tracking.gn_levels",
+        "gauss_newton: image pyramid levels, 1..=6 (fewer when the image is small)",
+    ),
+    (
+        "tracking.gn_iterations",
+        "gauss_newton: most steps per pyramid level, 1..=100 (a converged level stops early)",
+    ),
+    (
+        "tracking.gn_convergence",
+        "gauss_newton: a step below this (metres + radians) ends its level, (0, 1]",
+    ),
+    (
+        "tracking.photometric_sigma",
+        "gauss_newton: σ of the photometric residual, intensity in (0, 1]",
+    ),
+    (
+        "tracking.geometric_sigma",
+        "gauss_newton: σ of the point-to-plane residual, metres, (0, 1]",
+    ),
+    (
+        "tracking.max_point_distance",
+        "gauss_newton: points farther apart than this are not associated, metres, (0, 10]",
+    ),
+    (
+        "tracking.refine_iterations",
+        "gauss_newton: Adam iterations after it (0 = none), 0..=10000",
+    ),
+    (
         "tracking.iterations",
-        "Adam iterations per frame, 1..=10000",
+        "adam: iterations per frame, 1..=10000",
     ),
     (
         "tracking.lr_rotation",

@@ -88,6 +88,57 @@ pub struct Metrics {
     /// on frames that are not keyframes (runs with semantic inputs and known classes).
     #[serde(default)]
     pub semantic_miou: Option<f64>,
+    /// Tracking per frame at full rate, milliseconds: p50 / p95 / max of the tracker's wall
+    /// time (render + alignment + readback) over tracked frames.
+    #[serde(default)]
+    pub tracking_ms: Option<Percentiles>,
+    /// What both threads did when: every tracked frame and every mapping chunk.
+    #[serde(default)]
+    pub timeline: Vec<TimelineEvent>,
+}
+
+/// p50 / p95 / max of a set of timings (milliseconds).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+    /// How many values.
+    pub count: usize,
+}
+
+impl Percentiles {
+    /// Of `values` (nearest-rank); `None` when empty.
+    pub fn of(values: &[f64]) -> Option<Percentiles> {
+        if values.is_empty() {
+            return None;
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Some(Percentiles {
+            p50: rank(0.5),
+            p95: rank(0.95),
+            max: v[v.len() - 1],
+            count: v.len(),
+        })
+    }
+}
+
+/// One span of work on one of the Perceiver's threads (the report plots them).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimelineEvent {
+    /// `tracking` or `mapping`.
+    pub thread: String,
+    /// What ran (e.g. `frame 12`, `keyframe 5: 10 iterations`).
+    pub what: String,
+    /// Start, milliseconds since the Perceiver started.
+    pub start_ms: f64,
+    /// End, likewise.
+    pub end_ms: f64,
 }
 
 /// What a run was: the report's header.
