@@ -8,7 +8,9 @@ mod common;
 use rand::{Rng, SeedableRng};
 use xgs_raster::optim::{LearningRates, Optimizer, Target};
 use xgs_raster::reference::loss_rgbd::LossRgbdConfig;
-use xgs_raster::{Camera, Gaussians, GpuGaussians, RenderOptions, Renderer, SH_C0, reference};
+use xgs_raster::{
+    Camera, Gaussians, GpuCounters, GpuGaussians, RenderOptions, Renderer, SH_C0, reference,
+};
 
 /// Overlapping textured Gaussians filling the view at 1–4 m (depth spread so that rotation and
 /// translation are not ambiguous, as they are for a distant plane).
@@ -186,7 +188,7 @@ fn pose_update_matches_reference() {
     let opt_scene = wall(10, 5);
     let cam = camera();
     let g = GpuGaussians::upload(&gpu, &opt_scene).unwrap();
-    let opt = Optimizer::new(&gpu, &g, &cam, &RenderOptions::default()).unwrap();
+    let mut opt = Optimizer::new(&gpu, &g, &cam, &RenderOptions::default()).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(9);
     let mut start = cam;
     let (r0, t0) = reference::pose_update::pose_update(
@@ -241,4 +243,95 @@ fn a_target_is_rewritten_in_place_and_checks_its_size() {
     let e = t.write(&gpu, &[[0.0; 3]], &[1.0]).unwrap_err().to_string();
     assert!(e.contains("2×1") && e.contains("1 colours"), "{e}");
     assert!(Target::upload(&gpu, 3, 1, &[[0.0; 3]], &[1.0]).is_err());
+}
+
+/// The host path tracking and mapping run on: once an optimiser has stepped at a size, a
+/// tracking frame (pose reset, pose buffer, steps) and mapping steps create no buffer and no
+/// bind group, and every step is exactly one submission; a readback reuses its staging buffer.
+#[test]
+fn steps_after_warm_up_create_nothing_and_submit_once() {
+    let gpu = common::gpu();
+    let scene = wall(3000, 11);
+    let truth = camera();
+    let mut r = Renderer::new(&gpu);
+    let target = target_of(&mut r, &scene, &truth);
+    let mut start = truth;
+    start.translation = [0.01, -0.01, 0.0];
+    let g = GpuGaussians::upload(&gpu, &scene).unwrap();
+    let opts = RenderOptions::default();
+    let mut opt = Optimizer::new(&gpu, &g, &start, &opts).unwrap();
+    let loss = LossRgbdConfig::default();
+    let lr = LearningRates::default();
+    let track = |opt: &mut Optimizer, steps: usize| {
+        opt.reset_pose_state(1.0);
+        let pose = opt.pose_buffer(&start);
+        for _ in 0..steps {
+            opt.step_pose(&g, &start, &opts, &pose, &target, &loss, 1e-3)
+                .unwrap();
+        }
+    };
+    // Warm-up: the first frame and step allocate what every later one reuses.
+    track(&mut opt, 2);
+    opt.step_gaussians(&g, &truth, &opts, &target, &loss, &lr)
+        .unwrap();
+    opt.sync().unwrap();
+
+    let before = gpu.counters();
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        track(&mut opt, 4);
+    }
+    gpu.wait();
+    let tracking = t0.elapsed().as_secs_f64() / 12.0;
+    assert_eq!(
+        gpu.counters() - before,
+        GpuCounters {
+            submissions: 12,
+            buffers_created: 0,
+            bind_groups_created: 0,
+        },
+        "3 tracked frames of 4 steps"
+    );
+
+    let before = gpu.counters();
+    let t0 = std::time::Instant::now();
+    for _ in 0..4 {
+        opt.step_gaussians(&g, &truth, &opts, &target, &loss, &lr)
+            .unwrap();
+    }
+    gpu.wait();
+    let mapping = t0.elapsed().as_secs_f64() / 4.0;
+    assert_eq!(
+        gpu.counters() - before,
+        GpuCounters {
+            submissions: 4,
+            buffers_created: 0,
+            bind_groups_created: 0,
+        },
+        "4 mapping steps"
+    );
+
+    // Two reads of the loss ring and the intersection count: two submissions each, and the
+    // staging buffers of the warm-up's sync are reused.
+    let before = gpu.counters();
+    let losses = opt.sync().unwrap();
+    opt.sync().unwrap();
+    let d = gpu.counters() - before;
+    assert_eq!((d.submissions, d.buffers_created), (4, 0), "{d:?}");
+    assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+    let mapping_gpu = opt.renderer.last_gpu_times().unwrap();
+    track(&mut opt, 1);
+    let tracking_gpu = opt.renderer.last_gpu_times().unwrap();
+    eprintln!(
+        "{}: {} Gaussians at {}x{}, {} intersections: tracking step {:.1} ms (GPU fwd, bwd {:?}), mapping step {:.1} ms (GPU fwd, bwd {:?})",
+        gpu.describe(),
+        g.len,
+        truth.width,
+        truth.height,
+        opt.renderer.last_stats().intersections,
+        tracking * 1e3,
+        tracking_gpu,
+        mapping * 1e3,
+        mapping_gpu,
+    );
 }

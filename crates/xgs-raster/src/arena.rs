@@ -23,7 +23,7 @@ pub struct Slot {
 impl UniformArena {
     /// An arena of `slots` slots.
     pub fn new(gpu: &GpuContext, slots: u64) -> Self {
-        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        let buffer = gpu.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniform arena"),
             size: slots * SLOT,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -39,6 +39,18 @@ impl UniformArena {
     /// Starts a new submission's worth of slots.
     pub fn reset(&mut self) {
         self.staging.clear();
+    }
+
+    /// How far the arena is filled, for [`UniformArena::truncate`].
+    pub fn mark(&self) -> usize {
+        self.staging.len()
+    }
+
+    /// Drops the slots pushed after `mark`: a pass that follows another in the same
+    /// submission keeps the first pass's slots and reuses its own (the same offsets each
+    /// time, so bind groups over them stay cached).
+    pub fn truncate(&mut self, mark: usize) {
+        self.staging.truncate(mark);
     }
 
     /// Reserves a slot holding `value`.

@@ -1,6 +1,10 @@
-//! The GPU context: adapter choice, the features and limits the kernels ask for.
+//! The GPU context: adapter choice, the features and limits the kernels ask for, and the one
+//! door every buffer, bind group and submission of xgs goes through (so they can be counted,
+//! and bind groups and readback buffers reused instead of made per call).
 
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Environment variable that picks an adapter by (case-insensitive) name substring.
 pub const ADAPTER_ENV: &str = "XGS_ADAPTER";
@@ -38,7 +42,86 @@ pub enum GpuError {
     Input(String),
 }
 
+/// How much host-side work the context has done since it was made: what the hot path must not
+/// do per frame. Differences of two readings (`after - before`) count a span of work.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GpuCounters {
+    /// Queue submissions (readbacks included: each is one).
+    pub submissions: u64,
+    /// Buffers created (readback staging buffers included).
+    pub buffers_created: u64,
+    /// Bind groups created (cache hits of [`GpuContext::bind_group`] are not creations).
+    pub bind_groups_created: u64,
+}
+
+impl std::ops::Sub for GpuCounters {
+    type Output = GpuCounters;
+    fn sub(self, rhs: GpuCounters) -> GpuCounters {
+        GpuCounters {
+            submissions: self.submissions.saturating_sub(rhs.submissions),
+            buffers_created: self.buffers_created.saturating_sub(rhs.buffers_created),
+            bind_groups_created: self
+                .bind_groups_created
+                .saturating_sub(rhs.bind_groups_created),
+        }
+    }
+}
+
+/// A bind group's identity: its pipeline and, per binding, the buffer and range. Holding the
+/// buffers (cheap handles) keeps their ids from being reused while the entry lives.
+#[derive(Clone, PartialEq, Eq, Hash)]
+struct BindKey {
+    pipeline: wgpu::ComputePipeline,
+    entries: Vec<(u32, wgpu::Buffer, u64, Option<u64>)>,
+}
+
+/// Bind groups of recent calls. Bounded: an entry keeps its buffers alive, so entries unused
+/// for [`BIND_CACHE_WINDOW`] lookups are dropped (a reallocated buffer's old groups go then).
+#[derive(Default)]
+struct BindCache {
+    map: HashMap<BindKey, (wgpu::BindGroup, u64)>,
+    clock: u64,
+    swept: u64,
+}
+
+/// Lookups an unused bind group survives: a few hundred renders' worth, so renders that
+/// alternate between sizes (tracking grids, full-size checks, mapping) all stay cached.
+const BIND_CACHE_WINDOW: u64 = 1 << 14;
+
+/// Readback buffers kept for reuse (beyond this many, returned ones are dropped).
+const STAGING_KEPT: usize = 16;
+
+thread_local! {
+    /// This thread's share of every context's counters: the tracker and the mapper share a
+    /// context from two threads, and each needs its own numbers.
+    static THREAD_COUNTERS: std::cell::Cell<GpuCounters> =
+        const { std::cell::Cell::new(GpuCounters { submissions: 0, buffers_created: 0, bind_groups_created: 0 }) };
+}
+
+fn count_on_thread(f: impl FnOnce(&mut GpuCounters)) {
+    THREAD_COUNTERS.with(|c| {
+        let mut v = c.get();
+        f(&mut v);
+        c.set(v);
+    });
+}
+
+#[derive(Default)]
+struct Shared {
+    submissions: AtomicU64,
+    buffers_created: AtomicU64,
+    bind_groups_created: AtomicU64,
+    bind_cache: Mutex<BindCache>,
+    /// Free `MAP_READ | COPY_DST` buffers, taken by a readback and given back after it.
+    staging: Mutex<Vec<wgpu::Buffer>>,
+}
+
 /// One device and queue, shared (cheaply cloned) by every kernel and thread.
+///
+/// Create buffers, bind groups and submissions through [`GpuContext::create_buffer`],
+/// [`GpuContext::bind_group`] / [`GpuContext::create_bind_group`] and [`GpuContext::submit`]
+/// rather than through `device` and `queue`: those count them ([`GpuContext::counters`]) and
+/// the bind group cache lives there.
 #[derive(Clone)]
 pub struct GpuContext {
     /// The device every buffer and pipeline of this context lives on.
@@ -51,6 +134,7 @@ pub struct GpuContext {
     pub features: wgpu::Features,
     /// The limits that were requested: the adapter's own where buffers may grow large.
     pub limits: wgpu::Limits,
+    shared: Arc<Shared>,
 }
 
 /// A short description of one adapter, for `xgs info` and error messages.
@@ -151,7 +235,152 @@ impl GpuContext {
             info: Arc::new(info),
             features,
             limits,
+            shared: Arc::default(),
         })
+    }
+
+    /// What this context (and every clone of it) has created and submitted so far.
+    pub fn counters(&self) -> GpuCounters {
+        let s = &self.shared;
+        GpuCounters {
+            submissions: s.submissions.load(Ordering::Relaxed),
+            buffers_created: s.buffers_created.load(Ordering::Relaxed),
+            bind_groups_created: s.bind_groups_created.load(Ordering::Relaxed),
+        }
+    }
+
+    /// What the calling thread has created and submitted so far, on any context: the
+    /// tracking thread's own work while a mapping thread shares the context.
+    pub fn thread_counters(&self) -> GpuCounters {
+        THREAD_COUNTERS.with(|c| c.get())
+    }
+
+    /// Creates a buffer (counted).
+    pub fn create_buffer(&self, desc: &wgpu::BufferDescriptor) -> wgpu::Buffer {
+        self.shared.buffers_created.fetch_add(1, Ordering::Relaxed);
+        count_on_thread(|c| c.buffers_created += 1);
+        self.device.create_buffer(desc)
+    }
+
+    /// Creates a bind group (counted, not cached: for layouts [`GpuContext::bind_group`]
+    /// cannot key, e.g. textures).
+    pub fn create_bind_group(&self, desc: &wgpu::BindGroupDescriptor) -> wgpu::BindGroup {
+        self.shared
+            .bind_groups_created
+            .fetch_add(1, Ordering::Relaxed);
+        count_on_thread(|c| c.bind_groups_created += 1);
+        self.device.create_bind_group(desc)
+    }
+
+    /// The bind group of `pipeline`'s group 0 with these entries, made once and then reused
+    /// for as long as the same buffers and ranges are bound. Entries that are not buffers are
+    /// not cached (a new group each call).
+    pub fn bind_group(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        entries: &[wgpu::BindGroupEntry],
+    ) -> wgpu::BindGroup {
+        let mut key = BindKey {
+            pipeline: pipeline.clone(),
+            entries: Vec::with_capacity(entries.len()),
+        };
+        for e in entries {
+            match &e.resource {
+                wgpu::BindingResource::Buffer(b) => key.entries.push((
+                    e.binding,
+                    b.buffer.clone(),
+                    b.offset,
+                    b.size.map(|s| s.get()),
+                )),
+                _ => return self.make_bind_group(pipeline, entries),
+            }
+        }
+        let mut cache = self
+            .shared
+            .bind_cache
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        cache.clock += 1;
+        let now = cache.clock;
+        if let Some((bg, used)) = cache.map.get_mut(&key) {
+            *used = now;
+            return bg.clone();
+        }
+        let bg = self.make_bind_group(pipeline, entries);
+        if now - cache.swept >= BIND_CACHE_WINDOW {
+            cache
+                .map
+                .retain(|_, (_, used)| now - *used < BIND_CACHE_WINDOW);
+            cache.swept = now;
+        }
+        cache.map.insert(key, (bg.clone(), now));
+        bg
+    }
+
+    fn make_bind_group(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        entries: &[wgpu::BindGroupEntry],
+    ) -> wgpu::BindGroup {
+        self.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipeline.get_bind_group_layout(0),
+            entries,
+        })
+    }
+
+    /// Submits command buffers (counted).
+    pub fn submit<I: IntoIterator<Item = wgpu::CommandBuffer>>(&self, buffers: I) {
+        self.shared.submissions.fetch_add(1, Ordering::Relaxed);
+        count_on_thread(|c| c.submissions += 1);
+        self.queue.submit(buffers);
+    }
+
+    /// A `MAP_READ` buffer of at least `size` bytes: a free one of the pool, else a new one
+    /// (rounded up to a power of two, so later reads of similar sizes reuse it).
+    fn take_staging(&self, size: u64) -> wgpu::Buffer {
+        let mut pool = self
+            .shared
+            .staging
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        let best = pool
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.size() >= size)
+            .min_by_key(|(_, b)| b.size())
+            .map(|(i, _)| i);
+        match best {
+            Some(i) => pool.swap_remove(i),
+            None => {
+                drop(pool);
+                self.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("readback"),
+                    size: size.next_power_of_two().max(256),
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                })
+            }
+        }
+    }
+
+    fn give_staging(&self, buffer: wgpu::Buffer) {
+        let mut pool = self
+            .shared
+            .staging
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        if pool.len() < STAGING_KEPT {
+            pool.push(buffer);
+        } else if let Some(smallest) = pool
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, b)| b.size())
+            .filter(|(_, b)| b.size() < buffer.size())
+            .map(|(i, _)| i)
+        {
+            pool[smallest] = buffer;
+        }
     }
 
     /// Whether float atomics are there (the backward's fast accumulation path).
@@ -182,30 +411,29 @@ impl GpuContext {
         if size == 0 {
             return Ok(Vec::new());
         }
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let staging = self.take_staging(size);
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
-        self.queue.submit([enc.finish()]);
+        self.submit([enc.finish()]);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         self.wait();
-        rx.recv()
-            .map_err(|e| GpuError::Readback(e.to_string()))?
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let mapped = rx
+            .recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))
+            .and_then(|r| r.map_err(|e| GpuError::Readback(e.to_string())));
+        // On failure the buffer is not given back to the pool: its map state is unknown.
+        mapped?;
         let data = slice
             .get_mapped_range()
-            .map_err(|e| GpuError::Readback(e.to_string()))?
-            .to_vec();
+            .map_err(|e| GpuError::Readback(e.to_string()))
+            .map(|v| v[..size as usize].to_vec());
         staging.unmap();
-        Ok(data)
+        self.give_staging(staging);
+        data
     }
 
     /// Reads a buffer of plain values.

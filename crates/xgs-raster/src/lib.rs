@@ -71,7 +71,7 @@ pub mod vq;
 pub use wgpu;
 
 pub use front::{Rendered, render};
-pub use gpu::{GpuContext, GpuError};
+pub use gpu::{GpuContext, GpuCounters, GpuError};
 pub use renderer::{GpuGaussians, GpuGradients, RenderStats, Renderer};
 pub use scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, SH_C0, sh_coeffs,

@@ -114,6 +114,10 @@ pub struct Optimizer {
     /// Adam moments of means, quats, log_scales, opacity_logits, sh, features.
     states: [AdamState; 6],
     pose_state: AdamState,
+    /// The pose moments are to be cleared by the next pose step's submission.
+    pose_reset_pending: bool,
+    /// The buffer [`Optimizer::pose_buffer`] hands out, made on first use.
+    pose: Option<wgpu::Buffer>,
     tau: wgpu::Buffer,
     loss: LossRgbd,
     reduce: ReduceSum,
@@ -155,6 +159,8 @@ impl Optimizer {
                 AdamState::new(gpu, n * fv * 4),
             ],
             pose_state: AdamState::new(gpu, 6),
+            pose_reset_pending: false,
+            pose: None,
             tau: storage(gpu, "tau", 32),
             loss: LossRgbd::new(gpu),
             reduce: ReduceSum::new(gpu),
@@ -221,8 +227,14 @@ impl Optimizer {
         self.grads.len == 0
     }
 
-    /// Loss → loss value into the history → (backward follows).
-    fn encode_loss(&mut self, target: &Target, cfg: &LossRgbdConfig) -> Result<(), GpuError> {
+    /// Loss → loss value into the history → (backward follows), recorded into `enc`; its
+    /// uniforms are queued here.
+    fn encode_loss(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        target: &Target,
+        cfg: &LossRgbdConfig,
+    ) -> Result<(), GpuError> {
         let gpu = self.renderer.gpu.clone();
         let stats = self.renderer.last_stats();
         if (stats.out_width, stats.out_height) != (target.width, target.height) {
@@ -255,7 +267,6 @@ impl Optimizer {
             self.reduce
                 .bind(&gpu, self.arena.binding(rp), &self.partials, &self.history);
         self.arena.upload(&gpu);
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
         // An RGB-D loss leaves the feature channels untouched: their gradient is zero.
         enc.clear_buffer(bufs.v_features, 0, None);
         {
@@ -263,7 +274,39 @@ impl Optimizer {
             self.loss.dispatch(&mut pass, &loss_bg, px);
             self.reduce.dispatch(&mut pass, &reduce_bg);
         }
-        gpu.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Render → loss → backward of one step, recorded into `enc` (the optimiser step follows
+    /// in the same encoder: one submission per iteration).
+    #[allow(clippy::too_many_arguments)]
+    fn encode_render_loss_backward(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: Option<&wgpu::Buffer>,
+        target: &Target,
+        loss: &LossRgbdConfig,
+        pose_only: bool,
+    ) -> Result<(), GpuError> {
+        let gpu = self.renderer.gpu.clone();
+        let pose = match pose {
+            Some(p) => p.clone(),
+            None => {
+                let own = self.renderer.own_pose().clone();
+                gpu.queue
+                    .write_buffer(&own, 0, bytemuck::bytes_of(&camera_pose(cam)));
+                own
+            }
+        };
+        let capacity = self.renderer.gpu_driven_capacity();
+        self.renderer
+            .encode_render(enc, g, cam, opts, &pose, capacity)?;
+        self.encode_loss(enc, target, loss)?;
+        self.renderer
+            .encode_backward(enc, g, &self.grads, pose_only)?;
         Ok(())
     }
 
@@ -277,9 +320,9 @@ impl Optimizer {
         loss: &LossRgbdConfig,
         lr: &LearningRates,
     ) -> Result<(), GpuError> {
-        self.renderer.render_gpu(g, cam, opts)?;
-        self.encode_loss(target, loss)?;
-        self.renderer.backward_gpu(g, &self.grads, false)?;
+        let gpu = self.renderer.gpu.clone();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.encode_render_loss_backward(&mut enc, g, cam, opts, None, target, loss, false)?;
         self.gaussian_steps += 1;
         let gr = &self.grads;
         let groups = [
@@ -302,8 +345,6 @@ impl Optimizer {
                 frozen: lr.is_none(),
             })
             .collect();
-        let gpu = self.renderer.gpu.clone();
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
         if lr.log_scales.is_some() {
             self.isotropic.encode(
                 &gpu,
@@ -322,21 +363,31 @@ impl Optimizer {
             &self.adam_cfg,
             false,
         )?;
-        gpu.queue.submit([enc.finish()]);
+        self.renderer.upload_uniforms();
+        gpu.submit([enc.finish()]);
         self.iteration += 1;
         Ok(())
     }
 
-    /// A pose buffer initialised from `cam`'s pose, for [`Optimizer::step_pose`].
-    pub fn pose_buffer(&self, cam: &Camera) -> wgpu::Buffer {
-        crate::renderer::pose_buffer(&self.renderer.gpu, cam)
+    /// The optimiser's pose buffer, set to `cam`'s pose, for [`Optimizer::step_pose`]. One
+    /// buffer serves every call (tracking needs no buffer per frame): a call overwrites the
+    /// pose the last one returned.
+    pub fn pose_buffer(&mut self, cam: &Camera) -> wgpu::Buffer {
+        let gpu = &self.renderer.gpu;
+        let b = self
+            .pose
+            .get_or_insert_with(|| crate::renderer::pose_buffer(gpu, cam));
+        gpu.queue
+            .write_buffer(b, 0, bytemuck::bytes_of(&camera_pose(cam)));
+        b.clone()
     }
 
     /// Restarts the pose's Adam moments (a new frame to track) and sets the rotation step
     /// scale: Adam's learning rate moves the translation, `rotation_scale ×` it the rotation
-    /// (`pose_update` reads the scale from τ's 7th float).
+    /// (`pose_update` reads the scale from τ's 7th float). Nothing is submitted: the moments
+    /// are cleared at the start of the next [`Optimizer::step_pose`]'s submission.
     pub fn reset_pose_state(&mut self, rotation_scale: f32) {
-        self.pose_state.reset(&self.renderer.gpu);
+        self.pose_reset_pending = true;
         self.pose_steps = 0;
         let t8 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rotation_scale, 0.0f32];
         self.renderer
@@ -362,11 +413,14 @@ impl Optimizer {
         loss: &LossRgbdConfig,
         lr: f32,
     ) -> Result<(), GpuError> {
-        self.renderer.render_gpu_posed(g, cam, opts, pose)?;
-        self.encode_loss(target, loss)?;
-        self.renderer.backward_gpu(g, &self.grads, true)?;
-        self.pose_steps += 1;
         let gpu = self.renderer.gpu.clone();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        if std::mem::take(&mut self.pose_reset_pending) {
+            enc.clear_buffer(&self.pose_state.m, 0, None);
+            enc.clear_buffer(&self.pose_state.v, 0, None);
+        }
+        self.encode_render_loss_backward(&mut enc, g, cam, opts, Some(pose), target, loss, true)?;
+        self.pose_steps += 1;
         let group = ParamGroup {
             values: &self.tau,
             grads: &self.grads.pose,
@@ -375,7 +429,6 @@ impl Optimizer {
             frozen: false,
         };
         let update_bg = self.pose_update.bind(&gpu, pose, &self.tau);
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.adam.step(
             &gpu,
             &mut enc,
@@ -388,7 +441,8 @@ impl Optimizer {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.pose_update.dispatch(&mut pass, &update_bg);
         }
-        gpu.queue.submit([enc.finish()]);
+        self.renderer.upload_uniforms();
+        gpu.submit([enc.finish()]);
         self.iteration += 1;
         Ok(())
     }
@@ -444,7 +498,7 @@ impl Optimizer {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.pose_update.dispatch(&mut pass, &bg);
         }
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         self.read_pose(pose)
     }
 

@@ -120,7 +120,7 @@ impl FrozenView {
                 dst
             })
             .collect();
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         let [splats, ranges, list, last]: [wgpu::Buffer; 4] = copies
             .try_into()
             .map_err(|_| GpuError::Input("frozen view copies".into()))?;
@@ -267,7 +267,7 @@ impl SemanticField {
                 ty: wgpu::QueryType::Timestamp,
                 count: 4,
             });
-            let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("semantic timestamp resolve"),
                 size: 32,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
@@ -291,7 +291,7 @@ impl SemanticField {
             raster: SemanticRasterize::new(),
             raster_backward: SemanticRasterizeBackward::new(gpu),
             decode: SemanticDecode::new(),
-            params: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            params: gpu.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("semantic params"),
                 size: std::mem::size_of::<SemanticParams>() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -528,7 +528,7 @@ impl SemanticField {
             enc.resolve_query_set(qs, 0..4, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         self.last_samples = samples;
         Ok(())
     }
@@ -656,7 +656,7 @@ impl SemanticField {
             enc.resolve_query_set(qs, 0..4, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         let p = samples as usize;
         let stride = wv4 as usize * 4;
         let l = self.codewords as usize;

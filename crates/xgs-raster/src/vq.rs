@@ -109,7 +109,7 @@ impl GpuVq {
         let ema_sum = storage(gpu, "vq ema_sum", (l * d * 4) as u64);
         gpu.queue
             .write_buffer(&ema_sum, 0, bytemuck::cast_slice(initial));
-        let params = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        let params = gpu.create_buffer(&wgpu::BufferDescriptor {
             label: Some("vq params"),
             size: std::mem::size_of::<VqParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -280,7 +280,7 @@ impl GpuVq {
             self.update
                 .dispatch(&mut pass, &update_bgs, self.cfg.codewords, self.cfg.dim);
         }
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         self.last_count = n;
         Ok(())
     }

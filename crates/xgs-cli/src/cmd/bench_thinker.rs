@@ -80,7 +80,7 @@ fn per_rep(
         for _ in 0..n {
             let mut enc = gpu.device.create_command_encoder(&Default::default());
             record(&mut enc)?;
-            gpu.queue.submit([enc.finish()]);
+            gpu.submit([enc.finish()]);
         }
         gpu.wait();
         Ok(t0.elapsed().as_secs_f64() * 1e3 / n.max(1) as f64)
@@ -123,7 +123,7 @@ pub fn run(a: &ThinkerArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         let t0 = Instant::now();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         t.encode_relevance(&mut enc, &prompt, &out)?;
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         gpu.wait();
         let fold = t0.elapsed().as_secs_f64() * 1e3;
         let rel = per_rep(&gpu, a.warmup, a.reps, |enc| {
@@ -131,13 +131,13 @@ pub fn run(a: &ThinkerArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             Ok(())
         })?;
         let bytes = n as u64 * u64::from(l.div_ceil(4)) * 16;
-        let src = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        let src = gpu.create_buffer(&wgpu::BufferDescriptor {
             label: Some("copy src"),
             size: bytes,
             usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let dst = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        let dst = gpu.create_buffer(&wgpu::BufferDescriptor {
             label: Some("copy dst"),
             size: bytes,
             usage: wgpu::BufferUsages::COPY_DST,
@@ -155,7 +155,7 @@ pub fn run(a: &ThinkerArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     let map = random_map(a.scene, l, d, a.log_scale, &cam);
     let mut t = Thinker::new(&gpu, &map)?;
     let px = u64::from(a.width) * u64::from(a.height);
-    let out = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+    let out = gpu.create_buffer(&wgpu::BufferDescriptor {
         label: Some("heatmap"),
         size: px * 4,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,

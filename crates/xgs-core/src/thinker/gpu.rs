@@ -17,7 +17,7 @@ use crate::{Error, Result};
 pub const PIXEL_MIN_MASS: f32 = 0.5;
 
 fn storage(gpu: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+    gpu.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(16),
         usage: wgpu::BufferUsages::STORAGE
@@ -205,7 +205,7 @@ impl Thinker {
         let out = self.relevance_buffer();
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.encode_relevance(&mut enc, prompt, &out)?;
-        self.gpu.queue.submit([enc.finish()]);
+        self.gpu.submit([enc.finish()]);
         Ok(self.gpu.read::<f32>(&out, self.len())?)
     }
 
@@ -245,7 +245,7 @@ impl Thinker {
         let out = storage(&self.gpu, "relevance image", px * 4);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         let (w, h) = self.encode_relevance_image(&mut enc, prompt, camera, &out)?;
-        self.gpu.queue.submit([enc.finish()]);
+        self.gpu.submit([enc.finish()]);
         let relevance = self.gpu.read::<f32>(&out, (w * h) as usize)?;
         let rgbd = self.renderer.read_rgb_alpha(w * h)?;
         Ok(RelevanceImage {
@@ -270,7 +270,7 @@ impl Thinker {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.entropy
             .encode(&self.gpu, &mut enc, &self.logits, self.l as u32, &mut bufs)?;
-        self.gpu.queue.submit([enc.finish()]);
+        self.gpu.submit([enc.finish()]);
         let indices = self.gpu.read::<u32>(bufs.order(), m)?;
         let all = self.gpu.read::<f32>(&bufs.entropy, self.len())?;
         let mut w = Vec::with_capacity(m * self.l);

@@ -85,7 +85,7 @@ impl AdamState {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.m, 0, None);
         enc.clear_buffer(&self.v, 0, None);
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
     }
 }
 
@@ -283,7 +283,7 @@ pub fn adam_steps(
             .collect();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         adam.step(gpu, &mut enc, &params, t0 + k as u32, cfg, true)?;
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
     }
     for ((vb, _, st), h) in bufs.iter().zip(groups.iter_mut()) {
         let n = h.values.len();

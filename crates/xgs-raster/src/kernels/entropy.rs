@@ -167,7 +167,7 @@ pub fn entropy_top_m(
     let mut bufs = EntropyBuffers::new(gpu, count);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     k.encode(gpu, &mut enc, &buf, codewords as u32, &mut bufs)?;
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     Ok((
         gpu.read::<f32>(&bufs.entropy, n)?,
         gpu.read::<u32>(bufs.order(), m)?,

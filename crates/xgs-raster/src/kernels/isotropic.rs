@@ -112,6 +112,6 @@ pub fn isotropic(
     let mut kernel = Isotropic::new(gpu);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
     kernel.encode(gpu, &mut enc, &ls, &v, count, weight)?;
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     gpu.read::<[f32; 4]>(&v, n)
 }

@@ -161,7 +161,7 @@ pub fn loss_features(
         kernel.dispatch(&mut pass, &bg, pixels);
         reduce.dispatch(&mut pass, &reduce_bg);
     }
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     Ok(LossFeaturesResult {
         loss: history.read(gpu)?[0],
         v_features: gpu.read::<f32>(&bufs[3], padded)?,

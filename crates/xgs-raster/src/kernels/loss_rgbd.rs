@@ -213,7 +213,7 @@ pub fn loss_rgbd(
         kernel.dispatch(&mut pass, &bg, pixels);
         reduce.dispatch(&mut pass, &reduce_bg);
     }
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     Ok(LossRgbdResult {
         loss: history.read(gpu)?[0],
         v_rgbd: gpu.read::<[f32; 4]>(&bufs[3], n)?,

@@ -80,7 +80,8 @@ pub(crate) fn pipeline(
         })
 }
 
-/// A bind group whose entries are bindings 0, 1, 2, … in order.
+/// A bind group whose entries are bindings 0, 1, 2, … in order (cached by the context: the
+/// same pipeline and buffers give the same group without a new creation).
 pub(crate) fn bind(
     gpu: &GpuContext,
     pipeline: &wgpu::ComputePipeline,
@@ -94,11 +95,7 @@ pub(crate) fn bind(
             resource: r.clone(),
         })
         .collect();
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &entries,
-    })
+    gpu.bind_group(pipeline, &entries)
 }
 
 /// A bind group with explicit binding numbers (for entry points that use a subset).
@@ -114,11 +111,7 @@ pub(crate) fn bind_numbered(
             resource: r.clone(),
         })
         .collect();
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &entries,
-    })
+    gpu.bind_group(pipeline, &entries)
 }
 
 /// Workgroup grid for `groups` workgroups: 2D once past the per-dimension limit. Kernels

@@ -45,7 +45,7 @@ impl ScanScratch {
 }
 
 pub(crate) fn storage(gpu: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+    gpu.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(16),
         usage: wgpu::BufferUsages::STORAGE
@@ -180,7 +180,7 @@ pub fn exclusive_scan(
         let mut pass = enc.begin_compute_pass(&Default::default());
         prefix.dispatch(&mut pass, &plan);
     }
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     let out = gpu.read::<u32>(&data, values.len())?;
     let total = gpu.read::<u32>(prefix.total(&scratch, &plan), 1)?[0];
     Ok((out, total))

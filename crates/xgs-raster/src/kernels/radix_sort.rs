@@ -185,7 +185,7 @@ pub fn sort_pairs(
         let mut pass = enc.begin_compute_pass(&Default::default());
         sort.dispatch(&mut pass, &prefix, &plan);
     }
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     Ok((
         gpu.read::<u32>(&k[plan.result], keys.len())?,
         gpu.read::<u32>(&v[plan.result], keys.len())?,

@@ -205,6 +205,6 @@ pub fn relevance(
             _pad0: 0,
         },
     )?;
-    gpu.queue.submit([enc.finish()]);
+    gpu.submit([enc.finish()]);
     gpu.read::<f32>(&out, n)
 }

@@ -80,6 +80,24 @@ impl Renderer {
         pose_only: bool,
     ) -> Result<(), GpuError> {
         let gpu = self.gpu.clone();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.encode_backward(&mut enc, g, grads, pose_only)?;
+        self.arena.upload(&gpu);
+        gpu.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Records [`Renderer::backward_gpu`]'s work into `enc` (after the render and loss of the
+    /// same submission, or after a submitted render) without submitting; the caller runs
+    /// [`Renderer::upload_uniforms`] before submitting `enc`.
+    pub(crate) fn encode_backward(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        g: &GpuGaussians,
+        grads: &GpuGradients,
+        pose_only: bool,
+    ) -> Result<(), GpuError> {
+        let gpu = self.gpu.clone();
         if g.len != self.last_params.num_gaussians || grads.len != g.len {
             return Err(GpuError::Input(
                 "backward: Gaussians differ from the last render".into(),
@@ -101,7 +119,8 @@ impl Renderer {
         let (gx, gy) = crate::kernels::grid(ProjectBackward::workgroups(n));
         let partials = gx * gy;
         self.v_pose_from_workgroup.ensure(&gpu, partials as u64);
-        self.arena.reset();
+        // After the forward's slots: the render may still be unsubmitted in the same encoder.
+        self.arena.truncate(self.forward_mark);
         let params = RenderParams {
             pose_only: pose_only as u32,
             ..self.last_params
@@ -160,9 +179,7 @@ impl Renderer {
             self.v_pose_from_workgroup.get(),
             &grads.pose,
         );
-        self.arena.upload(&gpu);
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        self.write_timestamp(&mut enc, 4);
+        self.write_timestamp(enc, 4);
         enc.clear_buffer(self.v_splat_from_gaussian.get(), 0, Some(n as u64 * 32));
         enc.clear_buffer(self.v_rgb_from_gaussian.get(), 0, Some(n as u64 * 16));
         enc.clear_buffer(&grads.features, 0, None);
@@ -179,12 +196,11 @@ impl Renderer {
             self.project_backward
                 .dispatch(&mut pass, &project_bg, &reduce_bg, n);
         }
-        self.write_timestamp(&mut enc, 5);
+        self.write_timestamp(enc, 5);
         if let Some((qs, resolve, host)) = &self.timestamps {
             enc.resolve_query_set(qs, 4..6, resolve, 256);
             enc.copy_buffer_to_buffer(resolve, 256, host, 32, 16);
         }
-        gpu.queue.submit([enc.finish()]);
         Ok(())
     }
 

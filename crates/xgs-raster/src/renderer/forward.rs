@@ -73,6 +73,28 @@ impl Renderer {
         pose: &wgpu::Buffer,
         capacity: Option<u32>,
     ) -> Result<RenderStats, GpuError> {
+        let gpu = self.gpu.clone();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let stats = self.encode_render(&mut enc, g, cam, opts, pose, capacity)?;
+        self.arena.upload(&gpu);
+        gpu.submit([enc.finish()]);
+        Ok(stats)
+    }
+
+    /// Records one render into `enc` without submitting it, so that a loss, the backward and
+    /// an optimiser step can follow in the same submission. Its uniforms are queued only by
+    /// the caller's [`Renderer::upload_uniforms`] (call it before submitting `enc`). With a
+    /// `capacity` (GPU-driven) nothing is submitted here; without one, the first half is
+    /// submitted from `enc` (which is replaced by a fresh encoder) to read the count back.
+    pub(crate) fn encode_render(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        pose: &wgpu::Buffer,
+        capacity: Option<u32>,
+    ) -> Result<RenderStats, GpuError> {
         self.last_pose = Some(pose.clone());
         let mut params = render_params(cam, opts, g)?;
         params.isect_capacity = capacity.unwrap_or(u32::MAX);
@@ -146,15 +168,14 @@ impl Renderer {
         let total = self.prefix.total(&self.depth_sort.scan, &scan_plan).clone();
         self.isect_total = Some(total.clone());
 
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        self.write_timestamp(&mut enc, 0);
+        self.write_timestamp(enc, 0);
         // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
         // 4-byte readback of the count between the halves.
         let first_size = capacity.unwrap_or(1) as u64;
         self.tile_from_isect[0].ensure(&gpu, first_size);
         self.gaussian_from_isect[0].ensure(&gpu, first_size);
         self.encode_first_half(
-            &mut enc,
+            enc,
             &project_bg,
             &depth_plan,
             &scan_plan,
@@ -162,19 +183,18 @@ impl Renderer {
             &total,
             n,
         );
-        self.write_timestamp(&mut enc, 1);
+        self.write_timestamp(enc, 1);
         let m = match capacity {
             Some(capacity) => capacity,
             None => {
                 enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
                 self.arena.upload(&gpu);
-                gpu.queue.submit([enc.finish()]);
-                let m = self.read_count()?;
-                enc = gpu.device.create_command_encoder(&Default::default());
-                m
+                let fresh = gpu.device.create_command_encoder(&Default::default());
+                gpu.submit([std::mem::replace(enc, fresh).finish()]);
+                self.read_count()?
             }
         };
-        self.write_timestamp(&mut enc, 2);
+        self.write_timestamp(enc, 2);
         let dynamic = capacity.is_some().then_some(&total);
 
         // Second half: emit intersections, sort them by tile, find each tile's run, blend.
@@ -253,7 +273,7 @@ impl Renderer {
                 touched_from_gaussian: self.touched_from_gaussian.get(),
             },
         );
-        self.arena.upload(&gpu);
+        self.forward_mark = self.arena.mark();
 
         enc.clear_buffer(self.isect_range_from_tile.get(), 0, Some(tiles * 8));
         if opts.count_touched {
@@ -279,12 +299,11 @@ impl Renderer {
                 (params.tiles_x, params.tiles_y),
             );
         }
-        self.write_timestamp(&mut enc, 3);
+        self.write_timestamp(enc, 3);
         if let Some((qs, resolve, host)) = &self.timestamps {
             enc.resolve_query_set(qs, 0..4, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
-        gpu.queue.submit([enc.finish()]);
         self.last = RenderStats {
             intersections: m,
             out_width: params.out_width,

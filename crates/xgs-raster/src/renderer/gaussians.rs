@@ -90,7 +90,7 @@ impl GpuGaussians {
             sh: copy(&self.sh),
             features: copy(&self.features),
         };
-        gpu.queue.submit([enc.finish()]);
+        gpu.submit([enc.finish()]);
         g
     }
 

@@ -111,6 +111,8 @@ pub struct Renderer {
     raster_backward: RasterizeBackward,
     project_backward: ProjectBackward,
     arena: UniformArena,
+    /// Where the last render's uniform slots end (its backward's follow).
+    forward_mark: usize,
     depth_sort: SortScratch,
     tile_sort: SortScratch,
     splats: Grow,
@@ -165,7 +167,7 @@ impl Renderer {
                 ty: wgpu::QueryType::Timestamp,
                 count: 6,
             });
-            let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("timestamp resolve"),
                 // Forward at 0, backward at 256 (resolve offsets must be 256-aligned).
                 size: 512,
@@ -186,6 +188,7 @@ impl Renderer {
             raster_backward: RasterizeBackward::new(acc),
             project_backward: ProjectBackward::new(gpu),
             arena: UniformArena::new(gpu, 1024),
+            forward_mark: 0,
             depth_sort: SortScratch::default(),
             tile_sort: SortScratch::default(),
             splats: Grow::new("splats", std::mem::size_of::<Splat>() as u64),
@@ -222,7 +225,7 @@ impl Renderer {
             isect_total: None,
             own_pose: storage(gpu, "camera pose", std::mem::size_of::<CameraPose>() as u64),
             last_pose: None,
-            count_readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            count_readback: gpu.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("isect count readback"),
                 size: 4,
                 usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
@@ -252,6 +255,17 @@ impl Renderer {
     /// The capacity of GPU-driven renders, if they are.
     pub fn gpu_driven_capacity(&self) -> Option<u32> {
         self.gpu_driven
+    }
+
+    /// The pose buffer of renders given a `Camera`.
+    pub(crate) fn own_pose(&self) -> &wgpu::Buffer {
+        &self.own_pose
+    }
+
+    /// Queues the uniforms of the passes recorded by `encode_render` / `encode_backward`;
+    /// call before submitting their encoder.
+    pub(crate) fn upload_uniforms(&self) {
+        self.arena.upload(&self.gpu);
     }
 
     /// The per-pixel buffers of the last render and its pixel gradients (for loss kernels).
