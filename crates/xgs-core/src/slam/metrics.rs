@@ -88,6 +88,94 @@ pub struct Metrics {
     /// on frames that are not keyframes (runs with semantic inputs and known classes).
     #[serde(default)]
     pub semantic_miou: Option<f64>,
+    /// Host-side GPU work of each tracked frame after the first keyframe (the tracking
+    /// thread's own submissions and creations; see [`GpuWorkTally`]); `None` when no such
+    /// frame was counted.
+    #[serde(default)]
+    pub gpu_per_tracked_frame: Option<GpuWorkPerFrame>,
+}
+
+/// Mean and maximum of one count over frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CountStat {
+    /// Mean per frame.
+    pub mean: f64,
+    /// Largest frame.
+    pub max: u64,
+}
+
+/// `metrics.json`'s `gpu_per_tracked_frame`: what the hot path must keep at ≤ 1 submission
+/// per tracking step and no creations once warm.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GpuWorkPerFrame {
+    /// Frames counted.
+    pub frames: u64,
+    /// Queue submissions per frame (readbacks included: each is one).
+    pub submissions: CountStat,
+    /// Submissions per tracking step over all counted frames (total / total steps).
+    pub submissions_per_step: f64,
+    /// The largest per-frame `submissions / steps`.
+    pub submissions_per_step_max: f64,
+    /// Buffers created per frame.
+    pub buffers_created: CountStat,
+    /// Bind groups created per frame.
+    pub bind_groups_created: CountStat,
+}
+
+/// Accumulates per-frame [`xgs_raster::GpuCounters`] differences into a
+/// [`GpuWorkPerFrame`]. Use: `let c0 = gpu.thread_counters();` before a frame's tracking,
+/// `tally.add(gpu.thread_counters() - c0, steps)` after it, for frames after the first
+/// keyframe; `metrics.gpu_per_tracked_frame = tally.summary()` at the end.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GpuWorkTally {
+    frames: u64,
+    steps: u64,
+    sums: xgs_raster::GpuCounters,
+    max: xgs_raster::GpuCounters,
+    per_step_max: f64,
+}
+
+impl GpuWorkTally {
+    /// Adds one frame's counter difference and its tracking steps.
+    pub fn add(&mut self, frame: xgs_raster::GpuCounters, steps: u64) {
+        self.frames += 1;
+        self.steps += steps;
+        self.sums.submissions += frame.submissions;
+        self.sums.buffers_created += frame.buffers_created;
+        self.sums.bind_groups_created += frame.bind_groups_created;
+        self.max.submissions = self.max.submissions.max(frame.submissions);
+        self.max.buffers_created = self.max.buffers_created.max(frame.buffers_created);
+        self.max.bind_groups_created = self.max.bind_groups_created.max(frame.bind_groups_created);
+        if steps > 0 {
+            self.per_step_max = self
+                .per_step_max
+                .max(frame.submissions as f64 / steps as f64);
+        }
+    }
+
+    /// The summary; `None` before any frame.
+    pub fn summary(&self) -> Option<GpuWorkPerFrame> {
+        if self.frames == 0 {
+            return None;
+        }
+        let n = self.frames as f64;
+        let stat = |sum: u64, max: u64| CountStat {
+            mean: sum as f64 / n,
+            max,
+        };
+        Some(GpuWorkPerFrame {
+            frames: self.frames,
+            submissions: stat(self.sums.submissions, self.max.submissions),
+            submissions_per_step: if self.steps > 0 {
+                self.sums.submissions as f64 / self.steps as f64
+            } else {
+                0.0
+            },
+            submissions_per_step_max: self.per_step_max,
+            buffers_created: stat(self.sums.buffers_created, self.max.buffers_created),
+            bind_groups_created: stat(self.sums.bind_groups_created, self.max.bind_groups_created),
+        })
+    }
 }
 
 /// What a run was: the report's header.
@@ -155,5 +243,44 @@ impl Metrics {
             }
         }
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use xgs_raster::GpuCounters;
+
+    #[test]
+    fn tally_reports_mean_max_and_per_step_ratio() {
+        let mut t = GpuWorkTally::default();
+        assert_eq!(t.summary(), None);
+        let c = |s, b, g| GpuCounters {
+            submissions: s,
+            buffers_created: b,
+            bind_groups_created: g,
+        };
+        t.add(c(12, 0, 0), 10);
+        t.add(c(30, 2, 5), 20);
+        let s = t.summary().expect("two frames");
+        assert_eq!(s.frames, 2);
+        assert_eq!(
+            s.submissions,
+            CountStat {
+                mean: 21.0,
+                max: 30
+            }
+        );
+        assert_eq!(s.buffers_created, CountStat { mean: 1.0, max: 2 });
+        assert_eq!(s.bind_groups_created, CountStat { mean: 2.5, max: 5 });
+        assert_eq!(s.submissions_per_step, 42.0 / 30.0);
+        assert_eq!(s.submissions_per_step_max, 1.5);
+        let json = serde_json::to_string(&Metrics {
+            gpu_per_tracked_frame: Some(s),
+            ..Default::default()
+        })
+        .expect("serialises");
+        let back: Metrics = serde_json::from_str(&json).expect("reads back");
+        assert_eq!(back.gpu_per_tracked_frame, Some(s));
     }
 }
