@@ -13,6 +13,7 @@ use xgs_core::io::{OpenOptions, open_sequence};
 use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
 use xgs_core::perceiver::status::{Phase, RunStatus};
 use xgs_core::slam::metrics::RunInfo;
+use xgs_core::slam::profile::{cpu_profile, is_cpu_adapter, profile_changes};
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_core::synth::{SynthConfig, write_scene};
@@ -92,6 +93,25 @@ pub struct RunArgs {
     /// Skip semantic distillation even when the sequence has semantic inputs.
     #[arg(long)]
     pub no_semantics: bool,
+    /// Iteration counts for the device: `cpu` lowers mapping, semantic and colour
+    /// refinement iterations (see `xgs_core::slam::profile`) so a CPU adapter (lavapipe)
+    /// finishes in minutes; `gpu` keeps the configuration as it is; `auto` is `cpu` on a CPU
+    /// adapter without --config, else `gpu` (with --config the file is used as written
+    /// unless `--profile cpu` is given, which then lowers the file's values). Flags such as
+    /// --refine apply after the profile.
+    #[arg(long, value_enum, default_value_t = Profile::Auto)]
+    pub profile: Profile,
+}
+
+/// `xgs run --profile`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Profile {
+    /// `cpu` on a CPU adapter when no --config is given, else `gpu`.
+    Auto,
+    /// Fewer iterations, for CPU adapters.
+    Cpu,
+    /// The configuration as it is.
+    Gpu,
 }
 
 fn parse_mode(s: &str) -> Result<Mode, String> {
@@ -103,12 +123,30 @@ fn parse_mode(s: &str) -> Result<Mode, String> {
     }
 }
 
-/// The configuration a run uses: the file's (or the defaults), then the flags.
+/// The configuration a run uses without a profile: the file's (or the defaults), then the
+/// flags.
 pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
+    config_with_profile(args, false)
+}
+
+/// Whether `--profile` picks the CPU profile on this adapter.
+pub fn wants_cpu_profile(args: &RunArgs, info: &xgs_raster::wgpu::AdapterInfo) -> bool {
+    match args.profile {
+        Profile::Cpu => true,
+        Profile::Gpu => false,
+        Profile::Auto => args.config.is_none() && is_cpu_adapter(info),
+    }
+}
+
+/// The file's configuration (or the defaults), the CPU profile if `cpu`, then the flags.
+pub fn config_with_profile(args: &RunArgs, cpu: bool) -> anyhow::Result<SlamConfig> {
     let mut cfg = match &args.config {
         Some(p) => SlamConfig::read(p)?,
         None => SlamConfig::default(),
     };
+    if cpu {
+        cfg = cpu_profile(&cfg);
+    }
     if let Some(m) = args.mode {
         cfg.mode = m;
     }
@@ -190,7 +228,7 @@ struct Shown {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Everything that can be checked without work is checked first, the GPU opened last.
-    let cfg = config_for(args)?;
+    let mut cfg = config_for(args)?;
     let open = OpenOptions {
         max_frames: args.max_frames,
         stride: args.stride,
@@ -231,6 +269,27 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         );
     }
     let gpu = GpuContext::new(args.gpu.adapter())?;
+    let cpu = wants_cpu_profile(args, &gpu.info);
+    let profile_note = if cpu {
+        let with = config_with_profile(args, true)?;
+        let changes = profile_changes(&cfg, &with);
+        cfg = with;
+        Some(if changes.is_empty() {
+            "CPU profile: the configuration already asks for no more than it".to_string()
+        } else {
+            format!(
+                "{} adapter: CPU profile ({}; --profile gpu keeps the configuration's counts)",
+                if is_cpu_adapter(&gpu.info) {
+                    "CPU"
+                } else {
+                    "GPU"
+                },
+                changes.join(", ")
+            )
+        })
+    } else {
+        None
+    };
     if !args.quiet {
         eprintln!(
             "xgs run: {} ({}, {}×{}), mode {}, on {}",
@@ -241,6 +300,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             cfg.mode.name(),
             gpu.info.name
         );
+    }
+    if let Some(note) = &profile_note {
+        crate::outln!("{note}")?;
     }
     let total = seq.len_hint();
     let status = Arc::new(RunStatus::default());
@@ -388,9 +450,12 @@ fn install_ctrlc(status: &Arc<RunStatus>) {
     }
 }
 
+/// Longest gap between progress lines in a log (the ticker wakes every 200 ms).
+const LOG_EVERY: Duration = Duration::from_secs(9);
+
 /// Redraws the progress line a few times a second, so phase, elapsed time and ETA move even
 /// while one long step (the first keyframe, the refinement) runs. Without a terminal, prints
-/// one line per phase instead.
+/// one line per phase and one at least every 10 s instead.
 fn spawn_ticker(
     bar: ProgressBar,
     status: Arc<RunStatus>,
@@ -402,6 +467,7 @@ fn spawn_ticker(
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let mut last_phase = None;
+        let mut last_line = Instant::now();
         let mut tracking_start: Option<(Instant, usize)> = None;
         loop {
             let phase = status.phase();
@@ -435,13 +501,22 @@ fn spawn_ticker(
                 eta.unwrap_or_default(),
                 if lost { ", LOST" } else { "" }
             ));
-            if !quiet && bar.is_hidden() && last_phase != Some(phase) && phase != Phase::Done {
+            // A log has no redrawn line: one line per phase and one every LOG_EVERY, so a
+            // reader (or a watchdog) sees the run alive through minutes-long phases.
+            let due = last_line.elapsed() >= LOG_EVERY;
+            if !quiet
+                && bar.is_hidden()
+                && (last_phase != Some(phase) || due)
+                && phase != Phase::Done
+            {
                 eprintln!(
-                    "[{}] {}: {n}{} frames",
+                    "[{}] {}: {n}{} frames, {}",
                     fmt_duration(elapsed),
                     phase.label(),
-                    total.map_or(String::new(), |t| format!("/{t}"))
+                    total.map_or(String::new(), |t| format!("/{t}")),
+                    bar.message()
                 );
+                last_line = Instant::now();
             }
             last_phase = Some(phase);
             if phase == Phase::Done {

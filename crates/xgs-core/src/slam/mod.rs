@@ -20,6 +20,7 @@ pub mod insert;
 pub mod keyframes;
 pub mod metrics;
 pub mod outputs;
+pub mod profile;
 #[doc(hidden)]
 pub mod renders;
 #[doc(hidden)]
