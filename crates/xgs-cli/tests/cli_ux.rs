@@ -33,6 +33,7 @@ fn usage_errors_exit_2_failures_exit_1() {
         &["run", "--no-such-flag"][..],
         &["run", "--stride"],
         &["run", "--mode", "lidar"],
+        &["run", "--profile", "fast"],
         &["no-such-command"],
         &["info", "--out", "x"],
     ] {
@@ -305,4 +306,59 @@ fn ctrl_c_leaves_a_checkpoint_partial_outputs_and_resumes() {
     assert_eq!(metrics["partial"], false);
     assert_eq!(metrics["frames"].as_u64(), Some(12));
     assert!(!out.join("checkpoint").exists());
+}
+
+// Needs the GPU: `--profile cpu` lowers a configuration's iteration counts, says so on stdout
+// and the run records the lowered configuration; `auto` leaves an explicit --config as written.
+#[test]
+fn the_cpu_profile_lowers_iterations_and_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = tiny_seq(&tmp.path().join("seq"), 2);
+    let cfg = tmp.path().join("fast.toml");
+    std::fs::write(
+        &cfg,
+        "parallel = false\ncolor_refinement_iterations = 5\n[tracking]\niterations = 5\n\
+         [mapping]\niterations = 40\ninitial_iterations = 10\nsemantic_iterations = 0\n\
+         [output]\nrenders = 1\n",
+    )
+    .unwrap();
+    let config_of = |out: &Path| -> String {
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
+                .unwrap();
+        m["run"]["config_toml"].as_str().unwrap().to_owned()
+    };
+    let out = tmp.path().join("cpu");
+    let o = xgs(&[
+        "run",
+        &seq,
+        "--out",
+        &s(&out),
+        "--config",
+        &s(&cfg),
+        "--profile",
+        "cpu",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("CPU profile (mapping.iterations 40 → 30;")
+            && stdout.contains("--profile gpu"),
+        "{stdout}"
+    );
+    let toml = config_of(&out);
+    assert!(
+        toml.contains("iterations = 30") && toml.contains("initial_iterations = 10"),
+        "{toml}"
+    );
+
+    let out = tmp.path().join("auto");
+    let o = xgs(&["run", &seq, "--out", &s(&out), "--config", &s(&cfg)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !String::from_utf8_lossy(&o.stdout).contains("profile"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(config_of(&out).contains("iterations = 40"));
 }
