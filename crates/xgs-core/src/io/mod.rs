@@ -6,6 +6,7 @@
 //! the loader decodes them on a prefetch worker a few frames ahead. Priors (`prior/`) and
 //! semantic inputs (`semantic/`) beside any layout are attached per frame.
 
+pub mod arrays;
 pub mod camera_toml;
 // Byte-level decoders the fuzz targets drive directly; not an API.
 #[doc(hidden)]
@@ -30,6 +31,7 @@ pub mod trajectory;
 pub mod tum;
 
 pub use crate::depth::DepthImage;
+pub use arrays::{FrameArrays, RgbData};
 pub use detect::{detect_layout, open, open_sequence};
 pub use frame::{Frame, Layout, Prior, SemanticInput, Sequence};
 pub use options::OpenOptions;

@@ -115,6 +115,40 @@ impl PreparedFrame {
                 "this frame has no prior, and mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
             ));
         }
+        // Every array of the frame must match its size, on every frame (a reader, a
+        // downscale or a caller with arrays can get one wrong after the first frame).
+        for (name, d) in [
+            ("sensor depth", frame.depth.as_ref()),
+            ("prior depth", prior.and_then(|p| p.depth.as_ref())),
+            (
+                "prior confidence",
+                prior.and_then(|p| p.confidence.as_ref()),
+            ),
+        ] {
+            if let Some(d) = d
+                && (d.width != width
+                    || d.height != height
+                    || d.data.len() != d.width as usize * d.height as usize)
+            {
+                return Err(Error::mismatch(
+                    &src,
+                    format!("{name} is {}×{}, RGB {width}×{height}", d.width, d.height),
+                ));
+            }
+        }
+        if let Some(crate::io::frame::SemanticInput::Regions {
+            width: rw,
+            height: rh,
+            region_ids,
+            ..
+        }) = &frame.semantic
+            && (*rw != width || *rh != height || region_ids.len() != (width * height) as usize)
+        {
+            return Err(Error::mismatch(
+                &src,
+                format!("semantic region map is {rw}×{rh}, RGB {width}×{height}"),
+            ));
+        }
         if let Some(d) = &depth {
             if d.width != width || d.height != height {
                 return Err(Error::mismatch(

@@ -87,3 +87,79 @@ fn prepared_frame_checks_size_and_the_modes_depth() {
     assert_eq!(rgb.len(), 8);
     assert!(depth.iter().all(|&d| d == 1.0));
 }
+
+/// Every reader layout: a frame after the first whose depth, prior depth or region map has the
+/// wrong size is refused on that frame, also when frames are downscaled (a block-median of a
+/// wrong-size image is a wrong-size image, which nothing downstream checked before).
+#[test]
+fn wrong_size_arrays_after_the_first_frame_are_refused_in_every_layout() {
+    use crate::io::frame::{Prior, SemanticInput};
+    use crate::io::{Layout, OpenOptions, open_sequence};
+    use crate::synth::{SynthConfig, write_scene_as};
+    let half = |d: &DepthImage| DepthImage {
+        width: d.width / 2,
+        height: d.height / 2,
+        data: vec![1.0; (d.width / 2 * d.height / 2) as usize],
+    };
+    for layout in [
+        Layout::Tum,
+        Layout::Replica,
+        Layout::ScanNet,
+        Layout::Generic,
+        Layout::Mcap,
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = SynthConfig {
+            frames: 2,
+            ..SynthConfig::with_size(16, 12)
+        };
+        write_scene_as(dir.path(), &cfg, layout).unwrap();
+        let seq_path = match layout {
+            Layout::Mcap => dir.path().join("synth.mcap"),
+            _ => dir.path().to_path_buf(),
+        };
+        let opts = OpenOptions {
+            load_semantics: true,
+            ..OpenOptions::default()
+        };
+        let frames: Vec<Frame> = open_sequence(&seq_path, &opts)
+            .unwrap()
+            .map(|f| f.unwrap())
+            .collect();
+        assert_eq!(frames.len(), 2, "{layout}");
+        for f in [1, 2] {
+            let ok = downscale(frames[0].clone(), f);
+            PreparedFrame::new(ok, 16 / f, 12 / f, Mode::Rgbd).unwrap();
+            let mut sensor = frames[1].clone();
+            sensor.depth = sensor.depth.as_ref().map(half);
+            let mut prior = frames[1].clone();
+            prior.prior = Some(Prior {
+                depth: prior.depth.as_ref().map(half),
+                confidence: None,
+                pose: None,
+            });
+            let mut regions = frames[1].clone();
+            regions.semantic = Some(SemanticInput::Regions {
+                width: 8,
+                height: 6,
+                region_ids: vec![0; 48],
+                dim: 1,
+                features: vec![1.0],
+            });
+            for (what, frame, mode) in [
+                ("sensor depth", sensor, Mode::Rgbd),
+                ("prior depth", prior, Mode::RgbPrior),
+                ("region map", regions, Mode::Rgbd),
+            ] {
+                let src = frame.source.display().to_string();
+                let e = PreparedFrame::new(downscale(frame, f), 16 / f, 12 / f, mode)
+                    .err()
+                    .unwrap_or_else(|| panic!("{layout}, downscale {f}: {what} accepted"));
+                assert!(
+                    matches!(e, crate::Error::Mismatch { .. }) && e.to_string().contains(&src),
+                    "{layout}, downscale {f}, {what}: {e}"
+                );
+            }
+        }
+    }
+}
