@@ -276,6 +276,32 @@ impl Mapper {
         }
     }
 
+    /// The semantic input of a keyframe added earlier without one
+    /// ([`super::Perceiver::add_semantics`]): updates the codebook and supervises the keyframe
+    /// while it stays in the window, running the window's semantic iterations again. Nothing
+    /// when semantics are off.
+    pub fn add_semantics(
+        &mut self,
+        frame: usize,
+        input: &crate::io::frame::SemanticInput,
+    ) -> Result<()> {
+        let in_window = self.window.keyframes().iter().any(|k| k.frame == frame);
+        let Some(s) = &mut self.semantic else {
+            return Ok(());
+        };
+        s.observe(frame, input, &format!("frame {frame}"), true)?;
+        if let Some(m) = &self.map {
+            s.resize(m.len as usize);
+        }
+        if !in_window {
+            // Gone from the window: the codebook learnt from it, nothing to supervise.
+            s.forget(frame);
+            return Ok(());
+        }
+        // The window's semantic iterations, now that this keyframe supervises them.
+        self.optimise_semantics()
+    }
+
     /// Adds a keyframe: prune, insert, optimise, and return the snapshot tracking uses next.
     pub fn add_keyframe(&mut self, kf: StoredKeyframe) -> Result<Arc<MapSnapshot>> {
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);

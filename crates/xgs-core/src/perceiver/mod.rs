@@ -55,6 +55,7 @@ pub use tracker::{Tracked, Tracker};
 use crate::camera::Intrinsics;
 use crate::error::Source;
 use crate::io::Frame;
+use crate::io::frame::SemanticInput;
 use crate::io::trajectory::Trajectory;
 use crate::map::MapData;
 use crate::se3::{Pose, to_gpu_camera};
@@ -121,6 +122,8 @@ pub struct FrameResult {
 
 enum Msg {
     Keyframe(Box<StoredKeyframe>),
+    /// A keyframe's semantic input that came after the keyframe ([`Perceiver::add_semantics`]).
+    Semantics(usize, Box<SemanticInput>),
     Finish,
 }
 
@@ -272,6 +275,63 @@ impl Perceiver {
     /// The GPU device it runs on.
     pub fn gpu(&self) -> &GpuContext {
         &self.gpu
+    }
+
+    /// The camera of the frames it takes.
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intrinsics
+    }
+
+    /// The configuration it runs under.
+    pub fn config(&self) -> &SlamConfig {
+        &self.cfg
+    }
+
+    /// The map tracking uses now (the newest snapshot mapping published), downloaded to the
+    /// host: geometry only (the semantic logits live with mapping until
+    /// [`Perceiver::finish`]); `None` before the first keyframe is mapped. It does not wait for
+    /// a keyframe being mapped.
+    pub fn map_snapshot(&mut self) -> Result<Option<MapData>> {
+        self.poll_mapping()?;
+        match &self.map {
+            Some(m) => Ok(Some(MapData {
+                gaussians: m.gaussians.download(&self.gpu)?,
+                semantic: None,
+            })),
+            None => Ok(None),
+        }
+    }
+
+    /// The semantic input of keyframe `frame` (a frame index of an earlier
+    /// [`FrameResult`] with `keyframe`), for inputs computed after the frame was processed
+    /// (an encoder that runs asynchronously, so that tracking never waits for it). Mapping
+    /// updates the codebook with it and supervises the keyframe from then on while it is in
+    /// the window; the error of a bad input comes back from a later call.
+    pub fn add_semantics(&mut self, frame: usize, input: SemanticInput) -> Result<()> {
+        if !self.keyframes.iter().any(|k| k.frame == frame) {
+            return Err(Error::Config(format!(
+                "semantic input for frame {frame}, which is not a keyframe"
+            )));
+        }
+        crate::io::arrays::check_semantic(&format!("frame {frame}").into(), &input)?;
+        if let SemanticInput::Regions { width, height, .. } = &input
+            && (*width, *height) != (self.intrinsics.width, self.intrinsics.height)
+        {
+            return Err(Error::mismatch(
+                Source::Frame(frame),
+                format!(
+                    "semantic region map is {width}×{height}, frames {}×{}",
+                    self.intrinsics.width, self.intrinsics.height
+                ),
+            ));
+        }
+        match &mut self.mapping {
+            Mapping::Inline(m) => m.add_semantics(frame, &input),
+            Mapping::Thread { to, .. } => to
+                .send(Msg::Semantics(frame, Box::new(input)))
+                .map_err(|_| Error::Thread("mapping thread".into())),
+            Mapping::Gone => unreachable!("mapping is only gone inside finish"),
+        }
     }
 
     /// Frames processed so far.
@@ -528,8 +588,17 @@ fn spawn_mapping(mut mapper: Mapper) -> Mapping {
     let join = std::thread::Builder::new()
         .name("xgs-mapping".into())
         .spawn(move || {
-            while let Ok(Msg::Keyframe(kf)) = rx.recv() {
-                if tx.send(mapper.add_keyframe(*kf)).is_err() {
+            loop {
+                let sent = match rx.recv() {
+                    Ok(Msg::Keyframe(kf)) => tx.send(mapper.add_keyframe(*kf)),
+                    // Only a failure answers (the tracking side polls it like a snapshot).
+                    Ok(Msg::Semantics(frame, input)) => match mapper.add_semantics(frame, &input) {
+                        Ok(()) => Ok(()),
+                        Err(e) => tx.send(Err(e)),
+                    },
+                    Ok(Msg::Finish) | Err(_) => break,
+                };
+                if sent.is_err() {
                     break;
                 }
             }
