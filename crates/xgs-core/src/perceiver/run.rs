@@ -272,15 +272,13 @@ pub fn run(
         (None, None) => unreachable!("frames were read, and without a checkpoint each is tracked"),
     };
     let prior_metrics = ck.map(|c| c.metrics).unwrap_or_default();
-    let finished = if interrupted {
+    let mut finished = if interrupted {
         p.finish_unrefined()?
     } else {
         clock.enter(Phase::Refinement);
         p.finish()?
     };
     clock.enter(Phase::WritingOutputs);
-    let mut mapper = finished.mapper;
-
     let mut metrics = Metrics {
         fps: if processed > 0 {
             processed as f64 / loop_s.max(1e-9)
@@ -303,6 +301,68 @@ pub fn run(
             total.map_or(String::new(), |n| format!(" of {n}"))
         ));
     }
+    if let Some(s) = &opts.simulate_prior {
+        metrics.notes.push(format!(
+            "prior: SIMULATED from sensor depth and ground truth (depth scale {}, noise {}, pose noise {} m / {} rad), not a VFM",
+            s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
+        ));
+    }
+    if let Some(note) = simulated_prior_folder_note(&source) {
+        metrics.notes.push(note);
+    }
+    let classes = opts.semantic_classes.as_deref().filter(|p| p.is_file());
+    let written = write_finished(
+        &mut finished,
+        cfg,
+        metrics,
+        &mut clock,
+        &FinishedOutputs {
+            out,
+            intrinsics: &intrinsics,
+            ground_truth: (!gt.poses.is_empty()).then_some(gt),
+            semantic_eval: &semantic_eval,
+            semantic_classes: classes,
+            compact_ply: opts.compact_ply,
+        },
+    )?;
+    clock.enter(Phase::Done);
+    let ck_dir = out.join(CHECKPOINT_DIR);
+    if !interrupted && ck_dir.exists() {
+        std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
+    }
+    Ok(written)
+}
+
+/// What [`write_finished`] needs besides the finished run.
+pub struct FinishedOutputs<'a> {
+    /// The output folder (created by the caller).
+    pub out: &'a Path,
+    /// The camera of the frames the Perceiver took (after any downscaling).
+    pub intrinsics: &'a crate::camera::Intrinsics,
+    /// The sequence's ground truth, for ATE and the trajectory plot.
+    pub ground_truth: Option<Trajectory>,
+    /// Non-keyframes' semantic inputs, for mIoU.
+    pub semantic_eval: &'a [(usize, crate::io::frame::SemanticInput)],
+    /// `classes.json` of the semantic inputs, when it exists.
+    pub semantic_classes: Option<&'a Path>,
+    /// Write `map.ply` with only the map's own SH coefficients.
+    pub compact_ply: bool,
+}
+
+/// Writes what `xgs run` writes for a finished run (trajectory, keyframes, map, metrics with
+/// keyframe and held-out PSNR/SSIM, renders, report) into `o.out`; `metrics` carries what the
+/// loop measured (FPS, frame counts, notes, run info), the timers of `finished` are added to
+/// it. Returns the metrics written. [`run`] ends with it; a caller driving
+/// [`Perceiver::process`] itself (the Python wheel) calls it after [`Perceiver::finish`].
+pub fn write_finished(
+    finished: &mut super::Finished,
+    cfg: &SlamConfig,
+    mut metrics: Metrics,
+    clock: &mut PhaseClock,
+    o: &FinishedOutputs,
+) -> Result<Metrics> {
+    let out = o.out;
+    let mapper = &mut finished.mapper;
     for (k, v) in finished
         .timings
         .timings_ms
@@ -314,30 +374,21 @@ pub fn run(
         t.total_ms += v.total_ms;
         t.calls += v.calls;
     }
-    if let Some(s) = &opts.simulate_prior {
-        metrics.notes.push(format!(
-            "prior: SIMULATED from sensor depth and ground truth (depth scale {}, noise {}, pose noise {} m / {} rad), not a VFM",
-            s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
-        ));
-    }
-    if let Some(note) = simulated_prior_folder_note(&source) {
-        metrics.notes.push(note);
-    }
     metrics.notes.push(format!(
         "mode {}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
         cfg.mode.name(),
         metrics.frames,
-        intrinsics.width,
-        intrinsics.height,
+        o.intrinsics.width,
+        o.intrinsics.height,
         mapper.gaussians_inserted,
         mapper.gaussians_pruned
     ));
-    let (kf, renders, render_depth_m) = evaluate_keyframes(&mut mapper, out, cfg.output.renders)?;
+    let (kf, renders, render_depth_m) = evaluate_keyframes(mapper, out, cfg.output.renders)?;
     metrics.psnr = kf.psnr;
     metrics.psnr_exact = kf.exact;
     metrics.ssim = kf.ssim;
     let held = finished.held_out.evaluate(
-        &mut mapper,
+        mapper,
         &finished.trajectory,
         cfg.tracking.alpha_threshold as f32,
     )?;
@@ -345,16 +396,16 @@ pub fn run(
     metrics.nonkeyframe_ssim = held.ssim;
     metrics.nonkeyframes_evaluated = held.evaluated;
     metrics.nonkeyframe_psnr_exact = held.exact;
-    let classes = match &opts.semantic_classes {
-        Some(p) if p.is_file() => Some(super::semantic_eval::ClassList::read(p)?),
-        _ => None,
+    let classes = match o.semantic_classes {
+        Some(p) => Some(super::semantic_eval::ClassList::read(p)?),
+        None => None,
     };
     let (miou, panels) = super::semantic_run::semantic_outputs(
-        &mut mapper,
+        mapper,
         out,
-        &intrinsics,
+        o.intrinsics,
         &finished.trajectory,
-        &semantic_eval,
+        o.semantic_eval,
         classes.as_ref(),
         &keyframe_picks(&finished.keyframes, cfg.output.renders),
     )?;
@@ -369,27 +420,22 @@ pub fn run(
         &out.join(MAP_DIR),
         &mapper.map_data(g)?,
         &PlyOptions {
-            compact: opts.compact_ply,
+            compact: o.compact_ply,
         },
     )?;
     metrics.phases_s = clock.totals();
     let written = write_outputs(
         out,
         &RunOutputs {
-            trajectory: finished.trajectory,
-            keyframes: finished.keyframes,
-            ground_truth: (!gt.poses.is_empty()).then_some(gt),
+            trajectory: finished.trajectory.clone(),
+            keyframes: finished.keyframes.clone(),
+            ground_truth: o.ground_truth.clone(),
             metrics,
             renders,
             render_depth_m,
             sim3: cfg.mode == crate::slam::Mode::Rgb,
         },
     )?;
-    clock.enter(Phase::Done);
-    let ck_dir = out.join(CHECKPOINT_DIR);
-    if !interrupted && ck_dir.exists() {
-        std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
-    }
     Ok(written)
 }
 
