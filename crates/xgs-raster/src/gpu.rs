@@ -2,8 +2,34 @@
 
 use std::sync::Arc;
 
-/// Environment variable that picks an adapter by (case-insensitive) name substring.
+/// Environment variable that picks an adapter by (case-insensitive) name substring, or by
+/// index as `#N` (see [`GpuContext::new`]).
 pub const ADAPTER_ENV: &str = "XGS_ADAPTER";
+
+/// `#N`: the N-th (from 0) of the most capable adapters (the best device type on the best
+/// backend, as [`GpuContext::new`] ranks them), in PCI bus order where wgpu reports it: the
+/// index a scheduler's GPU id (Ray, Slurm, `CUDA_VISIBLE_DEVICES`) names on a host of
+/// identical GPUs, where names cannot tell them apart. `None` when `wanted` is not `#N`.
+fn pick_by_index(all: &[wgpu::AdapterInfo], wanted: &str) -> Option<Result<usize, String>> {
+    let n: usize = match wanted.strip_prefix('#')?.trim().parse() {
+        Ok(n) => n,
+        Err(_) => return Some(Err(format!("{wanted:?} is not #N with N an index from 0"))),
+    };
+    let best = all.iter().min_by_key(|i| (rank(i), i.backend as u32))?;
+    let mut same: Vec<usize> = (0..all.len())
+        .filter(|&i| all[i].device_type == best.device_type && all[i].backend == best.backend)
+        .collect();
+    // Stable: without bus ids (empty strings) the enumeration order stands.
+    same.sort_by(|&a, &b| all[a].device_pci_bus_id.cmp(&all[b].device_pci_bus_id));
+    Some(same.get(n).copied().ok_or_else(|| {
+        format!(
+            "{wanted}: there are {} {:?} adapters on {:?}",
+            same.len(),
+            best.device_type,
+            best.backend
+        )
+    }))
+}
 
 /// What can go wrong on the GPU side: no adapter, no device, a failed readback, bad input.
 #[derive(Debug, thiserror::Error)]
@@ -89,8 +115,9 @@ fn rank(info: &wgpu::AdapterInfo) -> u32 {
 }
 
 impl GpuContext {
-    /// Opens the adapter named by `wanted` (substring), else by `$XGS_ADAPTER`, else the most
-    /// capable one (discrete before integrated before CPU).
+    /// Opens the adapter named by `wanted` (substring, or `#N` for the N-th of the most
+    /// capable adapters in PCI bus order), else by `$XGS_ADAPTER`, else the most capable one
+    /// (discrete before integrated before CPU).
     pub fn new(wanted: Option<&str>) -> Result<GpuContext, GpuError> {
         let env = std::env::var(ADAPTER_ENV).ok().filter(|s| !s.is_empty());
         let wanted = wanted.map(str::to_owned).or(env);
@@ -99,7 +126,18 @@ impl GpuContext {
             return Err(GpuError::NoAdapter);
         }
         all.sort_by_key(|a| rank(&a.get_info()));
+        let infos: Vec<wgpu::AdapterInfo> = all.iter().map(|a| a.get_info()).collect();
         let adapter = match &wanted {
+            Some(w) if w.starts_with('#') => match pick_by_index(&infos, w) {
+                Some(Ok(i)) => all.swap_remove(i),
+                Some(Err(why)) => {
+                    return Err(GpuError::NoMatch {
+                        wanted: w.clone(),
+                        available: why,
+                    });
+                }
+                None => return Err(GpuError::NoAdapter),
+            },
             Some(w) => {
                 let lw = w.to_lowercase();
                 let pos = all
