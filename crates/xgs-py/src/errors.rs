@@ -32,3 +32,14 @@ pub fn gpu(e: xgs_raster::GpuError) -> PyErr {
 pub fn value(msg: impl Into<String>) -> PyErr {
     PyValueError::new_err(msg.into())
 }
+
+/// An error about the caller's input (a frame's arrays, a sequence's files read for a run):
+/// `ValueError` for a bad value or size, else as [`core`].
+pub fn input(e: xgs_core::Error) -> PyErr {
+    match e {
+        xgs_core::Error::Mismatch { .. } | xgs_core::Error::Invalid { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => core(other),
+    }
+}

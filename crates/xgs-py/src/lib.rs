@@ -1,13 +1,19 @@
 //! The `xgs` Python module (`xgs._xgs`, re-exported by the pure-Python `xgs` package):
-//! NumPy-facing bindings over xgs-core and xgs-raster. It converts, checks arguments and
+//! NumPy-facing bindings over xgs-core and xgs-raster: maps and the Thinker (`map`), the
+//! Perceiver from arrays (`perceiver`), sequences and the synthetic scene (`sequence`), whole
+//! runs (`run`). It converts, checks arguments and
 //! forwards; it must not hold algorithms of its own. Every error reaches Python as an
 //! exception carrying the Rust message; nothing here panics on user input.
 
 mod arrays;
 mod camera;
+mod convert;
 mod errors;
 mod gpu;
 mod map;
+mod perceiver;
+mod run;
+mod sequence;
 
 use pyo3::prelude::*;
 
@@ -30,5 +36,11 @@ fn _xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(adapter, m)?)?;
     m.add_class::<camera::Camera>()?;
     m.add_class::<map::Map>()?;
+    m.add_class::<perceiver::Perceiver>()?;
+    m.add_class::<perceiver::FrameResult>()?;
+    m.add_class::<sequence::Sequence>()?;
+    m.add_function(wrap_pyfunction!(sequence::open, m)?)?;
+    m.add_function(wrap_pyfunction!(sequence::synth, m)?)?;
+    m.add_function(wrap_pyfunction!(run::run, m)?)?;
     Ok(())
 }
