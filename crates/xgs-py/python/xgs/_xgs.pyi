@@ -1,7 +1,7 @@
 """Type stubs of the compiled core (xgs._xgs)."""
 
 from os import PathLike
-from typing import Dict, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -13,6 +13,8 @@ class XgsError(Exception):
     """An xgs operation failed (corrupt file, GPU error, …); the message says what and where."""
 
 def version() -> str: ...
+_Features = Union[_F32, Tuple[np.ndarray, _F32]]
+_Config = Union[None, Dict[str, Any], _Path]
 def adapter() -> str:
     """The GPU adapter xgs uses (opened on first use; ``$XGS_ADAPTER`` picks one by name)."""
 
@@ -114,3 +116,122 @@ class Map:
     def entropy_tokens(self, m: int) -> Dict[str, np.ndarray]:
         """The m Gaussians of highest entropy of softmax(logits) over the L codewords:
         indices (M,) uint32, entropy (M,), positions (M,3), features (M,D)."""
+
+class FrameResult:
+    """What happened to one frame."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def timestamp(self) -> float: ...
+    @property
+    def pose(self) -> List[List[float]]:
+        """4×4 camera-to-world (OpenCV camera axes)."""
+    @property
+    def keyframe(self) -> bool: ...
+    @property
+    def lost(self) -> bool: ...
+    @property
+    def lost_reason(self) -> str: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def gaussians(self) -> int: ...
+    @property
+    def keyframes(self) -> int: ...
+
+class Perceiver:
+    """The compiled Perceiver; use ``xgs.Perceiver`` (which adds the callbacks)."""
+
+    def __init__(
+        self,
+        intrinsics: Dict[str, Any],
+        config: _Config = None,
+        mode: Optional[str] = None,
+        adapter: Optional[str] = None,
+    ) -> None: ...
+    @property
+    def intrinsics(self) -> Dict[str, Any]: ...
+    @property
+    def mode(self) -> str: ...
+    @property
+    def config_toml(self) -> str: ...
+    @property
+    def frames(self) -> int: ...
+    def process(
+        self,
+        rgb: np.ndarray,
+        depth: Optional[_F32] = None,
+        timestamp: Optional[float] = None,
+        prior_depth: Optional[_F32] = None,
+        prior_pose: Optional[Any] = None,
+        features: Optional[_Features] = None,
+        gt_pose: Optional[Any] = None,
+    ) -> FrameResult: ...
+    def add_semantics(self, frame: int, features: _Features) -> None: ...
+    def add_timing(self, name: str, ms: float, calls: int) -> None: ...
+    def add_note(self, note: str) -> None: ...
+    def map(self) -> Optional[Map]: ...
+    def finish(self, refine: bool = True) -> Tuple[Map, Dict[str, Any]]: ...
+    def save(self, out: _Path, compact_ply: bool = False) -> Dict[str, Any]: ...
+
+class Sequence:
+    """Frames of a sequence folder (or .mcap) as dicts of NumPy arrays."""
+
+    @property
+    def intrinsics(self) -> Dict[str, Any]: ...
+    @property
+    def layout(self) -> str: ...
+    def __len__(self) -> int: ...
+    def __iter__(self) -> Iterator[Dict[str, Any]]: ...
+    def __next__(self) -> Dict[str, Any]:
+        """index, timestamp, rgb (H,W,3) uint8; when present depth (H,W) float32 metres,
+        gt_pose 4×4, prior_depth, prior_pose, features ((ids (H,W) uint16, table (R,D)) or
+        (D,h,w))."""
+
+def open(
+    path: _Path,
+    max_frames: Optional[int] = None,
+    stride: int = 1,
+    semantics: bool = True,
+    prior_dir: Optional[_Path] = None,
+    semantic_dir: Optional[_Path] = None,
+) -> Sequence:
+    """Opens a TUM / Replica / ScanNet / generic folder or an .mcap file (layout detected)."""
+
+def synth(
+    out: _Path,
+    width: int = 96,
+    height: int = 72,
+    frames: int = 24,
+    seed: int = 0,
+    layout: str = "tum",
+) -> str:
+    """Writes the synthetic room (RGB, depth, ground truth, semantic inputs) in ``layout``
+    (tum, replica, scannet, generic, mcap); returns the sequence's path."""
+
+def run(
+    seq: _Path,
+    out: _Path,
+    config: _Config = None,
+    mode: Optional[str] = None,
+    max_frames: Optional[int] = None,
+    stride: int = 1,
+    sequential: bool = False,
+    refine: Optional[int] = None,
+    downscale: Optional[int] = None,
+    prior_dir: Optional[_Path] = None,
+    simulate_prior: bool = False,
+    prior_scale: float = 1.05,
+    prior_noise: float = 0.02,
+    semantic_dir: Optional[_Path] = None,
+    no_semantics: bool = False,
+    compact_ply: bool = False,
+    resume: bool = False,
+    adapter: Optional[str] = None,
+    progress: Optional[Callable[[Dict[str, Any]], None]] = None,
+    command_line: Optional[str] = None,
+) -> Dict[str, Any]:
+    """``xgs run``'s core; use ``xgs.run`` (which applies the output-folder policy)."""
