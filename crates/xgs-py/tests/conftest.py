@@ -31,3 +31,48 @@ def softmax(z):
 @pytest.fixture
 def small_map():
     return random_map()
+
+
+#: A configuration small enough for lavapipe on 2 cores: few iterations, no refinement, no
+#: checkpoints, sequential mapping (deterministic order), no semantics unless a test asks.
+TINY = {
+    "parallel": False,
+    "color_refinement_iterations": 0,
+    "tracking": {"iterations": 20},
+    "mapping": {"iterations": 10, "initial_iterations": 40, "semantic_iterations": 5},
+    "output": {"checkpoint_every": 0, "renders": 1},
+    "semantic": {"enabled": False},
+}
+
+TINY_TOML = """parallel = false
+color_refinement_iterations = 0
+[tracking]
+iterations = 20
+[mapping]
+iterations = 10
+initial_iterations = 40
+semantic_iterations = 5
+[output]
+checkpoint_every = 0
+renders = 1
+[semantic]
+enabled = false
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny_seq(tmp_path_factory):
+    """The synthetic room, 48×36, TUM layout (RGB, depth, ground truth, regions); 24 frames
+    along its 50° arc (small steps: tracking converges), of which the tests use the first
+    :data:`FRAMES`."""
+    d = tmp_path_factory.mktemp("tiny") / "room"
+    xgs.synth(str(d), width=48, height=36, frames=24)
+    return d
+
+
+#: Frames of the tiny sequence the tests process.
+FRAMES = 4
+
+
+def frames_of(seq, max_frames=FRAMES, **kw):
+    return list(xgs.open(str(seq), max_frames=max_frames, **kw))
