@@ -102,3 +102,30 @@ def test_minilm_missing_folder_raises(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="config.json"):
         MiniLMText(tmp_path)
+
+
+def test_negatives_cli_writes_the_maps_canonical_negatives(tmp_path):
+    import subprocess
+    import sys
+
+    from xgs.thinker import MiniLMText, canonical_negatives
+
+    m, _ = random_map(d=384)
+    m.save(tmp_path / "map")
+    r = subprocess.run(
+        [sys.executable, "-m", "xgs.thinker", "negatives", str(tmp_path / "map"), "--encoder", "minilm"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    neg = np.load(tmp_path / "map" / "negatives.npy")
+    assert neg.shape == (4, 384) and neg.dtype == np.float32
+    np.testing.assert_allclose(neg, canonical_negatives(MiniLMText()), atol=1e-6)
+    # An encoder of another dimension than the map's is refused, naming both.
+    m16, _ = random_map(d=16)
+    m16.save(tmp_path / "map16")
+    r = subprocess.run(
+        [sys.executable, "-m", "xgs.thinker", "negatives", str(tmp_path / "map16")],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert r.returncode == 1 and "D = 16" in r.stderr and "D = 384" in r.stderr, r.stderr
+    assert not (tmp_path / "map16" / "negatives.npy").exists()
