@@ -284,3 +284,31 @@ def test_import_is_quiet_without_a_display():
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "XDG_RUNTIME_DIR" not in r.stderr, r.stderr
+
+
+def write_png16(path, a):
+    """A 16-bit grayscale PNG (no imaging library needed)."""
+    import struct
+    import zlib
+
+    def chunk(t, data):
+        c = struct.pack(">I", len(data)) + t + data
+        return c + struct.pack(">I", zlib.crc32(t + data) & 0xFFFFFFFF)
+
+    h, w = a.shape
+    raw = b"".join(b"\0" + a[y].astype(">u2").tobytes() for y in range(h))
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 0, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    path.write_bytes(png)
+
+
+def test_a_wrong_size_depth_after_the_first_frame_stops_a_downscaled_run(tiny_seq, tmp_path):
+    # The issue's report: TUM with its second frame's depth at half size and --downscale.
+    import shutil
+
+    seq = tmp_path / "seq"
+    shutil.copytree(tiny_seq, seq)
+    second = sorted((seq / "depth").iterdir())[1]
+    write_png16(second, np.full((18, 24), 5000, np.uint16))
+    with pytest.raises(ValueError, match=f"{second.name}.*(size mismatch|depth is 24×18)"):
+        xgs.run(str(seq), tmp_path / "out", config=TINY, downscale=2, max_frames=3)
