@@ -110,8 +110,22 @@ def test_bad_input_is_a_python_exception_naming_the_problem(tiny_seq):
         with pytest.raises(exc, match=msg):
             p.process(**kw)
     assert p.frames == 0  # nothing went through
+    # The GIL is released while the GPU works: a Python thread keeps counting meanwhile.
+    count, stop = [0], threading.Event()
+
+    def counter():  # wakes every millisecond; each wake needs the GIL
+        while not stop.wait(0.001):
+            count[0] += 1
+
+    t = threading.Thread(target=counter)
+    t.start()
+    t0 = time.monotonic()
     r = p.process(rgb, depth, timestamp=5.0)
+    during = time.monotonic() - t0
+    stop.set()
+    t.join()
     assert r.index == 0 and r.keyframe
+    assert during > 0.2 and count[0] > 100 * during, (count[0], during)
     with pytest.raises(ValueError, match="not after the previous"):
         p.process(rgb, depth, timestamp=5.0)
     with pytest.raises(ValueError, match="not a keyframe"):
