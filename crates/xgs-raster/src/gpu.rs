@@ -368,10 +368,13 @@ impl GpuContext {
     }
 
     /// Submits command buffers (counted).
-    pub fn submit<I: IntoIterator<Item = wgpu::CommandBuffer>>(&self, buffers: I) {
+    pub fn submit<I: IntoIterator<Item = wgpu::CommandBuffer>>(
+        &self,
+        buffers: I,
+    ) -> wgpu::SubmissionIndex {
         self.shared.submissions.fetch_add(1, Ordering::Relaxed);
         count_on_thread(|c| c.submissions += 1);
-        self.queue.submit(buffers);
+        self.queue.submit(buffers)
     }
 
     /// A `MAP_READ` buffer of at least `size` bytes: a free one of the pool, else a new one

@@ -193,7 +193,7 @@ impl Odometry {
     }
 
     fn readback_buffer(gpu: &GpuContext, size: u64) -> wgpu::Buffer {
-        gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        gpu.create_buffer(&wgpu::BufferDescriptor {
             label: Some("odometry readback"),
             size: size.max(16),
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
@@ -422,7 +422,7 @@ impl Odometry {
         {
             enc.copy_buffer_to_buffer(buf, 0, &self.readback, STATE_BYTES + coarse_bytes, bytes);
         }
-        let index = gpu.queue.submit([enc.finish()]);
+        let index = gpu.submit([enc.finish()]);
         let bytes = read_mapped(gpu, &self.readback, need, index)?;
         let state: OdometryState = bytemuck::pod_read_unaligned(&bytes[..STATE_BYTES as usize]);
         let coarse_reference = bytemuck::pod_collect_to_vec(

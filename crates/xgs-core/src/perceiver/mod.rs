@@ -200,6 +200,8 @@ pub struct Finished {
     pub track_ms: Vec<f64>,
     /// Both threads' spans of work, by start time.
     pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
+    /// The tracking thread's GPU work per frame (frames against an unchanged snapshot).
+    pub gpu_work: crate::slam::metrics::GpuWorkTally,
 }
 
 /// Online Gaussian-splatting SLAM, one frame at a time: [`Perceiver::new`], then
@@ -221,6 +223,10 @@ pub struct Perceiver {
     /// Wall milliseconds of every tracked frame.
     track_ms: Vec<f64>,
     timeline: Vec<crate::slam::metrics::TimelineEvent>,
+    /// The tracking thread's GPU work per frame tracked against an unchanged snapshot (a new
+    /// snapshot rebinds its buffers once), and the snapshot the previous frame used.
+    gpu_work: crate::slam::metrics::GpuWorkTally,
+    last_snapshot: Option<Arc<MapSnapshot>>,
     trajectory: Trajectory,
     prior_poses: Vec<Option<Pose>>,
     keyframes: Vec<KeyframeRecord>,
@@ -266,6 +272,8 @@ impl Perceiver {
             epoch,
             track_ms: Vec::new(),
             timeline: Vec::new(),
+            gpu_work: Default::default(),
+            last_snapshot: None,
             trajectory: Trajectory {
                 stamps: Vec::new(),
                 poses: Vec::new(),
@@ -446,7 +454,8 @@ impl Perceiver {
 
     /// Waits until the newest keyframe is inserted (a map to track against exists).
     fn wait_inserted(&mut self) -> Result<()> {
-        while self.pending || self.map.is_none() {
+        // Before the first keyframe is sent there is nothing to wait for.
+        while self.sent > 0 && (self.pending || self.map.is_none()) {
             let Mapping::Thread { from, .. } = &self.mapping else {
                 break;
             };
@@ -514,11 +523,23 @@ impl Perceiver {
         }
         let init = self.initial_pose(f.prior_pose.as_ref(), f.gt_pose.as_ref());
         let t0 = Instant::now();
+        let c0 = self.gpu.thread_counters();
         let tracked = match &self.map {
             Some(map) => Some(self.tracker.track(map, &f, &init, self.exposure)?),
             None => None,
         };
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
+        if let (Some(t), Some(map)) = (&tracked, &self.map) {
+            let same = self
+                .last_snapshot
+                .as_ref()
+                .is_some_and(|m| Arc::ptr_eq(m, map));
+            if same {
+                self.gpu_work
+                    .add(self.gpu.thread_counters() - c0, u64::from(t.iterations));
+            }
+            self.last_snapshot = Some(map.clone());
+        }
         self.timings.add_time("tracking", track_ms);
         if tracked.is_some() {
             self.track_ms.push(track_ms);
@@ -665,6 +686,7 @@ impl Perceiver {
             held_out: self.held_out,
             track_ms: self.track_ms,
             timeline,
+            gpu_work: self.gpu_work,
         })
     }
 }

@@ -291,6 +291,7 @@ pub fn run(
         tracking_iterations: finished.timings.tracking_iterations,
         tracking_ms: crate::slam::metrics::Percentiles::of(&finished.track_ms),
         timeline: finished.timeline.clone(),
+        gpu_per_tracked_frame: finished.gpu_work.summary(),
         device: Some(xgs_raster::gpu::describe(&gpu.info)),
         timings_ms: prior_metrics.timings_ms,
         partial: interrupted,
