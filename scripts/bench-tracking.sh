@@ -49,7 +49,6 @@ echo "== synthetic 640x480, 300 frames"
 "$X" synth --out "$T/syn300" --frames 300 --width 640 --height 480 >/dev/null 2>&1
 run base-syn300 "$B" "$T/syn300"
 run new-syn300 "$X" "$T/syn300"
-run new-syn300-adam "$X" "$T/syn300" --config "$T/adam.toml"
 echo "== built-in synthetic scene (README's first command)"
 ( cd "$T" && TIMEFORMAT="base demo wall %R s" && time "$B" run --out "$T/base-demo" --quiet >/dev/null 2>&1 )
 summ base-demo "$T/base-demo"
