@@ -54,3 +54,35 @@ const INITIAL_ITERATIONS: u32 = 400;
 // Measured 22.49 dB mean keyframe PSNR (4 keyframes, no colour refinement); 1.5 dB below that
 // leaves room for lavapipe/GPU float differences while still catching a map that lost detail.
 const PSNR_MIN_DB: f64 = 21.0;
+
+/// The tracking hot path (issue 16): after warm-up, a frame tracked against an unchanged map
+/// snapshot creates no buffer and no bind group and submits at most once per Gauss–Newton
+/// step (readbacks included); `metrics.json` carries the counters, tracking's p50/p95 and
+/// both threads' timeline.
+#[test]
+fn tracking_hot_path_counters() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
+    let out = tmp.path().join("out");
+    let cfg = fast_config(Mode::Rgbd);
+    let m = run_seq(&gpu, &seq, &open_opts(12), &cfg, &run_opts(&out)).unwrap();
+    let written = read_metrics(&out.join("metrics.json")).unwrap();
+    let w = written
+        .gpu_per_tracked_frame
+        .expect("frames were tracked against an unchanged snapshot");
+    eprintln!("{w:?}");
+    assert!(w.frames >= 3, "{w:?}");
+    assert_eq!(w.buffers_created.max, 0, "{w:?}");
+    assert_eq!(w.bind_groups_created.max, 0, "{w:?}");
+    assert!(w.submissions_per_step_max <= 1.0, "{w:?}");
+    let t = written.tracking_ms.expect("tracking times");
+    assert_eq!(t.count, m.frames - 1, "every frame but the first is tracked");
+    assert!(t.p50 > 0.0 && t.p50 <= t.p95 && t.p95 <= t.max);
+    for thread in ["tracking", "mapping"] {
+        assert!(
+            written.timeline.iter().any(|e| e.thread == thread && e.end_ms >= e.start_ms),
+            "no {thread} span in the timeline"
+        );
+    }
+}
