@@ -77,11 +77,18 @@ fn tracking_hot_path_counters() {
     assert_eq!(w.bind_groups_created.max, 0, "{w:?}");
     assert!(w.submissions_per_step_max <= 1.0, "{w:?}");
     let t = written.tracking_ms.expect("tracking times");
-    assert_eq!(t.count, m.frames - 1, "every frame but the first is tracked");
+    assert_eq!(
+        t.count,
+        m.frames - 1,
+        "every frame but the first is tracked"
+    );
     assert!(t.p50 > 0.0 && t.p50 <= t.p95 && t.p95 <= t.max);
     for thread in ["tracking", "mapping"] {
         assert!(
-            written.timeline.iter().any(|e| e.thread == thread && e.end_ms >= e.start_ms),
+            written
+                .timeline
+                .iter()
+                .any(|e| e.thread == thread && e.end_ms >= e.start_ms),
             "no {thread} span in the timeline"
         );
     }

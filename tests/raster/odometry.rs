@@ -569,7 +569,7 @@ fn alignment_recovers_a_known_motion() {
             .unwrap(),
     );
     let mut odo = Odometry::new(&gpu, w, h, 3);
-    assert_eq!(odo.levels(), 2, "48 rows: levels of ≥ 20 pixels");
+    assert_eq!(odo.levels(), 2, "48 rows: levels of ≥ 16 pixels");
     odo.write_observed(&observed).unwrap();
 
     // One level, a small motion: Gauss–Newton converges within 10 steps.
@@ -587,7 +587,7 @@ fn alignment_recovers_a_known_motion() {
         ..OdometryConfig::default()
     };
     let r = odo
-        .align(&renderer, &ref_cam, &identity, &cfg, None)
+        .align(&renderer, &ref_cam, &identity, &cfg, &[])
         .unwrap();
     let (et, er) = pose_error(&r.current_from_reference, &truth);
     let (t0, r0) = pose_error(&identity, &truth);
@@ -608,7 +608,7 @@ fn alignment_recovers_a_known_motion() {
         ..OdometryConfig::default()
     };
     let r = odo
-        .align(&renderer, &ref_cam, &identity, &cfg, None)
+        .align(&renderer, &ref_cam, &identity, &cfg, &[])
         .unwrap();
     let (et, er) = pose_error(&r.current_from_reference, &truth);
     let px = reprojection_px(&r.current_from_reference, &truth, &cam);
@@ -642,7 +642,7 @@ fn alignment_recovers_a_known_motion() {
             ..OdometryConfig::default()
         };
         let r = odo
-            .align(&renderer, &ref_cam, &identity, &cfg, None)
+            .align(&renderer, &ref_cam, &identity, &cfg, &[])
             .unwrap();
         let (et, er) = pose_error(&r.current_from_reference, &truth);
         eprintln!("{name}: error {et:.2e} m {er:.2e} rad, {} steps", r.steps);

@@ -28,7 +28,7 @@ use crate::renderer::Renderer;
 use crate::scene::Camera;
 
 /// The coarsest level keeps at least this many pixels on its shorter side.
-pub const MIN_LEVEL_SIDE: u32 = 20;
+pub const MIN_LEVEL_SIDE: u32 = 16;
 
 /// Weights, gates and the schedule of one alignment.
 #[derive(Clone, Debug, PartialEq)]
@@ -103,8 +103,9 @@ pub struct OdometryResult {
     pub coarse_reference: Vec<[f32; 2]>,
     /// Its size.
     pub coarse_size: (u32, u32),
-    /// The extra buffer's bytes copied back with the result (see [`Odometry::align`]).
-    pub extra: Vec<u8>,
+    /// The extra buffers' bytes copied back with the result, in the order given (see
+    /// [`Odometry::align`]).
+    pub extra: Vec<Vec<u8>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -272,15 +273,15 @@ impl Odometry {
     /// Aligns the observed frame ([`Odometry::write_observed`]) to `renderer`'s last render,
     /// a full-size render through `cam` (whose pose is the reference). `init` is the first
     /// guess of `T_cr` (row-major; identity when the render is at the predicted pose).
-    /// `extra`, when given, is copied back in the same readback (e.g. the render's touched
-    /// counts: `(buffer, bytes)`).
+    /// `extra` buffers are copied back in the same readback (e.g. the render's touched counts
+    /// and intersection count: `(buffer, bytes)` each).
     pub fn align(
         &mut self,
         renderer: &Renderer,
         cam: &Camera,
         init: &[[f64; 4]; 4],
         cfg: &OdometryConfig,
-        extra: Option<(&wgpu::Buffer, u64)>,
+        extra: &[(&wgpu::Buffer, u64)],
     ) -> Result<OdometryResult, GpuError> {
         let (w, h) = self.size();
         let stats = renderer.last_stats();
@@ -371,7 +372,15 @@ impl Odometry {
         }
         let coarse = *self.levels.last().expect("at least one level");
         let coarse_bytes = u64::from(coarse.width * coarse.height) * 8;
-        let extra_bytes = extra.map_or(0, |(_, b)| b.next_multiple_of(4));
+        let extra_at: Vec<u64> = extra
+            .iter()
+            .scan(STATE_BYTES + coarse_bytes, |at, (_, b)| {
+                let here = *at;
+                *at += b.next_multiple_of(4);
+                Some(here)
+            })
+            .collect();
+        let extra_bytes: u64 = extra.iter().map(|(_, b)| b.next_multiple_of(4)).sum();
         let need = STATE_BYTES + coarse_bytes + extra_bytes;
         if self.readback_size < need {
             self.readback = Self::readback_buffer(&self.gpu, need);
@@ -417,10 +426,10 @@ impl Odometry {
             STATE_BYTES,
             coarse_bytes,
         );
-        if let Some((buf, bytes)) = extra
-            && bytes > 0
-        {
-            enc.copy_buffer_to_buffer(buf, 0, &self.readback, STATE_BYTES + coarse_bytes, bytes);
+        for ((buf, bytes), &at) in extra.iter().zip(&extra_at) {
+            if *bytes > 0 {
+                enc.copy_buffer_to_buffer(buf, 0, &self.readback, at, *bytes);
+            }
         }
         let index = gpu.submit([enc.finish()]);
         let bytes = read_mapped(gpu, &self.readback, need, index)?;
@@ -428,13 +437,11 @@ impl Odometry {
         let coarse_reference = bytemuck::pod_collect_to_vec(
             &bytes[STATE_BYTES as usize..(STATE_BYTES + coarse_bytes) as usize],
         );
-        let extra = match extra {
-            Some((_, b)) => {
-                let at = (STATE_BYTES + coarse_bytes) as usize;
-                bytes[at..at + b as usize].to_vec()
-            }
-            None => Vec::new(),
-        };
+        let extra = extra
+            .iter()
+            .zip(&extra_at)
+            .map(|((_, b), &at)| bytes[at as usize..(at + b) as usize].to_vec())
+            .collect();
         let sys = flatten(&state.accepted_system);
         let last = flatten(&state.system);
         let e = ODOMETRY_EXPOSURE as usize;

@@ -79,6 +79,8 @@ pub struct Tracker {
     renderer: Option<Renderer>,
     odometry: Option<Odometry>,
     observed: Vec<[f32; 4]>,
+    /// The snapshot the renderer's GPU-driven capacity was sized for.
+    reference_for: Option<Arc<MapSnapshot>>,
 }
 
 impl Tracker {
@@ -100,6 +102,7 @@ impl Tracker {
             renderer: None,
             odometry: None,
             observed: Vec::new(),
+            reference_for: None,
         }
     }
 
@@ -155,9 +158,8 @@ impl Tracker {
     fn odometry_config(&self) -> OdometryConfig {
         let geometric_weight = match self.mode {
             Mode::Rgbd => 1.0,
-            Mode::RgbPrior => {
-                (self.cfg.prior_depth_weight / self.cfg.depth_weight.max(1e-6)).min(1.0)
-            }
+            // A VFM's depth carries a scale error: weighted as the paper weights it.
+            Mode::RgbPrior => self.cfg.prior_depth_weight,
             Mode::Rgb => 0.0,
         };
         let c = &self.cfg;
@@ -188,14 +190,26 @@ impl Tracker {
         let renderer = self
             .renderer
             .get_or_insert_with(|| Renderer::new(&self.gpu));
-        renderer.render_gpu(
-            g,
-            &cam,
-            &RenderOptions {
-                count_touched: true,
-                ..RenderOptions::default()
-            },
-        )?;
+        let opts = RenderOptions {
+            count_touched: true,
+            ..RenderOptions::default()
+        };
+        // GPU-driven renders (one submission, fixed buffer ranges, so cached bind groups stay
+        // valid), sized from one exact render per snapshot; the count comes back with the
+        // odometry's readback, and an overflow re-renders exactly and aligns again.
+        let fresh = !self
+            .reference_for
+            .as_ref()
+            .is_some_and(|m| Arc::ptr_eq(m, map));
+        if fresh {
+            renderer.set_gpu_driven(None);
+            renderer.render_gpu(g, &cam, &opts)?;
+            let m = renderer.read_isect_count()?;
+            renderer.set_gpu_driven(Some(m.saturating_add(m / 2).max(4096)));
+            self.reference_for = Some(map.clone());
+        } else {
+            renderer.render_gpu(g, &cam, &opts)?;
+        }
         let odometry = match &mut self.odometry {
             Some(o) if o.size() == (w, h) => o,
             slot => slot.insert(Odometry::new(&self.gpu, w, h, self.cfg.gn_levels as usize)),
@@ -215,14 +229,26 @@ impl Tracker {
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
         ];
-        let r = odometry.align(
-            renderer,
-            &cam,
-            &identity,
-            &cfg,
-            Some((renderer.touched_buffer(), n * 4)),
-        )?;
-        let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&r.extra);
+        let count = renderer
+            .isect_count_buffer()
+            .expect("rendered above")
+            .clone();
+        let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
+        let mut r = odometry.align(renderer, &cam, &identity, &cfg, &extra)?;
+        let capacity = renderer.gpu_driven_capacity().unwrap_or(u32::MAX);
+        if bytemuck::pod_read_unaligned::<u32>(&r.extra[1]) > capacity {
+            renderer.set_gpu_driven(None);
+            renderer.render_gpu(g, &cam, &opts)?;
+            let m = renderer.read_isect_count()?;
+            renderer.set_gpu_driven(Some(m.saturating_add(m / 2)));
+            let count = renderer
+                .isect_count_buffer()
+                .expect("rendered above")
+                .clone();
+            let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
+            r = odometry.align(renderer, &cam, &identity, &cfg, &extra)?;
+        }
+        let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&r.extra[0]);
         let visible = touched.iter().filter(|&&c| c > 0).count();
         let current_from_reference = pose_of_matrix(&r.current_from_reference);
         // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.

@@ -15,6 +15,12 @@ impl Renderer {
         }
     }
 
+    /// The last render's intersection count on the GPU (one `u32`), for a copy into a
+    /// caller's own readback; `None` before any render.
+    pub fn isect_count_buffer(&self) -> Option<&wgpu::Buffer> {
+        self.isect_total.as_ref()
+    }
+
     /// GPU times of the last render and of the last backward in milliseconds (the render's
     /// two halves, not the readback gap between them), with one readback, when the adapter
     /// has timestamp queries.
