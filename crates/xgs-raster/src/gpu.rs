@@ -317,6 +317,23 @@ impl GpuContext {
         bg
     }
 
+    /// Drops the cached bind groups that bind any of `buffers`, so that buffers their owner
+    /// is replacing (a grown scratch buffer, the gradients of a resized map) are freed now
+    /// rather than when their groups age out of the cache.
+    pub fn forget_bind_groups(&self, buffers: &[&wgpu::Buffer]) {
+        if buffers.is_empty() {
+            return;
+        }
+        let mut cache = self
+            .shared
+            .bind_cache
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        cache
+            .map
+            .retain(|k, _| !k.entries.iter().any(|(_, b, _, _)| buffers.contains(&b)));
+    }
+
     fn make_bind_group(
         &self,
         pipeline: &wgpu::ComputePipeline,

@@ -198,6 +198,19 @@ impl Optimizer {
         self.renderer.set_gpu_driven(None);
         let isects = self.renderer.render_gpu(g, cam, opts)?.intersections;
         self.renderer.set_gpu_driven(Some(isects * 2 + 4096));
+        // The old gradients and moments go now, not when their cached bind groups age out.
+        let gr = &self.grads;
+        let mut old = vec![
+            &gr.means,
+            &gr.quats,
+            &gr.log_scales,
+            &gr.opacity_logits,
+            &gr.sh,
+            &gr.features,
+            &gr.pose,
+        ];
+        old.extend(self.states.iter().flat_map(|s| [&s.m, &s.v]));
+        gpu.forget_bind_groups(&old);
         self.grads = GpuGradients::new(&gpu, g);
         let fv = g.feature_vec4s();
         self.states = [

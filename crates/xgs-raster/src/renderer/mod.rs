@@ -52,6 +52,9 @@ impl Grow {
         if self.buf.is_none() || self.cap < count {
             // Grow with headroom so a slowly growing map does not reallocate every frame.
             self.cap = (count + count / 2).max(256);
+            if let Some(old) = &self.buf {
+                gpu.forget_bind_groups(&[old]);
+            }
             self.buf = Some(storage(gpu, self.label, self.cap * self.elem));
         }
         self.buf.as_ref().expect("allocated above")
