@@ -136,7 +136,15 @@ impl Tracker {
         init: &Pose,
         exposure: Exposure,
     ) -> Result<Tracked> {
-        match self.cfg.method {
+        // Gauss–Newton aligns against the render's depth; in RGB-only mode that depth starts
+        // as a guess and photometric alignment alone proved unreliable on the small test
+        // scenes (Sim(3) ATE 8 cm vs Adam's within bounds), so RGB-only tracks with Adam.
+        let method = if self.mode == Mode::Rgb {
+            TrackingMethod::Adam
+        } else {
+            self.cfg.method
+        };
+        match method {
             TrackingMethod::Adam => {
                 self.track_adam(map, frame, init, exposure, self.cfg.iterations)
             }
@@ -195,7 +203,8 @@ impl Tracker {
             ..RenderOptions::default()
         };
         // GPU-driven renders (one submission, fixed buffer ranges, so cached bind groups stay
-        // valid), sized from one exact render per snapshot; the count comes back with the
+        // valid), sized at twice one exact render per snapshot (a view moving into the newest
+        // keyframe's Gaussians sees more of them); the count comes back with the
         // odometry's readback, and an overflow re-renders exactly and aligns again.
         let fresh = !self
             .reference_for
@@ -205,7 +214,7 @@ impl Tracker {
             renderer.set_gpu_driven(None);
             renderer.render_gpu(g, &cam, &opts)?;
             let m = renderer.read_isect_count()?;
-            renderer.set_gpu_driven(Some(m.saturating_add(m / 2).max(4096)));
+            renderer.set_gpu_driven(Some(m.saturating_mul(2).max(4096)));
             self.reference_for = Some(map.clone());
         } else {
             renderer.render_gpu(g, &cam, &opts)?;
@@ -240,7 +249,7 @@ impl Tracker {
             renderer.set_gpu_driven(None);
             renderer.render_gpu(g, &cam, &opts)?;
             let m = renderer.read_isect_count()?;
-            renderer.set_gpu_driven(Some(m.saturating_add(m / 2)));
+            renderer.set_gpu_driven(Some(m.saturating_mul(2)));
             let count = renderer
                 .isect_count_buffer()
                 .expect("rendered above")

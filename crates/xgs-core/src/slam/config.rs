@@ -49,7 +49,7 @@ pub enum TrackingMethod {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {
-    /// Gauss–Newton odometry (default) or the Adam tracker.
+    /// Gauss–Newton odometry (default) or the Adam tracker (always in RGB-only mode).
     pub method: TrackingMethod,
     /// Gauss–Newton: image pyramid levels (fewer when the image is small).
     pub gn_levels: u32,

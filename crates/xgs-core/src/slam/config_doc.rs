@@ -27,7 +27,7 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "tracking.method",
-        "\"gauss_newton\" (dense RGB-D odometry against one render per frame, coarse to fine) or \"adam\" (Adam on the pose through the rasterizer, one render per iteration)",
+        "\"gauss_newton\" (dense RGB-D odometry against one render per frame, coarse to fine) or \"adam\" (Adam on the pose through the rasterizer, one render per iteration); mode rgb always tracks with adam",
     ),
     (
         "tracking.gn_levels",
