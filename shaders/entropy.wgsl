@@ -2,7 +2,11 @@
 // rows by descending entropy (ascending key, stable, so ties keep the lower index first):
 //   p = softmax(z), H = −Σ_k p_k ln p_k = ln S − Σ_k e_k (z_k − m) / S,
 //   with m = max z, e_k = exp(z_k − m), S = Σ e_k (no log of a vanishing p is taken).
-// key = ~bits(max(H, 0)): for non-negative floats the bit pattern orders like the value.
+// key = ~bits(max(H, 0)) & 0x7fffffff: for non-negative floats the bit pattern orders like the
+// value (and ~bits always has its top bit set, so clearing it keeps the order). With
+// `masked`, rows whose supervision is below `min_supervision` (never-trained Gaussians, whose
+// zero logits have the maximum entropy ln L) get key 0xffffffff: after every supervised row,
+// in index order.
 // Rows are vec4-padded (⌈L/4⌉ vec4s); padding lanes are never read.
 // Reference: crates/xgs-raster/src/reference/entropy.rs.
 
@@ -11,6 +15,7 @@
 @group(0) @binding(2) var<storage, read_write> entropy: array<f32>;
 @group(0) @binding(3) var<storage, read_write> key_from_row: array<u32>;
 @group(0) @binding(4) var<storage, read_write> row_from_key: array<u32>;
+@group(0) @binding(5) var<storage, read> supervision: array<f32>;
 
 fn lane_valid(v: u32, l: u32) -> vec4<bool> {
     let base = v * 4u;
@@ -40,6 +45,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let h = max(log(s) - t / s, 0.0);
     entropy[i] = h;
-    key_from_row[i] = ~bitcast<u32>(h);
+    var key = (~bitcast<u32>(h)) & 0x7fffffffu;
+    if (ep.masked != 0u && !(supervision[i] >= ep.min_supervision)) {
+        key = 0xffffffffu;
+    }
+    key_from_row[i] = key;
     row_from_key[i] = i;
 }

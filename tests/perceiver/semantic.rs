@@ -2,7 +2,9 @@
 //! class embeddings): the per-pixel argmax class of decoded rendered features on frames that
 //! are not keyframes reaches mIoU ≥ 0.7, with the default random embeddings and with a
 //! 384-dimensional user table; the map carries logits + codebook; the metrics carry the
-//! semantic timings; a run with `semantic.enabled = false` has none of it.
+//! semantic timings; a run with `semantic.enabled = false` has none of it. A run stopped
+//! halfway and resumed keeps its semantics (the checkpoint carries logits, codebook, EMA state)
+//! and reaches the uninterrupted run's mIoU.
 
 mod common;
 
@@ -18,8 +20,18 @@ use xgs_core::synth::embed::ClassEmbeddings;
 use xgs_core::synth::write_scene;
 
 fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::metrics::Metrics {
+    semantic_run_in(dir, "out", enabled, None)
+}
+
+/// A run into `dir/out_name`; with `stop_after`, stopped there (checkpoint) and resumed.
+fn semantic_run_in(
+    dir: &Path,
+    out_name: &str,
+    enabled: bool,
+    stop_after: Option<usize>,
+) -> xgs_core::slam::metrics::Metrics {
     let gpu = gpu();
-    let out = dir.join("out");
+    let out = dir.join(out_name);
     let mut cfg = fast_config(Mode::Rgbd);
     cfg.semantic.enabled = enabled;
     let open = xgs_core::io::OpenOptions {
@@ -29,6 +41,44 @@ fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::metrics::Metrics {
     let opts = RunOptions {
         semantic_classes: Some(dir.join("semantic/classes.json")),
         ..run_opts(&out)
+    };
+    if let Some(n) = stop_after {
+        let stop = RunOptions {
+            stop_after: Some(n),
+            ..opts.clone()
+        };
+        run_seq(&gpu, dir, &open, &cfg, &stop).unwrap();
+        let ck = xgs_core::slam::checkpoint::read_checkpoint(&out).unwrap();
+        let sem = ck
+            .semantic
+            .as_ref()
+            .expect("the checkpoint has a semantic section");
+        let map_sem = ck
+            .map
+            .semantic
+            .as_ref()
+            .expect("the checkpoint's map has a codebook");
+        assert_eq!(ck.map.gaussians.channels, 64);
+        assert_eq!(ck.map.gaussians.features.len(), ck.map.gaussians.len() * 64);
+        // The EMA counts are the run's, not a restart's N = 1 per codeword.
+        assert!(
+            sem.counts.iter().any(|&n| (n - 1.0).abs() > 0.1),
+            "{:?}",
+            sem.counts
+        );
+        assert_eq!(sem.sums.len(), 64 * map_sem.dim);
+        assert!(
+            map_sem
+                .supervision
+                .as_ref()
+                .unwrap()
+                .iter()
+                .any(|&s| s > 0.0)
+        );
+    }
+    let opts = RunOptions {
+        resume: stop_after.is_some(),
+        ..opts
     };
     let m = run_seq(&gpu, dir, &open, &cfg, &opts).unwrap();
     eprintln!("mIoU {:?}", m.semantic_miou);
@@ -59,6 +109,51 @@ fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::metrics::Metrics {
     m
 }
 
+/// Grounding and entropy tokens on the map a run distilled (not an oracle map).
+fn distilled_map_thinker(scene_dir: &Path, out: &Path, map: &xgs_core::map::MapData) {
+    use xgs_core::thinker::grounding::{Protocol, Scene, evaluate, read_keyframes};
+    let gpu = gpu();
+    let scene = Scene::read(scene_dir).unwrap();
+    let kfs = read_keyframes(&out.join("keyframes.txt")).unwrap();
+    let frames: Vec<usize> = (0..24).filter(|f| !kfs.contains(f)).step_by(4).collect();
+    let sem = map.semantic.as_ref().unwrap();
+    // The run carried the scene's negatives (semantic/negatives.npy) and encoder into the map.
+    let negatives = sem
+        .negatives
+        .clone()
+        .expect("the map has the negatives' embeddings");
+    assert!(
+        sem.encoder.starts_with("synthetic-random"),
+        "{}",
+        sem.encoder
+    );
+    let mut mious = Vec::new();
+    for p in [Protocol::Canonical, Protocol::Classes] {
+        let r = evaluate(&gpu, map, &scene, &frames, &negatives, 0.5, p).unwrap();
+        eprintln!(
+            "grounding on the distilled map, protocol {}: mIoU {:.3}, precision {:.3}, recall {:.3}",
+            p.name(),
+            r.miou,
+            r.mean_precision,
+            r.mean_recall
+        );
+        assert!(r.classes.len() >= 5, "{r:?}");
+        mious.push(r.miou);
+    }
+    // 48×36 bounds pixel IoU (an oracle map reaches ≈ 0.65); the distilled map comes close.
+    assert!(mious[1] >= 0.5, "grounding mIoU {mious:?}");
+    let sup = sem
+        .supervision
+        .as_ref()
+        .expect("the map has supervision counts");
+    let mut t = xgs_core::thinker::Thinker::new(&gpu, map).unwrap();
+    let tok = t.entropy_tokens(64).unwrap();
+    assert!(
+        tok.indices.iter().all(|&i| sup[i as usize] >= 1.0),
+        "untrained Gaussians among the entropy tokens"
+    );
+}
+
 #[test]
 fn semantic_miou_with_random_embeddings() {
     let dir = tempfile::tempdir().unwrap();
@@ -66,6 +161,17 @@ fn semantic_miou_with_random_embeddings() {
     let m = semantic_run(dir.path(), true);
     let miou = m.semantic_miou.expect("mIoU measured");
     assert!(miou >= 0.7, "mIoU {miou}");
+    // The Thinker on the distilled map: grounding on held-out frames under both protocols,
+    // and entropy tokens that are all supervised Gaussians.
+    let out = dir.path().join("out");
+    distilled_map_thinker(dir.path(), &out, &read_map(&out.join("map")).unwrap());
+    // Stopped after 12 of 24 frames and resumed: the same mIoU (within 0.02).
+    let resumed = semantic_run_in(dir.path(), "resumed", true, Some(12));
+    let r = resumed.semantic_miou.expect("mIoU measured after resume");
+    assert!(
+        (r - miou).abs() <= 0.02,
+        "mIoU {r} after resume, {miou} without"
+    );
     // Without semantics: the run is as before (no logits, no codebook, no semantic metrics).
     let m = semantic_run(dir.path(), false);
     assert!(m.psnr.is_some());

@@ -10,9 +10,9 @@ mod common;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use xgs_raster::kernels::entropy::entropy_top_m;
+use xgs_raster::kernels::entropy::{entropy_top_m, entropy_top_m_supervised};
 use xgs_raster::kernels::relevance::{MAX_CODEWORDS, relevance, tables};
-use xgs_raster::reference::entropy::{entropy as entropy_ref, top_m};
+use xgs_raster::reference::entropy::{entropy as entropy_ref, top_m, top_m_supervised};
 use xgs_raster::reference::relevance::{RelevanceInput, relevance as relevance_ref};
 
 fn normal(rng: &mut StdRng, n: usize, scale: f32) -> Vec<f32> {
@@ -221,4 +221,25 @@ fn entropy_and_its_order_match_reference() {
     }
     assert!(entropy_top_m(&gpu, &logits, l, n + 1).is_err());
     assert!(entropy_top_m(&gpu, &logits[..l + 2], l, 1).is_err());
+
+    // With supervision: rows below the minimum (every 3rd, the uniform rows among them) rank
+    // after every supervised row, in index order; the rest by entropy as before.
+    let sup: Vec<f32> = (0..n).map(|i| if i % 3 == 0 { 0.0 } else { 1.0 }).collect();
+    let (_, order) = entropy_top_m_supervised(&gpu, &logits, l, Some((&sup, 0.5)), n).unwrap();
+    let reference = top_m_supervised(&want, &sup, 0.5, n);
+    let trained = n - n.div_ceil(3);
+    let cut = want[reference[trained - 1] as usize];
+    for (k, &i) in order.iter().enumerate() {
+        if k < trained {
+            assert!(i % 3 != 0, "untrained row {i} at rank {k}");
+            let hi = want[i as usize];
+            assert!(
+                hi >= cut - 1e-5,
+                "row {i} (H = {hi}) ranked above the cut {cut}"
+            );
+        } else {
+            assert_eq!(i, reference[k], "rank {k}");
+        }
+    }
+    assert!(entropy_top_m_supervised(&gpu, &logits, l, Some((&sup[1..], 0.5)), 1).is_err());
 }

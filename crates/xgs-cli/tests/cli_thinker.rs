@@ -196,8 +196,30 @@ fn eval_grounding_reports_per_class_iou() {
     assert!(o.status.success(), "{}", text(&o));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["frames"], serde_json::json!([1, 2]));
+    assert_eq!(j["protocol"], "classes");
     assert!(j["miou"].as_f64().unwrap() > 0.5, "{j}");
     assert!(j["mean_precision"].as_f64().unwrap() > 0.9, "{j}");
+    // The default keyframes are the run's keyframes.txt beside the map: none here.
+    let o = xgs(&["eval", "grounding", &map, &scene, "--negatives", &neg]);
+    assert!(
+        !o.status.success()
+            && text(&o).contains("keyframes.txt")
+            && text(&o).contains("--all-frames"),
+        "{}",
+        text(&o)
+    );
+    std::fs::copy(&kf, tmp.path().join("keyframes.txt")).unwrap();
+    // Both protocols, the scene's semantic/negatives.npy (xgs synth writes it) by default.
+    let o = xgs(&["eval", "grounding", &map, &scene, "--protocol", "both"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(
+        t.contains("grounding on 2 frames")
+            && t.contains("protocol canonical")
+            && t.contains("protocol classes"),
+        "{t}"
+    );
+    std::fs::remove_file(tmp.path().join("scene/semantic/negatives.npy")).unwrap();
     let o = xgs(&["eval", "grounding", &map, &scene]);
     assert!(
         !o.status.success() && text(&o).contains("no negatives"),

@@ -144,6 +144,7 @@ impl Map {
                     dim: d,
                     encoder: encoder.to_owned(),
                     codebook: e,
+                    ..Default::default()
                 };
                 (l as u32, Some(s))
             }

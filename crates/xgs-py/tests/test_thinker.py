@@ -102,3 +102,32 @@ def test_minilm_missing_folder_raises(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="config.json"):
         MiniLMText(tmp_path)
+
+
+def test_negatives_command_writes_the_map_folder(tmp_path):
+    import subprocess
+    import sys
+
+    from xgs.thinker import CANONICAL_NEGATIVES, MiniLMText
+
+    m, _ = random_map(d=384)
+    m.save(tmp_path / "map")
+    r = subprocess.run(
+        [sys.executable, "-m", "xgs.thinker", "negatives", str(tmp_path / "map")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    neg = np.load(tmp_path / "map" / "negatives.npy")
+    assert neg.shape == (4, 384) and neg.dtype == np.float32
+    np.testing.assert_allclose(neg, MiniLMText()(list(CANONICAL_NEGATIVES)), atol=1e-5)
+    # A map of another dimension is refused, naming both.
+    small, _ = random_map(d=16)
+    small.save(tmp_path / "small")
+    r = subprocess.run(
+        [sys.executable, "-m", "xgs.thinker", "negatives", str(tmp_path / "small")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 1 and "16-dimensional" in r.stderr and "384" in r.stderr, r.stderr
+    assert not (tmp_path / "small" / "negatives.npy").exists()

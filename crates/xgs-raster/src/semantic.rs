@@ -22,6 +22,11 @@ use crate::kernels::semantic_softmax::SemanticSoftmax;
 use crate::renderer::{GpuGaussians, Renderer};
 use crate::scene::{Camera, RenderOptions};
 
+/// Most codewords L any semantic kernel takes — distillation and the Thinker alike (the
+/// relevance kernel keeps a row in 32 private vec4s); `semantic.codewords` is checked
+/// against it. Defined once here: [`crate::kernels::relevance::MAX_CODEWORDS`] is this.
+pub const MAX_CODEWORDS: usize = 128;
+
 /// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,
 /// `⌈H/s⌉ × ⌈W/s⌉`, with samples past the image edge masked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -254,9 +259,9 @@ pub struct SemanticField {
 impl SemanticField {
     /// `len` Gaussians with neutral (zero) logits over `codewords` codewords.
     pub fn new(gpu: &GpuContext, len: u32, codewords: u32) -> Result<SemanticField, GpuError> {
-        if codewords == 0 || codewords > 256 {
+        if codewords == 0 || codewords as usize > MAX_CODEWORDS {
             return Err(GpuError::Input(format!(
-                "{codewords} codewords: need 1 ..= 256"
+                "{codewords} codewords: need 1..={MAX_CODEWORDS}"
             )));
         }
         let wv4 = codewords.div_ceil(4);

@@ -56,6 +56,7 @@ fn random_map(n: usize, l: u32, d: usize, log_scale: f32, cam: &Camera) -> MapDa
             dim: d,
             encoder: "random".into(),
             codebook,
+            ..Default::default()
         }),
     }
 }

@@ -20,8 +20,10 @@ pub struct QueryArgs {
     /// Prompt embedding: .npy, 1-D (D) or 1×D, float32/float64, from the map's encoder.
     #[arg(long)]
     pub embedding: PathBuf,
-    /// Negative phrases' embeddings (.npy, K×D): "object", "things", "stuff", "texture" by
-    /// default (`python -m xgs.thinker negatives` writes them). Default: MAP/negatives.npy.
+    /// Negative phrases' embeddings (.npy, K×D), from the map's encoder. Default:
+    /// MAP/negatives.npy, which a run writes when its semantic input has
+    /// semantic/negatives.npy (`xgs synth` writes one) and `python -m xgs.thinker negatives
+    /// MAP` writes with a text encoder.
     #[arg(long)]
     pub negatives: Option<PathBuf>,
     /// Relevance threshold δ of the Gaussian mask.
@@ -128,8 +130,9 @@ pub fn run(a: &QueryArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         .unwrap_or_else(|| a.map.join("negatives.npy"));
     if a.negatives.is_none() && !neg_path.exists() {
         anyhow::bail!(
-            "no negatives: pass --negatives FILE.npy (embeddings of \"object\", \"things\", \"stuff\", \"texture\" from the map's encoder) or put them in {}",
-            neg_path.display()
+            "no negatives: {} does not exist. A run writes it when its semantic input has semantic/negatives.npy (the embeddings of \"object\", \"things\", \"stuff\", \"texture\" from the features' encoder); otherwise write it with `python -m xgs.thinker negatives {}` (MiniLM; --encoder openclip for CLIP maps) or pass --negatives FILE.npy",
+            neg_path.display(),
+            a.map.display()
         );
     }
     let (_, nd, neg) = read_embeddings(&neg_path)?;

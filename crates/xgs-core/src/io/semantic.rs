@@ -5,6 +5,11 @@
 //!   `features/<stem>.npy` (float32, shape R × D: row r is region r's feature);
 //! - dense: `dense/<stem>.npy` (float32, shape D × H_f × W_f, usually coarser than the image).
 //!
+//! Beside them, optionally: `encoder.txt` (one line: the encoder's name, carried into
+//! `map.json`) and `negatives.npy` (float32, K × D: the canonical negative phrases' embeddings
+//! from the same encoder, "object", "things", "stuff", "texture", which a run carries into its
+//! map for `xgs query`); [`read_meta`] reads them.
+//!
 //! `<stem>` is the RGB file's stem; regions win when both exist. When the reader undistorts a
 //! frame, region ids go through the same nearest remap (outside → background); dense maps are
 //! left as they are (too coarse for the remap to matter). `.npy` files must be C-order float32.
@@ -373,4 +378,42 @@ pub(crate) mod tests {
         let e = src.load("big", (6, 4), None).unwrap_err();
         assert!(e.to_string().contains("dense/big.npy"), "{e}");
     }
+}
+
+/// What a semantic folder says about its features besides the frames.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SemanticMeta {
+    /// `encoder.txt`'s first line.
+    pub encoder: Option<String>,
+    /// `negatives.npy`: `(K, D, values)`.
+    pub negatives: Option<(usize, usize, Vec<f32>)>,
+}
+
+/// Reads `dir/encoder.txt` and `dir/negatives.npy`, each when present.
+pub fn read_meta(dir: &Path) -> Result<SemanticMeta> {
+    let ep = dir.join("encoder.txt");
+    let encoder = if ep.is_file() {
+        let text = std::fs::read_to_string(&ep).map_err(|e| Error::io(&ep, e))?;
+        let name = text.lines().next().unwrap_or_default().trim().to_string();
+        if name.is_empty() {
+            return Err(Error::invalid(&ep, "empty encoder name"));
+        }
+        Some(name)
+    } else {
+        None
+    };
+    let np = dir.join("negatives.npy");
+    let negatives = if np.is_file() {
+        let (k, d, v) = crate::map::read_npy_f32(&np)?;
+        if k == 0 || d == 0 || v.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                &np,
+                format!("{k}×{d}: need K, D ≥ 1 and finite values"),
+            ));
+        }
+        Some((k, d, v))
+    } else {
+        None
+    };
+    Ok(SemanticMeta { encoder, negatives })
 }

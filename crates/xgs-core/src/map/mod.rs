@@ -1,8 +1,10 @@
 //! Map files: the standard 3DGS PLY, its semantic extension and the `map.json` manifest.
 //!
 //! A map folder holds `map.ply` (3DGS PLY, semantic codebook logits as `sem_*` properties),
-//! `codebook.npy` (L×D float32, only with semantics) and `map.json`, which says what the other
-//! two are. The manifest is written last, so a folder with a manifest is complete.
+//! `codebook.npy` (L×D float32, only with semantics), optionally `supervision.npy` (N×1: how
+//! often each Gaussian's logits were supervised) and `negatives.npy` (K×D: the negative
+//! phrases' embeddings of the map's encoder), and `map.json`, which says what the others are.
+//! The manifest is written last, so a folder with a manifest is complete.
 
 pub mod ply;
 
@@ -18,6 +20,9 @@ pub use ply::{PlyOptions, read_ply, read_ply_from_bytes, write_ply, write_ply_wi
 
 /// The manifest version this build writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
+/// The canonical negative phrases of the Thinker's contrastive relevance (LangSplat's set);
+/// `negatives.npy` holds their embeddings in this order.
+pub const CANONICAL_NEGATIVES: [&str; 4] = ["object", "things", "stuff", "texture"];
 /// Default number of semantic codewords (the paper's L).
 pub const DEFAULT_CODEWORDS: usize = 64;
 
@@ -27,12 +32,17 @@ pub const PLY_NAME: &str = "map.ply";
 pub const MANIFEST_NAME: &str = "map.json";
 /// The semantic codebook in a map folder (only with semantics).
 pub const CODEBOOK_NAME: &str = "codebook.npy";
+/// Per-Gaussian supervision counts in a map folder (optional, with semantics).
+pub const SUPERVISION_NAME: &str = "supervision.npy";
+/// The negative phrases' embeddings in a map folder (optional, with semantics; `xgs query`
+/// reads them by default).
+pub const NEGATIVES_NAME: &str = "negatives.npy";
 /// The convention `map.json` states for the map and the run's trajectories.
 pub const COORDINATES: &str = "world frame of the run's first camera pose (the ground truth's when the sequence has it); poses camera-to-world; camera axes OpenCV (x right, y down, z forward); metres";
 
 /// The semantic side of a map: per-Gaussian codebook logits live in `Gaussians::features`
 /// (`channels` = L); this is the codebook that turns them into D-dimensional embeddings.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Semantic {
     /// Embedding dimension D.
     pub dim: usize,
@@ -40,6 +50,11 @@ pub struct Semantic {
     pub encoder: String,
     /// `L × D`, row-major.
     pub codebook: Vec<f32>,
+    /// Per Gaussian, how many keyframe phases supervised its logits (0: never; its logits are
+    /// the untrained zeros). `None`: unknown (every Gaussian counts as supervised).
+    pub supervision: Option<Vec<f32>>,
+    /// `K × D` embeddings of the negative phrases, from the map's encoder.
+    pub negatives: Option<Vec<f32>>,
 }
 
 /// A map in memory.
@@ -62,6 +77,12 @@ pub struct SemanticManifest {
     pub encoder: String,
     /// The codebook's file name, relative to the map folder.
     pub codebook: String,
+    /// The supervision counts' file name (N×1 float32), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervision: Option<String>,
+    /// The negative phrases' embeddings (K×D float32), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub negatives: Option<String>,
 }
 
 /// `map.json`.
@@ -175,11 +196,41 @@ pub fn write_map_with(dir: &Path, map: &MapData, ply: &PlyOptions) -> Result<()>
                 ));
             }
             write_npy_f32(&path, &s.codebook, l, s.dim)?;
+            let supervision = match &s.supervision {
+                Some(v) => {
+                    let p = dir.join(SUPERVISION_NAME);
+                    if v.len() != g.len() {
+                        return Err(Error::mismatch(
+                            &p,
+                            format!("{} supervision counts for {} Gaussians", v.len(), g.len()),
+                        ));
+                    }
+                    write_npy_f32(&p, v, v.len(), 1)?;
+                    Some(SUPERVISION_NAME.to_string())
+                }
+                None => None,
+            };
+            let negatives = match &s.negatives {
+                Some(v) => {
+                    let p = dir.join(NEGATIVES_NAME);
+                    if v.is_empty() || !v.len().is_multiple_of(s.dim) {
+                        return Err(Error::mismatch(
+                            &p,
+                            format!("{} values is not K×{} negatives", v.len(), s.dim),
+                        ));
+                    }
+                    write_npy_f32(&p, v, v.len() / s.dim, s.dim)?;
+                    Some(NEGATIVES_NAME.to_string())
+                }
+                None => None,
+            };
             Some(SemanticManifest {
                 codewords: l,
                 dim: s.dim,
                 encoder: s.encoder.clone(),
                 codebook: CODEBOOK_NAME.into(),
+                supervision,
+                negatives,
             })
         }
     };
@@ -272,10 +323,40 @@ pub fn read_map(dir: &Path) -> Result<MapData> {
         if codebook.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid(&cpath, "non-finite codebook value"));
         }
+        let supervision = match &s.supervision {
+            Some(name) => {
+                let p = member(dir, &mpath, name)?;
+                let (rows, cols, v) = read_npy_f32(&p)?;
+                if rows != g.len() || cols != 1 || v.iter().any(|x| !x.is_finite()) {
+                    return Err(Error::mismatch(
+                        &p,
+                        format!("{rows}×{cols}, need {}×1 finite counts", g.len()),
+                    ));
+                }
+                Some(v)
+            }
+            None => None,
+        };
+        let negatives = match &s.negatives {
+            Some(name) => {
+                let p = member(dir, &mpath, name)?;
+                let (rows, cols, v) = read_npy_f32(&p)?;
+                if rows == 0 || cols != s.dim || v.iter().any(|x| !x.is_finite()) {
+                    return Err(Error::mismatch(
+                        &p,
+                        format!("{rows}×{cols}, need K×{} finite values", s.dim),
+                    ));
+                }
+                Some(v)
+            }
+            None => None,
+        };
         map.semantic = Some(Semantic {
             dim: s.dim,
             encoder: s.encoder.clone(),
             codebook,
+            supervision,
+            negatives,
         });
     }
     Ok(map)

@@ -198,6 +198,7 @@ fn semantic_map() -> MapData {
         codebook: (0..DEFAULT_CODEWORDS * dim)
             .map(|i| (i as f32 * 0.37).sin())
             .collect(),
+        ..Default::default()
     });
     m
 }
@@ -224,6 +225,26 @@ fn map_folder_round_trips() {
     write_map(&d2, &plain).unwrap();
     assert!(!d2.join(CODEBOOK_NAME).exists());
     assert_eq!(read_map(&d2).unwrap(), unit_quats(&plain));
+}
+
+#[test]
+fn supervision_and_negatives_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = semantic_map();
+    let s = m.semantic.as_mut().unwrap();
+    s.supervision = Some((0..9).map(|i| (i % 3) as f32).collect());
+    s.negatives = Some((0..4 * 16).map(|i| i as f32 * 0.01).collect());
+    write_map(dir.path(), &m).unwrap();
+    for f in [SUPERVISION_NAME, NEGATIVES_NAME] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    assert_eq!(read_map(dir.path()).unwrap(), unit_quats(&m));
+    // Wrong sizes are refused before anything is written.
+    let bad = dir.path().join("bad");
+    m.semantic.as_mut().unwrap().negatives = Some(vec![0.5; 15]);
+    let e = write_map(&bad, &m).unwrap_err();
+    assert!(e.to_string().contains(NEGATIVES_NAME), "{e}");
+    assert!(!bad.join(MANIFEST_NAME).exists());
 }
 
 fn edit_manifest(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {

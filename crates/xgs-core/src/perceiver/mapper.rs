@@ -126,20 +126,38 @@ impl Mapper {
         }
     }
 
-    /// Restores the state of a checkpoint: the map, the window (touched counts included) and
-    /// the keyframes whose images the caller re-read from the sequence.
+    /// Restores the state of a checkpoint: the map, the window (touched counts included),
+    /// the keyframes whose images the caller re-read from the sequence and the semantic state
+    /// (the window's keyframes supervise again, the codebook keeps its EMA state).
     pub fn restore(
         &mut self,
         map: &Gaussians,
         window: KeyframeWindow,
         keyframes: Vec<StoredKeyframe>,
+        semantic: Option<&super::semantic::SemanticState>,
     ) -> Result<Arc<MapSnapshot>> {
         self.window = window;
         for kf in keyframes {
             self.keyframes.insert(kf.frame, kf);
         }
         self.extent = self.keyframes.values().next().map(|k| self.extent_from(k));
-        self.install(map)?;
+        // The logits travel beside the geometry, never as its feature channels.
+        let geometry = Gaussians {
+            channels: 0,
+            features: Vec::new(),
+            ..map.clone()
+        };
+        self.install(&geometry)?;
+        if let (Some(s), Some(state)) = (&mut self.semantic, semantic) {
+            s.restore(state)?;
+            for k in self.window.keyframes() {
+                if let Some(kf) = self.keyframes.get(&k.frame)
+                    && let Some(input) = &kf.semantic
+                {
+                    s.observe(k.frame, input, &kf.source.to_string(), false)?;
+                }
+            }
+        }
         self.snapshot()
     }
 
@@ -383,21 +401,16 @@ impl Mapper {
         }
     }
 
-    /// The map for `map/` and checkpoints: `g` with the logits as its features (channels =
-    /// L) and the codebook, when semantics ran.
+    /// The map for `map/`: `g` with the logits as its features (channels = L), the codebook
+    /// and the supervision counts, when semantics ran (Gaussians inserted after the last
+    /// semantic phase get zero logits, so the semantics always cover the whole map).
     pub fn map_data(&self, mut g: Gaussians) -> Result<crate::map::MapData> {
-        let state = match &self.semantic {
-            Some(s) => s.state()?,
-            None => None,
-        };
-        let semantic = match state {
-            Some(st) if st.logits.len() == g.len() * st.codewords as usize => {
-                g.channels = st.codewords;
-                g.features = st.logits.clone();
-                Some(st.to_map("semantic-input"))
-            }
-            _ => None,
-        };
+        let state = self.semantic.as_ref().and_then(|s| s.state(g.len()));
+        let semantic = state.map(|st| {
+            g.channels = st.codewords;
+            g.features = st.logits.to_vec();
+            st.to_map("semantic-input", None)
+        });
         Ok(crate::map::MapData {
             gaussians: g,
             semantic,
@@ -542,6 +555,7 @@ impl Mapper {
             gaussians: g.duplicate(&self.gpu),
             version: self.version,
             window: self.window.clone(),
+            semantic: self.semantic.as_ref().and_then(|s| s.state(g.len as usize)),
         }))
     }
 

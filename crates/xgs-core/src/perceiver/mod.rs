@@ -83,6 +83,8 @@ pub struct MapSnapshot {
     pub version: u64,
     /// The keyframe window as mapping left it.
     pub window: KeyframeWindow,
+    /// The semantic state matching `gaussians` (checkpoints), when semantics ran.
+    pub semantic: Option<semantic::SemanticState>,
 }
 
 impl MapSnapshot {

@@ -163,6 +163,13 @@ pub fn run(
         {
             check_restamp(out, c, &frame, index)?;
             restored_priors.push(frame.prior.as_ref().and_then(|p| p.pose));
+            // The semantic evaluation frames before the checkpoint, as an unstopped run keeps.
+            if !kf_frames.contains(&index)
+                && super::semantic_run::wanted(index, semantic_eval.len())
+                && let Some(input) = &frame.semantic
+            {
+                semantic_eval.push((index, input.clone()));
+            }
             if kf_frames.contains(&index) {
                 restored.push(restored_keyframe(c, frame, index, cfg, &intrinsics)?);
             } else {
@@ -365,9 +372,11 @@ pub fn run(
     renders.extend(panels);
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
+    let mut map_data = mapper.map_data(g)?;
+    with_semantic_meta(&mut map_data, opts.semantic_classes.as_deref())?;
     write_map_with(
         &out.join(MAP_DIR),
-        &mapper.map_data(g)?,
+        &map_data,
         &PlyOptions {
             compact: opts.compact_ply,
         },
@@ -492,6 +501,7 @@ fn resume(
         &ck.map.gaussians,
         ck.keyframe_window(&cfg.keyframes),
         restored.keyframes,
+        restored_semantics(ck).as_ref(),
     )?;
     Perceiver::resume(
         gpu,
@@ -524,11 +534,10 @@ fn write_run_checkpoint(
     };
     let gpu_map = &map.gaussians;
     let gaussians = gpu_map.download(p.gpu())?;
+    let (map_data, semantic) = semantic_checkpoint(gaussians, map.semantic.as_ref());
     let ck = Checkpoint {
-        map: MapData {
-            gaussians,
-            semantic: None,
-        },
+        map: map_data,
+        semantic,
         trajectory: p.trajectory().clone(),
         window: map.window.keyframes().to_vec(),
         keyframes: p.keyframes().to_vec(),
@@ -546,6 +555,85 @@ fn write_run_checkpoint(
         },
     };
     write_checkpoint(out, &ck)
+}
+
+/// The checkpoint's map (logits as features, codebook, supervision) and semantic section
+/// (N, M, reservoir) from a snapshot's geometry and semantic state.
+fn semantic_checkpoint(
+    mut gaussians: xgs_raster::Gaussians,
+    state: Option<&super::semantic::SemanticState>,
+) -> (MapData, Option<crate::slam::checkpoint::SemanticCheckpoint>) {
+    let Some(st) = state.filter(|s| s.logits.len() == gaussians.len() * s.codewords as usize)
+    else {
+        return (
+            MapData {
+                gaussians,
+                semantic: None,
+            },
+            None,
+        );
+    };
+    gaussians.channels = st.codewords;
+    gaussians.features = st.logits.to_vec();
+    let section = crate::slam::checkpoint::SemanticCheckpoint {
+        counts: st.vq.counts.clone(),
+        sums: st.vq.sums.clone(),
+        reservoir: st.reservoir.to_vec(),
+    };
+    let map = MapData {
+        gaussians,
+        semantic: Some(st.to_map("checkpoint", None)),
+    };
+    (map, Some(section))
+}
+
+/// The semantic state a checkpoint restores (its map's logits, codebook and supervision with
+/// its semantic section), when it has one.
+fn restored_semantics(ck: &Checkpoint) -> Option<super::semantic::SemanticState> {
+    use super::semantic::{SemanticState, VqHost};
+    let (sem, section) = (ck.map.semantic.as_ref()?, ck.semantic.as_ref()?);
+    let g = &ck.map.gaussians;
+    Some(SemanticState {
+        logits: Arc::new(g.features.clone()),
+        supervision: Arc::new(
+            sem.supervision
+                .clone()
+                .unwrap_or_else(|| vec![1.0; g.len()]),
+        ),
+        codewords: g.channels,
+        dim: sem.dim,
+        vq: Arc::new(VqHost {
+            codebook: sem.codebook.clone(),
+            counts: section.counts.clone(),
+            sums: section.sums.clone(),
+        }),
+        reservoir: Arc::new(section.reservoir.clone()),
+    })
+}
+
+/// Names the map's encoder and adds the negatives' embeddings from the semantic folder
+/// (`classes` is its `classes.json`; the folder's `encoder.txt` and `negatives.npy`).
+fn with_semantic_meta(map: &mut MapData, classes: Option<&Path>) -> Result<()> {
+    let (Some(sem), Some(dir)) = (map.semantic.as_mut(), classes.and_then(Path::parent)) else {
+        return Ok(());
+    };
+    let meta = crate::io::semantic::read_meta(dir)?;
+    if let Some(e) = meta.encoder {
+        sem.encoder = e;
+    }
+    if let Some((_, d, v)) = meta.negatives {
+        if d != sem.dim {
+            return Err(Error::mismatch(
+                dir.join("negatives.npy"),
+                format!(
+                    "{d}-dimensional negatives, the features are {}-dimensional",
+                    sem.dim
+                ),
+            ));
+        }
+        sem.negatives = Some(v);
+    }
+    Ok(())
 }
 
 /// Keyframe PSNR/SSIM, the render images and their depth color ranges.

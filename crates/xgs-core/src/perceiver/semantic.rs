@@ -9,6 +9,17 @@
 //! the loop, and only the logits move (Adam). Logits live on the host between keyframes so
 //! pruning and insertion edit them with the map; new Gaussians start at zero (uniform weights).
 //! Neither the logits nor the codebook ever enter tracking or geometry mapping.
+//!
+//! Each Gaussian also carries a supervision count: the number of keyframe phases whose
+//! iterations moved its logits (a Gaussian no supervised sample reached keeps its zero logits,
+//! the maximum entropy ln L, and a count of 0). The map stores it (`supervision.npy`) so the
+//! Thinker's entropy tokens can leave untrained Gaussians out.
+//!
+//! [`SemanticState`] is everything a checkpoint needs to continue: logits, supervision counts,
+//! the codebook E with its EMA state (N, M) and the reservoir. Its vectors are shared
+//! (`Arc`), so every snapshot carries one at no copy; the logits' Adam moments restart with
+//! every keyframe's phase (`SemanticField::set_logits`), so between keyframes, where
+//! checkpoints are taken, there are none to keep.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -28,23 +39,41 @@ use crate::slam::metrics::Metrics;
 use crate::slam::semantic_config::SemanticConfig;
 use crate::{Error, Result};
 
-/// Logits and codebook as the map stores them.
-#[derive(Clone, Debug)]
+/// The codebook and its EMA state, read back after each update.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VqHost {
+    /// E, `L × D`.
+    pub codebook: Vec<f32>,
+    /// N, `L`.
+    pub counts: Vec<f32>,
+    /// M, `L × D`.
+    pub sums: Vec<f32>,
+}
+
+/// The phase's durable state: what the map stores and what a checkpoint restores.
+#[derive(Clone, Debug, PartialEq)]
 pub struct SemanticState {
     /// `N × L`, row-major.
-    pub logits: Vec<f32>,
+    pub logits: Arc<Vec<f32>>,
+    /// Per Gaussian: keyframe phases that moved its logits.
+    pub supervision: Arc<Vec<f32>>,
     pub codewords: u32,
     pub dim: usize,
-    /// `L × D`.
-    pub codebook: Vec<f32>,
+    /// E, N and M.
+    pub vq: Arc<VqHost>,
+    /// `R × D` recent features (dead-code restarts).
+    pub reservoir: Arc<Vec<f32>>,
 }
 
 impl SemanticState {
-    pub fn to_map(&self, encoder: &str) -> Semantic {
+    /// The map's semantic section; `negatives` are the input's negative-phrase embeddings.
+    pub fn to_map(&self, encoder: &str, negatives: Option<Vec<f32>>) -> Semantic {
         Semantic {
             dim: self.dim,
             encoder: encoder.to_string(),
-            codebook: self.codebook.clone(),
+            codebook: self.vq.codebook.clone(),
+            supervision: Some(self.supervision.to_vec()),
+            negatives,
         }
     }
 }
@@ -63,9 +92,11 @@ pub struct SemanticPhase {
     height: u32,
     vq: Option<GpuVq>,
     dim: usize,
-    reservoir: Vec<f32>,
+    reservoir: Arc<Vec<f32>>,
     rng: StdRng,
-    logits: Vec<f32>,
+    logits: Arc<Vec<f32>>,
+    supervision: Arc<Vec<f32>>,
+    vq_host: Option<Arc<VqHost>>,
     keyframes: HashMap<usize, Supervised>,
     renderer: Renderer,
     pool: TargetPool,
@@ -88,9 +119,11 @@ impl SemanticPhase {
             height,
             vq: None,
             dim: 0,
-            reservoir: Vec::new(),
+            reservoir: Arc::default(),
             rng: StdRng::seed_from_u64(seed ^ 0x5e4a_471c),
-            logits: Vec::new(),
+            logits: Arc::default(),
+            supervision: Arc::default(),
+            vq_host: None,
             keyframes: HashMap::new(),
             renderer: Renderer::new(gpu),
             pool: TargetPool::new(cfg.workers),
@@ -144,14 +177,15 @@ impl SemanticPhase {
         let l = self.l();
         // The reservoir: a ring of recent observations (a random subset of each batch).
         let cap = self.cfg.reservoir;
+        let reservoir = Arc::make_mut(&mut self.reservoir);
         for _ in 0..n_obs.min(cap / 4).max(1) {
             let i = self.rng.random_range(0..n_obs);
             let row = &obs[i * d..(i + 1) * d];
-            if self.reservoir.len() / d.max(1) < cap {
-                self.reservoir.extend_from_slice(row);
+            if reservoir.len() / d.max(1) < cap {
+                reservoir.extend_from_slice(row);
             } else {
                 let j = self.rng.random_range(0..cap);
-                self.reservoir[j * d..(j + 1) * d].copy_from_slice(row);
+                reservoir[j * d..(j + 1) * d].copy_from_slice(row);
             }
         }
         let rows = self.reservoir.len() / d;
@@ -184,6 +218,7 @@ impl SemanticPhase {
             Some(vq) => vq.update(&obs, &self.reservoir, &picks)?,
         }
         self.gpu.wait();
+        self.read_vq()?;
         self.timings.add_time("semantic_vq_update", ms(t0));
         let t0 = Instant::now();
         let table = TargetTable::upload(&self.gpu, source.table(), d as u32)?;
@@ -198,25 +233,57 @@ impl SemanticPhase {
         Ok(())
     }
 
-    /// Keeps the logits of the Gaussians `keep` says survive a prune.
+    /// Keeps the logits (and supervision counts) of the Gaussians `keep` says survive a prune.
     pub fn compact(&mut self, keep: &[bool]) {
         let l = self.l();
-        if self.logits.len() != keep.len() * l {
-            self.logits.resize(keep.len() * l, 0.0);
-        }
-        let old = std::mem::take(&mut self.logits);
-        self.logits = keep
-            .iter()
-            .enumerate()
-            .filter(|(_, k)| **k)
-            .flat_map(|(i, _)| old[i * l..(i + 1) * l].iter().copied())
-            .collect();
+        let (z, sup) = self.state_parts(keep.len());
+        self.logits = Arc::new(
+            keep.iter()
+                .enumerate()
+                .filter(|(_, k)| **k)
+                .flat_map(|(i, _)| z[i * l..(i + 1) * l].iter().copied())
+                .collect(),
+        );
+        self.supervision = Arc::new(
+            keep.iter()
+                .zip(sup)
+                .filter(|(k, _)| **k)
+                .map(|(_, s)| s)
+                .collect(),
+        );
+    }
+
+    /// Logits and supervision of `n` Gaussians (new ones: zeros).
+    fn state_parts(&self, n: usize) -> (Vec<f32>, Vec<f32>) {
+        let l = self.l();
+        let mut z = self.logits.to_vec();
+        z.resize(n * l, 0.0);
+        let mut s = self.supervision.to_vec();
+        s.resize(n, 0.0);
+        (z, s)
     }
 
     /// Matches the map's length: Gaussians appended by insertion get neutral logits.
     pub fn resize(&mut self, n: usize) {
         let l = self.l();
-        self.logits.resize(n * l, 0.0);
+        if self.logits.len() != n * l {
+            Arc::make_mut(&mut self.logits).resize(n * l, 0.0);
+        }
+        if self.supervision.len() != n {
+            Arc::make_mut(&mut self.supervision).resize(n, 0.0);
+        }
+    }
+
+    /// Reads E, N and M back (after every codebook update; snapshots share the copy).
+    fn read_vq(&mut self) -> Result<()> {
+        if let Some(vq) = &self.vq {
+            self.vq_host = Some(Arc::new(VqHost {
+                codebook: vq.read_codebook()?,
+                counts: vq.read_counts()?,
+                sums: vq.read_sums()?,
+            }));
+        }
+        Ok(())
     }
 
     /// Forgets a keyframe that left the window for good.
@@ -226,6 +293,11 @@ impl SemanticPhase {
 
     /// The logit-only iterations over `views` (frame, camera), geometry `map` frozen.
     pub fn optimise(&mut self, map: &GpuGaussians, views: &[(usize, Camera)]) -> Result<()> {
+        if self.vq.is_none() {
+            return Ok(());
+        }
+        // Every Gaussian has logits and a count, whether or not this phase runs.
+        self.resize(map.len as usize);
         let Some(vq) = &self.vq else { return Ok(()) };
         let views: Vec<&(usize, Camera)> = views
             .iter()
@@ -235,8 +307,6 @@ impl SemanticPhase {
             return Ok(());
         }
         let t_phase = Instant::now();
-        let l = self.cfg.codewords as usize;
-        self.logits.resize(map.len as usize * l, 0.0);
         let s = self.cfg.stride;
         // Plan every iteration and queue its targets first: the workers run ahead.
         let plan: Vec<(usize, SampleGrid)> = (0..self.iterations as usize)
@@ -296,7 +366,19 @@ impl SemanticPhase {
                 self.timings.add_time("semantic_adam", a);
             }
         }
-        self.logits = field.read_logits()?;
+        let after = field.read_logits()?;
+        let l = self.l();
+        let sup = Arc::make_mut(&mut self.supervision);
+        for (i, (a, b)) in after
+            .chunks_exact(l)
+            .zip(self.logits.chunks_exact(l))
+            .enumerate()
+        {
+            if a != b {
+                sup[i] += 1.0;
+            }
+        }
+        self.logits = Arc::new(after);
         let secs = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         self.timings
             .add_time("semantic_target_build", secs(self.pool.build_time - build0));
@@ -306,15 +388,26 @@ impl SemanticPhase {
         Ok(())
     }
 
-    /// The logits and codebook, for the map.
-    pub fn state(&self) -> Result<Option<SemanticState>> {
-        let Some(vq) = &self.vq else { return Ok(None) };
-        Ok(Some(SemanticState {
-            logits: self.logits.clone(),
+    /// The durable state (map, checkpoints) with logits and supervision of `n` Gaussians (the
+    /// map's length: Gaussians inserted since the last phase get zeros); `None` before any
+    /// semantic input arrived.
+    pub fn state(&self, n: usize) -> Option<SemanticState> {
+        self.vq.as_ref()?;
+        let l = self.l();
+        let (logits, supervision) = if self.logits.len() == n * l && self.supervision.len() == n {
+            (Arc::clone(&self.logits), Arc::clone(&self.supervision))
+        } else {
+            let (z, s) = self.state_parts(n);
+            (Arc::new(z), Arc::new(s))
+        };
+        Some(SemanticState {
+            logits,
+            supervision,
             codewords: self.cfg.codewords,
             dim: self.dim,
-            codebook: vq.read_codebook()?,
-        }))
+            vq: Arc::clone(self.vq_host.as_ref()?),
+            reservoir: Arc::clone(&self.reservoir),
+        })
     }
 
     /// Renders the decoded features of `map` from `cam` at stride `stride` (compact, `P × D`).
@@ -327,7 +420,7 @@ impl SemanticPhase {
         let Some(vq) = &self.vq else { return Ok(None) };
         let view = FrozenView::capture(&mut self.renderer, map, cam)?;
         let mut field = SemanticField::new(&self.gpu, map.len, self.cfg.codewords)?;
-        let mut logits = self.logits.clone();
+        let mut logits = self.logits.to_vec();
         logits.resize(map.len as usize * self.l(), 0.0);
         field.set_logits(&logits)?;
         let grid = SampleGrid {
@@ -339,8 +432,17 @@ impl SemanticPhase {
         Ok(Some((w, h, f)))
     }
 
-    /// Restores logits and codebook (resume); the EMA counts restart at 1 per codeword.
+    /// Restores a checkpoint's state: logits, supervision, the codebook with its EMA counts N
+    /// and sums M (kept, so the next update continues the average instead of overwriting it)
+    /// and the reservoir. Keyframes to supervise again come next, through
+    /// [`SemanticPhase::observe`] without a codebook update.
     pub fn restore(&mut self, state: &SemanticState) -> Result<()> {
+        if state.codewords != self.cfg.codewords {
+            return Err(Error::Config(format!(
+                "the checkpoint's map has {} codewords, semantic.codewords = {}",
+                state.codewords, self.cfg.codewords
+            )));
+        }
         let cfg = VqConfig {
             codewords: state.codewords,
             dim: state.dim as u32,
@@ -350,15 +452,14 @@ impl SemanticPhase {
             eps: 1e-5,
             dead_threshold: self.cfg.dead_threshold as f32,
         };
-        if state.codewords != self.cfg.codewords {
-            return Err(Error::Config(format!(
-                "the checkpoint's map has {} codewords, semantic.codewords = {}",
-                state.codewords, self.cfg.codewords
-            )));
-        }
-        self.vq = Some(GpuVq::new(&self.gpu, cfg, &state.codebook)?);
+        let mut vq = GpuVq::new(&self.gpu, cfg, &state.vq.codebook)?;
+        vq.set_state(&state.vq.counts, &state.vq.sums)?;
+        self.vq = Some(vq);
+        self.vq_host = Some(Arc::clone(&state.vq));
         self.dim = state.dim;
-        self.logits = state.logits.clone();
+        self.logits = Arc::clone(&state.logits);
+        self.supervision = Arc::clone(&state.supervision);
+        self.reservoir = Arc::clone(&state.reservoir);
         Ok(())
     }
 }

@@ -6,6 +6,9 @@
 //! per-Gaussian touched counts, so covisibility works right after resuming) and `state.json`
 //! (format version, frame to resume from, config hash, the run's source — sequence, stride,
 //! frame limit, prior folder — the tracker's recent losses, the window, the metrics so far).
+//! With semantics, the map carries the logits, the codebook and the supervision counts (the map
+//! format's own files), and `semantic/` the rest of the semantic phase's state: `counts.npy`
+//! (the EMA cluster sizes N, 1×L), `sums.npy` (the EMA sums M, L×D) and `reservoir.npy` (R×D).
 //! It is written into `checkpoint.tmp/` and swapped in by renames, so `checkpoint/` is always
 //! a complete checkpoint; a crash between the two renames leaves `checkpoint.old/`, which
 //! [`read_checkpoint`] falls back to.
@@ -35,6 +38,7 @@ const MAP: &str = "map";
 const TRAJ: &str = "trajectory.txt";
 const KFS: &str = "keyframes.txt";
 const TOUCHED: &str = "touched.bin";
+const SEMANTIC: &str = "semantic";
 
 /// A resumable run state.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,6 +61,64 @@ pub struct Checkpoint {
     pub tracking_losses: Vec<f32>,
     /// Metrics so far (timers, lost frames).
     pub metrics: Metrics,
+    /// The semantic phase's state beyond the map's logits and codebook, when semantics ran.
+    pub semantic: Option<SemanticCheckpoint>,
+}
+
+/// The semantic phase's EMA state and reservoir (the map holds logits, codebook, supervision).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SemanticCheckpoint {
+    /// EMA cluster sizes N, `L`.
+    pub counts: Vec<f32>,
+    /// EMA sums M, `L × D`.
+    pub sums: Vec<f32>,
+    /// Recent features for dead-code restarts, `R × D`.
+    pub reservoir: Vec<f32>,
+}
+
+fn write_semantic(dir: &Path, map: &MapData, s: &SemanticCheckpoint) -> Result<()> {
+    let dim = map.semantic.as_ref().map(|m| m.dim).ok_or_else(|| {
+        Error::Invariant("a semantic checkpoint of a map without semantics".into())
+    })?;
+    let l = s.counts.len();
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    crate::map::write_npy_f32(&dir.join("counts.npy"), &s.counts, 1, l)?;
+    crate::map::write_npy_f32(&dir.join("sums.npy"), &s.sums, l, dim)?;
+    let r = s.reservoir.len() / dim.max(1);
+    crate::map::write_npy_f32(&dir.join("reservoir.npy"), &s.reservoir, r, dim)
+}
+
+fn read_semantic(dir: &Path, map: &MapData) -> Result<Option<SemanticCheckpoint>> {
+    if !dir.is_dir() {
+        return Ok(None);
+    }
+    let Some(sem) = &map.semantic else {
+        return Err(Error::mismatch(
+            dir,
+            "semantic state for a map without semantics",
+        ));
+    };
+    let l = map.gaussians.channels as usize;
+    let read = |name: &str, rows: Option<usize>| -> Result<Vec<f32>> {
+        let p = dir.join(name);
+        let (r, c, v) = crate::map::read_npy_f32(&p)?;
+        let want_cols = if name == "counts.npy" { l } else { sem.dim };
+        if c != want_cols || rows.is_some_and(|n| n != r) || v.iter().any(|x| !x.is_finite()) {
+            return Err(Error::mismatch(
+                &p,
+                format!(
+                    "{r}×{c}, need {}×{want_cols} finite values",
+                    rows.map_or("R".into(), |n| n.to_string())
+                ),
+            ));
+        }
+        Ok(v)
+    };
+    Ok(Some(SemanticCheckpoint {
+        counts: read("counts.npy", Some(1))?,
+        sums: read("sums.npy", Some(l))?,
+        reservoir: read("reservoir.npy", None)?,
+    }))
 }
 
 /// Where a run's frames come from, as far as a resume must match it: a different sequence,
@@ -269,6 +331,9 @@ pub fn write_checkpoint(dir: &Path, ck: &Checkpoint) -> Result<()> {
         keyframes_to_string(&ck.keyframes).as_bytes(),
     )?;
     write_touched(&tmp.join(TOUCHED), &ck.window)?;
+    if let Some(sem) = &ck.semantic {
+        write_semantic(&tmp.join(SEMANTIC), &ck.map, sem)?;
+    }
     let state = State {
         format_version: CHECKPOINT_VERSION,
         next_frame: ck.next_frame,
@@ -371,7 +436,9 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
             touched: t,
         });
     }
+    let semantic = read_semantic(&ck.join(SEMANTIC), &map)?;
     Ok(Checkpoint {
+        semantic,
         map,
         trajectory,
         window,

@@ -87,6 +87,7 @@ fn sample() -> Checkpoint {
         },
         tracking_losses: vec![0.25, 0.5],
         metrics,
+        semantic: None,
     }
 }
 
@@ -152,6 +153,36 @@ fn round_trip_and_overwrite() {
         .collect();
     names.sort();
     assert_eq!(names, vec![CHECKPOINT_DIR.to_string()]);
+}
+
+#[test]
+fn semantic_section_round_trips() {
+    // 5 Gaussians, L = 3 codewords of D = 2: logits, codebook and supervision ride in the
+    // map; N, M and the reservoir in checkpoint/semantic/.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut ck = sample();
+    ck.map.gaussians.channels = 3;
+    ck.map.gaussians.features = (0..15).map(|i| i as f32 * 0.25 - 1.0).collect();
+    ck.map.semantic = Some(crate::map::Semantic {
+        dim: 2,
+        encoder: "test".into(),
+        codebook: vec![1.0, 0.0, 0.0, 1.0, 0.5, 0.5],
+        supervision: Some(vec![0.0, 1.0, 2.0, 0.0, 3.0]),
+        negatives: None,
+    });
+    ck.semantic = Some(SemanticCheckpoint {
+        counts: vec![4.0, 0.25, 7.5],
+        sums: vec![4.0, 0.0, 0.0, 0.25, 3.75, 3.75],
+        reservoir: vec![0.1, 0.2, 0.3, 0.4],
+    });
+    write_checkpoint(tmp.path(), &ck).unwrap();
+    let back = read_checkpoint(tmp.path()).unwrap();
+    assert_close(&ck, &back);
+    assert_eq!(back.semantic, ck.semantic);
+    // A checkpoint without semantics has no semantic section.
+    write_checkpoint(tmp.path(), &sample()).unwrap();
+    assert!(read_checkpoint(tmp.path()).unwrap().semantic.is_none());
+    assert!(!tmp.path().join("checkpoint/semantic").exists());
 }
 
 #[test]

@@ -383,6 +383,12 @@ impl SlamConfig {
         within("output.renders", self.output.renders, 0, 1000)?;
         within("downscale", self.downscale as usize, 1, 16)?;
         self.semantic.validate()?;
+        if self.semantic.enabled && m.semantic_iterations == 0 {
+            // The map would get a codebook whose logits nothing trained.
+            return Err(Error::Config(
+                "mapping.semantic_iterations = 0 with semantic.enabled = true would write untrained semantics: set semantic.enabled = false (or --no-semantics) to turn them off".into(),
+            ));
+        }
         if m.refine_poses {
             return Err(Error::Config(
                 "mapping.refine_poses = true is not implemented yet (keyframe poses stay as tracked)"

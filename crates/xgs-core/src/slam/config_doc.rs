@@ -163,7 +163,7 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "semantic.codewords",
-        "codebook size L (codewords shared by every Gaussian), 1..=256 (paper: 64)",
+        "codebook size L (codewords shared by every Gaussian), 1..=128 (paper: 64)",
     ),
     (
         "semantic.decay",

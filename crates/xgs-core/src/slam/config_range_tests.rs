@@ -35,6 +35,7 @@ fn bad_values_are_rejected_naming_the_key() {
         ("mapping", "iterations", "0"),
         ("mapping", "initial_iterations", "0"),
         ("mapping", "semantic_iterations", "1000000"),
+        ("mapping", "semantic_iterations", "0"),
         ("mapping", "random_older", "100"),
         ("mapping", "position_lr_scale", "0.0"),
         ("mapping", "position_lr_scale", "50.0"),
@@ -51,6 +52,9 @@ fn bad_values_are_rejected_naming_the_key() {
         ("output", "renders", "5000"),
         ("", "downscale", "0"),
         ("", "downscale", "17"),
+        // One bound for distillation and the Thinker (xgs_raster::semantic::MAX_CODEWORDS).
+        ("semantic", "codewords", "129"),
+        ("semantic", "codewords", "0"),
     ];
     for (section, key, value) in bad {
         let text = if section.is_empty() {
@@ -82,6 +86,8 @@ fn the_defaults_and_edge_values_pass() {
         "[keyframes]\nwindow = 1\nprotected = 1\n",
         "[mapping]\noccluder_margin = 0.0\nprune_opacity = 0.0\n",
         "color_refinement_iterations = 0\ndownscale = 16\n",
+        "[semantic]\ncodewords = 128\n",
+        "[mapping]\nsemantic_iterations = 0\n[semantic]\nenabled = false\n",
     ] {
         SlamConfig::from_toml_str(text).unwrap_or_else(|e| panic!("{text}: {e}"));
     }

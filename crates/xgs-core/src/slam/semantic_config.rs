@@ -63,8 +63,13 @@ impl SemanticConfig {
         let bad = |k: &str, v: String, want: &str| {
             Err(Error::Config(format!("semantic.{k} = {v} must be {want}")))
         };
-        if !(1..=256).contains(&self.codewords) {
-            return bad("codewords", self.codewords.to_string(), "in 1..=256");
+        let max = xgs_raster::semantic::MAX_CODEWORDS;
+        if !(1..=max).contains(&(self.codewords as usize)) {
+            return bad(
+                "codewords",
+                self.codewords.to_string(),
+                &format!("in 1..={max} (the semantic and Thinker kernels' bound)"),
+            );
         }
         if !(self.decay.is_finite() && (0.0..1.0).contains(&self.decay)) {
             return bad("decay", self.decay.to_string(), "in [0, 1)");

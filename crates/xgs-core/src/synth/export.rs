@@ -32,7 +32,12 @@ use crate::error::write_atomic;
 use crate::io::Layout;
 use crate::io::cdr::encode;
 use crate::io::trajectory::Trajectory;
-use crate::map::write_npy_f32;
+use crate::map::{CANONICAL_NEGATIVES, write_npy_f32};
+
+/// The encoder's name beside the semantic inputs.
+const SEMANTIC_ENCODER: &str = "semantic/encoder.txt";
+/// The canonical negatives' embeddings beside the semantic inputs.
+const SEMANTIC_NEGATIVES: &str = "semantic/negatives.npy";
 use crate::se3::Pose;
 use crate::{Error, Result};
 
@@ -133,6 +138,10 @@ pub(crate) struct Semantics {
     pub(crate) dim: usize,
     /// Row r = the embedding of instance r's class.
     pub(crate) table: Vec<f32>,
+    /// The canonical negative phrases' embeddings (4×D) from the same table, when it has them.
+    pub(crate) negatives: Option<Vec<f32>>,
+    /// The encoder's name for `semantic/encoder.txt`.
+    pub(crate) encoder: String,
 }
 
 impl Semantics {
@@ -146,16 +155,27 @@ impl Semantics {
         classes.sort();
         classes.dedup();
         let generated;
-        let emb = match user {
+        let (emb, encoder) = match user {
             Some(e) => {
                 e.check_covers(&classes)?;
-                e
+                let name = e.source.file_stem().map_or_else(
+                    || "user-table".to_string(),
+                    |s| s.to_string_lossy().into_owned(),
+                );
+                (e, name)
             }
             None => {
-                generated = ClassEmbeddings::random(&classes, cfg.feature_dim, cfg.seed);
-                &generated
+                let mut names = classes.clone();
+                names.extend(CANONICAL_NEGATIVES.iter().map(|n| n.to_string()));
+                generated = ClassEmbeddings::random(&names, cfg.feature_dim, cfg.seed);
+                (&generated, format!("synthetic-random-{}", cfg.feature_dim))
             }
         };
+        let negatives = CANONICAL_NEGATIVES
+            .iter()
+            .map(|n| emb.get(n).map(<[f32]>::to_vec))
+            .collect::<Option<Vec<Vec<f32>>>>()
+            .map(|rows| rows.concat());
         let mut table = Vec::with_capacity(instance_classes.len() * emb.dim);
         for c in &instance_classes {
             table.extend_from_slice(
@@ -169,7 +189,27 @@ impl Semantics {
             classes,
             dim: emb.dim,
             table,
+            negatives,
+            encoder,
         })
+    }
+
+    /// `semantic/encoder.txt` and, when the table has them, `semantic/negatives.npy` (the
+    /// canonical negatives' embeddings, which a run carries into its map for `xgs query`).
+    pub(crate) fn write_meta(&self, dir: &Path) -> Result<()> {
+        write_atomic(
+            &dir.join(SEMANTIC_ENCODER),
+            format!("{}\n", self.encoder).as_bytes(),
+        )?;
+        if let Some(n) = &self.negatives {
+            write_npy_f32(
+                &dir.join(SEMANTIC_NEGATIVES),
+                n,
+                CANONICAL_NEGATIVES.len(),
+                self.dim,
+            )?;
+        }
+        Ok(())
     }
 
     fn write_frame(&self, dir: &Path, stem: &str, view: &View, cfg: &SynthConfig) -> Result<()> {
@@ -195,7 +235,8 @@ impl Semantics {
         });
         let path = dir.join("semantic/classes.json");
         let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
-        write_atomic(&path, text.as_bytes())
+        write_atomic(&path, text.as_bytes())?;
+        self.write_meta(dir)
     }
 }
 

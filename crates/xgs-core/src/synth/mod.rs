@@ -218,12 +218,16 @@ pub fn write_scene(
 ) -> Result<SceneInfo> {
     cfg.validate()?;
     let room = Room::generate(cfg.seed, cfg.ceiling);
+    let sem = export::Semantics::new(&room, cfg, embeddings)?;
     let export::Semantics {
         instance_classes,
         classes,
         dim,
         table,
-    } = export::Semantics::new(&room, cfg, embeddings)?;
+        ..
+    } = &sem;
+    let (instance_classes, classes, dim, table) =
+        (instance_classes.clone(), classes.clone(), *dim, table);
     for sub in [
         "rgb",
         "depth",
@@ -281,6 +285,7 @@ pub fn write_scene(
     let path = dir.join("semantic/classes.json");
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
     write_atomic(&path, text.as_bytes())?;
+    sem.write_meta(dir)?;
     Ok(SceneInfo {
         dir: dir.to_path_buf(),
         intrinsics: cfg.intrinsics(),

@@ -16,6 +16,11 @@ use crate::{Error, Result};
 /// Pixels whose splatted weights sum below this (mostly empty) get relevance 0.
 pub const PIXEL_MIN_MASS: f32 = 0.5;
 
+/// The supervision count (keyframe phases that moved a Gaussian's logits, the map's
+/// `supervision.npy`) a Gaussian needs to be ranked by its entropy; the rest come after every
+/// supervised Gaussian.
+pub const MIN_SUPERVISION: f32 = 1.0;
+
 fn storage(gpu: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
     gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
@@ -83,6 +88,8 @@ pub struct Thinker {
     codebook: Vec<f32>,
     means: Vec<[f32; 3]>,
     host_logits: Vec<f32>,
+    /// Per-Gaussian supervision counts, when the map has them.
+    supervision: Option<wgpu::Buffer>,
     /// The last prompt's tables, and the prompt they are for.
     tables: Option<(Prompt, wgpu::Buffer)>,
 }
@@ -121,6 +128,11 @@ impl Thinker {
             codebook: s.codebook.clone(),
             means: map.gaussians.means.clone(),
             host_logits: map.gaussians.features.clone(),
+            supervision: s
+                .supervision
+                .as_ref()
+                .filter(|v| v.len() == n as usize)
+                .map(|v| upload(gpu, "thinker supervision", v)),
             tables: None,
         })
     }
@@ -258,7 +270,9 @@ impl Thinker {
     }
 
     /// The `m` Gaussians of highest codebook entropy (ties: lower index first), their
-    /// positions and decoded features: the token sequence for a generative VLM.
+    /// positions and decoded features: the token sequence for a generative VLM. With the map's
+    /// supervision counts, Gaussians below [`MIN_SUPERVISION`] (never trained: their zero
+    /// logits have the maximum entropy ln L but say nothing) come after every supervised one.
     pub fn entropy_tokens(&mut self, m: usize) -> Result<Tokens> {
         if m == 0 || m > self.len() {
             return Err(Error::Config(format!(
@@ -268,8 +282,14 @@ impl Thinker {
         }
         let mut bufs = EntropyBuffers::new(&self.gpu, self.n);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        self.entropy
-            .encode(&self.gpu, &mut enc, &self.logits, self.l as u32, &mut bufs)?;
+        self.entropy.encode(
+            &self.gpu,
+            &mut enc,
+            &self.logits,
+            self.l as u32,
+            self.supervision.as_ref().map(|b| (b, MIN_SUPERVISION)),
+            &mut bufs,
+        )?;
         self.gpu.queue.submit([enc.finish()]);
         let indices = self.gpu.read::<u32>(bufs.order(), m)?;
         let all = self.gpu.read::<f32>(&bufs.entropy, self.len())?;

@@ -11,6 +11,10 @@
 //!   [`DEPTH_MATCH`]); unseen Gaussians get no class and are left out of both.
 //!
 //! mIoU is the mean of the per-class IoUs.
+//!
+//! The negatives of each prompt follow a [`Protocol`]: LangSplat's four canonical phrases
+//! only, or (open-vocabulary benchmarks' closed set) those plus every other class of the
+//! scene, so a prompt must beat its look-alikes ("globe" vs "ball") as well.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -169,8 +173,33 @@ pub struct ClassResult {
     pub selected_gaussians: usize,
 }
 
+/// Which negatives each class prompt is contrasted with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// The canonical negatives only ("object", "things", "stuff", "texture": LangSplat).
+    Canonical,
+    /// The canonical negatives and the scene's other class names (the scene's vocabulary).
+    #[default]
+    Classes,
+}
+
+impl Protocol {
+    /// The name `xgs eval grounding --protocol` takes and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Canonical => "canonical",
+            Protocol::Classes => "classes",
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct GroundingReport {
+    /// The negatives' protocol.
+    pub protocol: Protocol,
+    /// Negatives per prompt.
+    pub negatives: usize,
     pub threshold: f32,
     pub frames: Vec<usize>,
     pub classes: Vec<ClassResult>,
@@ -180,7 +209,8 @@ pub struct GroundingReport {
 }
 
 /// Evaluates `map` on `scene` over `frames`, prompting with each class's embedding against
-/// `negatives` (`K×D`), threshold `delta` for both pixels and Gaussians.
+/// `negatives` (`K×D`, the canonical ones) and, under [`Protocol::Classes`], the scene's other
+/// classes; threshold `delta` for both pixels and Gaussians.
 pub fn evaluate(
     gpu: &GpuContext,
     map: &MapData,
@@ -188,6 +218,7 @@ pub fn evaluate(
     frames: &[usize],
     negatives: &[f32],
     delta: f32,
+    protocol: Protocol,
 ) -> Result<GroundingReport> {
     if frames.is_empty() {
         return Err(Error::Config(
@@ -216,6 +247,7 @@ pub fn evaluate(
             .flatten()
     };
     let mut classes = Vec::new();
+    let mut n_negatives = 0;
     for (class, emb) in &scene.embeddings {
         let seen: u64 = masks
             .iter()
@@ -225,7 +257,16 @@ pub fn evaluate(
         if seen == 0 {
             continue;
         }
-        let prompt = Prompt::new(emb, negatives)?;
+        let mut negs = negatives.to_vec();
+        if protocol == Protocol::Classes {
+            for (other, e) in &scene.embeddings {
+                if other != class {
+                    negs.extend_from_slice(e);
+                }
+            }
+        }
+        let prompt = Prompt::new(emb, &negs)?;
+        n_negatives = prompt.num_negatives();
         let (mut inter, mut union) = (0u64, 0u64);
         for (cam, mask) in cams.iter().zip(&masks) {
             let img = thinker.relevance_image(&prompt, cam)?;
@@ -266,6 +307,8 @@ pub fn evaluate(
         }
     };
     Ok(GroundingReport {
+        protocol,
+        negatives: n_negatives,
         threshold: delta,
         frames: frames.to_vec(),
         miou: mean(|c| c.iou),

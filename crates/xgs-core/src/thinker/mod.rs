@@ -28,7 +28,7 @@ pub const NORM_EPS: f32 = 1e-6;
 /// The relevance temperature τ (the paper's default).
 pub const DEFAULT_TAU: f32 = 10.0;
 /// The canonical negative phrases of the contrastive relevance.
-pub const CANONICAL_NEGATIVES: [&str; 4] = ["object", "things", "stuff", "texture"];
+pub use crate::map::CANONICAL_NEGATIVES;
 
 #[cfg(test)]
 mod tests;

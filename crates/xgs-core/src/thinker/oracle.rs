@@ -75,6 +75,7 @@ pub fn oracle_map(scene: &Scene, frames: &[usize], stride: usize, peak: f32) -> 
             dim,
             encoder: "oracle".into(),
             codebook,
+            ..Default::default()
         }),
     })
 }

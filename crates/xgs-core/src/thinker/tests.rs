@@ -52,6 +52,7 @@ fn random_map(n: usize, l: usize, d: usize, seed: u64) -> MapData {
             dim: d,
             encoder: "test".into(),
             codebook,
+            ..Default::default()
         }),
     }
 }
@@ -188,6 +189,39 @@ fn entropy_tokens_are_the_most_ambiguous_gaussians() {
 }
 
 #[test]
+fn entropy_tokens_leave_untrained_gaussians_out() {
+    // A distilled map holds Gaussians no supervision reached: zero logits (entropy ln L, the
+    // maximum) and supervision 0. They must not be the tokens; trained ambiguous ones must.
+    let (n, l) = (300, 8);
+    let mut map = random_map(n, l, 6, 9);
+    let mut sup = vec![2.0f32; n];
+    for i in (0..n).step_by(5) {
+        map.gaussians.features[i * l..(i + 1) * l].fill(0.0);
+        sup[i] = 0.0;
+    }
+    // Trained but ambiguous: every 5th + 1, flattened logits.
+    for i in (1..n).step_by(5) {
+        for v in &mut map.gaussians.features[i * l..(i + 1) * l] {
+            *v *= 0.05;
+        }
+    }
+    map.semantic.as_mut().unwrap().supervision = Some(sup);
+    let gpu = gpu();
+    let mut t = Thinker::new(&gpu, &map).unwrap();
+    let tok = t.entropy_tokens(40).unwrap();
+    assert!(tok.indices.iter().all(|i| i % 5 == 1), "{:?}", tok.indices);
+    // Past the supervised ones, the untrained follow, in index order.
+    let all = t.entropy_tokens(n).unwrap();
+    let tail: Vec<u32> = all.indices[n - n / 5..].to_vec();
+    assert_eq!(tail, (0..n as u32).step_by(5).collect::<Vec<_>>());
+    // Without supervision counts (an older or hand-made map) the untrained rank first.
+    map.semantic.as_mut().unwrap().supervision = None;
+    let mut t = Thinker::new(&gpu, &map).unwrap();
+    let tok = t.entropy_tokens(40).unwrap();
+    assert!(tok.indices.iter().all(|i| i % 5 == 0), "{:?}", tok.indices);
+}
+
+#[test]
 fn selection_box_and_subset() {
     let map = random_map(300, 4, 8, 7);
     let rel: Vec<f32> = (0..300)
@@ -251,7 +285,16 @@ fn grounding_on_an_oracle_map() {
         })
         .collect();
     let gpu = gpu();
-    let report = grounding::evaluate(&gpu, &map, &scene, &[1, 2, 3, 4], &negatives, 0.5).unwrap();
+    let report = grounding::evaluate(
+        &gpu,
+        &map,
+        &scene,
+        &[1, 2, 3, 4],
+        &negatives,
+        0.5,
+        grounding::Protocol::Canonical,
+    )
+    .unwrap();
     assert!(report.classes.len() >= 3, "{report:?}");
     // At 48×36 a one-pixel boundary is a large part of a small object: pixel IoU is bounded
     // by resolution (≈ 0.65 measured); the 3D selection is not.
@@ -270,10 +313,41 @@ fn grounding_on_an_oracle_map() {
     // Negatives equal to the prompt make everything irrelevant: IoU collapses.
     let (class, emb) = scene.embeddings.iter().next().unwrap();
     let same: Vec<f32> = (0..4).flat_map(|_| emb.clone()).collect();
-    let r = grounding::evaluate(&gpu, &map, &scene, &[1, 2], &same, 0.5).unwrap();
+    let r = grounding::evaluate(
+        &gpu,
+        &map,
+        &scene,
+        &[1, 2],
+        &same,
+        0.5,
+        grounding::Protocol::Canonical,
+    )
+    .unwrap();
     let c = r.classes.iter().find(|c| &c.class == class).unwrap();
     assert!(c.iou < 0.05 && c.selected_gaussians == 0, "{c:?}");
-    assert!(grounding::evaluate(&gpu, &map, &scene, &[], &negatives, 0.5).is_err());
-    assert!(grounding::evaluate(&gpu, &map, &scene, &[99], &negatives, 0.5).is_err());
+    assert!(
+        grounding::evaluate(
+            &gpu,
+            &map,
+            &scene,
+            &[],
+            &negatives,
+            0.5,
+            grounding::Protocol::Canonical
+        )
+        .is_err()
+    );
+    assert!(
+        grounding::evaluate(
+            &gpu,
+            &map,
+            &scene,
+            &[99],
+            &negatives,
+            0.5,
+            grounding::Protocol::Canonical
+        )
+        .is_err()
+    );
     assert!(grounding::Scene::read(&dir.path().join("nowhere")).is_err());
 }

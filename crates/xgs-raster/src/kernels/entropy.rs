@@ -18,6 +18,8 @@ pub struct Entropy {
     prefix: PrefixSum,
     scratch: SortScratch,
     arena: UniformArena,
+    /// Bound in place of a supervision buffer when there is none.
+    dummy: Option<wgpu::Buffer>,
 }
 
 /// GPU buffers of one entropy ranking of `count` rows.
@@ -67,17 +69,21 @@ impl Entropy {
             prefix: PrefixSum::new(gpu),
             scratch: SortScratch::default(),
             arena: UniformArena::new(gpu, 256),
+            dummy: None,
         }
     }
 
     /// Records the entropy of `bufs.count` rows of `logits` (`⌈L/4⌉` vec4s each) and their
     /// sort by descending entropy, and queues the uniforms: submit `enc` before the next call.
+    /// With `supervision` (`count` f32s and a minimum), rows below the minimum rank last (in
+    /// index order), after every supervised row.
     pub fn encode(
         &mut self,
         gpu: &GpuContext,
         enc: &mut wgpu::CommandEncoder,
         logits: &wgpu::Buffer,
         codewords: u32,
+        supervision: Option<(&wgpu::Buffer, f32)>,
         bufs: &mut EntropyBuffers,
     ) -> Result<(), GpuError> {
         let l = codewords as usize;
@@ -93,6 +99,15 @@ impl Entropy {
                 logits.size()
             )));
         }
+        if let Some((b, _)) = supervision
+            && b.size() < u64::from(bufs.count) * 4
+        {
+            return Err(GpuError::Input(format!(
+                "entropy: supervision buffer of {} bytes for {} rows",
+                b.size(),
+                bufs.count
+            )));
+        }
         if bufs.count == 0 {
             return Ok(());
         }
@@ -100,9 +115,15 @@ impl Entropy {
         let slot = self.arena.push(&EntropyParams {
             count: bufs.count,
             codewords,
-            _pad0: 0,
-            _pad1: 0,
+            masked: u32::from(supervision.is_some()),
+            min_supervision: supervision.map_or(0.0, |s| s.1),
         });
+        let sup = match supervision {
+            Some((b, _)) => b,
+            None => self
+                .dummy
+                .get_or_insert_with(|| storage(gpu, "entropy no supervision", 16)),
+        };
         let bg = bind(
             gpu,
             &self.pipeline,
@@ -112,6 +133,7 @@ impl Entropy {
                 bufs.entropy.as_entire_binding(),
                 bufs.keys[0].as_entire_binding(),
                 bufs.rows[0].as_entire_binding(),
+                sup.as_entire_binding(),
             ],
         );
         let plan = self.sort.plan(
@@ -147,6 +169,17 @@ pub fn entropy_top_m(
     codewords: usize,
     m: usize,
 ) -> Result<(Vec<f32>, Vec<u32>), GpuError> {
+    entropy_top_m_supervised(gpu, logits, codewords, None, m)
+}
+
+/// [`entropy_top_m`] with per-row supervision and its minimum (rows below it rank last).
+pub fn entropy_top_m_supervised(
+    gpu: &GpuContext,
+    logits: &[f32],
+    codewords: usize,
+    supervision: Option<(&[f32], f32)>,
+    m: usize,
+) -> Result<(Vec<f32>, Vec<u32>), GpuError> {
     if codewords == 0 || !logits.len().is_multiple_of(codewords) {
         return Err(GpuError::Input(format!(
             "entropy: {} logits is not a whole number of rows of L = {codewords}",
@@ -163,10 +196,26 @@ pub fn entropy_top_m(
         "entropy logits",
         &pad_rows(logits, codewords, f32::NAN),
     );
+    if let Some((s, _)) = supervision
+        && s.len() != n
+    {
+        return Err(GpuError::Input(format!(
+            "entropy: {} supervision values for {n} rows",
+            s.len()
+        )));
+    }
+    let sup = supervision.map(|(s, min)| (upload(gpu, "entropy supervision", s), min));
     let mut k = Entropy::new(gpu);
     let mut bufs = EntropyBuffers::new(gpu, count);
     let mut enc = gpu.device.create_command_encoder(&Default::default());
-    k.encode(gpu, &mut enc, &buf, codewords as u32, &mut bufs)?;
+    k.encode(
+        gpu,
+        &mut enc,
+        &buf,
+        codewords as u32,
+        sup.as_ref().map(|(b, m)| (b, *m)),
+        &mut bufs,
+    )?;
     gpu.queue.submit([enc.finish()]);
     Ok((
         gpu.read::<f32>(&bufs.entropy, n)?,

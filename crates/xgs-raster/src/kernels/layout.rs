@@ -252,10 +252,10 @@ gpu_struct! {
         pub count: u32,
         /// Logits per row.
         pub codewords: u32,
-        /// Padding: uniforms are laid out in 16-byte rows.
-        pub _pad0: u32,
-        /// Padding: uniforms are laid out in 16-byte rows.
-        pub _pad1: u32,
+        /// 1: rows whose `supervision` is below `min_supervision` rank after every other row.
+        pub masked: u32,
+        /// The supervision a row needs to rank by its entropy (with `masked`).
+        pub min_supervision: f32,
     }
 }
 

@@ -11,8 +11,9 @@ use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::RelevanceParams;
 
-/// Most codewords a row may have (the kernel keeps a row in 32 private vec4s).
-pub const MAX_CODEWORDS: usize = 128;
+/// Most codewords a row may have (the kernel keeps a row in 32 private vec4s): the one bound
+/// of every semantic kernel, [`crate::semantic::MAX_CODEWORDS`].
+pub use crate::semantic::MAX_CODEWORDS;
 
 /// `[s⁺ | s⁻₀ … s⁻_{K−1} | G₀ … G_{L−1}]`, each `⌈L/4⌉` vec4s: `s⁺ = E t⁺`, `s⁻ₙ = E t⁻ₙ`,
 /// `G = E Eᵀ`, from the `L×D` codebook, the positive `D`-vector and `K×D` negatives (taken as

@@ -31,3 +31,26 @@ pub fn top_m(entropy: &[f64], m: usize) -> Vec<u32> {
     idx.truncate(m);
     idx
 }
+
+/// [`top_m`] with supervision: rows below `min_supervision` rank after every other row, in
+/// ascending index order (the kernel's `masked` keys).
+pub fn top_m_supervised(
+    entropy: &[f64],
+    supervision: &[f32],
+    min_supervision: f32,
+    m: usize,
+) -> Vec<u32> {
+    let trained = |i: u32| supervision[i as usize] >= min_supervision;
+    let mut idx: Vec<u32> = (0..entropy.len() as u32).collect();
+    idx.sort_by(|&a, &b| {
+        trained(b)
+            .cmp(&trained(a))
+            .then_with(|| match trained(a) {
+                true => entropy[b as usize].total_cmp(&entropy[a as usize]),
+                false => std::cmp::Ordering::Equal,
+            })
+            .then(a.cmp(&b))
+    });
+    idx.truncate(m);
+    idx
+}
