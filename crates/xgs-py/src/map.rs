@@ -24,6 +24,8 @@ pub struct Map {
     pub data: MapData,
     /// The map on the GPU for queries, uploaded on the first one.
     thinker: Mutex<Option<Thinker>>,
+    /// The map on the GPU for renders (codebook weights as features), uploaded on the first.
+    render_gaussians: Mutex<Option<xgs_raster::GpuGaussians>>,
 }
 
 fn sigmoid(x: f32) -> f32 {
@@ -35,6 +37,7 @@ impl Map {
         Map {
             data,
             thinker: Mutex::new(None),
+            render_gaussians: Mutex::new(None),
         }
     }
 
@@ -333,8 +336,17 @@ impl Map {
     ) -> PyResult<Bound<'py, PyDict>> {
         let cam = camera.inner;
         let r = with_gpu(py, |g| {
-            let gg = thinker::upload_weights(&g.ctx, &self.data)?;
-            thinker::render_map(&mut g.renderer, &gg, &cam)
+            let mut guard = self
+                .render_gaussians
+                .lock()
+                .unwrap_or_else(|p| p.into_inner());
+            if guard.is_none() {
+                *guard = Some(thinker::upload_weights(&g.ctx, &self.data)?);
+            }
+            match guard.as_ref() {
+                Some(gg) => thinker::render_map(&mut g.renderer, gg, &cam),
+                None => Err(xgs_core::Error::Invariant("render upload missing".into())),
+            }
         })?;
         let (h, w) = (r.height as usize, r.width as usize);
         let dict = PyDict::new(py);

@@ -195,7 +195,8 @@ impl TargetTable {
     }
 }
 
-/// Loss weights: `λ_cos·Σ(1 − cos)/P + λ_l1·Σ|F − t|/(D·P)` over valid samples.
+/// Loss weights: `λ_cos·Σ(1 − cos)/V + λ_l1·Σ|F − t|/(D·V)` over the V valid samples (the
+/// target rows that are not [`NO_TARGET`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SemanticLoss {
     /// Weight of the cosine term.
@@ -366,6 +367,7 @@ impl SemanticField {
         grid: SampleGrid,
         dim: u32,
         loss: SemanticLoss,
+        valid: u32,
     ) -> Result<SemanticParams, GpuError> {
         if view.num_gaussians != self.len {
             return Err(GpuError::Input(format!(
@@ -380,7 +382,7 @@ impl SemanticField {
             )));
         }
         let (ow, oh) = grid.size(view.width, view.height);
-        let p = (ow * oh).max(1) as f32;
+        let p = valid.max(1) as f32;
         Ok(SemanticParams {
             num_gaussians: self.len,
             codewords: self.codewords,
@@ -433,7 +435,8 @@ impl SemanticField {
     /// `Stage::Step`) Adam on them. Nothing is read back.
     fn encode(&mut self, s: &SemanticStep, stage: Stage) -> Result<(), GpuError> {
         let dim = s.table.dim;
-        let params = self.params(s.view, s.grid, dim, s.loss)?;
+        let valid = s.rows.iter().filter(|&&r| r != NO_TARGET).count() as u32;
+        let params = self.params(s.view, s.grid, dim, s.loss, valid)?;
         let samples = params.out_width * params.out_height;
         if s.rows.len() != samples as usize {
             return Err(GpuError::Input(format!(
@@ -601,6 +604,7 @@ impl SemanticField {
                 lambda_cos: 0.0,
                 lambda_l1: 0.0,
             },
+            1,
         )?;
         let samples = params.out_width * params.out_height;
         let gpu = self.gpu.clone();

@@ -463,7 +463,7 @@ impl Mapper {
     }
 
     /// End-of-run colour refinement: every keyframe in turn, positions frozen (MonoGS refines
-    /// colour only after the run).
+    /// colour only after the run), then a last semantic phase on the refined geometry.
     pub fn refine_colour(&mut self, iterations: u32) -> Result<()> {
         let all: Vec<usize> = self.keyframes.keys().copied().collect();
         if all.is_empty() || iterations == 0 {
@@ -482,6 +482,9 @@ impl Mapper {
             }
         }
         self.sync()?;
+        // Refinement moved opacities and scales under the logits: one more semantic phase
+        // over the last window fits them to the final geometry.
+        self.optimise_semantics()?;
         Ok(())
     }
 

@@ -174,8 +174,8 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "confidence temperature τ of p = softmax(−‖x − e‖/τ), > 0 (paper: 0.7)",
     ),
     (
-        "semantic.min_confidence",
-        "γ: features whose top confidence is below it do not update the codebook, in [0, 1]",
+        "semantic.min_confidence_factor",
+        "γ·L: features whose top confidence is below γ = factor / L (default 1.5/L, half again the uniform 1/L) do not update the codebook, in [0, L]",
     ),
     (
         "semantic.dead_threshold",

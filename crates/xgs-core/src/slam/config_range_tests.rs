@@ -55,6 +55,8 @@ fn bad_values_are_rejected_naming_the_key() {
         // One bound for distillation and the Thinker (xgs_raster::semantic::MAX_CODEWORDS).
         ("semantic", "codewords", "129"),
         ("semantic", "codewords", "0"),
+        ("semantic", "min_confidence_factor", "65.0"),
+        ("semantic", "min_confidence_factor", "-0.5"),
     ];
     for (section, key, value) in bad {
         let text = if section.is_empty() {

@@ -25,6 +25,11 @@ fn defaults_are_the_papers() {
     assert_eq!(c.mapping.position_lr_scale, 0.2);
     assert_eq!(c.mapping.occluder_margin, 0.10);
     assert_eq!(c.mapping.prune_opacity, 0.005);
+    // γ = 1.5/L whatever L is (the paper gives none; half again the uniform confidence).
+    assert_eq!(c.semantic.min_confidence(), 1.5 / 64.0);
+    let mut s = c.semantic.clone();
+    s.codewords = 16;
+    assert_eq!(s.min_confidence(), 1.5 / 16.0);
     assert!(c.validate().is_ok());
 }
 

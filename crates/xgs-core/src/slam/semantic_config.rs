@@ -17,8 +17,9 @@ pub struct SemanticConfig {
     pub decay: f64,
     /// Confidence temperature τ (paper: 0.7).
     pub temperature: f64,
-    /// γ: features whose top confidence is below it do not update the codebook.
-    pub min_confidence: f64,
+    /// γ·L: features whose top confidence is below γ = `min_confidence_factor / codewords`
+    /// (1.5/L: half again the uniform confidence 1/L) do not update the codebook.
+    pub min_confidence_factor: f64,
     /// δ: codewords whose EMA count falls below it restart from the reservoir.
     pub dead_threshold: f64,
     /// Recent features kept for restarts (rows).
@@ -44,7 +45,7 @@ impl Default for SemanticConfig {
             codewords: 64,
             decay: 0.96,
             temperature: 0.7,
-            min_confidence: 1.5 / 64.0,
+            min_confidence_factor: 1.5,
             dead_threshold: 0.5,
             reservoir: 4096,
             vq_features: 4800,
@@ -58,6 +59,11 @@ impl Default for SemanticConfig {
 }
 
 impl SemanticConfig {
+    /// γ of the VQ confidence mask: `min_confidence_factor / codewords` (1.5/L by default).
+    pub fn min_confidence(&self) -> f64 {
+        self.min_confidence_factor / f64::from(self.codewords.max(1))
+    }
+
     /// Errors ([`Error::Config`]) on a value out of its range.
     pub fn validate(&self) -> Result<()> {
         let bad = |k: &str, v: String, want: &str| {
@@ -77,11 +83,12 @@ impl SemanticConfig {
         if !(self.temperature.is_finite() && self.temperature > 0.0) {
             return bad("temperature", self.temperature.to_string(), "positive");
         }
-        if !(self.min_confidence.is_finite() && (0.0..=1.0).contains(&self.min_confidence)) {
+        let f = self.min_confidence_factor;
+        if !(f.is_finite() && (0.0..=f64::from(self.codewords)).contains(&f)) {
             return bad(
-                "min_confidence",
-                self.min_confidence.to_string(),
-                "in [0, 1]",
+                "min_confidence_factor",
+                f.to_string(),
+                "in [0, semantic.codewords] (γ = factor / L must be a probability)",
             );
         }
         if !(self.dead_threshold.is_finite() && self.dead_threshold >= 0.0) {

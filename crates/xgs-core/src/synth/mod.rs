@@ -256,7 +256,7 @@ pub fn write_scene(
         }
         write_npy_f32(
             &dir.join(format!("semantic/features/{stamp}.npy")),
-            &table,
+            table,
             instance_classes.len(),
             dim,
         )?;

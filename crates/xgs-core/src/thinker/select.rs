@@ -97,9 +97,16 @@ pub fn subset(map: &MapData, indices: &[u32]) -> MapData {
         out.features
             .extend_from_slice(&g.features[i * c..(i + 1) * c]);
     }
+    let semantic = map.semantic.as_ref().map(|s| crate::map::Semantic {
+        supervision: s
+            .supervision
+            .as_ref()
+            .map(|v| indices.iter().map(|&i| v[i as usize]).collect()),
+        ..s.clone()
+    });
     MapData {
         gaussians: out,
-        semantic: map.semantic.clone(),
+        semantic,
     }
 }
 

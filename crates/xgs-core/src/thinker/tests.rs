@@ -223,7 +223,8 @@ fn entropy_tokens_leave_untrained_gaussians_out() {
 
 #[test]
 fn selection_box_and_subset() {
-    let map = random_map(300, 4, 8, 7);
+    let mut map = random_map(300, 4, 8, 7);
+    map.semantic.as_mut().unwrap().supervision = Some((0..300).map(|i| i as f32).collect());
     let rel: Vec<f32> = (0..300)
         .map(|i| if i % 3 == 0 { 0.9 } else { 0.1 })
         .collect();
@@ -243,6 +244,12 @@ fn selection_box_and_subset() {
     sub.gaussians.validate().unwrap();
     assert_eq!(sub.gaussians.means[1], map.gaussians.means[3]);
     assert_eq!(sub.gaussians.features[4..8], map.gaussians.features[12..16]);
+    // The subset's supervision counts are its Gaussians' (a map folder of them writes).
+    assert_eq!(
+        sub.semantic.as_ref().unwrap().supervision.as_ref().unwrap()[1],
+        3.0
+    );
+    crate::map::write_map(&tempfile::tempdir().unwrap().path().join("sub"), &sub).unwrap();
     let none = select::Selection::new(&map.gaussians, &rel, 0.95);
     assert_eq!((none.count, none.centroid), (0, None));
 }

@@ -16,8 +16,8 @@ pub fn semantic_decode(weights: &[f64], codebook: &[f64], l: usize, dim: usize) 
     out
 }
 
-/// Loss weights of the semantic term: `λ_cos·Σ(1 − cos)/P + λ_l1·Σ|F − t|/(D·P)` over valid
-/// samples (P = all samples of the compact grid, as `loss_features` normalises).
+/// Loss weights of the semantic term: `λ_cos·Σ(1 − cos)/V + λ_l1·Σ|F − t|/(D·V)` over the V
+/// valid (unmasked) samples, so a mostly masked view weighs as much per valid sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SemanticLossConfig {
     /// λ_cos.
@@ -37,9 +37,14 @@ pub fn semantic_loss(
     cfg: &SemanticLossConfig,
 ) -> (f64, Vec<f64>) {
     let p_count = row_from_sample.len();
+    let valid = row_from_sample
+        .iter()
+        .filter(|r| r.is_some())
+        .count()
+        .max(1);
     let f = semantic_decode(weights, codebook, l, dim);
-    let scale_cos = cfg.lambda_cos / p_count.max(1) as f64;
-    let scale_l1 = cfg.lambda_l1 / (dim * p_count.max(1)) as f64;
+    let scale_cos = cfg.lambda_cos / valid as f64;
+    let scale_l1 = cfg.lambda_l1 / (dim * valid) as f64;
     let mut loss = 0.0;
     let mut v_w = vec![0.0; p_count * l];
     for (p, row) in row_from_sample.iter().enumerate() {
