@@ -467,3 +467,90 @@ impl SemanticPhase {
 fn ms(t0: Instant) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3
 }
+
+#[cfg(test)]
+mod tests {
+    //! The phase on the GPU (lavapipe in CI): supervision counts, a window without targets,
+    //! Gaussians inserted after the last phase, and a restore that keeps the EMA state.
+
+    use super::*;
+    use xgs_raster::Gaussians;
+
+    /// 40 Gaussians in front of an identity camera (left half at x < 0, right half x > 0).
+    fn scene(gpu: &GpuContext) -> (GpuGaussians, Camera) {
+        let mut g = Gaussians::default();
+        for i in 0..40 {
+            let x = (i % 8) as f32 * 0.25 - 0.875;
+            let y = (i / 8) as f32 * 0.2 - 0.4;
+            g.push_rgb(
+                [x, y, 2.0],
+                [1.0, 0.0, 0.0, 0.0],
+                [-2.5; 3],
+                2.0,
+                [0.5; 3],
+                &[],
+            );
+        }
+        let cam = Camera::identity(32, 24, 20.0, 20.0, 16.0, 12.0);
+        (GpuGaussians::upload(gpu, &g).unwrap(), cam)
+    }
+
+    /// Left half region 0, right half region 1, D = 4.
+    fn input() -> SemanticInput {
+        SemanticInput::Regions {
+            width: 32,
+            height: 24,
+            region_ids: (0..32 * 24).map(|p| u16::from(p % 32 >= 16)).collect(),
+            dim: 4,
+            features: vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        }
+    }
+
+    fn phase(gpu: &GpuContext) -> SemanticPhase {
+        let cfg = SemanticConfig {
+            codewords: 8,
+            workers: 1,
+            ..SemanticConfig::default()
+        };
+        SemanticPhase::new(gpu, &cfg, 10, (32, 24), 1)
+    }
+
+    #[test]
+    fn state_covers_the_map_and_restore_keeps_the_ema() {
+        let gpu = GpuContext::new(None)
+            .unwrap_or_else(|e| panic!("GPU tests need an adapter (lavapipe on CI): {e}"));
+        let (map, cam) = scene(&gpu);
+        let mut p = phase(&gpu);
+        assert!(p.state(40).is_none(), "state before any semantic input");
+        p.observe(0, &input(), "kf 0", true).unwrap();
+        p.optimise(&map, &[(0, cam)]).unwrap();
+        let st = p.state(40).unwrap();
+        assert_eq!(st.logits.len(), 40 * 8);
+        // Every Gaussian the view sees was supervised once; none twice.
+        assert!(st.supervision.iter().all(|&s| s == 0.0 || s == 1.0));
+        assert!(st.supervision.iter().filter(|&&s| s == 1.0).count() >= 30);
+        // A window without targets (frame 7 was never observed) after 5 Gaussians were
+        // inserted: nothing is optimised, and the state still covers all 45 with zeros.
+        p.optimise(&map, &[(7, cam)]).unwrap();
+        let st2 = p.state(45).unwrap();
+        assert_eq!((st2.logits.len(), st2.supervision.len()), (45 * 8, 45));
+        assert_eq!(st2.logits[..40 * 8], st.logits[..]);
+        assert!(st2.logits[40 * 8..].iter().all(|&z| z == 0.0));
+        assert!(st2.supervision[40..].iter().all(|&s| s == 0.0));
+        // Restored into a fresh phase: the same EMA counts (not a restart's N = 1), logits
+        // and reservoir; the next update continues the average.
+        let mut q = phase(&gpu);
+        q.restore(&st).unwrap();
+        let vq = q.vq.as_ref().unwrap();
+        let counts = vq.read_counts().unwrap();
+        for (a, b) in counts.iter().zip(&st.vq.counts) {
+            assert!(
+                (a - b).abs() <= 1e-6 * b.abs().max(1.0),
+                "{counts:?} vs {:?}",
+                st.vq.counts
+            );
+        }
+        assert!(counts.iter().any(|&n| (n - 1.0).abs() > 0.1), "{counts:?}");
+        assert_eq!(q.state(40).unwrap(), st);
+    }
+}
