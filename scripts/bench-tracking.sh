@@ -40,19 +40,15 @@ run base-rgbd "$B" "$S"
 run new-rgbd "$X" "$S"
 run new-rgbd-adam "$X" "$S" --config "$(cfg '[tracking]\nmethod = "adam"\n' adam)"
 run new-rgbd-gn-refine5 "$X" "$S" --config "$(cfg '[tracking]\nrefine_iterations = 5\n' refine5)"
-run new-rgbd-gn-l3 "$X" "$S" --config "$(cfg '[tracking]\ngn_levels = 3\ngn_iterations = 6\n' l3)"
 run new-rgbd-sequential "$X" "$S" --sequential
 run base-rgb "$B" "$S" --mode rgb
 run new-rgb "$X" "$S" --mode rgb
-run new-rgb-adam "$X" "$S" --mode rgb --config "$T/adam.toml"
 echo "== synthetic 640x480, 300 frames"
 "$X" synth --out "$T/syn300" --frames 300 --width 640 --height 480 >/dev/null 2>&1
-run base-syn300 "$B" "$T/syn300"
 run new-syn300 "$X" "$T/syn300"
 echo "== built-in synthetic scene (README's first command)"
 ( cd "$T" && TIMEFORMAT="base demo wall %R s" && time "$B" run --out "$T/base-demo" --quiet >/dev/null 2>&1 )
 summ base-demo "$T/base-demo"
 ( cd "$T" && TIMEFORMAT="new demo wall %R s" && time "$X" run --out "$T/new-demo" --quiet >/dev/null 2>&1 )
 summ new-demo "$T/new-demo"
-run new-demo-adam "$X" --config "$T/adam.toml"
 echo done

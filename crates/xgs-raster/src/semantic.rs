@@ -22,6 +22,11 @@ use crate::kernels::semantic_softmax::SemanticSoftmax;
 use crate::renderer::{GpuGaussians, Renderer};
 use crate::scene::{Camera, RenderOptions};
 
+/// Most codewords L any semantic kernel takes — distillation and the Thinker alike (the
+/// relevance kernel keeps a row in 32 private vec4s); `semantic.codewords` is checked
+/// against it. Defined once here: [`crate::kernels::relevance::MAX_CODEWORDS`] is this.
+pub const MAX_CODEWORDS: usize = 128;
+
 /// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,
 /// `⌈H/s⌉ × ⌈W/s⌉`, with samples past the image edge masked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -190,7 +195,8 @@ impl TargetTable {
     }
 }
 
-/// Loss weights: `λ_cos·Σ(1 − cos)/P + λ_l1·Σ|F − t|/(D·P)` over valid samples.
+/// Loss weights: `λ_cos·Σ(1 − cos)/V + λ_l1·Σ|F − t|/(D·V)` over the V valid samples (the
+/// target rows that are not [`NO_TARGET`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SemanticLoss {
     /// Weight of the cosine term.
@@ -254,9 +260,9 @@ pub struct SemanticField {
 impl SemanticField {
     /// `len` Gaussians with neutral (zero) logits over `codewords` codewords.
     pub fn new(gpu: &GpuContext, len: u32, codewords: u32) -> Result<SemanticField, GpuError> {
-        if codewords == 0 || codewords > 256 {
+        if codewords == 0 || codewords as usize > MAX_CODEWORDS {
             return Err(GpuError::Input(format!(
-                "{codewords} codewords: need 1 ..= 256"
+                "{codewords} codewords: need 1..={MAX_CODEWORDS}"
             )));
         }
         let wv4 = codewords.div_ceil(4);
@@ -361,6 +367,7 @@ impl SemanticField {
         grid: SampleGrid,
         dim: u32,
         loss: SemanticLoss,
+        valid: u32,
     ) -> Result<SemanticParams, GpuError> {
         if view.num_gaussians != self.len {
             return Err(GpuError::Input(format!(
@@ -375,7 +382,7 @@ impl SemanticField {
             )));
         }
         let (ow, oh) = grid.size(view.width, view.height);
-        let p = (ow * oh).max(1) as f32;
+        let p = valid.max(1) as f32;
         Ok(SemanticParams {
             num_gaussians: self.len,
             codewords: self.codewords,
@@ -428,7 +435,8 @@ impl SemanticField {
     /// `Stage::Step`) Adam on them. Nothing is read back.
     fn encode(&mut self, s: &SemanticStep, stage: Stage) -> Result<(), GpuError> {
         let dim = s.table.dim;
-        let params = self.params(s.view, s.grid, dim, s.loss)?;
+        let valid = s.rows.iter().filter(|&&r| r != NO_TARGET).count() as u32;
+        let params = self.params(s.view, s.grid, dim, s.loss, valid)?;
         let samples = params.out_width * params.out_height;
         if s.rows.len() != samples as usize {
             return Err(GpuError::Input(format!(
@@ -596,6 +604,7 @@ impl SemanticField {
                 lambda_cos: 0.0,
                 lambda_l1: 0.0,
             },
+            1,
         )?;
         let samples = params.out_width * params.out_height;
         let gpu = self.gpu.clone();
