@@ -27,8 +27,8 @@ class LlavaOneVision:
     def ask(self, xgs_map, question: str, m: int = 256, max_new_tokens: int = 64) -> str: ...
 
 def write_negatives(
-    map_dir: Union[str, Path],
+    target: Union[str, Path],
     encode: Callable[[Sequence[str]], np.ndarray],
-    out: Optional[Union[str, Path]] = None,
+    phrases: Sequence[str] = ...,
 ) -> Path: ...
 def main(argv: Optional[list] = None) -> int: ...
