@@ -12,6 +12,9 @@
 //!   Jacobian uses interpolated central-difference gradients, the finite difference the
 //!   bilinear surface itself: they agree to O(h²) on the smooth test image, not exactly).
 
+// Index loops mirror the matrix formulas.
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use rand::{Rng, SeedableRng};
@@ -635,24 +638,23 @@ fn alignment_recovers_a_known_motion() {
     let truth = mul(&current, &inverse(&reference));
     // 7 cm and 2° at 2 m is 2 pixels of this 64×48 view: the floor of the render-to-render
     // mismatch is larger here (about 6 mm), still an eighth of the start.
-    for (name, geometric_weight, tol) in [("rgbd", 1.0, 1e-2)] {
-        let cfg = OdometryConfig {
-            iterations: vec![15, 10],
-            geometric_weight,
-            ..OdometryConfig::default()
-        };
-        let r = odo
-            .align(&renderer, &ref_cam, &identity, &cfg, &[])
-            .unwrap();
-        let (et, er) = pose_error(&r.current_from_reference, &truth);
-        eprintln!("{name}: error {et:.2e} m {er:.2e} rad, {} steps", r.steps);
-        assert!(et < tol && er < 0.3 * tol, "{name}: error {et} m {er} rad");
-        // The exposure sums see the same radiometry: rendered ≈ observed.
-        let [sr, so, _, _, n] = r.exposure_sums;
-        assert!(
-            n > 100.0 && (sr - so).abs() / n < 0.02,
-            "{:?}",
-            r.exposure_sums
-        );
-    }
+    let (name, tol) = ("rgbd", 1e-2);
+    let cfg = OdometryConfig {
+        iterations: vec![15, 10],
+        geometric_weight: 1.0,
+        ..OdometryConfig::default()
+    };
+    let r = odo
+        .align(&renderer, &ref_cam, &identity, &cfg, &[])
+        .unwrap();
+    let (et, er) = pose_error(&r.current_from_reference, &truth);
+    eprintln!("{name}: error {et:.2e} m {er:.2e} rad, {} steps", r.steps);
+    assert!(et < tol && er < 0.3 * tol, "{name}: error {et} m {er} rad");
+    // The exposure sums see the same radiometry: rendered ≈ observed.
+    let [sr, so, _, _, n] = r.exposure_sums;
+    assert!(
+        n > 100.0 && (sr - so).abs() / n < 0.02,
+        "{:?}",
+        r.exposure_sums
+    );
 }

@@ -427,7 +427,7 @@ pub fn write_finished(
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
     let mut map_data = mapper.map_data(g)?;
-    with_semantic_meta(&mut map_data, opts.semantic_classes.as_deref())?;
+    with_semantic_meta(&mut map_data, o.semantic_classes)?;
     write_map_with(
         &out.join(MAP_DIR),
         &map_data,

@@ -484,7 +484,7 @@ fn pose_of_matrix(m: &[[f64; 4]; 4]) -> Pose {
 fn exposure_from_sums(s: &[f64; 5], previous: Exposure, min_pairs: f64) -> Exposure {
     let [sr, so, srr, sro, n] = *s;
     let det = n * srr - sr * sr;
-    if n < min_pairs.max(1.0) || !(det.abs() > 1e-12 * n * n) {
+    if n < min_pairs.max(1.0) || det.is_nan() || det.abs() <= 1e-12 * n * n {
         return previous;
     }
     let a1 = (n * sro - sr * so) / det;

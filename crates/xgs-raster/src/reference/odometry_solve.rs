@@ -1,6 +1,9 @@
 //! Reference of `odometry_solve`, in f64: one Levenberg–Marquardt step on the odometry state
 //! (accept or reject the evaluated pose, damp, solve, propose `exp(ξ)·T_accepted`).
 
+// `!(x > y)` is true for NaN too, as the WGSL it mirrors: a NaN depth or count must fail the test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::pose_update::se3_exp;
 use crate::kernels::layout::{ODOMETRY_COST, ODOMETRY_COUNT, ODOMETRY_G, ODOMETRY_SYSTEM_LEN};
 

@@ -4,6 +4,9 @@
 //! Poses are row-major 4×4 `T_cr` (reference camera → current camera); Jacobians are of the
 //! left perturbation `T_cr ← exp(ξ)·T_cr`, `ξ = (ρ, θ)`.
 
+// `!(x > y)` is true for NaN too, as the WGSL it mirrors: a NaN depth or count must fail the test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::kernels::layout::{
     ODOMETRY_COST, ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_G, ODOMETRY_SYSTEM_LEN,
 };
