@@ -115,14 +115,6 @@ struct Level {
     offset: u32,
 }
 
-/// Bind groups of one schedule, valid while the buffers they bind stay.
-struct Bound {
-    key: (wgpu::Buffer, wgpu::Buffer, Vec<u32>),
-    pyramid: Vec<OdometryPyramidGroups>,
-    system: Vec<wgpu::BindGroup>,
-    solve: Vec<wgpu::BindGroup>,
-}
-
 /// The odometry's kernels and buffers for one image size.
 pub struct Odometry {
     gpu: GpuContext,
@@ -139,7 +131,6 @@ pub struct Odometry {
     state: wgpu::Buffer,
     readback: wgpu::Buffer,
     readback_size: u64,
-    bound: Option<Bound>,
 }
 
 const STATE_BYTES: u64 = std::mem::size_of::<OdometryState>() as u64;
@@ -189,7 +180,6 @@ impl Odometry {
             state: storage(gpu, "odometry_state", STATE_BYTES),
             readback: Self::readback_buffer(gpu, 0),
             readback_size: 0,
-            bound: None,
         }
     }
 
@@ -296,9 +286,9 @@ impl Odometry {
         }
         let schedule = self.schedule(cfg);
         let (rgbd, t) = renderer.output_buffers();
-        let key = (rgbd.clone(), t.clone(), schedule.clone());
 
-        // Uniform slots in a fixed order, so cached bind groups keep pointing at the right ones.
+        // Uniform slots in a fixed order, so the bind groups `GpuContext::bind_group` cached on
+        // the first call match again (nothing is created per frame).
         self.arena.reset();
         let level_slots: Vec<_> = (0..self.levels.len())
             .map(|l| self.arena.push(&self.params(cam, l, cfg)))
@@ -317,9 +307,9 @@ impl Odometry {
                 step_slots.push((l, self.arena.push(&p)));
             }
         }
-        if self.bound.as_ref().is_none_or(|b| b.key != key) {
+        let (pyramid, system, solve) = {
             let gpu = &self.gpu;
-            let pyramid = level_slots
+            let pyramid: Vec<OdometryPyramidGroups> = level_slots
                 .iter()
                 .map(|&s| {
                     self.pyramid.bind(
@@ -336,7 +326,7 @@ impl Odometry {
                     )
                 })
                 .collect();
-            let system = step_slots
+            let system: Vec<wgpu::BindGroup> = step_slots
                 .iter()
                 .map(|&(_, s)| {
                     self.system.bind(
@@ -352,7 +342,7 @@ impl Odometry {
                     )
                 })
                 .collect();
-            let solve = step_slots
+            let solve: Vec<wgpu::BindGroup> = step_slots
                 .iter()
                 .map(|&(_, s)| {
                     self.solve.bind(
@@ -363,13 +353,8 @@ impl Odometry {
                     )
                 })
                 .collect();
-            self.bound = Some(Bound {
-                key,
-                pyramid,
-                system,
-                solve,
-            });
-        }
+            (pyramid, system, solve)
+        };
         let coarse = *self.levels.last().expect("at least one level");
         let coarse_bytes = u64::from(coarse.width * coarse.height) * 8;
         let extra_at: Vec<u64> = extra
@@ -397,25 +382,23 @@ impl Odometry {
         gpu.queue
             .write_buffer(&self.state, 0, bytemuck::bytes_of(&state));
         self.arena.upload(gpu);
-        let bound = self.bound.as_ref().expect("bound above");
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
             let px = |l: usize| self.levels[l].width * self.levels[l].height;
+            self.pyramid.dispatch_base(&mut pass, &pyramid[0], px(0));
             self.pyramid
-                .dispatch_base(&mut pass, &bound.pyramid[0], px(0));
-            self.pyramid
-                .dispatch_gradients(&mut pass, &bound.pyramid[0], px(0));
+                .dispatch_gradients(&mut pass, &pyramid[0], px(0));
             for l in 1..self.levels.len() {
                 self.pyramid
-                    .dispatch_downsample(&mut pass, &bound.pyramid[l], px(l));
+                    .dispatch_downsample(&mut pass, &pyramid[l], px(l));
                 self.pyramid
-                    .dispatch_gradients(&mut pass, &bound.pyramid[l], px(l));
+                    .dispatch_gradients(&mut pass, &pyramid[l], px(l));
             }
             for (i, &(l, _)) in step_slots.iter().enumerate() {
                 self.system
-                    .dispatch(&mut pass, &bound.system[i], system_groups(px(l)));
-                self.solve.dispatch(&mut pass, &bound.solve[i]);
+                    .dispatch(&mut pass, &system[i], system_groups(px(l)));
+                self.solve.dispatch(&mut pass, &solve[i]);
             }
         }
         enc.copy_buffer_to_buffer(&self.state, 0, &self.readback, 0, STATE_BYTES);
