@@ -389,11 +389,9 @@ impl Odometry {
             self.pyramid.dispatch_base(&mut pass, &pyramid[0], px(0));
             self.pyramid
                 .dispatch_gradients(&mut pass, &pyramid[0], px(0));
-            for l in 1..self.levels.len() {
-                self.pyramid
-                    .dispatch_downsample(&mut pass, &pyramid[l], px(l));
-                self.pyramid
-                    .dispatch_gradients(&mut pass, &pyramid[l], px(l));
+            for (l, groups) in pyramid.iter().enumerate().skip(1) {
+                self.pyramid.dispatch_downsample(&mut pass, groups, px(l));
+                self.pyramid.dispatch_gradients(&mut pass, groups, px(l));
             }
             for (i, &(l, _)) in step_slots.iter().enumerate() {
                 self.system
