@@ -319,7 +319,7 @@ fn the_cpu_profile_lowers_iterations_and_says_so() {
         &cfg,
         "parallel = false\ncolor_refinement_iterations = 5\n[tracking]\niterations = 5\n\
          [mapping]\niterations = 40\ninitial_iterations = 10\nsemantic_iterations = 0\n\
-         [output]\nrenders = 1\n",
+         [output]\nrenders = 1\n[semantic]\nenabled = false\n",
     )
     .unwrap();
     let config_of = |out: &Path| -> String {
