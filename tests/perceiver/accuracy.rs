@@ -93,3 +93,82 @@ fn tracking_hot_path_counters() {
         );
     }
 }
+
+/// Window bundle adjustment (issue 17): a keyframe added with a perturbed pose (3 cm, 1.5°)
+/// to a map built from an exact keyframe is pulled back towards its true pose by the mapping
+/// iterations with `refine_poses`, and stays where it was without.
+#[test]
+fn bundle_adjustment_reduces_keyframe_pose_error() {
+    use xgs_core::error::Source;
+    use xgs_core::perceiver::mapper::{Mapper, StoredKeyframe};
+    use xgs_core::se3::Pose;
+    use xgs_core::synth::Room;
+    use xgs_core::synth::room::{camera_pose, render};
+
+    let gpu = gpu();
+    let synth = SynthConfig::default();
+    let room = Room::generate(synth.seed, synth.ceiling);
+    let intrinsics = synth.intrinsics();
+    let keyframe = |i: usize, pose: Pose| {
+        let view = render(&room, &synth, &camera_pose(&synth, i));
+        let rgb = image::RgbImage::from_fn(synth.width, synth.height, |x, y| {
+            let c = view.rgb[(y * synth.width + x) as usize];
+            image::Rgb(c.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8))
+        });
+        StoredKeyframe {
+            frame: i,
+            stamp: i as f64,
+            pose,
+            rgb,
+            depth: Some(xgs_core::DepthImage {
+                width: synth.width,
+                height: synth.height,
+                data: view.depth.iter().map(|&z| z as f32).collect(),
+            }),
+            exposure: Default::default(),
+            touched: Vec::new(),
+            source: Source::Frame(i),
+            semantic: None,
+        }
+    };
+    let truth = camera_pose(&synth, 2);
+    let delta = xgs_core::se3::exp(&nalgebra::Vector6::new(
+        0.02, -0.015, 0.015, 0.015, -0.018, 0.01,
+    ));
+    let perturbed = truth * delta;
+    let error = |p: &Pose| {
+        let d = truth.inverse() * p;
+        (d.translation.vector.norm(), d.rotation.angle().to_degrees())
+    };
+    let (t0, r0) = error(&perturbed);
+    let mut results = Vec::new();
+    for refine in [false, true] {
+        let mut cfg = xgs_core::slam::SlamConfig::default();
+        cfg.semantic.enabled = false;
+        // Without refinement the map's quality does not matter: a few iterations suffice.
+        // (300 / 150 iterations: 2.9 cm, 1.46° → 0.44 cm, 0.10° in 380 s on lavapipe.)
+        (cfg.mapping.initial_iterations, cfg.mapping.iterations) =
+            if refine { (100, 150) } else { (10, 5) };
+        cfg.mapping.refine_poses = refine;
+        let mut mapper = Mapper::new(&gpu, &intrinsics, &cfg);
+        mapper
+            .add_keyframe(keyframe(0, camera_pose(&synth, 0)))
+            .unwrap();
+        mapper.add_keyframe(keyframe(2, perturbed)).unwrap();
+        let first = mapper.keyframes()[&0].pose;
+        assert_eq!(first, camera_pose(&synth, 0), "the first keyframe is fixed");
+        results.push(error(&mapper.keyframes()[&2].pose));
+    }
+    eprintln!(
+        "before {t0:.4} m {r0:.3}°, fixed {:?}, refined {:?}",
+        results[0], results[1]
+    );
+    assert_eq!(
+        results[0],
+        (t0, r0),
+        "without refine_poses the pose stays as given"
+    );
+    let (t1, r1) = results[1];
+    assert!(t1 < 0.5 * t0, "translation error {t1:.4} m from {t0:.4} m");
+    assert!(r1 < 0.5 * r0, "rotation error {r1:.3}° from {r0:.3}°");
+}

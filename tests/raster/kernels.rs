@@ -63,3 +63,52 @@ fn radix_sort_orders_positive_float_bits() {
     let got: Vec<f32> = gk.iter().map(|&k| f32::from_bits(k)).collect();
     assert!(got.windows(2).all(|w| w[0] <= w[1]));
 }
+
+/// `densify_stats` against `reference::densify_stats` on random splats (every 5th culled)
+/// and gradients, added twice into random prior statistics. Tolerance: 1e-5 relative on the
+/// sums (an f32 `length` and two additions), exact on the view counts.
+#[test]
+fn densify_stats_matches_reference() {
+    use xgs_raster::kernels::densify_stats::densify_stats;
+    use xgs_raster::kernels::layout::Splat;
+    let gpu = common::gpu();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    for n in [1usize, 255, 257, 3000] {
+        let splats: Vec<Splat> = (0..n)
+            .map(|i| Splat {
+                xy_depth_opacity: [0.0; 4],
+                conic: [0.0; 4],
+                tile_rect: if i % 5 == 2 {
+                    [3, 1, 2, 4]
+                } else {
+                    [0, 0, 1, 1]
+                },
+            })
+            .collect();
+        let v: Vec<[f32; 8]> = (0..n)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-1e-3..1e-3)))
+            .collect();
+        let prior: Vec<[f32; 2]> = (0..n)
+            .map(|_| [rng.random_range(0.0..1.0), rng.random_range(0..4) as f32])
+            .collect();
+        let size = (640, 480);
+        let once = densify_stats(&gpu, &splats, &v, &prior, size).unwrap();
+        let twice = densify_stats(&gpu, &splats, &v, &once, size).unwrap();
+        let mut want: Vec<[f64; 2]> = prior.iter().map(|p| p.map(f64::from)).collect();
+        let visible: Vec<bool> = (0..n).map(|i| i % 5 != 2).collect();
+        let v_xy: Vec<[f64; 2]> = v.iter().map(|g| [g[0] as f64, g[1] as f64]).collect();
+        for _ in 0..2 {
+            reference::densify_stats::densify_stats(&mut want, &visible, &v_xy, [320.0, 240.0]);
+        }
+        for i in 0..n {
+            let (got, want) = (twice[i], want[i]);
+            assert!(
+                (got[0] as f64 - want[0]).abs() <= 1e-5 * want[0].abs().max(1e-6),
+                "n {n} [{i}]: sum {} vs {}",
+                got[0],
+                want[0]
+            );
+            assert_eq!(got[1] as f64, want[1], "n {n} [{i}]: views");
+        }
+    }
+}

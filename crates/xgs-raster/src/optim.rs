@@ -13,6 +13,7 @@ use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::AdamConfig;
 use crate::kernels::adam::{Adam, AdamState, ParamGroup};
+use crate::kernels::densify_stats::DensifyStats;
 use crate::kernels::isotropic::Isotropic;
 use crate::kernels::layout::CameraPose;
 use crate::kernels::loss_rgbd::LossRgbdConfig;
@@ -105,6 +106,54 @@ impl Default for LearningRates {
     }
 }
 
+/// A camera pose optimised jointly with the map ([`Optimizer::step_gaussians_and_pose`]): its
+/// GPU [`CameraPose`] buffer, its own Adam moments and step count (a keyframe joins the
+/// optimisation later than the map's parameters), and its rates.
+pub struct PoseVariable {
+    /// The world-to-camera pose the renders read and `pose_update` composes steps into.
+    pub pose: wgpu::Buffer,
+    state: AdamState,
+    steps: u32,
+    /// Adam's learning rate: the translation's step (metres).
+    pub lr: f32,
+    /// The rotation's step is `rotation_scale × lr` radians.
+    pub rotation_scale: f32,
+}
+
+impl PoseVariable {
+    /// A variable starting at `cam`'s pose, moments zeroed.
+    pub fn new(gpu: &GpuContext, cam: &Camera, lr: f32, rotation_scale: f32) -> PoseVariable {
+        PoseVariable {
+            pose: crate::renderer::pose_buffer(gpu, cam),
+            state: AdamState::new(gpu, 6),
+            steps: 0,
+            lr,
+            rotation_scale,
+        }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// Reads the pose back as (row-major rotation, translation) of world-to-camera.
+    pub fn read(&self, gpu: &GpuContext) -> Result<([[f32; 3]; 3], [f32; 3]), GpuError> {
+        let p = gpu.read::<CameraPose>(&self.pose, 1)?[0];
+        Ok(pose_parts(&p))
+    }
+}
+
+fn pose_parts(p: &CameraPose) -> ([[f32; 3]; 3], [f32; 3]) {
+    let v = p.view;
+    let r = [
+        [v[0][0], v[1][0], v[2][0]],
+        [v[0][1], v[1][1], v[2][1]],
+        [v[0][2], v[1][2], v[2][2]],
+    ];
+    (r, [v[3][0], v[3][1], v[3][2]])
+}
+
 /// Adam over the Gaussians or the pose, with the renderer, gradients, loss and moments it needs
 /// kept on the GPU between steps.
 pub struct Optimizer {
@@ -124,6 +173,10 @@ pub struct Optimizer {
     adam: Adam,
     isotropic: Isotropic,
     isotropic_weight: f32,
+    densify: DensifyStats,
+    /// `(Σ‖dL/d xy_ndc‖, views)` per Gaussian over the mapping steps since the last resize
+    /// (or [`Optimizer::reset_densify_stats`]).
+    densify_stats_from_gaussian: wgpu::Buffer,
     pose_update: PoseUpdate,
     history: LossHistory,
     partials: wgpu::Buffer,
@@ -167,6 +220,12 @@ impl Optimizer {
             adam: Adam::new(gpu),
             isotropic: Isotropic::new(gpu),
             isotropic_weight: 0.0,
+            densify: DensifyStats::new(gpu),
+            densify_stats_from_gaussian: storage(
+                gpu,
+                "densify_stats_from_gaussian",
+                u64::from(n.max(1)) * 8,
+            ),
             pose_update: PoseUpdate::new(gpu),
             history: LossHistory::new(gpu),
             partials: storage(
@@ -210,7 +269,10 @@ impl Optimizer {
             &gr.pose,
         ];
         old.extend(self.states.iter().flat_map(|s| [&s.m, &s.v]));
+        old.push(&self.densify_stats_from_gaussian);
         gpu.forget_bind_groups(&old);
+        self.densify_stats_from_gaussian =
+            storage(&gpu, "densify_stats_from_gaussian", u64::from(n.max(1)) * 8);
         self.grads = GpuGradients::new(&gpu, g);
         let fv = g.feature_vec4s();
         self.states = [
@@ -223,6 +285,23 @@ impl Optimizer {
         ];
         self.gaussian_steps = 0;
         Ok(())
+    }
+
+    /// The densification statistics `(Σ‖dL/d xy_ndc‖, views)` per Gaussian, accumulated by
+    /// every mapping step that moved the means since the last resize or reset (a blocking
+    /// readback of 8 bytes per Gaussian).
+    pub fn read_densify_stats(&self) -> Result<Vec<[f32; 2]>, GpuError> {
+        self.renderer
+            .gpu
+            .read::<[f32; 2]>(&self.densify_stats_from_gaussian, self.grads.len as usize)
+    }
+
+    /// Zeroes the densification statistics.
+    pub fn reset_densify_stats(&self) {
+        let gpu = &self.renderer.gpu;
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.densify_stats_from_gaussian, 0, None);
+        gpu.submit([enc.finish()]);
     }
 
     /// Weight of the isotropic scale regulariser mapping steps add (MonoGS: 10; default 0).
@@ -333,9 +412,51 @@ impl Optimizer {
         loss: &LossRgbdConfig,
         lr: &LearningRates,
     ) -> Result<(), GpuError> {
+        self.step_map(g, cam, opts, target, loss, lr, None)
+    }
+
+    /// One bundle-adjustment iteration: as [`Optimizer::step_gaussians`], rendered from
+    /// `pose`'s buffer, and the pose takes an Adam step on τ in the same submission (the full
+    /// backward returns dL/dτ beside the Gaussians' gradients), composed by `pose_update`.
+    /// `cam` gives the intrinsics and the culling pose (the pose buffer's, to within a step).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_gaussians_and_pose(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        target: &Target,
+        loss: &LossRgbdConfig,
+        lr: &LearningRates,
+        pose: &mut PoseVariable,
+    ) -> Result<(), GpuError> {
+        self.step_map(g, cam, opts, target, loss, lr, Some(pose))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn step_map(
+        &mut self,
+        g: &GpuGaussians,
+        cam: &Camera,
+        opts: &RenderOptions,
+        target: &Target,
+        loss: &LossRgbdConfig,
+        lr: &LearningRates,
+        mut pose: Option<&mut PoseVariable>,
+    ) -> Result<(), GpuError> {
         let gpu = self.renderer.gpu.clone();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
-        self.encode_render_loss_backward(&mut enc, g, cam, opts, None, target, loss, false)?;
+        let pose_buffer = pose.as_ref().map(|p| p.pose.clone());
+        self.encode_render_loss_backward(
+            &mut enc,
+            g,
+            cam,
+            opts,
+            pose_buffer.as_ref(),
+            target,
+            loss,
+            false,
+        )?;
         self.gaussian_steps += 1;
         let gr = &self.grads;
         let groups = [
@@ -346,7 +467,7 @@ impl Optimizer {
             (&g.sh, &gr.sh, lr.sh),
             (&g.features, &gr.features, lr.features),
         ];
-        let groups: Vec<ParamGroup> = groups
+        let mut groups: Vec<ParamGroup> = groups
             .iter()
             .zip(&self.states)
             .filter(|(_, s)| s.len > 0)
@@ -358,6 +479,24 @@ impl Optimizer {
                 frozen: lr.is_none(),
             })
             .collect();
+        let mut steps = vec![self.gaussian_steps; groups.len()];
+        if let Some(p) = pose.as_deref_mut() {
+            p.steps += 1;
+        }
+        if let Some(p) = pose.as_deref() {
+            // τ's rotation scale (slot 6) is the variable's; `pose_update` zeroes ρ, θ.
+            let t8 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, p.rotation_scale, 0.0f32];
+            gpu.queue
+                .write_buffer(&self.tau, 0, bytemuck::cast_slice(&t8));
+            groups.push(ParamGroup {
+                values: &self.tau,
+                grads: &gr.pose,
+                state: &p.state,
+                lr: p.lr,
+                frozen: false,
+            });
+            steps.push(p.steps);
+        }
         if lr.log_scales.is_some() {
             self.isotropic.encode(
                 &gpu,
@@ -368,14 +507,28 @@ impl Optimizer {
                 self.isotropic_weight,
             )?;
         }
-        self.adam.step(
-            &gpu,
-            &mut enc,
-            &groups,
-            self.gaussian_steps,
-            &self.adam_cfg,
-            false,
-        )?;
+        if lr.means.is_some() {
+            // Splat positions are in full-resolution pixels whatever the output grid.
+            let (w, h) = (cam.width, cam.height);
+            let (splats, v_splats) = self.renderer.splat_gradient_buffers();
+            self.densify.encode(
+                &gpu,
+                &mut enc,
+                splats,
+                v_splats,
+                &self.densify_stats_from_gaussian,
+                g.len,
+                (w, h),
+            )?;
+        }
+        let timed: Vec<(&ParamGroup, u32)> = groups.iter().zip(steps).collect();
+        self.adam
+            .step_each(&gpu, &mut enc, &timed, &self.adam_cfg, false)?;
+        if let Some(p) = &pose {
+            let update_bg = self.pose_update.bind(&gpu, &p.pose, &self.tau);
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.pose_update.dispatch(&mut pass, &update_bg);
+        }
         self.renderer.upload_uniforms();
         gpu.submit([enc.finish()]);
         self.iteration += 1;
@@ -484,13 +637,7 @@ impl Optimizer {
     /// Reads a pose buffer back as (row-major rotation, translation) of world-to-camera.
     pub fn read_pose(&self, pose: &wgpu::Buffer) -> Result<([[f32; 3]; 3], [f32; 3]), GpuError> {
         let p = self.renderer.gpu.read::<CameraPose>(pose, 1)?[0];
-        let v = p.view;
-        let r = [
-            [v[0][0], v[1][0], v[2][0]],
-            [v[0][1], v[1][1], v[2][1]],
-            [v[0][2], v[1][2], v[2][2]],
-        ];
-        Ok((r, [v[3][0], v[3][1], v[3][2]]))
+        Ok(pose_parts(&p))
     }
 
     /// Applies `T ← exp(τ)·T` to a pose buffer with the `pose_update` kernel and reads it back

@@ -16,7 +16,7 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
-use xgs_raster::optim::{LearningRates, Optimizer, Target};
+use xgs_raster::optim::{LearningRates, Optimizer, PoseVariable, Target};
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
 use super::prepared_frame::{Exposure, loss_weights};
@@ -93,6 +93,8 @@ pub struct Mapper {
     pub timings: Metrics,
     pub gaussians_inserted: usize,
     pub gaussians_pruned: usize,
+    /// Gaussians added by clone / split (a split's parent counts as pruned).
+    pub gaussians_densified: usize,
     /// Semantic distillation (`None` when `semantic.enabled` is off).
     pub semantic: Option<super::semantic::SemanticPhase>,
     /// The optimisation the newest keyframe still owes (see [`Mapper::begin_keyframe`]).
@@ -104,6 +106,10 @@ pub struct Mapper {
     pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
     /// The clock the timeline counts from (the Perceiver shares it).
     pub epoch: Instant,
+    /// Window bundle adjustment (`mapping.refine_poses`): the pose variable of every window
+    /// keyframe but the run's first (it fixes the gauge), made when the keyframe is first
+    /// optimised and dropped when it leaves the window.
+    poses: HashMap<usize, PoseVariable>,
 }
 
 /// The pending optimisation of the newest keyframe: which keyframes the schedule alternates
@@ -136,6 +142,7 @@ impl Mapper {
             timings: Metrics::default(),
             gaussians_inserted: 0,
             gaussians_pruned: 0,
+            gaussians_densified: 0,
             semantic: cfg.semantic.enabled.then(|| {
                 super::semantic::SemanticPhase::new(
                     gpu,
@@ -149,6 +156,7 @@ impl Mapper {
             iterations_done: 0,
             timeline: Vec::new(),
             epoch: Instant::now(),
+            poses: HashMap::new(),
         }
     }
 
@@ -402,6 +410,9 @@ impl Mapper {
                 remove[i] |= *o && r.touched.get(i).is_some_and(|&c| c > 0);
             }
         }
+        // Densification from the statistics of the iterations since the last keyframe,
+        // planned before compaction (the statistics are indexed like `g` now).
+        let children = self.densify_children(&g, &mut remove, kf.frame)?;
         let keep: Vec<bool> = remove.iter().map(|r| !r).collect();
         compact(&mut g, &keep)?;
         self.window.compact(&keep);
@@ -409,6 +420,10 @@ impl Mapper {
             s.compact(&keep);
         }
         self.gaussians_pruned += n_old - g.len();
+        if let Some(kids) = children {
+            self.gaussians_densified += kids.len();
+            crate::slam::densify::append(&mut g, kids)?;
+        }
         self.timings.add_time("pruning", ms(t0));
 
         // Insertion where the map is thin.
@@ -450,6 +465,8 @@ impl Mapper {
         self.keyframes.insert(frame, kf);
         for gone in self.window.insert(keyframe) {
             self.targets.remove(&gone.frame);
+            // Its pose was read back after the last chunk; it stays where BA left it.
+            self.poses.remove(&gone.frame);
             if let Some(s) = &mut self.semantic {
                 s.forget(gone.frame);
             }
@@ -502,6 +519,7 @@ impl Mapper {
             }
         }
         self.sync()?;
+        self.pull_poses()?;
         if let Some(opt) = &self.opt
             && let Some((f, b)) = opt.renderer.last_gpu_times()?
         {
@@ -622,11 +640,85 @@ impl Mapper {
         let pose = self.keyframes[&frame].pose;
         let cam = self.camera(&pose);
         self.target(frame)?;
+        let refine = lr.means.is_some() && self.refines_pose(frame);
         let (Some(g), Some(opt)) = (&self.map, &mut self.opt) else {
             return Ok(());
         };
         let target = &self.targets[&frame];
-        opt.step_gaussians(g, &cam, &RenderOptions::default(), target, loss, lr)?;
+        let opts = RenderOptions::default();
+        if refine {
+            let t = &self.cfg.tracking;
+            let var = self.poses.entry(frame).or_insert_with(|| {
+                PoseVariable::new(
+                    &self.gpu,
+                    &cam,
+                    t.lr_translation as f32,
+                    (t.lr_rotation / t.lr_translation) as f32,
+                )
+            });
+            opt.step_gaussians_and_pose(g, &cam, &opts, target, loss, lr, var)?;
+        } else {
+            opt.step_gaussians(g, &cam, &opts, target, loss, lr)?;
+        }
+        Ok(())
+    }
+
+    /// The clones and split children of this keyframe's densification (`None` with
+    /// `densify` off or nothing to do); marks split parents in `remove`.
+    fn densify_children(
+        &self,
+        g: &Gaussians,
+        remove: &mut [bool],
+        frame: usize,
+    ) -> Result<Option<Gaussians>> {
+        let m = &self.cfg.mapping;
+        let Some(opt) = self
+            .opt
+            .as_ref()
+            .filter(|o| m.densify && o.len() as usize == g.len())
+        else {
+            return Ok(None);
+        };
+        let stats = opt.read_densify_stats()?;
+        let params = crate::slam::densify::DensifyParams {
+            grad_threshold: m.densify_grad_threshold as f32,
+            split_scale: (m.densify_scale_fraction * self.extent.unwrap_or(1.0)) as f32,
+            max_gaussians: m.max_gaussians,
+        };
+        let current = remove.iter().filter(|r| !**r).count();
+        let plan =
+            crate::slam::densify::densify_plan(&stats, &g.log_scales, remove, current, &params)?;
+        if plan.growth() == 0 {
+            return Ok(None);
+        }
+        for &i in &plan.split {
+            remove[i] = true;
+        }
+        let seed = self.cfg.seed ^ (frame as u64).wrapping_mul(0xd1b5_4a32_d192_ed03);
+        Ok(Some(crate::slam::densify::densify_children(
+            g, &plan, seed,
+        )?))
+    }
+
+    /// Whether window bundle adjustment moves `frame`'s pose: on with `refine_poses`, for the
+    /// window's keyframes but the run's first (random older keyframes stay fixed, as in MonoGS).
+    fn refines_pose(&self, frame: usize) -> bool {
+        self.cfg.mapping.refine_poses
+            && self.window.history().first() != Some(&frame)
+            && self.window.keyframes().iter().any(|k| k.frame == frame)
+    }
+
+    /// Reads the bundle-adjusted poses back into the keyframes and the window (the next
+    /// snapshot carries them to tracking and the trajectory).
+    fn pull_poses(&mut self) -> Result<()> {
+        for (&f, var) in &self.poses {
+            let (r, t) = var.read(&self.gpu)?;
+            let pose = crate::se3::from_gpu_extrinsics(&r, &t);
+            if let Some(kf) = self.keyframes.get_mut(&f) {
+                kf.pose = pose;
+            }
+            self.window.set_pose(f, pose);
+        }
         Ok(())
     }
 
@@ -648,10 +740,42 @@ impl Mapper {
             .collect();
         for (f, pose) in frames {
             if let Some(r) = self.render_at(&pose, true)? {
+                self.refit_exposure(f, &r);
                 self.window.set_touched(f, r.touched);
             }
         }
         Ok(())
+    }
+
+    /// With `refine_exposure`: the keyframe's affine exposure re-fitted against the optimised
+    /// map (block-coordinate descent on the mapping loss: the map was fitted under the old
+    /// exposure, the exposure now under the map), on the pixels the map covers; its target is
+    /// re-uploaded on next use. The run's first keyframe keeps its exposure: it fixes the
+    /// map's brightness, which the exposures could otherwise trade against it.
+    fn refit_exposure(&mut self, frame: usize, r: &RenderOutput) {
+        if !self.cfg.mapping.refine_exposure
+            || !self.cfg.tracking.exposure
+            || self.window.history().first() == Some(&frame)
+        {
+            return;
+        }
+        let Some(kf) = self.keyframes.get_mut(&frame) else {
+            return;
+        };
+        let observed: Vec<[f32; 3]> = kf
+            .rgb
+            .pixels()
+            .map(|p| p.0.map(|c| c as f32 / 255.0))
+            .collect();
+        if observed.len() != r.rgb.len() {
+            return;
+        }
+        let mask: Vec<bool> = r.alpha.iter().map(|&a| a > 0.95).collect();
+        let fitted = Exposure::fit(&r.rgb, &observed, &mask, observed.len() / 10);
+        if (fitted.a - kf.exposure.a).abs() + (fitted.b - kf.exposure.b).abs() > 1e-4 {
+            kf.exposure = fitted;
+            self.targets.remove(&frame);
+        }
     }
 
     /// A frozen copy of the map and the window for tracking (made on the GPU).

@@ -230,6 +230,10 @@ pub struct Perceiver {
     gpu_work: crate::slam::metrics::GpuWorkTally,
     last_snapshot: Option<Arc<MapSnapshot>>,
     trajectory: Trajectory,
+    /// Per frame: the keyframe it was tracked against and its pose relative to that
+    /// keyframe's, so that bundle adjustment moving a keyframe moves the frames tracked
+    /// against it (ORB-SLAM's trajectory convention). A keyframe references itself.
+    reference: Vec<(usize, Pose)>,
     prior_poses: Vec<Option<Pose>>,
     keyframes: Vec<KeyframeRecord>,
     lost: Vec<usize>,
@@ -280,6 +284,7 @@ impl Perceiver {
                 stamps: Vec::new(),
                 poses: Vec::new(),
             },
+            reference: Vec::new(),
             prior_poses: Vec::new(),
             keyframes: Vec::new(),
             lost: Vec::new(),
@@ -316,6 +321,10 @@ impl Perceiver {
         p.tracker.restore_losses(&tracking_losses);
         p.held_out = held_out;
         p.timings.tracking_iterations = tracking_iterations;
+        // Checkpoints keep poses, not references: restored frames stay where they are.
+        p.reference = (0..trajectory.poses.len())
+            .map(|i| (i, Pose::identity()))
+            .collect();
         p.trajectory = trajectory;
         p.keyframes = keyframes;
         p.lost = lost;
@@ -430,8 +439,41 @@ impl Perceiver {
         self.map.as_ref()
     }
 
+    /// Moves every keyframe in `poses` (frame, refined camera-to-world) and the frames
+    /// tracked against it to its refined pose.
+    fn follow_keyframes(&mut self, poses: &[(usize, Pose)]) {
+        for &(frame, pose) in poses {
+            let Some(record) = self.keyframes.iter_mut().find(|k| k.frame == frame) else {
+                continue;
+            };
+            if record.pose == pose {
+                continue;
+            }
+            record.pose = pose;
+            // Frames tracked against `frame` come after it.
+            for i in frame..self.reference.len() {
+                let (r, rel) = self.reference[i];
+                if r == frame {
+                    self.trajectory.poses[i] = pose * rel;
+                }
+            }
+        }
+    }
+
+    /// Takes a new snapshot, and the refined poses of its window.
+    fn set_map(&mut self, snapshot: Arc<MapSnapshot>) {
+        let poses: Vec<(usize, Pose)> = snapshot
+            .window
+            .keyframes()
+            .iter()
+            .map(|k| (k.frame, k.pose))
+            .collect();
+        self.follow_keyframes(&poses);
+        self.map = Some(snapshot);
+    }
+
     fn take_update(&mut self, u: Update) {
-        self.map = Some(u.snapshot);
+        self.set_map(u.snapshot);
         if u.seq == self.sent {
             self.pending = false;
             if u.stage == Stage::Settled {
@@ -599,6 +641,15 @@ impl Perceiver {
         let gaussians = self.map.as_ref().map_or(0, |m| m.gaussians.len as usize);
         self.trajectory.stamps.push(f.stamp);
         self.trajectory.poses.push(pose);
+        let reference = match (&self.map, keyframe) {
+            (Some(m), false) => m
+                .window
+                .newest()
+                .map(|k| (k.frame, k.pose.inverse() * pose)),
+            _ => None,
+        };
+        self.reference
+            .push(reference.unwrap_or((index, Pose::identity())));
         self.prior_poses.push(f.prior_pose);
         if keyframe {
             self.keyframes.push(KeyframeRecord {
@@ -638,7 +689,8 @@ impl Perceiver {
     fn send_keyframe(&mut self, kf: StoredKeyframe) -> Result<()> {
         match &mut self.mapping {
             Mapping::Inline(m) => {
-                self.map = Some(m.add_keyframe(kf)?);
+                let snapshot = m.add_keyframe(kf)?;
+                self.set_map(snapshot);
             }
             Mapping::Thread { to, .. } => {
                 to.send(Msg::Keyframe(Box::new(kf)))
@@ -669,6 +721,14 @@ impl Perceiver {
             }
             Mapping::Gone => unreachable!("finish runs once"),
         };
+        // Every keyframe's final pose (those that left the window while a snapshot was in
+        // flight included).
+        let poses: Vec<(usize, Pose)> = mapper
+            .keyframes()
+            .values()
+            .map(|k| (k.frame, k.pose))
+            .collect();
+        self.follow_keyframes(&poses);
         let t0 = Instant::now();
         mapper.refine_colour(self.cfg.color_refinement_iterations)?;
         if self.cfg.color_refinement_iterations > 0 {

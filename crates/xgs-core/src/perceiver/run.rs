@@ -385,12 +385,13 @@ pub fn write_finished(
         t.calls += v.calls;
     }
     metrics.notes.push(format!(
-        "mode {}, {} frames at {}×{}; mapping inserted {} and pruned {} Gaussians",
+        "mode {}, {} frames at {}×{}; mapping inserted {}, densified {} and pruned {} Gaussians",
         cfg.mode.name(),
         metrics.frames,
         o.intrinsics.width,
         o.intrinsics.height,
         mapper.gaussians_inserted,
+        mapper.gaussians_densified,
         mapper.gaussians_pruned
     ));
     let (kf, renders, render_depth_m) = evaluate_keyframes(mapper, out, cfg.output.renders)?;

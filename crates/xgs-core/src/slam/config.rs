@@ -195,9 +195,26 @@ pub struct MappingConfig {
     pub prune_max_scale: f64,
     /// Weight of the isotropic regulariser.
     pub isotropic_weight: f64,
-    /// Refine the poses of window keyframes jointly with the map. Not implemented yet: `true`
-    /// is refused by `validate` rather than silently ignored.
+    /// Window bundle adjustment: the poses of the window's keyframes (the run's first fixed)
+    /// take an Adam step with every mapping iteration that renders them, at the tracking
+    /// rates `lr_translation` / `lr_rotation` (MonoGS's keyframe rates); frames tracked against
+    /// a keyframe follow its refined pose.
     pub refine_poses: bool,
+    /// Re-fit each window keyframe's affine exposure (a, b) against the optimised map after
+    /// its mapping iterations (the first keyframe fixes the gauge); with
+    /// `tracking.exposure` off, nothing.
+    pub refine_exposure: bool,
+    /// Densify where the gradient says the map is under-fitted (3DGS clone / split), once per
+    /// keyframe from the statistics of the iterations since the last one.
+    pub densify: bool,
+    /// Mean screen-space gradient norm (NDC units) at or above which a Gaussian is densified
+    /// (3DGS / MonoGS `densify_grad_threshold`: 0.0002).
+    pub densify_grad_threshold: f64,
+    /// Gaussians whose largest scale exceeds this fraction of the scene extent are split,
+    /// smaller ones cloned (3DGS `percent_dense`: 0.01).
+    pub densify_scale_fraction: f64,
+    /// Densification never grows the map past this many Gaussians (insertion may).
+    pub max_gaussians: usize,
 }
 
 impl Default for MappingConfig {
@@ -220,6 +237,11 @@ impl Default for MappingConfig {
             prune_max_scale: 0.1,
             isotropic_weight: 10.0,
             refine_poses: false,
+            refine_exposure: false,
+            densify: false,
+            densify_grad_threshold: 2e-4,
+            densify_scale_fraction: 0.01,
+            max_gaussians: 400_000,
         }
     }
 }
@@ -422,6 +444,17 @@ impl SlamConfig {
         }
         up_to("mapping.prune_max_scale", m.prune_max_scale, 10.0)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
+        up_to(
+            "mapping.densify_grad_threshold",
+            m.densify_grad_threshold,
+            1.0,
+        )?;
+        up_to(
+            "mapping.densify_scale_fraction",
+            m.densify_scale_fraction,
+            1.0,
+        )?;
+        within("mapping.max_gaussians", m.max_gaussians, 1, 100_000_000)?;
         if m.isotropic_weight > 1000.0 {
             return Err(Error::Config(format!(
                 "mapping.isotropic_weight = {} must be in [0, 1000]",
@@ -435,12 +468,6 @@ impl SlamConfig {
             // The map would get a codebook whose logits nothing trained.
             return Err(Error::Config(
                 "mapping.semantic_iterations = 0 with semantic.enabled = true would write untrained semantics: set semantic.enabled = false (or --no-semantics) to turn them off".into(),
-            ));
-        }
-        if m.refine_poses {
-            return Err(Error::Config(
-                "mapping.refine_poses = true is not implemented yet (keyframe poses stay as tracked)"
-                    .into(),
             ));
         }
         Ok(())

@@ -179,7 +179,27 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "mapping.refine_poses",
-        "refine window keyframe poses with the map; not implemented, must be false",
+        "window bundle adjustment: refine window keyframe poses with the map (the first keyframe fixed), true/false",
+    ),
+    (
+        "mapping.refine_exposure",
+        "re-fit window keyframes' affine exposure against the optimised map (the first fixed), true/false",
+    ),
+    (
+        "mapping.densify",
+        "clone / split Gaussians where the screen-space gradient is high, once per keyframe, true/false",
+    ),
+    (
+        "mapping.densify_grad_threshold",
+        "mean NDC gradient norm that triggers densification (3DGS: 0.0002), (0, 1]",
+    ),
+    (
+        "mapping.densify_scale_fraction",
+        "split Gaussians larger than this fraction of the scene extent, clone smaller ones, (0, 1]",
+    ),
+    (
+        "mapping.max_gaussians",
+        "densification stops at this many Gaussians, 1..=100000000",
     ),
     (
         "output.renders",

@@ -56,7 +56,6 @@ fn bad_values_are_rejected_naming_the_key() {
         ("mapping", "prune_max_scale", "0.0"),
         ("mapping", "isotropic_weight", "-1.0"),
         ("mapping", "isotropic_weight", "1e6"),
-        ("mapping", "refine_poses", "true"),
         ("output", "renders", "5000"),
         ("", "downscale", "0"),
         ("", "downscale", "17"),

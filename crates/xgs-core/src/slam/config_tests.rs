@@ -34,11 +34,10 @@ fn defaults_are_the_papers() {
 }
 
 #[test]
-fn unimplemented_pose_refinement_is_refused() {
+fn pose_refinement_is_accepted() {
     let mut c = SlamConfig::default();
     c.mapping.refine_poses = true;
-    let e = c.validate().unwrap_err().to_string();
-    assert!(e.contains("refine_poses"), "{e}");
+    assert!(c.validate().is_ok());
 }
 
 #[test]

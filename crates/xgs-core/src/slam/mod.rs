@@ -13,6 +13,8 @@ pub mod config;
 #[doc(hidden)]
 pub mod config_doc;
 #[doc(hidden)]
+pub mod densify;
+#[doc(hidden)]
 pub mod exposure;
 #[doc(hidden)]
 pub mod insert;

@@ -168,14 +168,30 @@ impl Adam {
         cfg: &AdamConfig,
         zero_grads: bool,
     ) -> Result<(), GpuError> {
-        let active: Vec<&ParamGroup> = groups.iter().filter(|g| !g.frozen).collect();
+        let timed: Vec<(&ParamGroup, u32)> = groups.iter().map(|g| (g, t)).collect();
+        self.step_each(gpu, enc, &timed, cfg, zero_grads)
+    }
+
+    /// As [`Adam::step`], each group at its own step count (parameters that joined the
+    /// optimisation at different times, e.g. the map and a keyframe pose, in one pass: the
+    /// uniform slots are re-filled per call, so two calls cannot share one submission).
+    pub fn step_each(
+        &mut self,
+        gpu: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        groups: &[(&ParamGroup, u32)],
+        cfg: &AdamConfig,
+        zero_grads: bool,
+    ) -> Result<(), GpuError> {
+        let active: Vec<(&ParamGroup, u32)> =
+            groups.iter().filter(|(g, _)| !g.frozen).copied().collect();
         if active.len() as u64 > MAX_GROUPS {
             return Err(GpuError::Input(format!(
                 "{} Adam groups in one step, at most {MAX_GROUPS}",
                 active.len()
             )));
         }
-        for g in &active {
+        for (g, _) in &active {
             let need = u64::from(g.state.len) * 4;
             if g.values.size() < need || g.grads.size() < need {
                 return Err(GpuError::Input(format!(
@@ -189,15 +205,15 @@ impl Adam {
         self.arena.reset();
         let slots: Vec<_> = active
             .iter()
-            .map(|g| {
+            .map(|(g, t)| {
                 self.arena
-                    .push(&adam_params(g.lr, t, cfg, g.state.len, zero_grads))
+                    .push(&adam_params(g.lr, *t, cfg, g.state.len, zero_grads))
             })
             .collect();
         let bgs: Vec<wgpu::BindGroup> = active
             .iter()
             .zip(&slots)
-            .map(|(g, &slot)| {
+            .map(|((g, _), &slot)| {
                 self.bind(
                     gpu,
                     AdamBindings {
@@ -212,7 +228,7 @@ impl Adam {
             .collect();
         self.arena.upload(gpu);
         let mut pass = enc.begin_compute_pass(&Default::default());
-        for (g, bg) in active.iter().zip(&bgs) {
+        for ((g, _), bg) in active.iter().zip(&bgs) {
             self.dispatch(&mut pass, bg, g.state.len);
         }
         Ok(())

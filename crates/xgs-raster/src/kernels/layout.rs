@@ -145,6 +145,20 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// Constants of one `densify_stats` dispatch.
+    pub struct DensifyStatsParams {
+        /// Gaussians, one thread each.
+        pub count: u32,
+        /// Half the render's width: x pixel gradients times this are NDC gradients.
+        pub half_width: f32,
+        /// Half the render's height, for y.
+        pub half_height: f32,
+        /// Padding: uniforms are laid out in 16-byte rows.
+        pub _pad0: u32,
+    }
+}
+
+gpu_struct! {
     /// Size parameters of one sort / scan dispatch.
     pub struct SortParams {
         /// Element count, or with `dynamic` the capacity bound of a count read on the GPU.
@@ -492,6 +506,7 @@ pub fn wgsl_preamble() -> String {
     s.push_str(&RelevanceParams::wgsl());
     s.push_str(&EntropyParams::wgsl());
     s.push_str(&IsotropicParams::wgsl());
+    s.push_str(&DensifyStatsParams::wgsl());
     s.push_str(&VqParams::wgsl());
     s.push_str(&SemanticParams::wgsl());
     s.push_str(&OdometryParams::wgsl());
@@ -582,6 +597,7 @@ mod tests {
         check::<RelevanceParams>("RelevanceParams", RelevanceParams::rust_offsets());
         check::<EntropyParams>("EntropyParams", EntropyParams::rust_offsets());
         check::<IsotropicParams>("IsotropicParams", IsotropicParams::rust_offsets());
+        check::<DensifyStatsParams>("DensifyStatsParams", DensifyStatsParams::rust_offsets());
         check::<VqParams>("VqParams", VqParams::rust_offsets());
         check::<SemanticParams>("SemanticParams", SemanticParams::rust_offsets());
         check::<OdometryParams>("OdometryParams", OdometryParams::rust_offsets());

@@ -8,6 +8,7 @@
 //! on its own.
 
 pub mod adam;
+pub mod densify_stats;
 pub mod emit_isects;
 pub mod entropy;
 pub mod isotropic;

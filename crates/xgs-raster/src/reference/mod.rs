@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adam;
+pub mod densify_stats;
 pub mod emit_isects;
 pub mod entropy;
 pub mod fragile;

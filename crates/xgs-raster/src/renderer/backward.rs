@@ -70,6 +70,12 @@ impl Renderer {
         Ok(())
     }
 
+    /// The last render's splats and the last backward's splat gradients (8 floats per
+    /// Gaussian), for kernels that follow the backward in the same submission.
+    pub(crate) fn splat_gradient_buffers(&self) -> (&wgpu::Buffer, &wgpu::Buffer) {
+        (self.splats.get(), self.v_splat_from_gaussian.get())
+    }
+
     /// Back-propagates the pixel gradients (see [`Renderer::upload_output_grads`]) through the
     /// last render into `grads`. Must follow `render_gpu` of the same Gaussians and camera.
     /// `pose_only` computes just dL/dτ (tracking): Gaussian gradients are left stale.
