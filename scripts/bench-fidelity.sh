@@ -33,24 +33,30 @@ cfg() { printf "$1" >"$T/$2.toml"; echo "$T/$2.toml"; }
 "$X" info 2>&1 | head -2
 "$X" synth --out "$T/syn40" --frames 40 --width 320 --height 240 >/dev/null 2>&1
 if [ "$V" = diag ]; then
-    echo "== fr1/xyz 640x480 (37 frames), one lever or knob at a time"
-    run fr1-default "$X" "$S"
+    # Most decisive first: a call cut short still answers which levers pay.
+    echo "== fr1/xyz 640x480 (37 frames), one lever at a time"
+    run fr1-base "$B" "$S"
     run fr1-ba "$X" "$S" --config "$(cfg '[mapping]\nrefine_poses = true\n' ba)"
+    run fr1-expo "$X" "$S" --config "$(cfg '[mapping]\nrefine_exposure = true\n' expo)"
     run fr1-densify "$X" "$S" --config "$(cfg '[mapping]\ndensify = true\n' dens)"
     run fr1-densify-1e-3 "$X" "$S" --config "$(cfg '[mapping]\ndensify = true\ndensify_grad_threshold = 1e-3\n' dens3)"
-    run fr1-ds2-densify "$X" "$S" --config "$(cfg '[mapping]\ndensify = true\ninsert_downsample = 2\n' ds2d)"
-    run fr1-expo "$X" "$S" --config "$(cfg '[mapping]\nrefine_exposure = true\n' expo)"
     run fr1-all "$X" "$S" --config "$(cfg '[mapping]\nrefine_poses = true\nrefine_exposure = true\ndensify = true\n' all)"
-    run fr1-iso0 "$X" "$S" --config "$(cfg '[mapping]\nisotropic_weight = 0.0\n' iso0)"
-    run fr1-ds2 "$X" "$S" --config "$(cfg '[mapping]\ninsert_downsample = 2\n' ds2)"
-    run fr1-refine0 "$X" "$S" --config "$(cfg 'color_refinement_iterations = 0\n' r0)"
+    run fr1-all-1e-3 "$X" "$S" --config "$(cfg '[mapping]\nrefine_poses = true\nrefine_exposure = true\ndensify = true\ndensify_grad_threshold = 1e-3\n' all3)"
     echo "== synthetic 320x240, 40 frames"
-    run syn-default "$X" "$T/syn40"
+    run syn-base "$B" "$T/syn40"
     run syn-ba "$X" "$T/syn40" --config "$T/ba.toml"
-    run syn-densify "$X" "$T/syn40" --config "$T/dens.toml"
-    run syn-densify-1e-3 "$X" "$T/syn40" --config "$T/dens3.toml"
-    run syn-expo "$X" "$T/syn40" --config "$T/expo.toml"
     run syn-all "$X" "$T/syn40" --config "$T/all.toml"
+    run syn-all-1e-3 "$X" "$T/syn40" --config "$T/all3.toml"
+    echo "== fr1 more"
+    run fr1-default "$X" "$S"
+    run fr1-ba-expo "$X" "$S" --config "$(cfg '[mapping]\nrefine_poses = true\nrefine_exposure = true\n' baexpo)"
+    run fr1-ds2-densify "$X" "$S" --config "$(cfg '[mapping]\ndensify = true\ninsert_downsample = 2\n' ds2d)"
+    run fr1-refine0 "$X" "$S" --config "$(cfg 'color_refinement_iterations = 0\n' r0)"
+    echo "== built-in scene (README's first command, 96x72, 24 frames)"
+    run demo-base "$B"
+    run demo-all "$X" --config "$T/all.toml"
+    run syn-default "$X" "$T/syn40"
+    run syn-expo "$X" "$T/syn40" --config "$T/expo.toml"
 else
     # The levers one at a time against the defaults (each "no-X" turns one off) and all off.
     off='[mapping]\nrefine_poses = false\nrefine_exposure = false\ndensify = false\n'

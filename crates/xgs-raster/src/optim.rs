@@ -174,6 +174,8 @@ pub struct Optimizer {
     isotropic: Isotropic,
     isotropic_weight: f32,
     densify: DensifyStats,
+    /// Mapping steps accumulate densification statistics (off: nothing dispatched).
+    collect_densify_stats: bool,
     /// `(Σ‖dL/d xy_ndc‖, views)` per Gaussian over the mapping steps since the last resize
     /// (or [`Optimizer::reset_densify_stats`]).
     densify_stats_from_gaussian: wgpu::Buffer,
@@ -221,6 +223,7 @@ impl Optimizer {
             isotropic: Isotropic::new(gpu),
             isotropic_weight: 0.0,
             densify: DensifyStats::new(gpu),
+            collect_densify_stats: false,
             densify_stats_from_gaussian: storage(
                 gpu,
                 "densify_stats_from_gaussian",
@@ -287,9 +290,15 @@ impl Optimizer {
         Ok(())
     }
 
+    /// Whether mapping steps that move the means accumulate densification statistics
+    /// (default off).
+    pub fn set_collect_densify_stats(&mut self, on: bool) {
+        self.collect_densify_stats = on;
+    }
+
     /// The densification statistics `(Σ‖dL/d xy_ndc‖, views)` per Gaussian, accumulated by
-    /// every mapping step that moved the means since the last resize or reset (a blocking
-    /// readback of 8 bytes per Gaussian).
+    /// every mapping step that moved the means since the last resize or reset while
+    /// collection is on (a blocking readback of 8 bytes per Gaussian).
     pub fn read_densify_stats(&self) -> Result<Vec<[f32; 2]>, GpuError> {
         self.renderer
             .gpu
@@ -507,7 +516,7 @@ impl Optimizer {
                 self.isotropic_weight,
             )?;
         }
-        if lr.means.is_some() {
+        if self.collect_densify_stats && lr.means.is_some() {
             // Splat positions are in full-resolution pixels whatever the output grid.
             let (w, h) = (cam.width, cam.height);
             let (splats, v_splats) = self.renderer.splat_gradient_buffers();

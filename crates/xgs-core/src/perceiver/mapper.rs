@@ -289,6 +289,7 @@ impl Mapper {
             None => {
                 let mut o = Optimizer::new(&self.gpu, &gpu_g, &cam, &opts)?;
                 o.set_isotropic_weight(self.cfg.mapping.isotropic_weight as f32);
+                o.set_collect_densify_stats(self.cfg.mapping.densify);
                 self.opt = Some(o);
             }
             Some(o) => o.resize(&gpu_g, &cam, &opts)?,
