@@ -649,11 +649,12 @@ impl Mapper {
         let opts = RenderOptions::default();
         if refine {
             let t = &self.cfg.tracking;
+            let scale = self.cfg.mapping.pose_lr_scale;
             let var = self.poses.entry(frame).or_insert_with(|| {
                 PoseVariable::new(
                     &self.gpu,
                     &cam,
-                    t.lr_translation as f32,
+                    (t.lr_translation * scale) as f32,
                     (t.lr_rotation / t.lr_translation) as f32,
                 )
             });

@@ -200,6 +200,9 @@ pub struct MappingConfig {
     /// rates `lr_translation` / `lr_rotation` (MonoGS's keyframe rates); frames tracked against
     /// a keyframe follow its refined pose.
     pub refine_poses: bool,
+    /// Factor on the tracking rates for bundle adjustment's pose steps (Adam moves a pose by
+    /// about its rate every step, so the rate is also the jitter a converged pose keeps).
+    pub pose_lr_scale: f64,
     /// Re-fit each window keyframe's affine exposure (a, b) against the optimised map after
     /// its mapping iterations (the first keyframe fixes the gauge); with
     /// `tracking.exposure` off, nothing.
@@ -237,6 +240,7 @@ impl Default for MappingConfig {
             prune_max_scale: 0.1,
             isotropic_weight: 10.0,
             refine_poses: false,
+            pose_lr_scale: 1.0,
             refine_exposure: false,
             densify: false,
             densify_grad_threshold: 2e-4,
@@ -444,6 +448,7 @@ impl SlamConfig {
         }
         up_to("mapping.prune_max_scale", m.prune_max_scale, 10.0)?;
         non_negative("mapping.isotropic_weight", m.isotropic_weight)?;
+        up_to("mapping.pose_lr_scale", m.pose_lr_scale, 10.0)?;
         up_to(
             "mapping.densify_grad_threshold",
             m.densify_grad_threshold,

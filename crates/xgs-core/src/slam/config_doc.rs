@@ -182,6 +182,10 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "window bundle adjustment: refine window keyframe poses with the map (the first keyframe fixed), true/false",
     ),
     (
+        "mapping.pose_lr_scale",
+        "factor on the tracking learning rates for bundle adjustment's pose steps, (0, 10]",
+    ),
+    (
         "mapping.refine_exposure",
         "re-fit window keyframes' affine exposure against the optimised map (the first fixed), true/false",
     ),
