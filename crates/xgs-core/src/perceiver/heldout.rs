@@ -8,7 +8,7 @@
 //! evenly spread over the run (all of them on short sequences such as TUM fr1/xyz).
 
 use super::mapper::Mapper;
-use super::prepared_frame::Exposure;
+use super::prepared_frame::{Exposure, unit_rgb};
 use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::trajectory::Trajectory;
 use crate::{Error, Result};
@@ -109,15 +109,10 @@ impl HeldOut {
             let Some(r) = mapper.render_pose(pose)? else {
                 continue;
             };
-            let gt: Vec<[f32; 3]> = f
-                .rgb
-                .pixels()
-                .map(|p| p.0.map(|c| c as f32 / 255.0))
-                .collect();
-            let e = f.exposure.unwrap_or_else(|| {
-                let mask: Vec<bool> = r.alpha.iter().map(|&a| a > alpha_threshold).collect();
-                Exposure::fit(&r.rgb, &gt, &mask, gt.len() / 10)
-            });
+            let gt = unit_rgb(&f.rgb);
+            let e = f
+                .exposure
+                .unwrap_or_else(|| Exposure::fit_opaque(&r.rgb, &r.alpha, &gt, alpha_threshold));
             let rendered: Vec<[f32; 3]> = r
                 .rgb
                 .iter()

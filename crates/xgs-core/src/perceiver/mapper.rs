@@ -19,7 +19,7 @@ use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{LearningRates, Optimizer, PoseVariable, Target};
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
-use super::prepared_frame::{Exposure, loss_weights};
+use super::prepared_frame::{Exposure, loss_weights, unit_rgb};
 use super::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
 use crate::depth::DepthImage;
@@ -61,10 +61,9 @@ pub struct StoredKeyframe {
 
 impl StoredKeyframe {
     fn target_data(&self) -> (Vec<[f32; 3]>, Vec<f32>) {
-        let rgb = self
-            .rgb
-            .pixels()
-            .map(|p| self.exposure.correct(p.0.map(|c| c as f32 / 255.0)))
+        let rgb = unit_rgb(&self.rgb)
+            .into_iter()
+            .map(|c| self.exposure.correct(c))
             .collect();
         let depth = match &self.depth {
             Some(d) => d.data.clone(),
@@ -734,13 +733,7 @@ impl Mapper {
     /// Re-renders the window's keyframes for their touched counts (covisibility and eviction
     /// need them against the current map's indices).
     fn refresh_touched(&mut self) -> Result<()> {
-        let frames: Vec<(usize, Pose)> = self
-            .window
-            .keyframes()
-            .iter()
-            .map(|k| (k.frame, k.pose))
-            .collect();
-        for (f, pose) in frames {
+        for (f, pose) in self.window.poses() {
             if let Some(r) = self.render_at(&pose, true)? {
                 self.refit_exposure(f, &r);
                 self.window.set_touched(f, r.touched);
@@ -764,16 +757,11 @@ impl Mapper {
         let Some(kf) = self.keyframes.get_mut(&frame) else {
             return;
         };
-        let observed: Vec<[f32; 3]> = kf
-            .rgb
-            .pixels()
-            .map(|p| p.0.map(|c| c as f32 / 255.0))
-            .collect();
+        let observed = unit_rgb(&kf.rgb);
         if observed.len() != r.rgb.len() {
             return;
         }
-        let mask: Vec<bool> = r.alpha.iter().map(|&a| a > 0.95).collect();
-        let fitted = Exposure::fit(&r.rgb, &observed, &mask, observed.len() / 10);
+        let fitted = Exposure::fit_opaque(&r.rgb, &r.alpha, &observed, 0.95);
         if (fitted.a - kf.exposure.a).abs() + (fitted.b - kf.exposure.b).abs() > 1e-4 {
             kf.exposure = fitted;
             self.targets.remove(&frame);

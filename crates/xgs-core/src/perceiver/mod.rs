@@ -462,13 +462,7 @@ impl Perceiver {
 
     /// Takes a new snapshot, and the refined poses of its window.
     fn set_map(&mut self, snapshot: Arc<MapSnapshot>) {
-        let poses: Vec<(usize, Pose)> = snapshot
-            .window
-            .keyframes()
-            .iter()
-            .map(|k| (k.frame, k.pose))
-            .collect();
-        self.follow_keyframes(&poses);
+        self.follow_keyframes(&snapshot.window.poses());
         self.map = Some(snapshot);
     }
 

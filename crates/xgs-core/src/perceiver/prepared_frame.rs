@@ -35,6 +35,18 @@ impl Exposure {
         c.map(|v| (v - self.b) / self.a)
     }
 
+    /// [`Exposure::fit`] over the pixels a render covers (alpha above `alpha_threshold`),
+    /// needing a tenth of the image.
+    pub fn fit_opaque(
+        rendered: &[[f32; 3]],
+        alpha: &[f32],
+        observed: &[[f32; 3]],
+        alpha_threshold: f32,
+    ) -> Exposure {
+        let mask: Vec<bool> = alpha.iter().map(|&a| a > alpha_threshold).collect();
+        Exposure::fit(rendered, observed, &mask, observed.len() / 10)
+    }
+
     /// Least-squares `(a, b)` with `observed ≈ a · rendered + b` over the pixels in `mask`
     /// (`a` clamped to [0.5, 2]: a change larger than a stop between frames is a tracking
     /// failure, not lighting); the identity when fewer than `min_pixels` qualify.
@@ -52,6 +64,13 @@ impl Exposure {
             Err(_) => Exposure::default(),
         }
     }
+}
+
+/// An 8-bit image as row-major colours in [0, 1].
+pub fn unit_rgb(img: &image::RgbImage) -> Vec<[f32; 3]> {
+    img.pixels()
+        .map(|p| p.0.map(|c| c as f32 / 255.0))
+        .collect()
 }
 
 /// `(λ_rgb, λ_depth)` of the tracking and mapping losses in `mode`: the RGB-D weights, or
@@ -160,11 +179,7 @@ impl PreparedFrame {
                 return Err(Error::invalid(&src, "depth has NaN or negative values"));
             }
         }
-        let colour = frame
-            .rgb
-            .pixels()
-            .map(|p| p.0.map(|c| c as f32 / 255.0))
-            .collect();
+        let colour = unit_rgb(&frame.rgb);
         Ok(PreparedFrame {
             index: frame.index,
             stamp: frame.timestamp,

@@ -712,11 +712,7 @@ fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<R
             .iter()
             .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
             .collect();
-        let gt: Vec<[f32; 3]> = kf
-            .rgb
-            .pixels()
-            .map(|p| p.0.map(|c| c as f32 / 255.0))
-            .collect();
+        let gt = super::prepared_frame::unit_rgb(&kf.rgb);
         let (w, h) = (r.width, r.height);
         psnrs.push(psnr(&rendered, &gt, w, h, None)?);
         sum_s += ssim(&rendered, &gt, w, h)?;

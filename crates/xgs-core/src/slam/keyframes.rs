@@ -139,6 +139,10 @@ impl KeyframeWindow {
     pub fn newest(&self) -> Option<&Keyframe> {
         self.entries.first()
     }
+    /// `(frame, camera-to-world)` of the window's keyframes, newest first.
+    pub fn poses(&self) -> Vec<(usize, Pose)> {
+        self.entries.iter().map(|k| (k.frame, k.pose)).collect()
+    }
     /// Frame indices of the window, newest first.
     pub fn frames(&self) -> Vec<usize> {
         self.entries.iter().map(|k| k.frame).collect()
