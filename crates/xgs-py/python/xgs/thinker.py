@@ -50,6 +50,24 @@ def _layer_norm(x: np.ndarray, w: np.ndarray, b: np.ndarray, eps: float) -> np.n
     return (x - m) / np.sqrt(v + eps) * w + b
 
 
+def _text_tokenizer(tokenizer, max_length: int):
+    """An object whose ``encode(text).ids`` truncates at ``max_length`` without padding.
+
+    tokenizers 1.x splits the editable ``Tokenizer`` from the ``CompiledTokenizer`` that
+    encodes (settings are attributes, read at ``compile()``); 0.x sets them by method on one
+    object. Both are in the wild, so both are accepted.
+    """
+    if hasattr(tokenizer, "compile"):
+        from tokenizers import Truncation
+
+        tokenizer.truncation = Truncation(max_length=max_length)
+        tokenizer.padding = None
+        return tokenizer.compile()
+    tokenizer.enable_truncation(max_length=max_length)
+    tokenizer.no_padding()
+    return tokenizer
+
+
 class MiniLMText:
     """all-MiniLM-L6-v2 sentence embeddings (mean pooling, L2-normalised, 384-D) in NumPy.
 
@@ -79,9 +97,7 @@ class MiniLMText:
             if not (model_dir / f).is_file():
                 raise FileNotFoundError(f"{model_dir / f}: not found (need a sentence-transformers folder)")
         self.config = json.loads((model_dir / "config.json").read_text())
-        self.tokenizer = Tokenizer.from_file(str(model_dir / "tokenizer.json"))
-        self.tokenizer.enable_truncation(max_length=max_length)
-        self.tokenizer.no_padding()
+        self.tokenizer = _text_tokenizer(Tokenizer.from_file(str(model_dir / "tokenizer.json")), max_length)
         raw = load_file(str(model_dir / "model.safetensors"))
         self.w = {k[5:] if k.startswith("bert.") else k: v.astype(np.float32) for k, v in raw.items()}
         self.dim = int(self.config["hidden_size"])
