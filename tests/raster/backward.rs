@@ -185,3 +185,24 @@ fn every_accumulation_strategy_agrees() {
         );
     }
 }
+
+/// Every full-render tile side (16 on GPUs, 8 on CPU adapters, 4) gives the reference's
+/// gradients.
+#[test]
+fn every_tile_side_matches_the_reference() {
+    let gpu = common::gpu();
+    let g = common::scene(130, 3, 1, 77);
+    let cam = common::camera(45, 34);
+    for side in [4, 8, 16] {
+        let mut r = Renderer::new(&gpu);
+        r.set_full_tile(side).unwrap();
+        run_with(
+            &format!("tile {side}"),
+            &g,
+            &cam,
+            &RenderOptions::default(),
+            5,
+            r,
+        );
+    }
+}

@@ -90,6 +90,33 @@ fn forward_matches_reference_on_random_scenes() {
     }
 }
 
+/// Every full-render tile side (16 on GPUs, 8 on CPU adapters, 4) matches the reference:
+/// binning only prunes, so the side changes the speed, never the image.
+#[test]
+fn every_tile_side_matches_the_reference() {
+    let gpu = common::gpu();
+    let g = common::scene(350, 5, 1, 171);
+    let cam = common::camera(71, 45);
+    let opts = RenderOptions {
+        count_touched: true,
+        ..Default::default()
+    };
+    let gg = GpuGaussians::upload(&gpu, &g).unwrap();
+    let want = reference::render(&g, &cam, &opts);
+    assert_eq!(
+        Renderer::new(&gpu).full_tile(),
+        xgs_raster::kernels::full_tile_size(&gpu),
+        "a new renderer takes the adapter's tile side"
+    );
+    for side in [4, 8, 16] {
+        let mut r = Renderer::new(&gpu);
+        r.set_full_tile(side).unwrap();
+        let got = r.render(&gg, &cam, &opts).unwrap();
+        assert_close(&format!("tile {side}"), &got, &want);
+    }
+    assert!(Renderer::new(&gpu).set_full_tile(12).is_err());
+}
+
 #[test]
 fn grid_mode_equals_full_render_at_grid_pixels() {
     let gpu = common::gpu();
@@ -269,9 +296,22 @@ fn tile_lists_are_complete_and_depth_ordered() {
     let g = common::scene(700, 0, 0, 5);
     let cam = common::camera(150, 90);
     let gg = GpuGaussians::upload(&gpu, &g).unwrap();
-    let stats = r.render_gpu(&gg, &cam, &RenderOptions::default()).unwrap();
-    let (splats, _) = r.read_projection(&gg).unwrap();
-    let (tx, ty) = (150u32.div_ceil(16), 90u32.div_ceil(16));
+    for side in [16, 8] {
+        r.set_full_tile(side).unwrap();
+        check_tile_lists(&mut r, &g, &gg, &cam, side);
+    }
+}
+
+fn check_tile_lists(
+    r: &mut Renderer,
+    g: &xgs_raster::Gaussians,
+    gg: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    side: u32,
+) {
+    let stats = r.render_gpu(gg, cam, &RenderOptions::default()).unwrap();
+    let (splats, _) = r.read_projection(gg).unwrap();
+    let (tx, ty) = (cam.width.div_ceil(side), cam.height.div_ceil(side));
     let tiles = (tx * ty) as usize;
     let lists = r.read_tile_lists(tiles).unwrap();
     let mut order: Vec<u32> = (0..g.len() as u32).collect();

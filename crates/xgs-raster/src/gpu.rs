@@ -447,6 +447,12 @@ impl GpuContext {
             .contains(wgpu::Features::SHADER_FLOAT32_ATOMIC)
     }
 
+    /// Whether the adapter runs on the CPU (lavapipe / llvmpipe, SwiftShader, WARP), where the
+    /// renderer picks smaller tiles.
+    pub fn is_cpu(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// Whether GPU timestamps are there (for [`crate::Renderer::last_gpu_times`]).
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(

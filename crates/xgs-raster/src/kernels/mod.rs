@@ -40,7 +40,9 @@ use crate::gpu::GpuContext;
 use layout::wgsl_preamble;
 pub use layout::{RELEVANCE_WORKGROUP_SIZE, ROW_WORKGROUP_SIZE, SAMPLE_TILE, WORKGROUP_SIZE};
 
-pub use crate::renderer::{camera_pose, pose_buffer, render_params, tile_size};
+pub use crate::renderer::{
+    CPU_TILE, GPU_TILE, camera_pose, full_tile_size, pose_buffer, render_params, tile_size,
+};
 
 /// The full WGSL of a kernel: its `enable` directives (WGSL wants them first), the generated
 /// preamble (shared structs and constants), the shared helpers of `shaders/prelude.wgsl`, then

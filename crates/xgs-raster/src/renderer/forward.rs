@@ -96,7 +96,7 @@ impl Renderer {
         capacity: Option<u32>,
     ) -> Result<RenderStats, GpuError> {
         self.last_pose = Some(pose.clone());
-        let mut params = render_params(cam, opts, g)?;
+        let mut params = render_params(cam, opts, g, self.full_tile)?;
         params.isect_capacity = capacity.unwrap_or(u32::MAX);
         let gpu = self.gpu.clone();
         // Past the device's buffer limits wgpu would panic while allocating; and pixel counts

@@ -17,7 +17,9 @@ mod params;
 mod readback;
 
 pub use gaussians::{GpuGaussians, GpuGradients};
-pub use params::{camera_pose, pose_buffer, render_params, tile_size};
+pub use params::{
+    CPU_TILE, GPU_TILE, camera_pose, full_tile_size, pose_buffer, render_params, tile_size,
+};
 
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
@@ -149,6 +151,8 @@ pub struct Renderer {
     /// The pose buffer the last render read (its backward reads the same).
     last_pose: Option<wgpu::Buffer>,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
+    /// Tile side of full renders (grids derive theirs from it): [`full_tile_size`].
+    full_tile: u32,
     last: RenderStats,
     /// Which buffer of each ping-pong pair holds the results of the last render.
     gaussian_from_sorted_idx: usize,
@@ -235,6 +239,7 @@ impl Renderer {
                 mapped_at_creation: false,
             }),
             timestamps,
+            full_tile: full_tile_size(gpu),
             last: RenderStats::default(),
             gaussian_from_sorted_idx: 0,
             isect_idx: 0,
@@ -245,6 +250,23 @@ impl Renderer {
         if let Some((qs, _, _)) = &self.timestamps {
             enc.write_timestamp(qs, index);
         }
+    }
+
+    /// Sets the tile side of full renders (4, 8 or 16; the adapter's [`full_tile_size`] by
+    /// default). Every side renders the same image; only the speed differs.
+    pub fn set_full_tile(&mut self, side: u32) -> Result<(), crate::GpuError> {
+        if ![4, 8, 16].contains(&side) {
+            return Err(crate::GpuError::Input(format!(
+                "tile side {side}: one of 4, 8, 16"
+            )));
+        }
+        self.full_tile = side;
+        Ok(())
+    }
+
+    /// The tile side of full renders.
+    pub fn full_tile(&self) -> u32 {
+        self.full_tile
     }
 
     /// Makes renders GPU-driven: intersection buffers hold `capacity` entries and no count is

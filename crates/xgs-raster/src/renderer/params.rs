@@ -6,14 +6,31 @@ use crate::kernels::layout::{CameraPose, RenderParams};
 use crate::kernels::prefix_sum::storage;
 use crate::scene::{Camera, RenderOptions};
 
-/// Output tile side for a grid stride: 16 output pixels for a full render; smaller for grids,
-/// so that a tile still covers a small image region and its Gaussian list stays short (a
-/// 16×16-sample tile of stride 8 would span 128×128 pixels and serialise most of the work).
-pub fn tile_size(stride: u32) -> u32 {
+/// Output tile side of a full render on a GPU (gsplat's 16×16).
+pub const GPU_TILE: u32 = 16;
+/// Output tile side of a full render on a CPU adapter (lavapipe). Every thread of a tile walks
+/// the tile's whole Gaussian list, and on a CPU each of those steps costs what its loads cost
+/// per lane (no shared-memory broadcast), so a smaller tile — shorter lists — pays more than
+/// the extra intersections and sorting cost: measured on the demo map (llvmpipe, 96×72,
+/// 9.3k Gaussians) the forward + backward takes 400 ms with 16×16 tiles, 185 ms with 8×8 and
+/// 145 ms with 4×4, whose intersection sort then costs as much as the rasterizer (so 8).
+pub const CPU_TILE: u32 = 8;
+
+/// The full render's tile side for `gpu`'s adapter: [`CPU_TILE`] on CPU adapters, else
+/// [`GPU_TILE`].
+pub fn full_tile_size(gpu: &GpuContext) -> u32 {
+    if gpu.is_cpu() { CPU_TILE } else { GPU_TILE }
+}
+
+/// Output tile side for a grid stride, given the full render's side `full`: `full` for a full
+/// render; smaller for grids, so that a tile still covers a small image region and its Gaussian
+/// list stays short (a 16×16-sample tile of stride 8 would span 128×128 pixels and serialise
+/// most of the work).
+pub fn tile_size(stride: u32, full: u32) -> u32 {
     match stride {
-        0 | 1 => 16,
-        2 => 8,
-        _ => 4,
+        0 | 1 => full,
+        2 => full.min(8),
+        _ => full.min(4),
     }
 }
 
@@ -46,6 +63,7 @@ pub fn render_params(
     cam: &Camera,
     opts: &RenderOptions,
     g: &GpuGaussians,
+    full_tile: u32,
 ) -> Result<RenderParams, GpuError> {
     let ok = |x: f32| x.is_finite();
     if cam.width == 0 || cam.height == 0 {
@@ -78,6 +96,7 @@ pub fn render_params(
         return Err(GpuError::Input("non-finite camera pose".into()));
     }
     let (ow, oh) = opts.output_size(cam);
+    let tile = tile_size(opts.stride, full_tile);
     Ok(RenderParams {
         background: [
             opts.background[0],
@@ -98,9 +117,9 @@ pub fn render_params(
         offset_y: opts.offset[0],
         out_width: ow,
         out_height: oh,
-        tiles_x: ow.div_ceil(tile_size(opts.stride)),
-        tiles_y: oh.div_ceil(tile_size(opts.stride)),
-        tile_size: tile_size(opts.stride),
+        tiles_x: ow.div_ceil(tile),
+        tiles_y: oh.div_ceil(tile),
+        tile_size: tile,
         num_gaussians: g.len,
         sh_degree: g.sh_degree,
         feature_vec4s: g.feature_vec4s(),
