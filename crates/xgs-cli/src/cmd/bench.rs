@@ -44,6 +44,12 @@ pub struct RasterArgs {
     /// Untimed repetitions before timing (pipeline compilation, caches).
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
+    /// Image size WxH (the TUM camera's intrinsics, scaled).
+    #[arg(long, default_value = "640x480", value_parser = parse_image)]
+    pub image: (u32, u32),
+    /// Full-render tile sides to time against the adapter's own (forward + backward, wall).
+    #[arg(long, value_delimiter = ',', default_values_t = [16u32, 8, 4])]
+    pub tiles: Vec<u32>,
     /// Write the Gaussians of the first size (and FILE.json, the camera) for other renderers.
     #[arg(long, value_name = "FILE")]
     pub save_scene: Option<std::path::PathBuf>,
@@ -84,6 +90,23 @@ fn time(
     Ok((g, median(&mut wall_ms)))
 }
 
+fn parse_image(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("image size {s:?}: want WxH, e.g. 96x72");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// The benchmark camera (TUM fr1's intrinsics at 640×480) scaled to `w`×`h`.
+fn camera_at(w: u32, h: u32) -> xgs_raster::Camera {
+    let c = bench_camera();
+    let (sx, sy) = (w as f32 / c.width as f32, h as f32 / c.height as f32);
+    xgs_raster::Camera::identity(w, h, c.fx * sx, c.fy * sy, c.cx * sx, c.cy * sy)
+}
+
 fn fmt(v: Option<f64>) -> String {
     v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into())
 }
@@ -97,7 +120,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let adapter = a.gpu.adapter();
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;
-    let cam = bench_camera();
+    let cam = camera_at(a.image.0, a.image.1);
     crate::outln!("xgs bench raster — adapter: {}", gpu.describe())?;
     crate::outln!(
         "image {}x{}, log-scale {}, median of {} renders after {} warm-ups",
@@ -199,6 +222,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             if ch == 0 {
                 iterations.push((n, optimiser_iterations(&gpu, &g, &cam, a)?));
             }
+            if ch == a.channels[0] && !a.tiles.is_empty() {
+                tile_sides(&gpu, &g, &cam, a, &grads)?;
+            }
         }
     }
     crate::outln!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):")?;
@@ -207,6 +233,52 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             "{n:>9}  tracking iteration {track:.3} ms   mapping iteration (all groups) {map:.3} ms"
         )?;
     }
+    Ok(())
+}
+
+/// Forward + backward wall time at each of `a.tiles`, as a ratio to the adapter's own side.
+fn tile_sides(
+    gpu: &GpuContext,
+    g: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    a: &RasterArgs,
+    grads: &OutputGrads,
+) -> anyhow::Result<()> {
+    let own = xgs_raster::kernels::full_tile_size(gpu);
+    let mut sides = a.tiles.clone();
+    if !sides.contains(&own) {
+        sides.insert(0, own);
+    }
+    let mut rows = Vec::new();
+    for &side in &sides {
+        let mut r = Renderer::new(gpu);
+        r.set_full_tile(side)?;
+        let full = RenderOptions::default();
+        r.render_gpu(g, cam, &full)?;
+        r.upload_output_grads(g, grads)?;
+        let out = GpuGradients::new(gpu, g);
+        let (_, w) = time(gpu, a.warmup, a.reps, || {
+            r.render_gpu(g, cam, &full)?;
+            r.backward_gpu(g, &out, false)?;
+            Ok(None)
+        })?;
+        rows.push((side, w, r.last_stats().intersections));
+    }
+    let base = rows.iter().find(|r| r.0 == own).map(|r| r.1).unwrap_or(1.0);
+    let cells: Vec<String> = rows
+        .iter()
+        .map(|(side, w, isects)| {
+            format!(
+                "{side}×{side}: {w:.3} ms ×{:.2} ({isects} isects)",
+                base / w
+            )
+        })
+        .collect();
+    crate::outln!(
+        "{:>13} tile side, fwd+bwd wall (speed-up vs this adapter's {own}×{own}): {}",
+        "",
+        cells.join("   ")
+    )?;
     Ok(())
 }
 
