@@ -1,6 +1,9 @@
 // Front-to-back alpha blending: one workgroup per 16×16 output tile, one thread per output pixel.
 // The tile's depth-ordered Gaussians are staged through workgroup memory 256 at a time; a thread
 // stops when its transmittance would fall below T_MIN, the workgroup when all threads have.
+// How each thread reads the staged entries is the host's choice (`Staging`): straight from
+// workgroup memory (GPUs), or one entry per subgroup lane, shuffled to the others (CPU adapters,
+// which pay every workgroup-memory load per lane).
 // `FEATURE_VEC4S` is substituted by the host (channels / 4, rounded up) so the feature
 // accumulators are a fixed-size register array. Reference: crates/xgs-raster/src/reference/rasterize.rs.
 
@@ -31,7 +34,7 @@ var<workgroup> done_count: atomic<u32>;
 var<workgroup> all_done: u32;
 
 @compute @workgroup_size(BATCH)
-fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>{{SUBGROUP_ARGS}}) {
     let lid3 = vec2<u32>(lid % TILE, lid / TILE);
     let tile = wid.x + wid.y * params.tiles_x;
     let n = wid.x * TILE + lid3.x;
@@ -79,9 +82,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             atomicStore(&batch_touched[lid], 0u);
         }
         workgroupBarrier();
-        for (var j = 0u; j < n_batch && !done; j++) {
-            let xo = batch_xy_opacity_depth[j];
-            let cg = batch_conic_gaussian[j];
+{{ENTRY_LOOP_OPEN}}
             let d = px - xo.xy;
             let power = -0.5 * (cg.x * d.x * d.x + cg.z * d.y * d.y) - cg.y * d.x * d.y;
             if (power > 0.0) {
@@ -95,7 +96,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             if (next_t < T_MIN) {
                 done = true;
                 atomicAdd(&done_count, 1u);
-                break;
+                {{STOP}}
             }
             let w = alpha * t;
             let g = bitcast<u32>(cg.w);
@@ -108,7 +109,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             if (params.count_touched != 0u) {
                 atomicAdd(&batch_touched[j], 1u);
             }
-        }
+{{ENTRY_LOOP_CLOSE}}
         if (params.count_touched != 0u) {
             workgroupBarrier();
             if (lid < n_batch) {

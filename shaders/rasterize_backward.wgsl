@@ -98,10 +98,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         }
         workgroupBarrier();
         // Back to front; every thread walks every entry so subgroup sums stay in uniform flow.
-        for (var jj = 0u; jj < n_batch; jj++) {
-            let j = n_batch - 1u - jj;
-            let xo = batch_xy_opacity_depth[j];
-            let cg = batch_conic_gaussian[j];
+{{ENTRY_LOOP_OPEN}}
             let g = bitcast<u32>(cg.w);
             let d = px - xo.xy;
             let power = -0.5 * (cg.x * d.x * d.x + cg.z * d.y * d.y) - cg.y * d.x * d.y;
@@ -162,6 +159,6 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
 {{FEAT_GRADS}}
                 }
             }
-        }
+{{ENTRY_LOOP_CLOSE}}
     }
 }

@@ -206,3 +206,25 @@ fn every_tile_side_matches_the_reference() {
         );
     }
 }
+
+/// Both staging strategies (workgroup memory, subgroup shuffles) give the reference's
+/// gradients, whichever one this adapter uses by default.
+#[test]
+fn every_staging_strategy_matches_the_reference() {
+    use xgs_raster::kernels::rasterize::Staging;
+    use xgs_raster::kernels::rasterize_backward::Accumulation;
+    let gpu = common::gpu();
+    let g = common::scene(140, 3, 1, 91);
+    let cam = common::camera(47, 35);
+    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+        let r = Renderer::with_paths(&gpu, Accumulation::for_gpu(&gpu), staging);
+        run_with(
+            &format!("{staging:?}"),
+            &g,
+            &cam,
+            &RenderOptions::default(),
+            6,
+            r,
+        );
+    }
+}

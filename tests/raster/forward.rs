@@ -90,6 +90,33 @@ fn forward_matches_reference_on_random_scenes() {
     }
 }
 
+/// Both staging strategies (workgroup memory, subgroup shuffles) render the reference's image,
+/// whichever one this adapter uses by default; with features and touched counts, full and grid.
+#[test]
+fn every_staging_strategy_matches_the_reference() {
+    use xgs_raster::kernels::rasterize::Staging;
+    use xgs_raster::kernels::rasterize_backward::Accumulation;
+    let gpu = common::gpu();
+    let g = common::scene(400, 6, 1, 181);
+    let cam = common::camera(69, 43);
+    let gg = GpuGaussians::upload(&gpu, &g).unwrap();
+    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+        let mut r = Renderer::with_paths(&gpu, Accumulation::for_gpu(&gpu), staging);
+        for opts in [
+            RenderOptions {
+                count_touched: true,
+                ..Default::default()
+            },
+            RenderOptions::grid(3, 1, 2),
+        ] {
+            let got = r.render(&gg, &cam, &opts).unwrap();
+            let want = reference::render(&g, &cam, &opts);
+            assert_close(&format!("{staging:?} {opts:?}"), &got, &want);
+            assert_eq!(got.touched.len(), want.touched.len());
+        }
+    }
+}
+
 /// Every full-render tile side (16 on GPUs, 8 on CPU adapters, 4) matches the reference:
 /// binning only prunes, so the side changes the speed, never the image.
 #[test]

@@ -28,28 +28,35 @@ fn all_shaders_validate() {
             continue;
         }
         if name == "rasterize" {
+            use xgs_raster::kernels::rasterize::{Staging, source};
             for fv in [0, 1, 16] {
                 for tile in [4, 8, 16] {
-                    validate(&name, &xgs_raster::kernels::rasterize::source(fv, tile));
+                    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+                        validate(&name, &source(fv, tile, staging));
+                    }
                 }
             }
         } else if name == "rasterize_backward" {
+            use xgs_raster::kernels::rasterize::Staging;
             use xgs_raster::kernels::rasterize_backward::{Accumulation, source};
             for fv in [0, 3] {
                 for (subgroups, float_atomics) in
                     [(true, true), (false, true), (true, false), (false, false)]
                 {
-                    validate(
-                        &name,
-                        &source(
-                            fv,
-                            16,
-                            Accumulation {
-                                subgroups,
-                                float_atomics,
-                            },
-                        ),
-                    );
+                    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+                        validate(
+                            &name,
+                            &source(
+                                fv,
+                                16,
+                                Accumulation {
+                                    subgroups,
+                                    float_atomics,
+                                },
+                                staging,
+                            ),
+                        );
+                    }
                 }
             }
         } else if name == "semantic_rasterize" || name == "semantic_decode" {

@@ -249,9 +249,23 @@ fn tile_sides(
     if !sides.contains(&own) {
         sides.insert(0, own);
     }
+    use xgs_raster::kernels::rasterize::Staging;
+    use xgs_raster::kernels::rasterize_backward::Accumulation;
+    let own_staging = Staging::for_gpu(gpu);
+    let other = match own_staging {
+        Staging::SharedMemory => Staging::SubgroupShuffle,
+        Staging::SubgroupShuffle => Staging::SharedMemory,
+    };
     let mut rows = Vec::new();
-    for &side in &sides {
-        let mut r = Renderer::new(gpu);
+    // The adapter's own staging at every side, then the other staging at its own side (subgroup
+    // shuffles need the SUBGROUP feature).
+    let mut runs: Vec<(u32, Staging)> = sides.iter().map(|&s| (s, own_staging)).collect();
+    if other == Staging::SharedMemory || gpu.features.contains(xgs_raster::wgpu::Features::SUBGROUP)
+    {
+        runs.push((own, other));
+    }
+    for &(side, staging) in &runs {
+        let mut r = Renderer::with_paths(gpu, Accumulation::for_gpu(gpu), staging);
         r.set_full_tile(side)?;
         let full = RenderOptions::default();
         r.render_gpu(g, cam, &full)?;
@@ -262,20 +276,29 @@ fn tile_sides(
             r.backward_gpu(g, &out, false)?;
             Ok(None)
         })?;
-        rows.push((side, w, r.last_stats().intersections));
+        rows.push((side, staging, w, r.last_stats().intersections));
     }
-    let base = rows.iter().find(|r| r.0 == own).map(|r| r.1).unwrap_or(1.0);
+    let base = rows
+        .iter()
+        .find(|r| r.0 == own && r.1 == own_staging)
+        .map(|r| r.2)
+        .unwrap_or(1.0);
     let cells: Vec<String> = rows
         .iter()
-        .map(|(side, w, isects)| {
+        .map(|(side, staging, w, isects)| {
+            let tag = if *staging == own_staging {
+                String::new()
+            } else {
+                format!(" {staging:?}")
+            };
             format!(
-                "{side}×{side}: {w:.3} ms ×{:.2} ({isects} isects)",
+                "{side}×{side}{tag}: {w:.3} ms ×{:.2} ({isects} isects)",
                 base / w
             )
         })
         .collect();
     crate::outln!(
-        "{:>13} tile side, fwd+bwd wall (speed-up vs this adapter's {own}×{own}): {}",
+        "{:>13} fwd+bwd wall per tile side (speed-up vs this adapter's {own}×{own}, {own_staging:?} staging): {}",
         "",
         cells.join("   ")
     )?;

@@ -6,8 +6,95 @@ use std::collections::HashMap;
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// How the threads of a tile read the Gaussians staged in workgroup memory (rasterize and its
+/// backward).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Staging {
+    /// Every thread reads every entry from workgroup memory: one broadcast load on a GPU.
+    SharedMemory,
+    /// Each lane of a subgroup reads one entry and `subgroupShuffle` hands it to the others. A
+    /// CPU adapter pays a workgroup-memory load per lane, so this cuts the loads per entry by
+    /// the subgroup size (lavapipe, 8 lanes: the forward's rasterizer ~3× faster, measured).
+    SubgroupShuffle,
+}
+
+impl Staging {
+    /// Subgroup shuffles on CPU adapters that have subgroups; workgroup memory elsewhere.
+    pub fn for_gpu(gpu: &GpuContext) -> Self {
+        if gpu.is_cpu() && gpu.features.contains(wgpu::Features::SUBGROUP) {
+            Staging::SubgroupShuffle
+        } else {
+            Staging::SharedMemory
+        }
+    }
+
+    /// The entry loop's opening and closing text and the statement that ends a thread's walk,
+    /// for a loop over `j` (the entry's index in the batch) that is `reverse` (back to front:
+    /// `j = n_batch − 1 − position`) or not, binding `xo` and `cg` per entry.
+    pub(crate) fn entry_loop(
+        self,
+        reverse: bool,
+        stop_early: bool,
+    ) -> (String, String, &'static str) {
+        let index = |pos: &str| {
+            if reverse {
+                format!("n_batch - 1u - {pos}")
+            } else {
+                pos.to_string()
+            }
+        };
+        match self {
+            Staging::SharedMemory => {
+                let cond = if stop_early { " && !done" } else { "" };
+                (
+                    format!(
+                        "        for (var jj = 0u; jj < n_batch{cond}; jj++) {{\n            let j = {};\n            let xo = batch_xy_opacity_depth[j];\n            let cg = batch_conic_gaussian[j];",
+                        index("jj")
+                    ),
+                    "        }".into(),
+                    "break;",
+                )
+            }
+            Staging::SubgroupShuffle => {
+                let exit = if stop_early {
+                    "            if (subgroupAll(done)) { break; }\n"
+                } else {
+                    ""
+                };
+                let skip = if stop_early {
+                    "\n                if (done) { continue; }"
+                } else {
+                    ""
+                };
+                (
+                    format!(
+                        "        for (var c = 0u; c < n_batch; c += sg_size) {{\n{exit}            let mine = {};\n            let chunk_xo = batch_xy_opacity_depth[mine];\n            let chunk_cg = batch_conic_gaussian[mine];\n            let chunk = min(sg_size, n_batch - c);\n            for (var k = 0u; k < chunk; k++) {{\n                let j = {};\n                let xo = subgroupShuffle(chunk_xo, k);\n                let cg = subgroupShuffle(chunk_cg, k);{skip}",
+                        index("min(c + sg_lane, n_batch - 1u)"),
+                        index("(c + k)")
+                    ),
+                    "            }\n        }".into(),
+                    "continue;",
+                )
+            }
+        }
+    }
+
+    /// The entry point's extra builtins.
+    pub(crate) fn builtins(self) -> &'static str {
+        match self {
+            Staging::SharedMemory => "",
+            Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
+        }
+    }
+}
+
+/// The subgroup builtins a kernel's entry point takes when it uses subgroup operations.
+pub(crate) const SUBGROUP_BUILTINS: &str =
+    ", @builtin(subgroup_invocation_id) sg_lane: u32, @builtin(subgroup_size) sg_size: u32";
+
 /// The pipelines of `shaders/rasterize.wgsl`.
 pub struct Rasterize {
+    staging: Staging,
     pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
@@ -29,8 +116,10 @@ pub struct RasterizeBindings<'a> {
     pub touched_from_gaussian: &'a wgpu::Buffer,
 }
 
-/// The shader text for a feature width of `feature_vec4s` vec4s and `tile`×`tile` tiles.
-pub fn source(feature_vec4s: u32, tile: u32) -> String {
+/// The shader text for a feature width of `feature_vec4s` vec4s, `tile`×`tile` tiles and a
+/// staging strategy.
+pub fn source(feature_vec4s: u32, tile: u32, staging: Staging) -> String {
+    let (open, close, stop) = staging.entry_loop(false, true);
     let each = |f: &dyn Fn(u32) -> String| (0..feature_vec4s).map(f).collect::<Vec<_>>().join("\n");
     let decl = each(&|k| format!("    var feat{k} = vec4<f32>(0.0);"));
     let accum = if feature_vec4s == 0 {
@@ -48,6 +137,10 @@ pub fn source(feature_vec4s: u32, tile: u32) -> String {
         each(&|k| format!("        features_from_pixel[pix * FEATURE_VEC4S + {k}u] = feat{k};"))
     };
     shader_source!("rasterize")
+        .replace("{{ENTRY_LOOP_OPEN}}", &open)
+        .replace("{{ENTRY_LOOP_CLOSE}}", &close)
+        .replace("{{STOP}}", stop)
+        .replace("{{SUBGROUP_ARGS}}", staging.builtins())
         .replace("{{FEAT_DECL}}", &decl)
         .replace("{{FEAT_ACCUM}}", &accum)
         .replace("{{FEAT_STORE}}", &store)
@@ -59,10 +152,16 @@ pub fn source(feature_vec4s: u32, tile: u32) -> String {
 
 impl Rasterize {
     /// No pipelines yet: each variant (feature width, tile size) is compiled on first use.
-    pub fn new() -> Self {
+    pub fn new(staging: Staging) -> Self {
         Rasterize {
+            staging,
             pipelines: HashMap::new(),
         }
+    }
+
+    /// The staging strategy it compiles with.
+    pub fn staging(&self) -> Staging {
+        self.staging
     }
 
     fn pipeline(
@@ -71,10 +170,11 @@ impl Rasterize {
         feature_vec4s: u32,
         tile: u32,
     ) -> &wgpu::ComputePipeline {
+        let staging = self.staging;
         self.pipelines
             .entry((feature_vec4s, tile))
             .or_insert_with(|| {
-                let module = shader(gpu, "rasterize", &source(feature_vec4s, tile));
+                let module = shader(gpu, "rasterize", &source(feature_vec4s, tile, staging));
                 pipeline(gpu, &module, "main")
             })
     }
@@ -122,11 +222,5 @@ impl Rasterize {
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, bg, &[]);
         pass.dispatch_workgroups(tiles.0, tiles.1, 1);
-    }
-}
-
-impl Default for Rasterize {
-    fn default() -> Self {
-        Self::new()
     }
 }

@@ -3,6 +3,7 @@
 
 use std::collections::HashMap;
 
+use super::rasterize::{SUBGROUP_BUILTINS, Staging};
 use super::{bind, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
@@ -25,8 +26,9 @@ impl Accumulation {
     }
 }
 
-/// The shader text for a feature width and accumulation strategy.
-pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
+/// The shader text for a feature width, accumulation and staging strategy.
+pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging) -> String {
+    let (open, close, _) = staging.entry_loop(true, false);
     let add_fns: String = ["splat", "rgb", "feature"]
         .iter()
         .map(|name| {
@@ -77,6 +79,8 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
         feat_grads
     };
     shader_source!("rasterize_backward")
+        .replace("{{ENTRY_LOOP_OPEN}}", &open)
+        .replace("{{ENTRY_LOOP_CLOSE}}", &close)
         .replace("{{VFEAT_DECL}}", &vfeat_decl)
         .replace("{{VFEAT_LOAD}}", &vfeat_load)
         .replace("{{ACC_DECL}}", &acc_decl)
@@ -101,8 +105,8 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
         .replace("{{REDUCE}}", if acc.subgroups { "subgroupAdd" } else { "" })
         .replace(
             "{{SUBGROUP_ARG}}",
-            if acc.subgroups {
-                ", @builtin(subgroup_invocation_id) sg_lane: u32"
+            if acc.subgroups || staging == Staging::SubgroupShuffle {
+                SUBGROUP_BUILTINS
             } else {
                 ""
             },
@@ -121,6 +125,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation) -> String {
 /// The pipelines of `shaders/rasterize_backward.wgsl`.
 pub struct RasterizeBackward {
     acc: Accumulation,
+    staging: Staging,
     pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
 }
 
@@ -146,9 +151,10 @@ pub struct RasterizeBackwardBindings<'a> {
 
 impl RasterizeBackward {
     /// A kernel that accumulates with `acc`; pipelines are compiled per width on first use.
-    pub fn new(acc: Accumulation) -> Self {
+    pub fn new(acc: Accumulation, staging: Staging) -> Self {
         RasterizeBackward {
             acc,
+            staging,
             pipelines: HashMap::new(),
         }
     }
@@ -164,13 +170,17 @@ impl RasterizeBackward {
         feature_vec4s: u32,
         tile: u32,
     ) -> wgpu::ComputePipeline {
-        let acc = self.acc;
+        let (acc, staging) = (self.acc, self.staging);
         self.pipelines
             .entry((feature_vec4s, tile))
             .or_insert_with(|| {
                 pipeline(
                     gpu,
-                    &shader(gpu, "rasterize_backward", &source(feature_vec4s, tile, acc)),
+                    &shader(
+                        gpu,
+                        "rasterize_backward",
+                        &source(feature_vec4s, tile, acc, staging),
+                    ),
                     "main",
                 )
             })

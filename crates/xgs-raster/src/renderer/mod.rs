@@ -29,7 +29,7 @@ use crate::kernels::prefix_sum::{PrefixSum, storage};
 use crate::kernels::project::Project;
 use crate::kernels::project_backward::ProjectBackward;
 use crate::kernels::radix_sort::{RadixSort, SortScratch};
-use crate::kernels::rasterize::Rasterize;
+use crate::kernels::rasterize::{Rasterize, Staging};
 use crate::kernels::rasterize_backward::{Accumulation, RasterizeBackward};
 use crate::kernels::tile_ranges::TileRanges;
 
@@ -168,6 +168,12 @@ impl Renderer {
     /// A renderer whose backward accumulates gradients in a chosen way (tests of the paths an
     /// adapter without subgroups or float atomics takes).
     pub fn with_accumulation(gpu: &GpuContext, acc: Accumulation) -> Renderer {
+        Self::with_paths(gpu, acc, Staging::for_gpu(gpu))
+    }
+
+    /// A renderer with a chosen accumulation and staging strategy (tests of the paths other
+    /// adapters take).
+    pub fn with_paths(gpu: &GpuContext, acc: Accumulation, staging: Staging) -> Renderer {
         let timestamps = gpu.has_timestamps().then(|| {
             let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("render timestamps"),
@@ -191,8 +197,8 @@ impl Renderer {
             prefix: PrefixSum::new(gpu),
             emit: EmitIsects::new(gpu),
             ranges: TileRanges::new(gpu),
-            raster: Rasterize::new(),
-            raster_backward: RasterizeBackward::new(acc),
+            raster: Rasterize::new(staging),
+            raster_backward: RasterizeBackward::new(acc, staging),
             project_backward: ProjectBackward::new(gpu),
             arena: UniformArena::new(gpu, 1024),
             forward_mark: 0,
