@@ -100,7 +100,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             }
             let w = alpha * t;
             let g = bitcast<u32>(cg.w);
-            rgb += w * rgb_from_gaussian[g].xyz;
+            rgb += w * {{ENTRY_RGB}};
             depth += w * xo.w;
 {{FEAT_ACCUM}}
             t = next_t;

@@ -115,7 +115,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
                 let one_minus = 1.0 - alpha;
                 let t_before = t / one_minus;
                 w = alpha * t_before;
-                let c = rgb_from_gaussian[g].xyz;
+                let c = {{ENTRY_RGB}};
                 var v_a = t_before * (dot(c - acc_rgb, v_rgb) + (xo.w - acc_depth) * v_depth);
 {{ACC_UPDATE}}
                 v_a += v_final * t_final / one_minus;

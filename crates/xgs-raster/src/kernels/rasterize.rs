@@ -68,7 +68,7 @@ impl Staging {
                 };
                 (
                     format!(
-                        "        for (var c = 0u; c < n_batch; c += sg_size) {{\n{exit}            let mine = {};\n            let chunk_xo = batch_xy_opacity_depth[mine];\n            let chunk_cg = batch_conic_gaussian[mine];\n            let chunk = min(sg_size, n_batch - c);\n            for (var k = 0u; k < chunk; k++) {{\n                let j = {};\n                let xo = subgroupShuffle(chunk_xo, k);\n                let cg = subgroupShuffle(chunk_cg, k);{skip}",
+                        "        for (var c = 0u; c < n_batch; c += sg_size) {{\n{exit}            let mine = {};\n            let chunk_xo = batch_xy_opacity_depth[mine];\n            let chunk_cg = batch_conic_gaussian[mine];\n            let chunk_rgb = rgb_from_gaussian[bitcast<u32>(chunk_cg.w)];\n            let chunk = min(sg_size, n_batch - c);\n            for (var k = 0u; k < chunk; k++) {{\n                let j = {};\n                let xo = subgroupShuffle(chunk_xo, k);\n                let cg = subgroupShuffle(chunk_cg, k);\n                let entry_rgb = subgroupShuffle(chunk_rgb, k).xyz;{skip}",
                         index("min(c + sg_lane, n_batch - 1u)"),
                         index("(c + k)")
                     ),
@@ -76,6 +76,14 @@ impl Staging {
                     "continue;",
                 )
             }
+        }
+    }
+
+    /// How the blend reads the entry's colour: its own load, or the shuffled one.
+    pub(crate) fn entry_rgb(self) -> &'static str {
+        match self {
+            Staging::SharedMemory => "rgb_from_gaussian[g].xyz",
+            Staging::SubgroupShuffle => "entry_rgb",
         }
     }
 
@@ -140,6 +148,7 @@ pub fn source(feature_vec4s: u32, tile: u32, staging: Staging) -> String {
         .replace("{{ENTRY_LOOP_OPEN}}", &open)
         .replace("{{ENTRY_LOOP_CLOSE}}", &close)
         .replace("{{STOP}}", stop)
+        .replace("{{ENTRY_RGB}}", staging.entry_rgb())
         .replace("{{SUBGROUP_ARGS}}", staging.builtins())
         .replace("{{FEAT_DECL}}", &decl)
         .replace("{{FEAT_ACCUM}}", &accum)

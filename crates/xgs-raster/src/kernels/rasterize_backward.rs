@@ -81,6 +81,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging
     shader_source!("rasterize_backward")
         .replace("{{ENTRY_LOOP_OPEN}}", &open)
         .replace("{{ENTRY_LOOP_CLOSE}}", &close)
+        .replace("{{ENTRY_RGB}}", staging.entry_rgb())
         .replace("{{VFEAT_DECL}}", &vfeat_decl)
         .replace("{{VFEAT_LOAD}}", &vfeat_load)
         .replace("{{ACC_DECL}}", &acc_decl)
