@@ -186,45 +186,28 @@ fn every_accumulation_strategy_agrees() {
     }
 }
 
-/// Every full-render tile side (16 on GPUs, 8 on CPU adapters, 4) gives the reference's
-/// gradients.
+/// Every full-render tile side (16 on GPUs, 8 on CPU adapters, 4) and both staging strategies
+/// (workgroup memory, subgroup shuffles) give the reference's gradients, whichever ones this
+/// adapter uses by default.
 #[test]
-fn every_tile_side_matches_the_reference() {
-    let gpu = common::gpu();
-    let g = common::scene(130, 3, 1, 77);
-    let cam = common::camera(45, 34);
-    for side in [4, 8, 16] {
-        let mut r = Renderer::new(&gpu);
-        r.set_full_tile(side).unwrap();
-        run_with(
-            &format!("tile {side}"),
-            &g,
-            &cam,
-            &RenderOptions::default(),
-            5,
-            r,
-        );
-    }
-}
-
-/// Both staging strategies (workgroup memory, subgroup shuffles) give the reference's
-/// gradients, whichever one this adapter uses by default.
-#[test]
-fn every_staging_strategy_matches_the_reference() {
+fn every_tile_side_and_staging_matches_the_reference() {
     use xgs_raster::kernels::rasterize::Staging;
     use xgs_raster::kernels::rasterize_backward::Accumulation;
     let gpu = common::gpu();
     let g = common::scene(140, 3, 1, 91);
     let cam = common::camera(47, 35);
     for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
-        let r = Renderer::with_paths(&gpu, Accumulation::for_gpu(&gpu), staging);
-        run_with(
-            &format!("{staging:?}"),
-            &g,
-            &cam,
-            &RenderOptions::default(),
-            6,
-            r,
-        );
+        for side in [4, 8, 16] {
+            let mut r = Renderer::with_paths(&gpu, Accumulation::for_gpu(&gpu), staging);
+            r.set_full_tile(side).unwrap();
+            run_with(
+                &format!("{staging:?} tile {side}"),
+                &g,
+                &cam,
+                &RenderOptions::default(),
+                6,
+                r,
+            );
+        }
     }
 }
