@@ -163,6 +163,11 @@ pub struct GpuContext {
     shared: Arc<Shared>,
 }
 
+/// Whether adapters of this type run on the CPU (lavapipe / llvmpipe, SwiftShader, WARP).
+pub fn is_cpu_device(t: wgpu::DeviceType) -> bool {
+    t == wgpu::DeviceType::Cpu
+}
+
 /// A short description of one adapter, for `xgs info` and error messages.
 pub fn describe(info: &wgpu::AdapterInfo) -> String {
     format!(
@@ -450,7 +455,7 @@ impl GpuContext {
     /// Whether the adapter runs on the CPU (lavapipe / llvmpipe, SwiftShader, WARP), where the
     /// renderer picks smaller tiles.
     pub fn is_cpu(&self) -> bool {
-        self.info.device_type == wgpu::DeviceType::Cpu
+        is_cpu_device(self.info.device_type)
     }
 
     /// Whether GPU timestamps are there (for [`crate::Renderer::last_gpu_times`]).

@@ -66,10 +66,7 @@ pub fn is_cpu_adapter(info: &wgpu::AdapterInfo) -> bool {
     is_cpu_device(info.device_type)
 }
 
-/// Whether adapters of this type run on the CPU.
-pub fn is_cpu_device(t: wgpu::DeviceType) -> bool {
-    t == wgpu::DeviceType::Cpu
-}
+pub use xgs_raster::gpu::is_cpu_device;
 
 #[cfg(test)]
 mod tests {
