@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use xgs_core::io::{Layout, OpenOptions};
 use xgs_core::synth::prior_sim::{SimPriorConfig, write_simulated_prior_with};
-use xgs_core::synth::{ClassEmbeddings, SynthConfig, write_scene_as_with};
+use xgs_core::synth::{ClassEmbeddings, Motion, SynthConfig, write_scene_as_with};
 
 const AFTER_HELP: &str = "\
 Layouts (--layout):
@@ -52,10 +52,19 @@ pub struct SynthArgs {
     /// Seeds the layout, textures and random class embeddings.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Camera motion: a gentle arc, or yaw/roll sweeps at handheld rates (rotation-heavy).
+    #[arg(long, value_enum, default_value_t = MotionArg::Arc)]
+    pub motion: MotionArg,
     /// JSON table {"class": [floats], …} of per-class features (default: seeded random unit
     /// vectors of dimension 16).
     #[arg(long, value_name = "FILE")]
     pub embeddings: Option<PathBuf>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MotionArg {
+    Arc,
+    Sweep,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,6 +136,10 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     let cfg = SynthConfig {
         frames: args.frames,
         seed: args.seed,
+        motion: match args.motion {
+            MotionArg::Arc => Motion::Arc,
+            MotionArg::Sweep => Motion::Sweep,
+        },
         ..SynthConfig::with_size(args.width, args.height)
     };
     let emb = args

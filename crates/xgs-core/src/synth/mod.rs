@@ -59,6 +59,20 @@ pub struct SynthConfig {
     pub feature_dim: usize,
     /// Seconds between frames; the first frame is at 1.0 s.
     pub frame_interval: f64,
+    /// How the camera moves along its path.
+    pub motion: Motion,
+}
+
+/// The camera's motion along the arc.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Motion {
+    /// A gentle arc looking at the room's middle (about 2° of rotation per frame).
+    #[default]
+    Arc,
+    /// Rotation-heavy: the same arc travelled slowly, with yaw and roll sweeps on top (peaks
+    /// near 85°/s and 60°/s at 30 FPS, like a handheld camera panning), the case where
+    /// tracking's coarse levels and motion prior matter most.
+    Sweep,
 }
 
 impl Default for SynthConfig {
@@ -89,6 +103,7 @@ impl SynthConfig {
             ceiling: true,
             feature_dim: 16,
             frame_interval: 0.033,
+            motion: Motion::Arc,
         }
     }
 

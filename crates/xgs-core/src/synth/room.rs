@@ -401,13 +401,17 @@ pub fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Pose {
 }
 
 /// The camera path: a gentle arc on the near side of the room looking at its middle, with a
-/// slow height bob so the motion is not planar.
+/// slow height bob so the motion is not planar; [`super::Motion::Sweep`] adds yaw and roll
+/// sweeps on a shorter stretch of the arc.
 pub fn camera_pose(cfg: &SynthConfig, i: usize) -> Pose {
     let s = if cfg.frames > 1 {
         i as f64 / (cfg.frames - 1) as f64
     } else {
         0.0
     };
+    if cfg.motion == super::Motion::Sweep {
+        return sweep_pose(cfg, s, i as f64 * cfg.frame_interval);
+    }
     let half = cfg.arc_degrees.to_radians() / 2.0;
     let a = -std::f64::consts::FRAC_PI_2 - half + 2.0 * half * s;
     let eye = Point3::new(
@@ -416,6 +420,32 @@ pub fn camera_pose(cfg: &SynthConfig, i: usize) -> Pose {
         cfg.camera_height + 0.05 * (std::f64::consts::PI * s).sin(),
     );
     look_at(eye, Point3::new(0.0, 0.4, 0.55))
+}
+
+/// Yaw amplitude and period of the sweep (degrees, seconds): 85°/s at its peak.
+const SWEEP_YAW: (f64, f64) = (18.0, 1.33);
+/// Roll amplitude and period of the sweep: 60°/s at its peak.
+const SWEEP_ROLL: (f64, f64) = (9.0, 0.95);
+/// Pitch amplitude and period of the sweep.
+const SWEEP_PITCH: (f64, f64) = (5.0, 1.7);
+
+/// The sweep's pose at arc position `s` ∈ [0, 1] and time `t` (seconds): a fifth of the arc
+/// travelled, yaw about the world's vertical, pitch and roll about the camera's own axes.
+fn sweep_pose(cfg: &SynthConfig, s: f64, t: f64) -> Pose {
+    use std::f64::consts::TAU;
+    let half = cfg.arc_degrees.to_radians() / 10.0;
+    let a = -std::f64::consts::FRAC_PI_2 - half + 2.0 * half * s;
+    let eye = Point3::new(
+        cfg.arc_radius * a.cos(),
+        cfg.arc_radius * a.sin(),
+        cfg.camera_height,
+    );
+    let base = look_at(eye, Point3::new(0.0, 0.4, 0.55));
+    let wave = |(amp, period): (f64, f64)| amp.to_radians() * (TAU * t / period).sin();
+    let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), wave(SWEEP_YAW));
+    let pitch = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), wave(SWEEP_PITCH));
+    let roll = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), wave(SWEEP_ROLL));
+    Pose::from_parts(base.translation, yaw * base.rotation * pitch * roll)
 }
 
 /// One rendered view.

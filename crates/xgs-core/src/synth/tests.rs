@@ -91,6 +91,56 @@ fn ray_caster_hits_spheres_and_boxes_where_expected() {
 }
 
 #[test]
+fn the_sweep_rotates_fast_and_smoothly_on_a_short_path() {
+    let cfg = SynthConfig {
+        frames: 30,
+        motion: super::Motion::Sweep,
+        ..SynthConfig::default()
+    };
+    let poses: Vec<_> = (0..cfg.frames).map(|i| camera_pose(&cfg, i)).collect();
+    let angles: Vec<f64> = poses
+        .windows(2)
+        .map(|w| {
+            (w[0].rotation.inverse() * w[1].rotation)
+                .angle()
+                .to_degrees()
+        })
+        .collect();
+    let peak = angles.iter().copied().fold(0.0, f64::max);
+    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+    // Handheld-pan rates at 30 FPS: several degrees per frame at the peak, never a jump.
+    assert!(peak > 2.5 && peak < 6.0, "peak {peak}° per frame");
+    assert!(mean > 1.2, "mean {mean}° per frame");
+    let arc = SynthConfig {
+        frames: 30,
+        ..SynthConfig::default()
+    };
+    let arc_mean = (0..29)
+        .map(|i| {
+            (camera_pose(&arc, i).rotation.inverse() * camera_pose(&arc, i + 1).rotation)
+                .angle()
+                .to_degrees()
+        })
+        .sum::<f64>()
+        / 29.0;
+    assert!(
+        mean > 1.5 * arc_mean,
+        "sweep {mean}° vs arc {arc_mean}° per frame"
+    );
+    // Travel is short: the rotation, not the translation, is what tracking must follow.
+    let travel = (poses[29].translation.vector - poses[0].translation.vector).norm();
+    assert!(travel < 0.2, "travel {travel} m");
+    for w in angles.windows(2) {
+        assert!(
+            (w[1] - w[0]).abs() < 1.5,
+            "rotation rate jumps {} → {}",
+            w[0],
+            w[1]
+        );
+    }
+}
+
+#[test]
 fn camera_path_is_smooth() {
     let cfg = SynthConfig::default();
     let poses: Vec<_> = (0..cfg.frames).map(|i| camera_pose(&cfg, i)).collect();
