@@ -73,7 +73,11 @@ pub struct Tracker {
     sized_for: u64,
     /// The frame's target, rewritten in place every frame.
     target: Option<Target>,
+    /// Recent final losses of the frame's method, for the divergence test; Adam's refinement
+    /// after Gauss–Newton keeps its own (an L1 loss is not on the odometry's robust-cost
+    /// scale, and comparing the two marked good frames lost).
     recent_losses: VecDeque<f32>,
+    refine_losses: VecDeque<f32>,
     /// Gauss–Newton: the reference render's renderer, the odometry and the observed frame's
     /// staging (reused: no allocation per frame).
     renderer: Option<Renderer>,
@@ -99,6 +103,7 @@ impl Tracker {
             sized_for: u64::MAX,
             target: None,
             recent_losses: VecDeque::new(),
+            refine_losses: VecDeque::new(),
             renderer: None,
             odometry: None,
             observed: Vec::new(),
@@ -128,12 +133,15 @@ impl Tracker {
         }
     }
 
-    /// Refines `init` (camera-to-world) for `frame` against `map`.
+    /// Refines `init` (camera-to-world) for `frame` against `map`. When Gauss–Newton fails
+    /// from `init` (a motion-model guess), it tries again from `fallback` (the last good pose)
+    /// with more steps on the coarse levels before the frame counts as lost.
     pub fn track(
         &mut self,
         map: &Arc<MapSnapshot>,
         frame: &PreparedFrame,
         init: &Pose,
+        fallback: Option<&Pose>,
         exposure: Exposure,
     ) -> Result<Tracked> {
         // Gauss–Newton aligns against the render's depth; in RGB-only mode that depth starts
@@ -145,18 +153,41 @@ impl Tracker {
             self.cfg.method
         };
         match method {
-            TrackingMethod::Adam => {
-                self.track_adam(map, frame, init, exposure, self.cfg.iterations)
-            }
+            TrackingMethod::Adam => self.track_adam(
+                map,
+                frame,
+                init,
+                exposure,
+                self.cfg.iterations,
+                History::Main,
+            ),
             TrackingMethod::GaussNewton => {
-                let t = self.track_gauss_newton(map, frame, init, exposure)?;
+                let cfg = self.odometry_config();
+                let mut t = self.track_gauss_newton(map, frame, init, exposure, &cfg)?;
+                if t.lost
+                    && let Some(fb) = fallback.filter(|fb| *fb != init)
+                {
+                    let retry = self.track_gauss_newton(map, frame, fb, exposure, &retry(&cfg))?;
+                    let spent = t.iterations;
+                    if !retry.lost {
+                        t = retry;
+                    }
+                    t.iterations += spent;
+                }
                 if self.cfg.refine_iterations == 0 || t.lost {
                     return Ok(t);
                 }
-                let mut r =
-                    self.track_adam(map, frame, &t.pose, t.exposure, self.cfg.refine_iterations)?;
+                let mut r = self.track_adam(
+                    map,
+                    frame,
+                    &t.pose,
+                    t.exposure,
+                    self.cfg.refine_iterations,
+                    History::Refine,
+                )?;
                 r.iterations += t.iterations;
-                Ok(r)
+                // Refinement only refines: a refinement that fails keeps the aligned pose.
+                Ok(if r.lost { t } else { r })
             }
         }
     }
@@ -190,11 +221,11 @@ impl Tracker {
         frame: &PreparedFrame,
         init: &Pose,
         exposure: Exposure,
+        cfg: &OdometryConfig,
     ) -> Result<Tracked> {
         let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
-        let cfg = self.odometry_config();
         let renderer = self
             .renderer
             .get_or_insert_with(|| Renderer::new(&self.gpu));
@@ -243,7 +274,7 @@ impl Tracker {
             .expect("rendered above")
             .clone();
         let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
-        let mut r = odometry.align(renderer, &cam, &identity, &cfg, &extra)?;
+        let mut r = odometry.align(renderer, &cam, &identity, cfg, &extra)?;
         let capacity = renderer.gpu_driven_capacity().unwrap_or(u32::MAX);
         if bytemuck::pod_read_unaligned::<u32>(&r.extra[1]) > capacity {
             renderer.set_gpu_driven(None);
@@ -255,7 +286,7 @@ impl Tracker {
                 .expect("rendered above")
                 .clone();
             let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
-            r = odometry.align(renderer, &cam, &identity, &cfg, &extra)?;
+            r = odometry.align(renderer, &cam, &identity, cfg, &extra)?;
         }
         let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&r.extra[0]);
         let visible = touched.iter().filter(|&&c| c > 0).count();
@@ -280,12 +311,12 @@ impl Tracker {
             Exposure::default()
         };
         let last_loss = r.mean_cost;
-        let lost_reason = self.lost_reason(&pose, last_loss, visible, map);
+        let lost_reason = self.lost_reason(&pose, last_loss, visible, map, History::Main);
         let lost = !lost_reason.is_empty();
         if lost {
             pose = *init;
         } else {
-            self.remember_loss(last_loss);
+            self.remember_loss(last_loss, History::Main);
         }
         Ok(Tracked {
             pose,
@@ -310,14 +341,16 @@ impl Tracker {
         last_loss: f32,
         visible: usize,
         map: &MapSnapshot,
+        history: History,
     ) -> String {
+        let recent = self.history(history);
         let kf_visible = map.newest().touched.iter().filter(|&&c| c > 0).count();
         if !pose_finite(pose) || !last_loss.is_finite() {
             "non-finite pose or loss".into()
         } else if (visible as f64) < MIN_VISIBLE_FRACTION * kf_visible as f64 {
             format!("sees {visible} Gaussians, the newest keyframe {kf_visible}")
-        } else if let Some(m) = median(&self.recent_losses)
-            && self.recent_losses.len() >= 4
+        } else if let Some(m) = median(recent)
+            && recent.len() >= 4
             && last_loss > DIVERGENCE_FACTOR * m
         {
             format!("loss {last_loss:.4} vs recent median {m:.4}")
@@ -326,10 +359,21 @@ impl Tracker {
         }
     }
 
-    fn remember_loss(&mut self, loss: f32) {
-        self.recent_losses.push_back(loss);
-        if self.recent_losses.len() > RECENT {
-            self.recent_losses.pop_front();
+    fn history(&self, h: History) -> &VecDeque<f32> {
+        match h {
+            History::Main => &self.recent_losses,
+            History::Refine => &self.refine_losses,
+        }
+    }
+
+    fn remember_loss(&mut self, loss: f32, h: History) {
+        let recent = match h {
+            History::Main => &mut self.recent_losses,
+            History::Refine => &mut self.refine_losses,
+        };
+        recent.push_back(loss);
+        if recent.len() > RECENT {
+            recent.pop_front();
         }
     }
 
@@ -341,6 +385,7 @@ impl Tracker {
         init: &Pose,
         exposure: Exposure,
         max_iterations: u32,
+        history: History,
     ) -> Result<Tracked> {
         let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
@@ -407,12 +452,12 @@ impl Tracker {
             Exposure::default()
         };
 
-        let lost_reason = self.lost_reason(&pose, last_loss, visible, map);
+        let lost_reason = self.lost_reason(&pose, last_loss, visible, map, history);
         let lost = !lost_reason.is_empty();
         if lost {
             pose = *init;
         } else {
-            self.remember_loss(last_loss);
+            self.remember_loss(last_loss, history);
         }
         Ok(Tracked {
             pose,
@@ -428,6 +473,31 @@ impl Tracker {
             fwd_ms,
             bwd_ms,
         })
+    }
+}
+
+/// Which divergence-test history a tracking pass reads and extends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum History {
+    /// The frame's tracking method.
+    Main,
+    /// Adam's refinement after Gauss–Newton.
+    Refine,
+}
+
+/// The odometry of a second attempt from the last good pose: twice the steps, the extra
+/// ones on the coarse levels (where a large motion is caught), pairs associated twice as far.
+fn retry(cfg: &OdometryConfig) -> OdometryConfig {
+    let n = cfg.iterations.len();
+    OdometryConfig {
+        iterations: cfg
+            .iterations
+            .iter()
+            .enumerate()
+            .map(|(l, &i)| if l + 1 < n { i * 3 } else { i })
+            .collect(),
+        max_point_distance: cfg.max_point_distance * 2.0,
+        ..cfg.clone()
     }
 }
 
