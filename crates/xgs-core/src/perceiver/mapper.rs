@@ -109,6 +109,9 @@ pub struct Mapper {
     /// keyframe but the run's first (it fixes the gauge), made when the keyframe is first
     /// optimised and dropped when it leaves the window.
     poses: HashMap<usize, PoseVariable>,
+    /// Wall milliseconds of one mapping iteration, a running mean (`schedule.target_fps`
+    /// budgets from it).
+    iteration_ms: Option<f64>,
 }
 
 /// The pending optimisation of the newest keyframe: which keyframes the schedule alternates
@@ -156,6 +159,7 @@ impl Mapper {
             timeline: Vec::new(),
             epoch: Instant::now(),
             poses: HashMap::new(),
+            iteration_ms: None,
         }
     }
 
@@ -471,10 +475,10 @@ impl Mapper {
                 s.forget(gone.frame);
             }
         }
-        let iterations = if self.window.history().len() == 1 {
-            self.cfg.mapping.initial_iterations
-        } else {
-            self.cfg.mapping.iterations
+        let previous = self.window.history().iter().rev().nth(1).copied();
+        let iterations = match previous {
+            None => self.cfg.mapping.initial_iterations,
+            Some(p) => self.keyframe_budget(frame - p),
         };
         self.install(&g)?;
         let cap = self.cfg.mapping.initial_iterations.max(iterations);
@@ -491,6 +495,21 @@ impl Mapper {
             done: 0,
         });
         self.snapshot()
+    }
+
+    /// Mapping iterations for a keyframe `interval` frames after the previous one:
+    /// `mapping.iterations`, or with `schedule.target_fps` what fits in the interval at the
+    /// measured cost of an iteration (at least `schedule.min_iterations`).
+    fn keyframe_budget(&self, interval: usize) -> u32 {
+        let full = self.cfg.mapping.iterations;
+        let s = &self.cfg.schedule;
+        match self.iteration_ms {
+            Some(ms) if s.target_fps > 0.0 && ms > 0.0 => {
+                let fits = interval as f64 * 1e3 / s.target_fps / ms;
+                (fits.floor().min(f64::from(full)) as u32).max(s.min_iterations.min(full))
+            }
+            _ => full,
+        }
     }
 
     /// Runs up to `max` of the owed iterations (each its own submission, waited for, so a
@@ -527,6 +546,11 @@ impl Mapper {
             self.timings.add_time("mapping_bwd", b);
         }
         self.iterations_done += u64::from(n);
+        let per = (self.epoch.elapsed().as_secs_f64() * 1e3 - start) / f64::from(n);
+        self.iteration_ms = Some(match self.iteration_ms {
+            Some(m) => 0.8 * m + 0.2 * per,
+            None => per,
+        });
         let w = self.work.as_mut().expect("checked above");
         w.done += n;
         w.remaining -= n;

@@ -144,6 +144,8 @@ enum Stage {
 struct Update {
     seq: u64,
     stage: Stage,
+    /// Iterations the keyframe still owed when the snapshot was taken.
+    owed: u32,
     snapshot: Arc<MapSnapshot>,
 }
 
@@ -200,6 +202,10 @@ pub struct Finished {
     pub held_out: HeldOut,
     /// Wall milliseconds of every tracked frame.
     pub track_ms: Vec<f64>,
+    /// Wall milliseconds every tracked frame waited for mapping first.
+    pub wait_ms: Vec<f64>,
+    /// Mapping iterations the map of every tracked frame still owed.
+    pub lag: Vec<f64>,
     /// Both threads' spans of work, by start time.
     pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
     /// The tracking thread's GPU work per frame (frames against an unchanged snapshot).
@@ -220,6 +226,13 @@ pub struct Perceiver {
     /// Keyframes sent to mapping, and the newest the mapping thread reported settled.
     sent: u64,
     settled: u64,
+    /// Iterations the newest keyframe owed at the newest snapshot of it (`u32::MAX` while
+    /// its insertion is pending): the map's lag, which `schedule.max_lag` bounds.
+    owed: u32,
+    /// Wall milliseconds each tracked frame waited for mapping first (bounded lag), and the
+    /// iterations its map still owed.
+    wait_ms: Vec<f64>,
+    lag: Vec<f64>,
     /// The clock of the timeline (the mapper's).
     epoch: Instant,
     /// Wall milliseconds of every tracked frame.
@@ -261,7 +274,7 @@ impl Perceiver {
     ) -> Perceiver {
         let epoch = mapper.epoch;
         let mapping = if cfg.parallel {
-            spawn_mapping(mapper)
+            spawn_mapping(mapper, cfg.schedule.max_lag)
         } else {
             Mapping::Inline(Box::new(mapper))
         };
@@ -275,6 +288,9 @@ impl Perceiver {
             pending: false,
             sent: 0,
             settled: 0,
+            owed: 0,
+            wait_ms: Vec::new(),
+            lag: Vec::new(),
             epoch,
             track_ms: Vec::new(),
             timeline: Vec::new(),
@@ -470,15 +486,32 @@ impl Perceiver {
         self.set_map(u.snapshot);
         if u.seq == self.sent {
             self.pending = false;
+            self.owed = u.owed;
             if u.stage == Stage::Settled {
                 self.settled = u.seq;
             }
         }
     }
 
-    /// Waits until mapping has spent every iteration it owes (the mapper is idle).
-    pub fn settle(&mut self) -> Result<()> {
-        while self.settled != self.sent {
+    /// Whether the newest snapshot is settled enough to track against: the first keyframe's
+    /// initial optimisation is done, and the newest keyframe owes at most `schedule.max_lag`.
+    fn map_ready(&self) -> bool {
+        if self.sent == 0 {
+            return true;
+        }
+        if self.map.is_none() || self.pending {
+            return false;
+        }
+        if self.sent == 1 {
+            return self.settled == 1;
+        }
+        self.settled == self.sent || self.owed <= self.cfg.schedule.max_lag
+    }
+
+    /// Blocks until [`Perceiver::map_ready`] (bounded lag); returns the milliseconds waited.
+    fn wait_for_map(&mut self) -> Result<f64> {
+        let t0 = Instant::now();
+        while !self.map_ready() {
             let Mapping::Thread { from, .. } = &self.mapping else {
                 break;
             };
@@ -487,13 +520,26 @@ impl Perceiver {
                 .map_err(|_| Error::Thread("mapping thread".into()))??;
             self.take_update(u);
         }
-        Ok(())
+        Ok(t0.elapsed().as_secs_f64() * 1e3)
     }
 
-    /// Waits until the newest keyframe is inserted (a map to track against exists).
-    fn wait_inserted(&mut self) -> Result<()> {
-        // Before the first keyframe is sent there is nothing to wait for.
-        while self.sent > 0 && (self.pending || self.map.is_none()) {
+    /// Wall milliseconds each tracked frame waited for mapping before it was tracked.
+    pub fn wait_times(&self) -> &[f64] {
+        &self.wait_ms
+    }
+
+    /// Iterations the map tracking uses still owes (0 when settled or inline).
+    fn current_lag(&self) -> u32 {
+        if self.settled == self.sent || self.pending {
+            0
+        } else {
+            self.owed
+        }
+    }
+
+    /// Waits until mapping has spent every iteration it owes (the mapper is idle).
+    pub fn settle(&mut self) -> Result<()> {
+        while self.settled != self.sent {
             let Mapping::Thread { from, .. } = &self.mapping else {
                 break;
             };
@@ -554,16 +600,21 @@ impl Perceiver {
         )?;
         let index = self.frames();
         self.poll_mapping()?;
-        if self.map.is_none() {
-            // Nothing to track against until the first keyframe is inserted (not optimised:
-            // its Gaussians come from its depth).
-            self.wait_inserted()?;
-        }
+        // Bounded lag: a frame is tracked only against a map that owes at most
+        // `schedule.max_lag` iterations (the first keyframe: none), so tracking never drifts
+        // ahead of a map still being fitted.
+        let waited = self.wait_for_map()?;
         let init = self.initial_pose(f.prior_pose.as_ref(), f.gt_pose.as_ref());
         let t0 = Instant::now();
         let c0 = self.gpu.thread_counters();
         let tracked = match &self.map {
-            Some(map) => Some(self.tracker.track(map, &f, &init, self.exposure)?),
+            Some(map) => Some(self.tracker.track(
+                map,
+                &f,
+                &init,
+                self.trajectory.poses.last(),
+                self.exposure,
+            )?),
             None => None,
         };
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -581,7 +632,18 @@ impl Perceiver {
         self.timings.add_time("tracking", track_ms);
         if tracked.is_some() {
             self.track_ms.push(track_ms);
+            self.wait_ms.push(waited);
+            self.lag.push(self.current_lag() as f64);
             let end = self.epoch.elapsed().as_secs_f64() * 1e3;
+            if waited > 0.05 {
+                self.timings.add_time("wait_for_map", waited);
+                self.timeline.push(crate::slam::metrics::TimelineEvent {
+                    thread: "tracking".into(),
+                    what: format!("frame {index}: wait for map"),
+                    start_ms: end - track_ms - waited,
+                    end_ms: end - track_ms,
+                });
+            }
             self.timeline.push(crate::slam::metrics::TimelineEvent {
                 thread: "tracking".into(),
                 what: format!("frame {index}"),
@@ -741,6 +803,8 @@ impl Perceiver {
             timings: self.timings,
             held_out: self.held_out,
             track_ms: self.track_ms,
+            wait_ms: self.wait_ms,
+            lag: self.lag,
             timeline,
             gpu_work: self.gpu_work,
         })
@@ -760,7 +824,7 @@ impl Finished {
 /// between them, publishing a snapshot every [`PUBLISH_EVERY`] iterations and a settled one
 /// when the work is done. A new keyframe takes over the rest of the old one's work
 /// ([`Mapper::begin_keyframe`]): the budget is the time until the next keyframe, not a count.
-fn spawn_mapping(mut mapper: Mapper) -> Mapping {
+fn spawn_mapping(mut mapper: Mapper, max_lag: u32) -> Mapping {
     use std::sync::mpsc::TryRecvError;
     let (to, rx) = channel::<Msg>();
     let (tx, from) = channel();
@@ -797,9 +861,11 @@ fn spawn_mapping(mut mapper: Mapper) -> Mapping {
                         since_publish = 0;
                         let r = mapper.begin_keyframe(*kf);
                         working = r.is_ok();
+                        let owed = mapper.owed_iterations();
                         r.map(|snapshot| Update {
                             seq,
                             stage: Stage::Inserted,
+                            owed,
                             snapshot,
                         })
                     }
@@ -809,18 +875,22 @@ fn spawn_mapping(mut mapper: Mapper) -> Mapping {
                             mapper.end_keyframe().map(|snapshot| Update {
                                 seq,
                                 stage: Stage::Settled,
+                                owed: 0,
                                 snapshot,
                             })
                         }
-                        Ok(_) => {
+                        Ok(owed) => {
                             since_publish += 1;
-                            if since_publish < PUBLISH_EVERY {
+                            // Tracking may be waiting for the lag bound: publish as the
+                            // mapper reaches it, and every PUBLISH_EVERY iterations besides.
+                            if since_publish < PUBLISH_EVERY && owed != max_lag {
                                 continue;
                             }
                             since_publish = 0;
                             mapper.snapshot().map(|snapshot| Update {
                                 seq,
                                 stage: Stage::Progress,
+                                owed,
                                 snapshot,
                             })
                         }

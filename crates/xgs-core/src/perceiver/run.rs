@@ -297,6 +297,8 @@ pub fn run(
         lost_frames: finished.lost.clone(),
         tracking_iterations: finished.timings.tracking_iterations,
         tracking_ms: crate::slam::metrics::Percentiles::of(&finished.track_ms),
+        wait_for_map_ms: crate::slam::metrics::Percentiles::of(&finished.wait_ms),
+        lag_iterations: crate::slam::metrics::Percentiles::of(&finished.lag),
         timeline: finished.timeline.clone(),
         gpu_per_tracked_frame: finished.gpu_work.summary(),
         device: Some(xgs_raster::gpu::describe(&gpu.info)),

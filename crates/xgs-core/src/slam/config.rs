@@ -250,6 +250,37 @@ impl Default for MappingConfig {
     }
 }
 
+/// `[schedule]`: how far tracking may run ahead of mapping (with `parallel`), and how many
+/// iterations a keyframe gets when the run must keep a frame rate.
+///
+/// Tracking a frame against a map whose optimisation is still owed costs accuracy (new
+/// Gaussians straight from depth, old ones not yet refitted), so before a frame is tracked the
+/// tracker waits until the mapper owes at most `max_lag` iterations; the first keyframe's
+/// whole initial optimisation always comes before the second frame. `max_lag = 0` tracks only
+/// settled maps, as `parallel = false` does, with mapping still off the tracking thread.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScheduleConfig {
+    /// Most mapping iterations the map a frame is tracked against may still owe.
+    pub max_lag: u32,
+    /// Frame rate the run must keep (0 = off, every keyframe gets `mapping.iterations`): a
+    /// keyframe then gets the iterations that fit in the frames since the previous one at this
+    /// rate, at the measured cost of an iteration, but never fewer than `min_iterations`.
+    pub target_fps: f64,
+    /// Floor of a keyframe's iterations under `target_fps`.
+    pub min_iterations: u32,
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        ScheduleConfig {
+            max_lag: 10,
+            target_fps: 0.0,
+            min_iterations: 20,
+        }
+    }
+}
+
 /// `[output]`: renders in the report, checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -281,6 +312,8 @@ pub struct SlamConfig {
     pub keyframes: KeyframeConfig,
     /// `[mapping]`.
     pub mapping: MappingConfig,
+    /// `[schedule]`.
+    pub schedule: ScheduleConfig,
     /// `[output]`.
     pub output: OutputConfig,
     /// End-of-run colour refinement iterations (0 = off). MonoGS runs 26000 after 2000-frame
@@ -305,6 +338,7 @@ impl Default for SlamConfig {
             tracking: TrackingConfig::default(),
             keyframes: KeyframeConfig::default(),
             mapping: MappingConfig::default(),
+            schedule: ScheduleConfig::default(),
             output: OutputConfig::default(),
             color_refinement_iterations: 1000,
             seed: 0,
@@ -466,6 +500,20 @@ impl SlamConfig {
                 m.isotropic_weight
             )));
         }
+        let sc = &self.schedule;
+        within("schedule.max_lag", sc.max_lag as usize, 0, 100_000)?;
+        if !(sc.target_fps.is_finite() && (0.0..=10_000.0).contains(&sc.target_fps)) {
+            return Err(Error::Config(format!(
+                "schedule.target_fps = {} must be in [0, 10000] (0 = off)",
+                sc.target_fps
+            )));
+        }
+        within(
+            "schedule.min_iterations",
+            sc.min_iterations as usize,
+            1,
+            100_000,
+        )?;
         within("output.renders", self.output.renders, 0, 1000)?;
         within("downscale", self.downscale as usize, 1, 16)?;
         self.semantic.validate()?;

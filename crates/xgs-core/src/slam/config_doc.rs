@@ -206,6 +206,18 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "densification stops at this many Gaussians, 1..=100000000",
     ),
     (
+        "schedule.max_lag",
+        "with parallel: most mapping iterations the map a frame is tracked against may still owe; tracking waits for the rest (0 = only settled maps), 0..=100000",
+    ),
+    (
+        "schedule.target_fps",
+        "frame rate to keep: a keyframe gets the mapping iterations that fit in the frames since the last one at this rate (0 = off: mapping.iterations each), [0, 10000]",
+    ),
+    (
+        "schedule.min_iterations",
+        "with target_fps: fewest mapping iterations a keyframe gets, 1..=100000",
+    ),
+    (
         "output.renders",
         "keyframes rendered into renders/ (ground truth | render | depth), count, 0..=1000",
     ),

@@ -92,6 +92,13 @@ pub struct Metrics {
     /// time (render + alignment + readback) over tracked frames.
     #[serde(default)]
     pub tracking_ms: Option<Percentiles>,
+    /// Bounded lag (`schedule.max_lag`): milliseconds each tracked frame waited for mapping
+    /// before it was tracked (p50 / p95 / max over tracked frames).
+    #[serde(default)]
+    pub wait_for_map_ms: Option<Percentiles>,
+    /// Mapping iterations the map each frame was tracked against still owed.
+    #[serde(default)]
+    pub lag_iterations: Option<Percentiles>,
     /// What both threads did when: every tracked frame and every mapping chunk.
     #[serde(default)]
     pub timeline: Vec<TimelineEvent>,
