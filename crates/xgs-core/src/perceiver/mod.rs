@@ -872,6 +872,20 @@ fn spawn_mapping(mut mapper: Mapper, max_lag: u32) -> Mapping {
                     None => match mapper.optimise_chunk(1) {
                         Ok(0) => {
                             working = false;
+                            // The geometry is settled: with a semantic phase still to run,
+                            // tracking need not wait for it (it never reads the logits).
+                            let semantic = mapper.semantic.as_ref().is_some_and(|s| s.active());
+                            if max_lag == 0 && semantic {
+                                let early = mapper.snapshot().map(|snapshot| Update {
+                                    seq,
+                                    stage: Stage::Progress,
+                                    owed: 0,
+                                    snapshot,
+                                });
+                                if tx.send(early).is_err() {
+                                    break;
+                                }
+                            }
                             mapper.end_keyframe().map(|snapshot| Update {
                                 seq,
                                 stage: Stage::Settled,

@@ -274,7 +274,9 @@ pub struct ScheduleConfig {
 impl Default for ScheduleConfig {
     fn default() -> Self {
         ScheduleConfig {
-            max_lag: 10,
+            // Accuracy first: only settled maps (measured on the README's scene, lavapipe:
+            // ATE 0.49 cm at 0, 0.53 cm at 10; on fr1/xyz at 80×60 equal).
+            max_lag: 0,
             target_fps: 0.0,
             min_iterations: 20,
         }
