@@ -33,6 +33,8 @@ PY
 }
 run() { # name binary out-subdir args...
     local name=$1 bin=$2; shift 2
+    # BENCH_RUNS="new-rgbd base-rgbd ...": only those runs (a short device lease).
+    if [ -n "${BENCH_RUNS:-}" ] && ! [[ " $BENCH_RUNS " == *" $name "* ]]; then return 0; fi
     "$bin" run "$@" --out "$T/$name" --force --quiet >"$T/$name.log" 2>&1 || tail -3 "$T/$name.log"
     summ "$name" "$T/$name"
 }
@@ -43,11 +45,12 @@ run base-rgbd "$B" "$S"
 run new-rgbd "$X" "$S"
 run new-rgbd-sequential "$X" "$S" --sequential
 run new-rgbd-adam "$X" "$S" --config "$(cfg '[tracking]\nmethod = "adam"\n' adam)"
-run new-rgbd-lag0 "$X" "$S" --config "$(cfg '[schedule]\nmax_lag = 0\n' lag0)"
+run new-rgbd-lag10 "$X" "$S" --config "$(cfg '[schedule]\nmax_lag = 10\n' lag10)"
 run new-rgbd-fps30 "$X" "$S" --config "$(cfg '[schedule]\ntarget_fps = 30.0\n' fps30)"
 run new-rgbd-fps30-seq "$X" "$S" --sequential --config "$T/fps30.toml"
 run new-rgbd-refine5 "$X" "$S" --config "$(cfg '[tracking]\nrefine_iterations = 5\n' refine5)"
 run new-rgbd-stride3 "$X" "$S" --stride 3
+[ -n "${BENCH_RUNS:-}" ] && { echo done; exit 0; }
 echo "== built-in synthetic scene (README's first command)"
 ( cd "$T" && TIMEFORMAT="base demo wall %R s" && time "$B" run --out "$T/base-demo" --quiet >/dev/null 2>&1 )
 summ base-demo "$T/base-demo"

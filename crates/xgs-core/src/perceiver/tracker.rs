@@ -174,6 +174,20 @@ impl Tracker {
                     }
                     t.iterations += spent;
                 }
+                // Each further pass renders again at the aligned pose and aligns on the finer
+                // levels: the first pass linearised around a render from the predicted pose.
+                for _ in 1..self.cfg.gn_passes {
+                    if t.lost {
+                        break;
+                    }
+                    let fine = refine_pass(&cfg);
+                    let again = self.track_gauss_newton(map, frame, &t.pose, t.exposure, &fine)?;
+                    let spent = t.iterations;
+                    if !again.lost {
+                        t = again;
+                    }
+                    t.iterations += spent;
+                }
                 if self.cfg.refine_iterations == 0 || t.lost {
                     return Ok(t);
                 }
@@ -497,6 +511,15 @@ fn retry(cfg: &OdometryConfig) -> OdometryConfig {
             .map(|(l, &i)| if l + 1 < n { i * 3 } else { i })
             .collect(),
         max_point_distance: cfg.max_point_distance * 2.0,
+        ..cfg.clone()
+    }
+}
+
+/// The odometry of a pass after the first: the two finest levels only (the pose is close).
+fn refine_pass(cfg: &OdometryConfig) -> OdometryConfig {
+    let n = cfg.iterations.len();
+    OdometryConfig {
+        iterations: cfg.iterations[n.saturating_sub(2)..].to_vec(),
         ..cfg.clone()
     }
 }

@@ -55,6 +55,9 @@ pub struct TrackingConfig {
     pub gn_levels: u32,
     /// Gauss–Newton: most steps per level (a level that converges stops early).
     pub gn_iterations: u32,
+    /// Gauss–Newton: render-and-align passes per frame; each pass after the first renders at
+    /// the pose the last one found and aligns on the two finest levels.
+    pub gn_passes: u32,
     /// Gauss–Newton: a step with ‖ρ‖ + ‖θ‖ below this ends its level (metres + radians).
     pub gn_convergence: f64,
     /// Gauss–Newton: σ of the photometric residual (intensity in [0, 1]).
@@ -105,6 +108,7 @@ impl Default for TrackingConfig {
             method: TrackingMethod::GaussNewton,
             gn_levels: 4,
             gn_iterations: 8,
+            gn_passes: 1,
             gn_convergence: 5e-5,
             photometric_sigma: 0.03,
             geometric_sigma: 0.01,
@@ -413,6 +417,7 @@ impl SlamConfig {
         within("tracking.iterations", t.iterations as usize, 1, 10_000)?;
         within("tracking.gn_levels", t.gn_levels as usize, 1, 6)?;
         within("tracking.gn_iterations", t.gn_iterations as usize, 1, 100)?;
+        within("tracking.gn_passes", t.gn_passes as usize, 1, 8)?;
         up_to("tracking.gn_convergence", t.gn_convergence, 1.0)?;
         up_to("tracking.photometric_sigma", t.photometric_sigma, 1.0)?;
         up_to("tracking.geometric_sigma", t.geometric_sigma, 1.0)?;

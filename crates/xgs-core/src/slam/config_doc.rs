@@ -38,6 +38,10 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "gauss_newton: most steps per pyramid level, 1..=100 (a converged level stops early)",
     ),
     (
+        "tracking.gn_passes",
+        "gauss_newton: render-and-align passes per frame, 1..=8 (each after the first renders at the last pass's pose and aligns on the two finest levels)",
+    ),
+    (
         "tracking.gn_convergence",
         "gauss_newton: a step below this (metres + radians) ends its level, (0, 1]",
     ),

@@ -23,6 +23,8 @@ fn bad_values_are_rejected_naming_the_key() {
         ("tracking", "gn_levels", "0"),
         ("tracking", "gn_levels", "7"),
         ("tracking", "gn_iterations", "0"),
+        ("tracking", "gn_passes", "0"),
+        ("tracking", "gn_passes", "9"),
         ("tracking", "gn_convergence", "0.0"),
         ("tracking", "photometric_sigma", "0.0"),
         ("tracking", "geometric_sigma", "-1.0"),
