@@ -40,6 +40,8 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Ground a text prompt in a semantic map (prompt embedding from the map's encoder).
     Query(cmd::query::QueryArgs),
+    /// Serve the splat viewer for a run folder, a map folder or a 3DGS PLY (prints the URL).
+    View(cmd::view::ViewArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -67,6 +69,7 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => cmd::synth::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Query(a) => cmd::query::run(a, a.gpu.adapter()),
+        Command::View(a) => cmd::view::run(a),
     }
     .and_then(|()| out::flush());
     match result {

@@ -100,6 +100,7 @@ pub mod se3;
 pub mod slam;
 pub mod synth;
 pub mod thinker;
+pub mod view;
 
 pub use camera::Intrinsics;
 pub use depth::DepthImage;

@@ -13,6 +13,8 @@ pub mod query;
 pub mod render;
 pub mod run;
 pub mod synth;
+pub mod view;
+pub mod view_live;
 
 use std::path::Path;
 

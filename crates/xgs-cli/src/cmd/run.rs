@@ -101,6 +101,15 @@ pub struct RunArgs {
     /// --refine apply after the profile.
     #[arg(long, value_enum, default_value_t = Profile::Auto)]
     pub profile: Profile,
+    /// Serve the splat viewer while the run works (as `xgs view` does; --port, --host): the
+    /// page follows the map and the trajectory as keyframes are mapped.
+    #[arg(long)]
+    pub view: bool,
+    /// With --view: start only once a page has opened the viewer (so it sees every keyframe).
+    #[arg(long, requires = "view")]
+    pub view_wait: bool,
+    #[command(flatten)]
+    pub serve: super::view::ServeArgs,
 }
 
 /// `xgs run --profile`.
@@ -304,6 +313,18 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if let Some(note) = &profile_note {
         crate::outln!("{note}")?;
     }
+    let mut live = if args.view {
+        let l = super::view_live::LiveView::start(&args.serve, &args.out, &gpu)?;
+        crate::outln!("xgs run: live viewer at {}", l.url())?;
+        crate::out::flush()?;
+        if args.view_wait {
+            eprintln!("xgs run: waiting for a page to open {}", l.url());
+            l.wait_for_viewer();
+        }
+        Some(l)
+    } else {
+        None
+    };
     let total = seq.len_hint();
     let status = Arc::new(RunStatus::default());
     install_ctrlc(&status);
@@ -351,6 +372,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 )
             });
         }
+        if let Some(l) = live.as_mut() {
+            l.on_frame(p);
+        }
         done.store(f.index + 1, Ordering::Relaxed);
         if let Ok(mut s) = shown.lock() {
             *s = Shown {
@@ -384,6 +408,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     status.set_phase(Phase::Done);
     let _ = ticker.join();
     bar.finish_and_clear();
+    if let Some(l) = live {
+        l.finish(&args.out);
+    }
     let metrics = result?;
     let opt = |v: Option<f64>, scale: f64, unit: &str| {
         v.map_or("n/a".to_string(), |x| format!("{:.3}{unit}", x * scale))

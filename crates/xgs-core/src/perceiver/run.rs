@@ -74,6 +74,9 @@ pub struct Progress<'a> {
     pub total: Option<usize>,
     /// Frames per second since the run (or resume) started.
     pub fps: f64,
+    /// The Perceiver after this frame: a snapshot hook for observers (the live viewer reads
+    /// its trajectory and current map from here; it must not block).
+    pub perceiver: &'a Perceiver,
 }
 
 /// Runs `seq` under `cfg` and writes the outputs into `opts.out`; returns the metrics written.
@@ -217,6 +220,7 @@ pub fn run(
             frame: &res,
             total,
             fps,
+            perceiver: p,
         });
         if res.keyframe {
             since_checkpoint += 1;
@@ -427,6 +431,7 @@ pub fn write_finished(
     renders.extend(panels);
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
+    metrics.camera = Some(*o.intrinsics);
     let mut map_data = mapper.map_data(g)?;
     with_semantic_meta(&mut map_data, o.semantic_classes)?;
     write_map_with(

@@ -100,6 +100,9 @@ pub struct Metrics {
     /// frame was counted.
     #[serde(default)]
     pub gpu_per_tracked_frame: Option<GpuWorkPerFrame>,
+    /// The camera the run used (after `downscale`): the viewer shows keyframes through it.
+    #[serde(default)]
+    pub camera: Option<crate::camera::Intrinsics>,
 }
 
 /// p50 / p95 / max of a set of timings (milliseconds).

@@ -14,6 +14,7 @@ use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
 use crate::io::trajectory::Trajectory;
 use crate::se3::Pose;
 use crate::slam::metrics::Metrics;
+use crate::slam::report::MapView;
 use crate::{Error, Result};
 
 /// Every frame's pose (TUM format).
@@ -188,7 +189,32 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         .enumerate()
         .map(|(i, r)| (r.clone(), out.render_depth_m.get(i).copied().flatten()))
         .collect();
-    let html = super::report::report_html(&aligned, out.ground_truth.as_ref(), &metrics, &renders);
+    // The map beside the outputs (a run writes it first) goes into the report's viewer; one
+    // that cannot be read costs the 3D view, not the report.
+    let scene = dir
+        .join("map")
+        .join(crate::map::PLY_NAME)
+        .is_file()
+        .then(|| {
+            let source = crate::view::ViewSource::Run(dir.to_path_buf());
+            crate::view::load_scene_with(
+                &source,
+                crate::view::Cap::Report,
+                out.ground_truth.clone(),
+            )
+        });
+    let view = match &scene {
+        Some(Ok(s)) => Some(MapView::Scene(s)),
+        Some(Err(e)) => Some(MapView::Unavailable(e.to_string())),
+        None => None,
+    };
+    let html = super::report::report_html_with(
+        &aligned,
+        out.ground_truth.as_ref(),
+        &metrics,
+        &renders,
+        view,
+    );
     write_atomic(&dir.join(REPORT_NAME), html.as_bytes())?;
     Ok(metrics)
 }

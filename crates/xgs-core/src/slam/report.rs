@@ -1,13 +1,16 @@
 //! `report.html`: one self-contained page a person would rather read than `metrics.json` —
 //! a top-down (x/z) SVG plot of the estimated trajectory against ground truth, the metrics
-//! and per-component timing tables, and the keyframe renders (GT | render | depth).
+//! and per-component timing tables, the tracking/mapping timeline, the keyframe renders
+//! (GT | render | depth) and the map itself in the splat viewer ([`crate::view`]).
 //!
-//! No scripts, styles or fonts from elsewhere: it must open from a copied folder offline.
+//! No scripts, styles or fonts from elsewhere: it must open from a copied folder offline. Its
+//! Content-Security-Policy says so to the browser too (nothing may be fetched but the
+//! folder's own images; no connection may be opened).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::metrics::{COMPONENTS, Metrics};
+use super::metrics::{COMPONENTS, Metrics, TimelineEvent};
 use super::renders::turbo;
 use crate::io::trajectory::Trajectory;
 
@@ -207,6 +210,77 @@ fn depth_scale_svg(lo: f32, hi: f32, id: usize) -> String {
     )
 }
 
+/// The tracking and mapping threads over the run, one lane each (the `timeline` of
+/// `metrics.json`): a bar per tracked frame and per mapping chunk, its label as a tooltip.
+/// `None` without events.
+pub fn timeline_svg(events: &[TimelineEvent]) -> Option<String> {
+    let ok: Vec<&TimelineEvent> = events
+        .iter()
+        .filter(|e| e.start_ms.is_finite() && e.end_ms.is_finite() && e.end_ms >= e.start_ms)
+        .collect();
+    if ok.is_empty() {
+        return None;
+    }
+    let t0 = ok.iter().map(|e| e.start_ms).fold(f64::MAX, f64::min);
+    let t1 = ok.iter().map(|e| e.end_ms).fold(f64::MIN, f64::max);
+    let span = (t1 - t0).max(1e-3);
+    let (left, width, lane_h, top) = (90.0, 880.0, 26.0, 8.0);
+    let lanes = ["tracking", "mapping"];
+    let height = top + lane_h * lanes.len() as f64 + 40.0;
+    let x = |t: f64| left + (t - t0) / span * width;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg class="timeline" xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{height:.0}" font-family="sans-serif" font-size="12">"#,
+        left + width + 20.0
+    );
+    for (k, lane) in lanes.iter().enumerate() {
+        let y = top + lane_h * k as f64;
+        let colour = if k == 0 { EST_COLOUR } else { GT_COLOUR };
+        let _ = write!(
+            s,
+            r##"<rect x="{left}" y="{y:.1}" width="{width}" height="{:.1}" fill="#f4f4f4"/><text x="{:.1}" y="{:.1}" text-anchor="end">{lane}</text>"##,
+            lane_h - 6.0,
+            left - 8.0,
+            y + lane_h / 2.0
+        );
+        for e in ok.iter().filter(|e| e.thread == *lane) {
+            let (a, b) = (x(e.start_ms), x(e.end_ms));
+            let _ = write!(
+                s,
+                r#"<rect x="{a:.2}" y="{y:.1}" width="{:.2}" height="{:.1}" fill="{colour}" fill-opacity="0.75"><title>{}: {:.1}–{:.1} ms</title></rect>"#,
+                (b - a).max(0.5),
+                lane_h - 6.0,
+                escape(&e.what),
+                e.start_ms,
+                e.end_ms
+            );
+        }
+    }
+    let axis_y = top + lane_h * lanes.len() as f64;
+    let step = tick_step(span / 1000.0);
+    let mut t = 0.0;
+    while t <= span / 1000.0 + 1e-9 {
+        let px = x(t0 + t * 1000.0);
+        let _ = write!(
+            s,
+            r##"<line x1="{px:.1}" y1="{axis_y:.1}" x2="{px:.1}" y2="{:.1}" stroke="#888"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
+            axis_y + 5.0,
+            axis_y + 18.0,
+            fmt_tick(t, step)
+        );
+        t += step;
+    }
+    let _ = write!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">seconds since the Perceiver started (+{:.1} s)</text></svg>"#,
+        left + width / 2.0,
+        axis_y + 34.0,
+        t0 / 1000.0
+    );
+    Some(s)
+}
+
 /// The whole page. `renders` are the keyframe images (relative paths) with the depth panel's
 /// colour range in metres.
 pub fn report_html(
@@ -215,14 +289,35 @@ pub fn report_html(
     m: &Metrics,
     renders: &[(PathBuf, Option<(f32, f32)>)],
 ) -> String {
+    report_html_with(estimate, gt, m, renders, None)
+}
+
+/// The report's 3D section: the viewer with the map, or why there is none.
+pub enum MapView<'a> {
+    /// The map, ready for the viewer.
+    Scene(&'a crate::view::ViewScene),
+    /// The map could not be read (the run still has its report).
+    Unavailable(String),
+}
+
+/// [`report_html`] with the map in the splat viewer.
+pub fn report_html_with(
+    estimate: &Trajectory,
+    gt: Option<&Trajectory>,
+    m: &Metrics,
+    renders: &[(PathBuf, Option<(f32, f32)>)],
+    view: Option<MapView>,
+) -> String {
     let mut h = String::from(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>xgs run report</title>\
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src 'self' data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'; worker-src blob:\">\
+<title>xgs run report</title>\
 <style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}\
 td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}th{background:#eee}td:first-child{text-align:left}\
 td.l{text-align:left}pre{background:#f6f6f6;padding:.5em;overflow-x:auto}figure{margin:1em 0;max-width:1000px}\
 .panels{display:grid;grid-template-columns:1fr 1fr 1fr;text-align:center;font-weight:bold}\
 figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}\
-.partial{background:#fee;border:2px solid #c00;padding:.5em 1em}</style></head><body>\n<h1>xgs run report</h1>\n",
+.partial{background:#fee;border:2px solid #c00;padding:.5em 1em}.xgs-viewer{height:540px;max-width:1000px}</style></head><body>\n<h1>xgs run report</h1>\n",
     );
     if m.partial {
         h.push_str("<p class=\"partial\"><b>PARTIAL RUN</b>: stopped before the end (Ctrl-C). These are the frames so far, without the final color refinement; <code>checkpoint/</code> is kept, continue with <code>xgs run … --resume</code>.</p>\n");
@@ -316,6 +411,36 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
         h.push_str("<p>No ground truth: the estimate alone is shown.</p>\n");
     } else {
         h.push_str("<p>The estimate after SE(3) alignment to the ground truth (as <code>evo_ape -a</code>).</p>\n");
+    }
+    match &view {
+        Some(MapView::Scene(scene)) => {
+            let _ = writeln!(
+                h,
+                "<h2>Map (3D)</h2>\n<p>{} of the map's {} Gaussians{}; drag to orbit, right-drag to pan, wheel to zoom, WASD to fly; the estimated trajectory in red, ground truth in blue, keyframes as frusta.</p>",
+                scene.meta.gaussians,
+                scene.meta.total,
+                if scene.meta.gaussians < scene.meta.total {
+                    " (subsampled by opacity × size, so the page stays small)"
+                } else {
+                    ""
+                }
+            );
+            h.push_str(&crate::view::embedded_viewer_html(scene));
+        }
+        Some(MapView::Unavailable(why)) => {
+            let _ = writeln!(
+                h,
+                "<h2>Map (3D)</h2>\n<p class=\"notes\">No 3D view: {}</p>",
+                escape(why)
+            );
+        }
+        None => {}
+    }
+    if let Some(svg) = timeline_svg(&m.timeline) {
+        let _ = writeln!(
+            h,
+            "<h2>Timeline</h2>\n<p>What the tracking and mapping threads did when (hover a bar for its frame or keyframe).</p>\n{svg}"
+        );
     }
     if !m.phases_s.is_empty() {
         let total: f64 = m.phases_s.iter().map(|(_, s)| s).sum();
