@@ -63,7 +63,9 @@ pub struct KeyframeMeta {
     pub pose: PoseRow,
 }
 
-/// The pinhole the viewer uses at a keyframe (the run's, after `downscale`).
+/// The pinhole the viewer uses at a keyframe (the run's, after `downscale`), in the
+/// rasterizer's convention: pixel `n`'s centre at `n + 0.5`, so the principal point is the
+/// OpenCV one plus half a pixel (as [`crate::se3::to_gpu_camera`] moves it).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CameraMeta {
     /// Image width (pixels).
@@ -74,9 +76,9 @@ pub struct CameraMeta {
     pub fx: f64,
     /// Focal length y (pixels).
     pub fy: f64,
-    /// Principal point x (pixels).
+    /// Principal point x (pixels from the left edge).
     pub cx: f64,
-    /// Principal point y (pixels).
+    /// Principal point y (pixels from the top edge).
     pub cy: f64,
 }
 
@@ -87,8 +89,8 @@ impl From<&Intrinsics> for CameraMeta {
             height: k.height,
             fx: k.fx,
             fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
+            cx: k.cx + 0.5,
+            cy: k.cy + 0.5,
         }
     }
 }

@@ -157,7 +157,7 @@ var XGSViewer = (function () {
     this.busy = false;
     this.pending = null;
     this.epoch = 0;
-    this.id = 0;
+    this.delivered = -1;
     if (!sync && typeof Worker !== 'undefined') {
       try {
         var src = 'var depthSort = ' + depthSort.toString() + ';\n(' + workerMain.toString() + ')();';
@@ -165,24 +165,42 @@ var XGSViewer = (function () {
         var self_ = this;
         this.worker.onmessage = function (e) {
           self_.busy = false;
-          if (e.data.epoch === self_.epoch) self_.onSorted(e.data.order, e.data.id);
+          clearTimeout(self_.timer);
+          if (e.data.epoch === self_.epoch && e.data.id > self_.delivered) self_.deliver(e.data.order, e.data.id);
           if (self_.pending) { var p = self_.pending; self_.pending = null; self_.sort(p.view, p.id); }
         };
-        this.worker.onerror = function () { self_.worker = null; self_.busy = false; };
+        // A worker that fails (some browsers refuse blob: workers on file:// pages) hands the
+        // sorting back to the page, which redoes the sort it lost.
+        this.worker.onerror = function (e) {
+          document.documentElement.setAttribute('data-xgs-worker-error', String(e.message || 'failed'));
+          e.preventDefault();
+          self_.worker = null; self_.busy = false;
+          if (self_.last) self_.sort(self_.last.view, self_.last.id);
+        };
       } catch (err) { this.worker = null; }
     }
   }
+  Sorter.prototype.deliver = function (order, id) { this.delivered = id; this.onSorted(order, id); };
   Sorter.prototype.setData = function (mean, n) {
+    this.delivered = -1;
     this.mean = mean; this.n = n; this.epoch++;
     this.busy = false; this.pending = null;
     if (this.worker) this.worker.postMessage({ mean: mean.slice(), n: n });
   };
   Sorter.prototype.sort = function (view, id) {
     if (!this.mean) return;
-    if (!this.worker) { this.onSorted(depthSort(this.mean, this.n, view, NEAR, FAR), id); return; }
+    this.last = { view: view, id: id };
+    if (!this.worker) { this.deliver(depthSort(this.mean, this.n, view, NEAR, FAR), id); return; }
     if (this.busy) { this.pending = { view: view, id: id }; return; }
     this.busy = true;
     this.worker.postMessage({ view: view, id: id, epoch: this.epoch, near: NEAR, far: FAR });
+    // A worker that has not answered in a while (still starting, or a headless browser that
+    // runs page time ahead of it) does not leave the view unsorted: sort this one here.
+    var self_ = this;
+    clearTimeout(this.timer);
+    this.timer = setTimeout(function () {
+      if (self_.delivered < id && self_.mean) self_.deliver(depthSort(self_.mean, self_.n, view, NEAR, FAR), id);
+    }, 1500);
   };
 
   // ---------------------------------------------------------------- maths
@@ -378,6 +396,9 @@ var XGSViewer = (function () {
     var self_ = this;
     this.sorter = new Sorter(this.p.sync === '1', function (order, id) {
       self_.order = order; self_.orderId = id; self_.uploadOrder(); self_.dirty = true;
+      // Draw now rather than at the next animation frame: a page in the background (or a
+      // headless browser) may not run another one for a while.
+      if (!self_.inFrame) self_.frame(performance.now());
     });
     requestAnimationFrame(function loop(t) { self_.frame(t); requestAnimationFrame(loop); });
   }
@@ -786,7 +807,11 @@ var XGSViewer = (function () {
     this.keys(t);
     var bench = this.p.bench === '1';
     if (!this.dirty && !bench) { this.lastT = t; return; }
-    if (this.p.sync === '1' && this.data && this.orderId !== this.viewId) this.requestSort();
+    if (this.p.sync === '1' && this.data && this.orderId !== this.viewId) {
+      this.inFrame = true;
+      this.requestSort();
+      this.inFrame = false;
+    }
     this.dirty = false;
     this.draw();
     this.frames++;
