@@ -252,3 +252,25 @@ fn report_shows_the_metrics_notes_escaped() {
         "{html}"
     );
 }
+
+#[test]
+fn timeline_has_a_lane_per_thread_and_a_bar_per_event() {
+    use crate::slam::metrics::TimelineEvent;
+    assert_eq!(super::report::timeline_svg(&[]), None);
+    let ev = |thread: &str, what: &str, a: f64, b: f64| TimelineEvent {
+        thread: thread.into(),
+        what: what.into(),
+        start_ms: a,
+        end_ms: b,
+    };
+    let svg = super::report::timeline_svg(&[
+        ev("tracking", "frame 1", 0.0, 10.0),
+        ev("tracking", "frame <2>", 12.0, 20.0),
+        ev("mapping", "keyframe 0: 50 iterations", 5.0, 900.0),
+        ev("mapping", "bad", f64::NAN, 1.0),
+    ])
+    .unwrap();
+    assert_eq!(svg.matches("<title>").count(), 3, "{svg}");
+    assert!(svg.contains("frame &lt;2&gt;"));
+    assert!(svg.contains(">tracking<") && svg.contains(">mapping<"));
+}
