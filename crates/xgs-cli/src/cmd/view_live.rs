@@ -15,9 +15,10 @@ use std::thread::JoinHandle;
 
 use xgs_core::perceiver::MapSnapshot;
 use xgs_core::perceiver::run::Progress;
+use xgs_core::slam::view_source::{Cap, ViewSource, load_scene};
 use xgs_core::view::{
-    CameraMeta, Cap, KeyframeMeta, SceneMeta, ViewScene, ViewSource, encode_chunks, load_scene,
-    pose_row, subsample, trajectory_rows,
+    CameraMeta, KeyframeMeta, SceneMeta, ViewScene, encode_chunks, pose_row, subsample,
+    trajectory_rows,
 };
 use xgs_raster::GpuContext;
 

@@ -28,6 +28,7 @@ pub mod renders;
 #[doc(hidden)]
 pub mod report;
 pub mod semantic_config;
+pub mod view_source;
 
 pub use config::{Mode, Sampling, SlamConfig};
 

@@ -196,10 +196,10 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         .join(crate::map::PLY_NAME)
         .is_file()
         .then(|| {
-            let source = crate::view::ViewSource::Run(dir.to_path_buf());
-            crate::view::load_scene_with(
+            let source = super::view_source::ViewSource::Run(dir.to_path_buf());
+            super::view_source::load_scene_with(
                 &source,
-                crate::view::Cap::Report,
+                super::view_source::Cap::Report,
                 out.ground_truth.clone(),
             )
         });
