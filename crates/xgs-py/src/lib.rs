@@ -29,6 +29,20 @@ fn adapter(py: Python<'_>) -> PyResult<String> {
     gpu::with_gpu(py, |g| Ok(g.ctx.describe()))
 }
 
+/// The splat viewer of a run folder, a map folder or a PLY file as one self-contained HTML
+/// page, with the folder's trajectory and keyframes; at most `max_gaussians` Gaussians.
+#[pyfunction]
+#[pyo3(signature = (path, max_gaussians=500_000))]
+fn viewer_page(py: Python<'_>, path: std::path::PathBuf, max_gaussians: usize) -> PyResult<String> {
+    use xgs_core::slam::view_source::{Cap, ViewSource, load_scene};
+    py.detach(|| {
+        let source = ViewSource::detect(&path)?;
+        let scene = load_scene(&source, Cap::Max(max_gaussians))?;
+        Ok(xgs_core::view::standalone_html(&scene))
+    })
+    .map_err(errors::core)
+}
+
 #[pymodule]
 fn _xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("XgsError", m.py().get_type::<errors::XgsError>())?;
@@ -42,5 +56,6 @@ fn _xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sequence::open, m)?)?;
     m.add_function(wrap_pyfunction!(sequence::synth, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(viewer_page, m)?)?;
     Ok(())
 }

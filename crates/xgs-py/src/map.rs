@@ -84,6 +84,23 @@ impl Map {
 
 #[pymethods]
 impl Map {
+    /// The splat viewer with this map as one self-contained HTML page (what `xgs.view` shows);
+    /// at most `max_gaussians` of them (those of largest opacity × size²).
+    #[pyo3(signature = (max_gaussians=500_000))]
+    fn viewer_page(&self, py: Python<'_>, max_gaussians: usize) -> String {
+        py.detach(|| {
+            let scene = xgs_core::view::build_scene(
+                &self.data,
+                xgs_core::view::SceneParts {
+                    title: "map".into(),
+                    max_gaussians,
+                    ..Default::default()
+                },
+            );
+            xgs_core::view::standalone_html(&scene)
+        })
+    }
+
     /// Reads a map folder written by `xgs run` or `Map.save`.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Map> {

@@ -178,3 +178,16 @@ def test_errors_are_exceptions_not_panics():
 def test_adapter_is_named():
     assert len(xgs.adapter()) > 0
     assert xgs.__version__ == xgs.version()
+
+
+def test_view_is_a_self_contained_viewer_page(tmp_path, small_map):
+    m, _ = small_map
+    v = xgs.view(m)
+    assert "XGSViewer.embedded" in v.html and "Content-Security-Policy" in v.html
+    assert "<iframe" in v._repr_html_()
+    m.save(tmp_path / "m")
+    page = xgs.view(tmp_path / "m", max_gaussians=5).save(tmp_path / "m.html")
+    text = page.read_text()
+    assert '"gaussians":5' in text
+    with pytest.raises((xgs.XgsError, FileNotFoundError)):
+        xgs.view(tmp_path / "nothing-here")

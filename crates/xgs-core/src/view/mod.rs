@@ -569,3 +569,16 @@ pub fn server_page_html(title: &str) -> String {
         escape(title)
     )
 }
+
+/// A page holding only the viewer and its scene (Python's `xgs.view`; a notebook shows it in
+/// an iframe): self-contained and offline, as the report.
+pub fn standalone_html(scene: &ViewScene) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; worker-src blob:\">\
+<title>xgs view: {}</title><style>html,body{{margin:0;height:100%;overflow:hidden;background:#111;font-family:sans-serif}}\
+.xgs-viewer{{position:absolute;inset:0}}</style></head><body>\n{}</body></html>\n",
+        escape(&scene.meta.title),
+        embedded_viewer_html(scene)
+    )
+}

@@ -16,7 +16,8 @@
  * Address parameters (after #, joined by &): xgs-view=1 shows the viewer alone filling the
  * window; kf=N starts at keyframe N; size=camera sizes the canvas to the run's camera
  * (scale=K multiplies it); sync=1 sorts on the page; overlays=0 hides lines; ui=0 hides the
- * controls; mode=rgb|depth|semantic|relevance; bench=1 redraws every frame (FPS shown).
+ * controls; mode=rgb|depth|semantic|relevance; bench=1 redraws every frame (FPS shown);
+ * back=D and tilt=A step back D metres and orbit A degrees down from the start view.
  */
 var XGSViewer = (function () {
   'use strict';
@@ -592,6 +593,11 @@ var XGSViewer = (function () {
       this.cam = new Camera();
       var k = parseInt(this.p.kf || '0', 10);
       if (nk) this.jump(Math.min(Math.max(k, 0), nk - 1)); else this.kf = -1;
+      // back=D steps D metres behind the start view, tilt=A orbits it A degrees down: an
+      // overview that shows the trajectory (the README's screenshot).
+      var back = parseFloat(this.p.back || '0'), tilt = parseFloat(this.p.tilt || '0');
+      if (back) { this.cam.c = add(this.cam.c, this.cam.row(2), -back); this.cam.dist += back; }
+      if (tilt) this.cam.rotate(axisAngle(norm(this.cam.row(0)), -tilt * Math.PI / 180), this.cam.target());
     }
     this.dirty = true;
   };

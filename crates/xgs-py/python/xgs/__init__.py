@@ -46,6 +46,7 @@ from ._xgs import (  # noqa: E402
 )
 from ._xgs import Perceiver as _CorePerceiver  # noqa: E402
 from ._xgs import run as _core_run  # noqa: E402
+from ._xgs import viewer_page as _viewer_page  # noqa: E402
 
 __version__ = version()
 __all__ = [
@@ -61,6 +62,8 @@ __all__ = [
     "run",
     "synth",
     "version",
+    "view",
+    "View",
     "__version__",
 ]
 
@@ -311,3 +314,41 @@ def run(
     if isinstance(config, _Path):
         config = str(config)
     return _core_run(str(seq), str(outp), config=config, resume=resume, **overrides)
+
+
+class View:
+    """The splat viewer of a map as one self-contained page (no server, nothing fetched):
+    shown inline by Jupyter, written out by :meth:`save`; :attr:`html` is the page."""
+
+    def __init__(self, html: str) -> None:
+        self.html = html
+
+    def save(self, path: Union[str, _os.PathLike]) -> _Path:
+        """Writes the page (to a temporary name, then renamed); returns the path."""
+        p = _Path(path)
+        tmp = p.with_name(p.name + ".tmp")
+        tmp.write_text(self.html, encoding="utf-8")
+        _os.replace(tmp, p)
+        return p
+
+    def _repr_html_(self) -> str:
+        # An iframe keeps the viewer's page (its script, styles and full-window layout) apart
+        # from the notebook's.
+        import html as _html
+
+        return (
+            '<iframe style="width:100%;height:540px;border:0" srcdoc="'
+            + _html.escape(self.html, quote=True)
+            + '"></iframe>'
+        )
+
+
+def view(map_or_path: Union["Map", str, _os.PathLike], max_gaussians: int = 500_000) -> View:
+    """The splat viewer (as ``xgs view`` and the report show it) of a :class:`Map`, or of a
+    run folder, map folder or 3DGS PLY file (then with the run's trajectory and keyframes):
+    ``xgs.view(m)`` as the last line of a notebook cell draws it; ``xgs.view(m).save("m.html")``
+    writes a page to open anywhere. At most ``max_gaussians`` Gaussians (those of largest
+    opacity × size²). Raises XgsError (or FileNotFoundError) for a path it cannot read."""
+    if isinstance(map_or_path, Map):
+        return View(map_or_path.viewer_page(max_gaussians))
+    return View(_viewer_page(_os.fspath(map_or_path), max_gaussians))

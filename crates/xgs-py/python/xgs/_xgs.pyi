@@ -77,6 +77,8 @@ class Map:
         wrong shape or a non-finite value."""
     def save(self, path: _Path) -> None:
         """Writes the map folder, each file atomically, the manifest last."""
+    def viewer_page(self, max_gaussians: int = 500000) -> str:
+        """The splat viewer with this map as one self-contained HTML page."""
     def __len__(self) -> int: ...
     @property
     def codewords(self) -> int: ...
@@ -235,3 +237,6 @@ def run(
     command_line: Optional[str] = None,
 ) -> Dict[str, Any]:
     """``xgs run``'s core; use ``xgs.run`` (which applies the output-folder policy)."""
+
+def viewer_page(path: _Path, max_gaussians: int = 500000) -> str:
+    """The splat viewer of a run folder, map folder or PLY as one self-contained HTML page."""
