@@ -155,6 +155,15 @@ impl ViewServer {
             .unwrap_or_default()
     }
 
+    /// Whether any page follows the event stream now.
+    pub fn has_viewers(&self) -> bool {
+        self.shared.subscribers.lock().is_ok_and(|mut subs| {
+            // A closed stream's receiver is gone: drop its sender before counting.
+            subs.retain(|s| s.send(String::new()).is_ok());
+            !subs.is_empty()
+        })
+    }
+
     /// Blocks until a page has opened the event stream.
     pub fn wait_for_viewer(&self) {
         while self.shared.streams.lock().map_or(0, |n| *n) == 0 {
@@ -346,6 +355,7 @@ fn stream_events(rq: Request, shared: Arc<Shared>) {
         }
         loop {
             match rx.recv_timeout(KEEPALIVE) {
+                Ok(data) if data.is_empty() => {}
                 Ok(data) => {
                     if send(&mut w, &data).is_err() {
                         return;

@@ -6,12 +6,14 @@
 //! thread downloads the snapshot from the GPU, quantises it and publishes it; every open page
 //! gets one event per update (Server-Sent Events) and fetches the new Gaussians. Updates that
 //! pile up while it works are coalesced: each still sends its event (so a page sees every
-//! keyframe), but only the newest map is downloaded.
+//! keyframe), but only the newest map is downloaded, and no more often than every
+//! [`MIN_READBACK`].
 
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use xgs_core::perceiver::MapSnapshot;
 use xgs_core::perceiver::run::Progress;
@@ -38,6 +40,7 @@ pub struct LiveView {
     tx: Option<Sender<Update>>,
     publisher: Option<JoinHandle<()>>,
     last_version: Option<u64>,
+    last_sent: Option<Instant>,
     title: String,
 }
 
@@ -57,18 +60,29 @@ fn live_meta(title: &str, u: &Update, gaussians: usize, chunks: usize, version: 
     }
 }
 
+/// The least time between two map read-backs: mapping publishes a snapshot per chunk of
+/// iterations, and reading each back would take GPU and CPU time from tracking (on a CPU
+/// adapter, most of a core). Keyframe events still go out at once, with the map as last read.
+const MIN_READBACK: Duration = Duration::from_secs(2);
+
 fn publish_loop(server: Arc<ViewServer>, gpu: GpuContext, rx: Receiver<Update>, title: String) {
     let (mut version, mut map_version, mut gaussians, mut chunks) = (0u64, None, 0usize, 0usize);
+    let mut last_readback: Option<Instant> = None;
     while let Ok(first) = rx.recv() {
         let mut batch = vec![first];
         batch.extend(rx.try_iter());
         let last = batch.len() - 1;
         for (k, u) in batch.iter().enumerate() {
             let mut new_chunks = None;
+            let due = last_readback.is_none_or(|t| t.elapsed() >= MIN_READBACK);
+            // Nobody watching: nothing to read back (a page that opens later gets the next).
             if k == last
+                && due
+                && server.has_viewers()
                 && let Some(snap) = &u.map
                 && map_version != Some(snap.version)
             {
+                last_readback = Some(Instant::now());
                 match snap.gaussians.download(&gpu) {
                     Ok(g) => {
                         let idx = subsample(&g, usize::MAX);
@@ -112,6 +126,7 @@ impl LiveView {
             tx: Some(tx),
             publisher: Some(publisher),
             last_version: None,
+            last_sent: None,
             title,
         })
     }
@@ -131,10 +146,15 @@ impl LiveView {
     pub fn on_frame(&mut self, p: &Progress) {
         let map = p.perceiver.current_map();
         let version = map.map(|m| m.version);
-        if !p.frame.keyframe && version == self.last_version {
+        // Every keyframe at once; a map that changed between keyframes no more often than
+        // the publisher reads maps back.
+        let newer = version != self.last_version
+            && self.last_sent.is_none_or(|t| t.elapsed() >= MIN_READBACK);
+        if !p.frame.keyframe && !newer {
             return;
         }
         self.last_version = version;
+        self.last_sent = Some(Instant::now());
         let update = Update {
             trajectory: trajectory_rows(p.perceiver.trajectory()),
             keyframes: p
