@@ -528,9 +528,10 @@ impl Perceiver {
         &self.wait_ms
     }
 
-    /// Iterations the map tracking uses still owes (0 when settled or inline).
+    /// Iterations the map tracking uses still owes (0 when settled or inline); called after
+    /// [`Perceiver::wait_for_map`], so no insertion is pending.
     fn current_lag(&self) -> u32 {
-        if self.settled == self.sent || self.pending {
+        if self.settled == self.sent {
             0
         } else {
             self.owed

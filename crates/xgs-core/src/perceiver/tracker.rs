@@ -499,8 +499,8 @@ enum History {
     Refine,
 }
 
-/// The odometry of a second attempt from the last good pose: twice the steps, the extra
-/// ones on the coarse levels (where a large motion is caught), pairs associated twice as far.
+/// The odometry of a second attempt from the last good pose: three times the steps on every
+/// level but the finest (where a large motion is caught), pairs associated twice as far.
 fn retry(cfg: &OdometryConfig) -> OdometryConfig {
     let n = cfg.iterations.len();
     OdometryConfig {
