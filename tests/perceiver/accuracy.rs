@@ -129,6 +129,7 @@ fn bundle_adjustment_reduces_keyframe_pose_error() {
             touched: Vec::new(),
             source: Source::Frame(i),
             semantic: None,
+            observed: None,
         }
     };
     let truth = camera_pose(&synth, 2);

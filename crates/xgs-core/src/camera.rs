@@ -5,6 +5,7 @@
 //! does by default), so an undistorted frame uses the same fx, fy, cx, cy with no distortion.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -163,6 +164,8 @@ pub struct Undistorter {
     intrinsics: Intrinsics,
     /// Source pixel coordinates per output pixel, row-major; NaN where the source has none.
     map: Vec<[f32; 2]>,
+    /// Per output pixel: the source has it (what `undistort_rgb` does not leave black).
+    observed: Arc<[bool]>,
 }
 
 impl Undistorter {
@@ -183,10 +186,22 @@ impl Undistorter {
                 ]);
             }
         }
+        let (wf, hf) = ((w - 1) as f32, (h - 1) as f32);
+        let observed = map
+            .iter()
+            .map(|&[sx, sy]| sx >= 0.0 && sy >= 0.0 && sx <= wf && sy <= hf)
+            .collect();
         Ok(Undistorter {
             intrinsics: *intrinsics,
             map,
+            observed,
         })
+    }
+
+    /// Which output pixels an undistorted image observes (row-major): the rest map outside
+    /// the sensor, are black in [`Undistorter::undistort_rgb`] and must not be fitted or scored.
+    pub fn observed(&self) -> Arc<[bool]> {
+        self.observed.clone()
     }
 
     /// The (distorted) camera this table was built for.
@@ -215,11 +230,12 @@ impl Undistorter {
         let (w, h) = (img.width(), img.height());
         let src = img.as_raw();
         let mut out = vec![0u8; src.len()];
-        let (wf, hf) = ((w - 1) as f32, (h - 1) as f32);
-        for (o, &[sx, sy]) in out.chunks_exact_mut(3).zip(&self.map) {
-            if !(sx >= 0.0 && sy >= 0.0 && sx <= wf && sy <= hf) {
-                continue;
-            }
+        for ((o, &[sx, sy]), _) in out
+            .chunks_exact_mut(3)
+            .zip(&self.map)
+            .zip(self.observed.iter())
+            .filter(|(_, seen)| **seen)
+        {
             let (x0, y0) = (sx.floor() as usize, sy.floor() as usize);
             let (x1, y1) = ((x0 + 1).min(w as usize - 1), (y0 + 1).min(h as usize - 1));
             let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);

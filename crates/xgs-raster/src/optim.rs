@@ -32,6 +32,8 @@ pub struct Target {
     pub height: u32,
     /// `vec4` (r, g, b, depth) per pixel, as the loss kernel reads it.
     pub rgbd: wgpu::Buffer,
+    /// Per-pixel loss weight (`weight_from_pixel`); `None`: 1 everywhere.
+    pub weight: Option<wgpu::Buffer>,
 }
 
 impl Target {
@@ -47,6 +49,7 @@ impl Target {
             width,
             height,
             rgbd: storage(gpu, "target_rgbd_from_pixel", (width * height) as u64 * 16),
+            weight: None,
         };
         t.write(gpu, rgb, depth)?;
         Ok(t)
@@ -71,6 +74,25 @@ impl Target {
             .collect();
         gpu.queue
             .write_buffer(&self.rgbd, 0, bytemuck::cast_slice(&data));
+        Ok(())
+    }
+
+    /// Weights every pixel's loss terms (0 leaves a pixel out: one the image does not
+    /// observe); lengths other than `width·height` are an `Err`.
+    pub fn set_weight(&mut self, gpu: &GpuContext, weight: &[f32]) -> Result<(), GpuError> {
+        let px = (self.width * self.height) as usize;
+        if weight.len() != px {
+            return Err(GpuError::Input(format!(
+                "target {}×{}: {} weights",
+                self.width,
+                self.height,
+                weight.len()
+            )));
+        }
+        let buf = self
+            .weight
+            .get_or_insert_with(|| storage(gpu, "weight_from_pixel", px as u64 * 4));
+        gpu.queue.write_buffer(buf, 0, bytemuck::cast_slice(weight));
         Ok(())
     }
 }
@@ -346,7 +368,9 @@ impl Optimizer {
         }
         let px = target.width * target.height;
         self.arena.reset();
-        let lp = self.arena.push(&loss_params(cfg, px, false));
+        let lp = self
+            .arena
+            .push(&loss_params(cfg, px, target.weight.is_some()));
         let rp = self
             .arena
             .push(&reduce_params(partial_count(px), self.iteration, false));
@@ -358,7 +382,7 @@ impl Optimizer {
                 rgbd_from_pixel: bufs.rgbd,
                 t_from_pixel: bufs.t,
                 target_rgbd_from_pixel: &target.rgbd,
-                weight_from_pixel: None,
+                weight_from_pixel: target.weight.as_ref(),
                 v_rgbd_from_pixel: bufs.v_rgbd,
                 v_alpha_from_pixel: bufs.v_alpha,
                 loss_partial_from_workgroup: &self.partials,

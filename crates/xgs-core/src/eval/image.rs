@@ -127,12 +127,42 @@ fn filter_valid(img: &[f64], w: usize, h: usize, k: &[f64]) -> Vec<f64> {
 /// Mean SSIM of two RGB images in [0, 1], averaged over the three channels (see the module
 /// comment for the exact definition and border handling).
 pub fn ssim(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Result<f64> {
-    check_sizes(a, b, width, height)?;
+    ssim_masked(a, b, width, height, None)
+}
+
+/// [`ssim`] over the windows that lie entirely in `mask`'s pixels (as the unmasked mean keeps
+/// only the windows entirely inside the image), so a masked-out border never enters a window.
+/// No such window is an error.
+pub fn ssim_masked(
+    a: &[[f32; 3]],
+    b: &[[f32; 3]],
+    width: u32,
+    height: u32,
+    mask: Option<&[bool]>,
+) -> Result<f64> {
+    let n = check_sizes(a, b, width, height)?;
     let (w, h) = (width as usize, height as usize);
     if w < 2 * RADIUS + 1 || h < 2 * RADIUS + 1 {
         return Err(Error::Config(format!(
             "ssim: image {w}×{h} is smaller than the 11×11 window"
         )));
+    }
+    if let Some(m) = mask
+        && m.len() != n
+    {
+        return Err(Error::Config(format!(
+            "ssim: mask has {} entries, image {n} pixels",
+            m.len()
+        )));
+    }
+    let inside = mask.map(|m| windows_inside(m, w, h));
+    if inside
+        .as_ref()
+        .is_some_and(|v| !v.iter().any(|&inside| inside))
+    {
+        return Err(Error::Config(
+            "ssim: no 11×11 window lies entirely in the mask".into(),
+        ));
     }
     let k = gaussian_window();
     let mut total = 0.0;
@@ -147,22 +177,46 @@ pub fn ssim(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Result<f
         let uxx = filter_valid(&xx, w, h, &k);
         let uyy = filter_valid(&yy, w, h, &k);
         let uxy = filter_valid(&xy, w, h, &k);
-        let mut sum = 0.0;
+        let (mut sum, mut count) = (0.0, 0usize);
         for i in 0..ux.len() {
+            if inside.as_ref().is_some_and(|v| !v[i]) {
+                continue;
+            }
             let vx = uxx[i] - ux[i] * ux[i];
             let vy = uyy[i] - uy[i] * uy[i];
             let vxy = uxy[i] - ux[i] * uy[i];
             let num = (2.0 * ux[i] * uy[i] + C1) * (2.0 * vxy + C2);
             let den = (ux[i] * ux[i] + uy[i] * uy[i] + C1) * (vx + vy + C2);
             sum += num / den;
+            count += 1;
         }
-        total += sum / ux.len() as f64;
+        total += sum / count as f64;
     }
     let s = total / 3.0;
     if !s.is_finite() {
         return Err(Error::Config("ssim: non-finite pixel values".into()));
     }
     Ok(s)
+}
+
+/// For each window of `filter_valid`'s output grid: are all its 11×11 pixels in `mask`?
+/// (A summed-area table of the masked-out pixels.)
+fn windows_inside(mask: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut sat = vec![0u32; (w + 1) * (h + 1)];
+    for y in 0..h {
+        for x in 0..w {
+            let out = u32::from(!mask[y * w + x]);
+            sat[(y + 1) * (w + 1) + x + 1] =
+                out + sat[y * (w + 1) + x + 1] + sat[(y + 1) * (w + 1) + x] - sat[y * (w + 1) + x];
+        }
+    }
+    let d = 2 * RADIUS + 1;
+    let (ow, oh) = (w - 2 * RADIUS, h - 2 * RADIUS);
+    let at = |x: usize, y: usize| sat[y * (w + 1) + x];
+    (0..oh)
+        .flat_map(|y| (0..ow).map(move |x| (x, y)))
+        .map(|(x, y)| at(x + d, y + d) + at(x, y) - at(x + d, y) - at(x, y + d) == 0)
+        .collect()
 }
 
 #[cfg(test)]

@@ -3,5 +3,5 @@
 pub mod image;
 pub mod traj;
 
-pub use image::{psnr, ssim};
+pub use image::{psnr, ssim, ssim_masked};
 pub use traj::{Alignment, Stats, TrajEval, evaluate, evaluate_files};

@@ -231,6 +231,7 @@ impl FrameArrays {
             prior,
             semantic: self.semantic,
             source: at,
+            observed: None,
         })
     }
 }

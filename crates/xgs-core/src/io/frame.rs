@@ -1,6 +1,7 @@
 //! The frame type every reader produces.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use crate::Result;
 use crate::camera::Intrinsics;
@@ -72,6 +73,10 @@ pub struct Frame {
     pub semantic: Option<SemanticInput>,
     /// The RGB file (or container) the frame came from, for messages.
     pub source: PathBuf,
+    /// Row-major, one entry per pixel: `false` where the image holds no observation (an
+    /// undistorted frame's borders, which map outside the sensor and are black). Losses and
+    /// evaluation skip those pixels. `None`: every pixel is observed.
+    pub observed: Option<Arc<[bool]>>,
 }
 
 /// Which dataset layout a sequence folder was detected as.

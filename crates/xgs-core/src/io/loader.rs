@@ -178,6 +178,7 @@ impl FrameLoader {
             prior,
             semantic,
             source: spec.rgb.clone(),
+            observed: self.undistorter.as_ref().map(Undistorter::observed),
         })
     }
 }

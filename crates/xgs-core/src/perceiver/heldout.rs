@@ -9,8 +9,11 @@
 
 use super::mapper::Mapper;
 use super::prepared_frame::{Exposure, unit_rgb};
-use crate::eval::image::{mean_psnr, psnr, ssim};
+use std::sync::Arc;
+
+use crate::eval::image::{mean_psnr, psnr, ssim_masked};
 use crate::io::trajectory::Trajectory;
+use crate::se3::Pose;
 use crate::{Error, Result};
 
 /// At most this many held-out images (≈ 0.9 MB each at 640×480).
@@ -23,6 +26,10 @@ pub struct HeldOutFrame {
     /// The tracker's exposure fit for this frame; `None` for frames re-read on resume (fitted
     /// at evaluation instead, the same closed form).
     pub exposure: Option<Exposure>,
+    /// Pixels the image observes; `None`: all.
+    pub observed: Option<Arc<[bool]>>,
+    /// The dataset's ground-truth pose (camera-to-world, its own frame), when it has one.
+    pub gt_pose: Option<Pose>,
 }
 
 /// The held-out frames of a run, evenly thinned past a cap.
@@ -39,15 +46,59 @@ impl Default for HeldOut {
     }
 }
 
-/// Mean scores over the held-out frames.
+/// Mean scores over evaluated views (held-out frames or keyframes).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct HeldOutScores {
-    /// Mean PSNR over the finite values (see [`mean_psnr`]).
+    /// Mean PSNR over the finite values (see [`mean_psnr`]), over the pixels each image
+    /// observes (an undistorted image's black borders hold no observation to score).
     pub psnr: Option<f64>,
+    /// Mean SSIM over the windows inside the observed pixels.
     pub ssim: Option<f64>,
+    /// Mean PSNR over every pixel, borders included (what builds before the observed-pixel
+    /// mask reported).
+    pub psnr_all_pixels: Option<f64>,
     pub evaluated: usize,
     /// Frames rendered exactly (PSNR +∞), outside `psnr`'s mean.
     pub exact: usize,
+}
+
+/// Accumulates [`HeldOutScores`] view by view.
+#[derive(Default)]
+pub struct Scorer {
+    psnrs: Vec<f64>,
+    psnrs_all: Vec<f64>,
+    ssim_sum: f64,
+}
+
+impl Scorer {
+    /// Scores one view: `rendered` (exposure applied) against `gt` over `observed`; returns
+    /// its PSNR.
+    pub fn add(
+        &mut self,
+        rendered: &[[f32; 3]],
+        gt: &[[f32; 3]],
+        (w, h): (u32, u32),
+        observed: Option<&[bool]>,
+    ) -> Result<f64> {
+        let p = psnr(rendered, gt, w, h, observed)?;
+        self.psnrs.push(p);
+        self.psnrs_all.push(psnr(rendered, gt, w, h, None)?);
+        self.ssim_sum += ssim_masked(rendered, gt, w, h, observed)?;
+        Ok(p)
+    }
+
+    pub fn finish(self) -> Result<HeldOutScores> {
+        let (psnr, exact) = mean_psnr(&self.psnrs)?;
+        let (psnr_all_pixels, _) = mean_psnr(&self.psnrs_all)?;
+        let n = self.psnrs.len();
+        Ok(HeldOutScores {
+            psnr,
+            ssim: (n > 0).then(|| self.ssim_sum / n as f64),
+            psnr_all_pixels,
+            evaluated: n,
+            exact,
+        })
+    }
 }
 
 impl HeldOut {
@@ -60,15 +111,11 @@ impl HeldOut {
     }
 
     /// Keeps `rgb` of `frame` if the thinning keeps that frame.
-    pub fn offer(&mut self, frame: usize, rgb: image::RgbImage, exposure: Option<Exposure>) {
-        if !frame.is_multiple_of(self.every) {
+    pub fn offer(&mut self, f: HeldOutFrame) {
+        if !f.frame.is_multiple_of(self.every) {
             return;
         }
-        self.frames.push(HeldOutFrame {
-            frame,
-            rgb,
-            exposure,
-        });
+        self.frames.push(f);
         while self.frames.len() > self.cap {
             self.every *= 2;
             let every = self.every;
@@ -90,45 +137,126 @@ impl HeldOut {
 
     /// Renders every held-out frame at its pose in `trajectory` from the final map, applies its
     /// exposure (`a · rendered + b`, as the keyframe evaluation does) and scores it against
-    /// its image. `alpha_threshold` masks the exposure fit of frames without one.
+    /// its image. `alpha_threshold` masks the exposure fit of frames without one. With
+    /// `map_from_gt` (the trajectory alignment, ground truth → the run's frame), the frames
+    /// with a ground-truth pose are scored again rendered there: pose error against map error.
     pub fn evaluate(
         &self,
         mapper: &mut Mapper,
         trajectory: &Trajectory,
         alpha_threshold: f32,
-    ) -> Result<HeldOutScores> {
-        let (mut psnrs, mut sum_s) = (Vec::new(), 0.0);
+        map_from_gt: Option<&Pose>,
+    ) -> Result<HeldOutEval> {
+        let (mut scores, mut at_gt) = (Scorer::default(), Scorer::default());
+        let mut per_frame = Vec::new();
         for f in &self.frames {
-            let pose = trajectory.poses.get(f.frame).ok_or_else(|| {
-                Error::Invariant(format!(
-                    "held-out frame {} has no pose ({} tracked)",
-                    f.frame,
-                    trajectory.poses.len()
-                ))
-            })?;
-            let Some(r) = mapper.render_pose(pose)? else {
+            let Some((rendered, e)) = self.render(
+                mapper,
+                f,
+                tracked_pose(trajectory, f)?,
+                None,
+                alpha_threshold,
+            )?
+            else {
                 continue;
             };
             let gt = unit_rgb(&f.rgb);
-            let e = f
-                .exposure
-                .unwrap_or_else(|| Exposure::fit_opaque(&r.rgb, &r.alpha, &gt, alpha_threshold));
-            let rendered: Vec<[f32; 3]> = r
-                .rgb
-                .iter()
-                .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
-                .collect();
-            psnrs.push(psnr(&rendered, &gt, r.width, r.height, None)?);
-            sum_s += ssim(&rendered, &gt, r.width, r.height)?;
+            let size = (f.rgb.width(), f.rgb.height());
+            per_frame.push((
+                f.frame,
+                scores.add(&rendered, &gt, size, f.observed.as_deref())?,
+            ));
+            if let (Some(t), Some(g)) = (map_from_gt, &f.gt_pose)
+                && let Some((rendered, _)) =
+                    self.render(mapper, f, &(t * g), Some(e), alpha_threshold)?
+            {
+                at_gt.add(&rendered, &gt, size, f.observed.as_deref())?;
+            }
         }
-        let (psnr, exact) = mean_psnr(&psnrs)?;
-        let n = psnrs.len();
-        Ok(HeldOutScores {
-            psnr,
-            ssim: (n > 0).then(|| sum_s / n as f64),
-            evaluated: n,
-            exact,
+        Ok(HeldOutEval {
+            scores: scores.finish()?,
+            at_ground_truth: map_from_gt.map(|_| at_gt.finish()).transpose()?,
+            per_frame,
         })
+    }
+
+    /// Writes `frame`'s ground truth | render | error panels (see
+    /// [`heldout_panels`](crate::slam::renders::heldout_panels)) to `path`.
+    pub fn write_panels(
+        &self,
+        mapper: &mut Mapper,
+        trajectory: &Trajectory,
+        frame: usize,
+        alpha_threshold: f32,
+        path: &std::path::Path,
+    ) -> Result<()> {
+        let Some(f) = self.frames.iter().find(|f| f.frame == frame) else {
+            return Err(Error::Invariant(format!("frame {frame} is not held out")));
+        };
+        let pose = tracked_pose(trajectory, f)?;
+        if let Some((rendered, _)) = self.render(mapper, f, pose, None, alpha_threshold)? {
+            let img = crate::slam::renders::heldout_panels(
+                path,
+                &f.rgb,
+                &rendered,
+                f.observed.as_deref(),
+            )?;
+            crate::slam::renders::write_png_atomic(path, &img)?;
+        }
+        Ok(())
+    }
+
+    /// `f` rendered at `pose` with its exposure (`exposure`, else the tracker's, else fitted).
+    fn render(
+        &self,
+        mapper: &mut Mapper,
+        f: &HeldOutFrame,
+        pose: &Pose,
+        exposure: Option<Exposure>,
+        alpha_threshold: f32,
+    ) -> Result<Option<(Vec<[f32; 3]>, Exposure)>> {
+        let Some(r) = mapper.render_pose(pose)? else {
+            return Ok(None);
+        };
+        let seen = f.observed.as_deref();
+        let e = exposure.or(f.exposure).unwrap_or_else(|| {
+            Exposure::fit_opaque(&r.rgb, &r.alpha, &unit_rgb(&f.rgb), alpha_threshold, seen)
+        });
+        let rendered = r
+            .rgb
+            .iter()
+            .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
+            .collect();
+        Ok(Some((rendered, e)))
+    }
+}
+
+fn tracked_pose<'a>(trajectory: &'a Trajectory, f: &HeldOutFrame) -> Result<&'a Pose> {
+    trajectory.poses.get(f.frame).ok_or_else(|| {
+        Error::Invariant(format!(
+            "held-out frame {} has no pose ({} tracked)",
+            f.frame,
+            trajectory.poses.len()
+        ))
+    })
+}
+
+/// What [`HeldOut::evaluate`] measured.
+pub struct HeldOutEval {
+    /// At the tracked poses.
+    pub scores: HeldOutScores,
+    /// At the ground-truth poses (aligned), when there is ground truth.
+    pub at_ground_truth: Option<HeldOutScores>,
+    /// Each evaluated frame's PSNR at its tracked pose.
+    pub per_frame: Vec<(usize, f64)>,
+}
+
+impl HeldOutEval {
+    /// The frame with the median PSNR (the one the report shows), if any was evaluated.
+    pub fn median_frame(&self) -> Option<usize> {
+        let mut v = self.per_frame.clone();
+        v.sort_by(|a, b| a.1.total_cmp(&b.1));
+        v.get(v.len() / 2).map(|p| p.0)
     }
 }
 
@@ -136,15 +264,21 @@ impl HeldOut {
 mod tests {
     use super::*;
 
-    fn img() -> image::RgbImage {
-        image::RgbImage::new(2, 2)
+    fn held(frame: usize, exposure: Option<Exposure>) -> HeldOutFrame {
+        HeldOutFrame {
+            frame,
+            rgb: image::RgbImage::new(2, 2),
+            exposure,
+            observed: None,
+            gt_pose: None,
+        }
     }
 
     #[test]
     fn keeps_everything_under_the_cap() {
         let mut h = HeldOut::with_cap(10);
         for f in 0..10 {
-            h.offer(f, img(), None);
+            h.offer(held(f, None));
         }
         assert_eq!(h.frames().collect::<Vec<_>>(), (0..10).collect::<Vec<_>>());
     }
@@ -153,7 +287,7 @@ mod tests {
     fn thins_evenly_past_the_cap() {
         let mut h = HeldOut::with_cap(4);
         for f in 0..20 {
-            h.offer(f, img(), Some(Exposure::default()));
+            h.offer(held(f, Some(Exposure::default())));
             assert!(h.len() <= 4, "frame {f}: {} kept", h.len());
         }
         // 0..20 with a cap of 4: every 8th frame survives.
@@ -161,7 +295,7 @@ mod tests {
         // Skipped frames (keyframes) leave gaps but never break the spacing.
         let mut h = HeldOut::with_cap(3);
         for f in (0..12).filter(|f| f % 3 != 0) {
-            h.offer(f, img(), None);
+            h.offer(held(f, None));
         }
         let kept: Vec<usize> = h.frames().collect();
         assert!(kept.len() <= 3 && !kept.is_empty(), "{kept:?}");

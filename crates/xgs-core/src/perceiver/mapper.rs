@@ -57,6 +57,8 @@ pub struct StoredKeyframe {
     pub source: Source,
     /// The keyframe's semantic input (the semantic phase's targets and codebook update).
     pub semantic: Option<crate::io::frame::SemanticInput>,
+    /// Pixels the image observes ([`crate::io::Frame::observed`]); `None`: all.
+    pub observed: Option<Arc<[bool]>>,
 }
 
 impl StoredKeyframe {
@@ -622,13 +624,18 @@ impl Mapper {
                 .get(&frame)
                 .ok_or_else(|| Error::Invariant(format!("keyframe {frame} is not stored")))?;
             let (rgb, depth) = kf.target_data();
-            let t = Target::upload(
+            let mut t = Target::upload(
                 &self.gpu,
                 self.intrinsics.width,
                 self.intrinsics.height,
                 &rgb,
                 &depth,
             )?;
+            // Unobserved pixels (undistortion's black borders) are no evidence of anything.
+            if let Some(m) = &kf.observed {
+                let w: Vec<f32> = m.iter().map(|&o| f32::from(u8::from(o))).collect();
+                t.set_weight(&self.gpu, &w)?;
+            }
             self.targets.insert(frame, t);
         }
         Ok(&self.targets[&frame])
@@ -785,7 +792,8 @@ impl Mapper {
         if observed.len() != r.rgb.len() {
             return;
         }
-        let fitted = Exposure::fit_opaque(&r.rgb, &r.alpha, &observed, 0.95);
+        let fitted =
+            Exposure::fit_opaque(&r.rgb, &r.alpha, &observed, 0.95, kf.observed.as_deref());
         if (fitted.a - kf.exposure.a).abs() + (fitted.b - kf.exposure.b).abs() > 1e-4 {
             kf.exposure = fitted;
             self.targets.remove(&frame);

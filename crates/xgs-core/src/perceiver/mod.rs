@@ -724,10 +724,17 @@ impl Perceiver {
                 rgb: f.rgb,
                 source: Source::Frame(index),
                 semantic: f.semantic,
+                observed: f.observed,
             };
             self.send_keyframe(kf)?;
         } else {
-            self.held_out.offer(index, f.rgb, Some(frame_exposure));
+            self.held_out.offer(heldout::HeldOutFrame {
+                frame: index,
+                rgb: f.rgb,
+                exposure: Some(frame_exposure),
+                observed: f.observed,
+                gt_pose: f.gt_pose,
+            });
         }
         Ok(FrameResult {
             index,

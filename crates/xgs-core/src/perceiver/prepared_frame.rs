@@ -7,6 +7,8 @@
 //! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
 //! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
 
+use std::sync::Arc;
+
 use crate::slam::exposure::fit_affine;
 
 use crate::depth::DepthImage;
@@ -35,15 +37,20 @@ impl Exposure {
         c.map(|v| (v - self.b) / self.a)
     }
 
-    /// [`Exposure::fit`] over the pixels a render covers (alpha above `alpha_threshold`),
-    /// needing a tenth of the image.
+    /// [`Exposure::fit`] over the pixels a render covers (alpha above `alpha_threshold`) and
+    /// the image observes (`seen`; `None`: all), needing a tenth of the image.
     pub fn fit_opaque(
         rendered: &[[f32; 3]],
         alpha: &[f32],
         observed: &[[f32; 3]],
         alpha_threshold: f32,
+        seen: Option<&[bool]>,
     ) -> Exposure {
-        let mask: Vec<bool> = alpha.iter().map(|&a| a > alpha_threshold).collect();
+        let mask: Vec<bool> = alpha
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| a > alpha_threshold && seen.is_none_or(|m| m[i]))
+            .collect();
         Exposure::fit(rendered, observed, &mask, observed.len() / 10)
     }
 
@@ -101,6 +108,8 @@ pub struct PreparedFrame {
     pub gt_pose: Option<crate::se3::Pose>,
     /// The frame's semantic input, for the semantic phase when it becomes a keyframe.
     pub semantic: Option<crate::io::frame::SemanticInput>,
+    /// Pixels that hold an observation ([`Frame::observed`]); `None`: all of them.
+    pub observed: Option<Arc<[bool]>>,
 }
 
 impl PreparedFrame {
@@ -179,6 +188,17 @@ impl PreparedFrame {
                 return Err(Error::invalid(&src, "depth has NaN or negative values"));
             }
         }
+        if let Some(m) = &frame.observed
+            && m.len() != (width * height) as usize
+        {
+            return Err(Error::mismatch(
+                &src,
+                format!(
+                    "observed-pixel mask has {} entries, RGB {width}×{height}",
+                    m.len()
+                ),
+            ));
+        }
         let colour = unit_rgb(&frame.rgb);
         Ok(PreparedFrame {
             index: frame.index,
@@ -189,6 +209,7 @@ impl PreparedFrame {
             gt_pose: frame.gt_pose,
             semantic: frame.semantic,
             rgb: frame.rgb,
+            observed: frame.observed,
         })
     }
 
@@ -214,6 +235,7 @@ pub fn downscale(mut frame: Frame, f: u32) -> Frame {
         return frame;
     }
     let (w, h) = (frame.rgb.width() / f, frame.rgb.height() / f);
+    let src_w = frame.rgb.width();
     let src = &frame.rgb;
     frame.rgb = image::RgbImage::from_fn(w, h, |x, y| {
         let mut acc = [0u32; 3];
@@ -229,6 +251,18 @@ pub fn downscale(mut frame: Frame, f: u32) -> Frame {
         image::Rgb(acc.map(|v| ((v + n / 2) / n) as u8))
     });
     frame.depth = frame.depth.map(|d| downscale_depth(&d, f));
+    // A block is observed only whole: a partly unobserved one averaged in black.
+    frame.observed = frame.observed.map(|m| {
+        let sw = src_w as usize;
+        (0..h as usize)
+            .flat_map(|y| (0..w as usize).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                (0..f as usize).all(|dy| {
+                    (0..f as usize).all(|dx| m[(y * f as usize + dy) * sw + x * f as usize + dx])
+                })
+            })
+            .collect()
+    });
     if let Some(p) = &mut frame.prior {
         p.depth = p.depth.take().map(|d| downscale_depth(&d, f));
         p.confidence = p.confidence.take().map(|d| downscale_depth(&d, f));

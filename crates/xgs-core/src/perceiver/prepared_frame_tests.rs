@@ -17,6 +17,7 @@ fn frame(w: u32, h: u32, depth: Option<Vec<f32>>) -> Frame {
         prior: None,
         semantic: None,
         source: "f.png".into(),
+        observed: None,
     }
 }
 

@@ -22,7 +22,6 @@ use super::prepared_frame::PreparedFrame;
 use super::status::{Phase, PhaseClock, RunStatus};
 use super::{FrameResult, HeldOut, Mapper, Perceiver, Resumed, StoredKeyframe};
 use crate::error::Source;
-use crate::eval::image::{mean_psnr, psnr, ssim};
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, PlyOptions, write_map_with};
@@ -176,7 +175,13 @@ pub fn run(
             if kf_frames.contains(&index) {
                 restored.push(restored_keyframe(c, frame, index, cfg, &intrinsics)?);
             } else {
-                restored_held_out.offer(index, frame.rgb, None);
+                restored_held_out.offer(super::heldout::HeldOutFrame {
+                    frame: index,
+                    rgb: frame.rgb,
+                    exposure: None,
+                    observed: frame.observed,
+                    gt_pose: frame.gt_pose,
+                });
             }
             index += 1;
             continue;
@@ -404,15 +409,37 @@ pub fn write_finished(
     metrics.psnr = kf.psnr;
     metrics.psnr_exact = kf.exact;
     metrics.ssim = kf.ssim;
-    let held = finished.held_out.evaluate(
-        mapper,
-        &finished.trajectory,
-        cfg.tracking.alpha_threshold as f32,
-    )?;
+    metrics.psnr_all_pixels = kf.psnr_all_pixels;
+    let map_from_gt = o
+        .ground_truth
+        .as_ref()
+        .and_then(|gt| map_from_ground_truth(gt, &finished.trajectory));
+    let alpha = cfg.tracking.alpha_threshold as f32;
+    let eval =
+        finished
+            .held_out
+            .evaluate(mapper, &finished.trajectory, alpha, map_from_gt.as_ref())?;
+    let heldout_render = match eval.median_frame() {
+        Some(f) => {
+            let rel = PathBuf::from("renders").join(format!("heldout_{f:05}.png"));
+            finished.held_out.write_panels(
+                mapper,
+                &finished.trajectory,
+                f,
+                alpha,
+                &out.join(&rel),
+            )?;
+            Some(rel)
+        }
+        None => None,
+    };
+    metrics.nonkeyframe_psnr_at_gt_pose = eval.at_ground_truth.and_then(|s| s.psnr);
+    let held = eval.scores;
     metrics.nonkeyframe_psnr = held.psnr;
     metrics.nonkeyframe_ssim = held.ssim;
     metrics.nonkeyframes_evaluated = held.evaluated;
     metrics.nonkeyframe_psnr_exact = held.exact;
+    metrics.nonkeyframe_psnr_all_pixels = held.psnr_all_pixels;
     let classes = match o.semantic_classes {
         Some(p) => Some(super::semantic_eval::ClassList::read(p)?),
         None => None,
@@ -453,10 +480,31 @@ pub fn write_finished(
             metrics,
             renders,
             render_depth_m,
+            heldout_render,
             sim3: cfg.mode == crate::slam::Mode::Rgb,
         },
     )?;
     Ok(written)
+}
+
+/// The rigid transform taking ground-truth poses into the run's frame (the inverse of the
+/// ATE's SE(3) alignment); `None` when the trajectories do not align.
+fn map_from_ground_truth(gt: &Trajectory, est: &Trajectory) -> Option<crate::se3::Pose> {
+    use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
+    let t = evaluate(
+        gt,
+        est,
+        Alignment::Se3,
+        DEFAULT_MAX_DIFF,
+        Path::new("trajectory"),
+    )
+    .ok()?;
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(t.transform.rotation);
+    let gt_from_map = crate::se3::Pose::from_parts(
+        t.transform.translation.into(),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+    );
+    Some(gt_from_map.inverse())
 }
 
 /// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
@@ -492,6 +540,7 @@ fn restored_keyframe(
         touched: Vec::new(),
         source: Source::Frame(index),
         semantic: f.semantic,
+        observed: f.observed,
     })
 }
 
@@ -700,7 +749,7 @@ type Renders = (HeldOutScores, Vec<PathBuf>, Vec<Option<(f32, f32)>>);
 /// `renders/` images of `count` keyframes spread over the run.
 fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<Renders> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
-    let (mut psnrs, mut sum_s, mut n) = (Vec::new(), 0.0, 0usize);
+    let mut scores = super::heldout::Scorer::default();
     // `count` keyframes evenly spread from the first to the last.
     let k = count.min(frames.len());
     let picked: BTreeSet<usize> = (0..k)
@@ -720,10 +769,7 @@ fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<R
             .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
             .collect();
         let gt = super::prepared_frame::unit_rgb(&kf.rgb);
-        let (w, h) = (r.width, r.height);
-        psnrs.push(psnr(&rendered, &gt, w, h, None)?);
-        sum_s += ssim(&rendered, &gt, w, h)?;
-        n += 1;
+        scores.add(&rendered, &gt, (r.width, r.height), kf.observed.as_deref())?;
         if picked.contains(&f) {
             let rel = PathBuf::from("renders").join(format!("kf_{f:05}.png"));
             write_keyframe_render(&out.join(&rel), &kf.rgb, &rendered, &r.depth, &r.alpha)?;
@@ -731,12 +777,5 @@ fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<R
             ranges.push(depth_range(&surface_depth(&r.depth, &r.alpha)));
         }
     }
-    let (psnr, exact) = mean_psnr(&psnrs)?;
-    let scores = HeldOutScores {
-        psnr,
-        ssim: (n > 0).then(|| sum_s / n as f64),
-        evaluated: n,
-        exact,
-    };
-    Ok((scores, renders, ranges))
+    Ok((scores.finish()?, renders, ranges))
 }

@@ -455,10 +455,12 @@ impl Tracker {
             },
         )?;
         let visible = out.touched.iter().filter(|&&c| c > 0).count();
+        let seen = frame.observed.as_deref();
         let mask: Vec<bool> = out
             .alpha
             .iter()
-            .map(|&a| a > self.cfg.alpha_threshold as f32)
+            .enumerate()
+            .map(|(i, &a)| a > self.cfg.alpha_threshold as f32 && seen.is_none_or(|m| m[i]))
             .collect();
         let exposure = if self.cfg.exposure {
             Exposure::fit(&out.rgb, &frame.colour, &mask, frame.colour.len() / 10)

@@ -29,7 +29,8 @@ pub struct ComponentTime {
 pub struct Metrics {
     /// ATE RMSE in metres after SE(3) alignment; `None` without ground truth.
     pub ate_rmse_m: Option<f64>,
-    /// Mean PSNR (dB) / SSIM over keyframes (PSNR: over the finite values, see `psnr_exact`).
+    /// Mean PSNR (dB) over keyframes (over the finite values, see `psnr_exact`), each image
+    /// scored over the pixels it observes (an undistorted image's black borders are not).
     pub psnr: Option<f64>,
     /// Mean SSIM over keyframes.
     pub ssim: Option<f64>,
@@ -40,6 +41,10 @@ pub struct Metrics {
     /// Keyframes rendered exactly (PSNR +∞), left out of `psnr`'s mean and counted here.
     #[serde(default)]
     pub psnr_exact: usize,
+    /// `psnr` over every pixel, unobserved borders included (comparable with runs that did
+    /// not know which pixels an image observes).
+    #[serde(default)]
+    pub psnr_all_pixels: Option<f64>,
     /// MonoGS's protocol: after the run, every non-keyframe rendered at its estimated pose
     /// against its image, exposure-compensated; mean PSNR (finite values) / SSIM.
     #[serde(default)]
@@ -53,6 +58,14 @@ pub struct Metrics {
     /// Non-keyframes rendered exactly (PSNR +∞), left out of the mean.
     #[serde(default)]
     pub nonkeyframe_psnr_exact: usize,
+    /// `nonkeyframe_psnr` over every pixel (see `psnr_all_pixels`).
+    #[serde(default)]
+    pub nonkeyframe_psnr_all_pixels: Option<f64>,
+    /// `nonkeyframe_psnr` with each frame rendered at its ground-truth pose (aligned to the
+    /// run's frame) instead of the tracked one: above `nonkeyframe_psnr`, pose error costs
+    /// fidelity; at or below it, the map does.
+    #[serde(default)]
+    pub nonkeyframe_psnr_at_gt_pose: Option<f64>,
     /// Frames per second over the whole run.
     pub fps: f64,
     /// Frames processed.
@@ -294,6 +307,9 @@ impl Metrics {
         m.ssim = opt(m.ssim);
         m.ate_sim3_m = opt(m.ate_sim3_m);
         m.nonkeyframe_psnr = opt(m.nonkeyframe_psnr);
+        m.psnr_all_pixels = opt(m.psnr_all_pixels);
+        m.nonkeyframe_psnr_all_pixels = opt(m.nonkeyframe_psnr_all_pixels);
+        m.nonkeyframe_psnr_at_gt_pose = opt(m.nonkeyframe_psnr_at_gt_pose);
         m.nonkeyframe_ssim = opt(m.nonkeyframe_ssim);
         if !m.fps.is_finite() {
             m.fps = 0.0;

@@ -52,6 +52,8 @@ pub struct RunOutputs {
     pub renders: Vec<PathBuf>,
     /// The depth panel's colour range (metres) of each render, when it had valid depth.
     pub render_depth_m: Vec<Option<(f32, f32)>>,
+    /// A held-out frame's ground truth | render | error image, relative to the folder.
+    pub heldout_render: Option<PathBuf>,
     /// Also report the Sim(3)-aligned ATE (`ate_sim3_m`): monocular runs, scale unknown.
     pub sim3: bool,
 }
@@ -214,6 +216,7 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         &metrics,
         &renders,
         view,
+        out.heldout_render.as_deref(),
     );
     write_atomic(&dir.join(REPORT_NAME), html.as_bytes())?;
     Ok(metrics)

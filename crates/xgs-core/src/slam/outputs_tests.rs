@@ -56,6 +56,7 @@ fn outputs() -> RunOutputs {
             PathBuf::from("renders/kf_0016.png"),
         ],
         render_depth_m: vec![Some((0.5, 3.0)), None],
+        heldout_render: None,
         sim3: false,
     }
 }

@@ -149,6 +149,56 @@ pub fn write_keyframe_render(
     write_png_atomic(path, &img)
 }
 
+/// Gain of the error panel: an absolute error of 1/4 (mean over R, G, B) is full scale.
+pub const ERROR_GAIN: f32 = 4.0;
+
+/// A held-out frame's three panels (3·w × h): ground truth | render | error, the error being
+/// the mean absolute colour difference × [`ERROR_GAIN`] in the turbo colormap; pixels the
+/// image does not observe (`observed` false) are black in the error panel.
+pub fn heldout_panels(
+    path: &Path,
+    gt: &image::RgbImage,
+    render_rgb: &[[f32; 3]],
+    observed: Option<&[bool]>,
+) -> Result<image::RgbImage> {
+    let (w, h) = gt.dimensions();
+    let n = w as usize * h as usize;
+    if n == 0 {
+        return Err(Error::invalid(path, "ground-truth image is empty"));
+    }
+    if render_rgb.len() != n || observed.is_some_and(|m| m.len() != n) {
+        return Err(Error::mismatch(
+            path,
+            format!(
+                "render has {} pixels, mask {}, the ground truth is {w}×{h} = {n}",
+                render_rgb.len(),
+                observed.map_or(n, <[bool]>::len)
+            ),
+        ));
+    }
+    let Some(out_w) = w.checked_mul(3) else {
+        return Err(Error::invalid(path, format!("image {w}×{h} too wide")));
+    };
+    let mut out = image::RgbImage::new(out_w, h);
+    for (i, (c, g)) in render_rgb.iter().zip(gt.pixels()).enumerate() {
+        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+        out.put_pixel(x, y, *g);
+        let r = c.map(to_u8);
+        out.put_pixel(w + x, y, image::Rgb(r));
+        let e = if observed.is_none_or(|m| m[i]) {
+            let err: f32 = (0..3)
+                .map(|k| (f32::from(r[k]) - f32::from(g.0[k])).abs() / 255.0)
+                .sum::<f32>()
+                / 3.0;
+            turbo(err * ERROR_GAIN)
+        } else {
+            [0, 0, 0]
+        };
+        out.put_pixel(2 * w + x, y, image::Rgb(e));
+    }
+    Ok(out)
+}
+
 /// Encodes `img` as PNG and writes it atomically (the parent folder is created).
 pub fn write_png_atomic(path: &Path, img: &image::RgbImage) -> Result<()> {
     let mut buf = Cursor::new(Vec::new());

@@ -8,7 +8,7 @@
 //! folder's own images; no connection may be opened).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::metrics::{COMPONENTS, Metrics, TimelineEvent};
 use super::renders::turbo;
@@ -289,7 +289,7 @@ pub fn report_html(
     m: &Metrics,
     renders: &[(PathBuf, Option<(f32, f32)>)],
 ) -> String {
-    report_html_with(estimate, gt, m, renders, None)
+    report_html_with(estimate, gt, m, renders, None, None)
 }
 
 /// The report's 3D section: the viewer with the map, or why there is none.
@@ -307,6 +307,7 @@ pub fn report_html_with(
     m: &Metrics,
     renders: &[(PathBuf, Option<(f32, f32)>)],
     view: Option<MapView>,
+    heldout: Option<&Path>,
 ) -> String {
     let mut h = String::from(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
@@ -510,6 +511,22 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
                 ))
             );
         }
+    }
+    if let Some(r) = heldout {
+        let src = r.to_string_lossy().replace('\\', "/");
+        let psnr = m.nonkeyframe_psnr.map_or(String::new(), |p| {
+            format!(" (the run's non-keyframes: {p:.2} dB mean)")
+        });
+        let _ = writeln!(
+            h,
+            "<h2>Held-out frame</h2>\n<p>A frame mapping never fitted, rendered at its tracked \
+pose: the one with the median PSNR{psnr}. Error: mean absolute colour difference, ×{gain} (turbo); \
+black where the image observes nothing.</p>\n<figure><div class=\"panels\"><span>ground truth</span>\
+<span>render</span><span>error</span></div><img src=\"{0}\" alt=\"{0}: ground truth | render | error\">\
+<figcaption>{0}</figcaption></figure>",
+            escape(&src),
+            gain = super::renders::ERROR_GAIN,
+        );
     }
     h.push_str("</body></html>\n");
     h

@@ -56,6 +56,7 @@ fn depth_has_the_configured_scale_and_noise() {
         prior: None,
         semantic: None,
         source: PathBuf::from("x.png"),
+        observed: None,
     };
     let cfg = SimPriorConfig {
         scale: 1.1,
@@ -98,6 +99,7 @@ fn pose_is_scaled_ground_truth_plus_noise() {
         prior: None,
         semantic: None,
         source: PathBuf::from("x.png"),
+        observed: None,
     };
     let exact = SimPriorConfig {
         scale: 2.0,

@@ -210,6 +210,7 @@ impl Worker {
             prior: None,
             semantic: None,
             source: name.clone(),
+            observed: None,
         })
     }
 
@@ -225,6 +226,7 @@ impl Worker {
             None => remap.insert(Undistorter::new(&self.intrinsics, &self.name)?),
         };
         f.rgb = u.undistort_rgb(&f.rgb, &self.name)?;
+        f.observed = Some(u.observed());
         if let Some(d) = &f.depth {
             f.depth = Some(u.undistort_depth(d, &self.name)?);
         }
