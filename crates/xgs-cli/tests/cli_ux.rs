@@ -27,8 +27,32 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+// One test per exit code of `xgs` (documented in crates/xgs-cli/src/main.rs and
+// docs/running.md): 0 here and in `a_closed_pipe_ends_quietly`, 1, 2, and 130 in
+// `ctrl_c_leaves_a_checkpoint_partial_outputs_and_resumes`.
+
 #[test]
-fn usage_errors_exit_2_failures_exit_1() {
+fn success_exits_0() {
+    assert_eq!(xgs(&["--help"]).status.code(), Some(0));
+    assert_eq!(xgs(&["config"]).status.code(), Some(0));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("room");
+    let o = xgs(&[
+        "synth",
+        "--out",
+        &s(&out),
+        "--frames",
+        "2",
+        "--width",
+        "16",
+        "--height",
+        "12",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+#[test]
+fn usage_errors_exit_2() {
     for args in [
         &["run", "--no-such-flag"][..],
         &["run", "--stride"],
@@ -42,10 +66,69 @@ fn usage_errors_exit_2_failures_exit_1() {
     }
     let o = xgs(&["run", "--mode", "lidar"]);
     assert!(stderr(&o).contains("rgb_prior"), "{}", stderr(&o));
+}
+
+/// A flag's value out of its range is a usage error too, in clap's words, before any work
+/// (no output folder is made).
+#[test]
+fn flag_values_out_of_range_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = s(&dir.path().join("out"));
+    for (args, flag) in [
+        (&["run", "--out", &out, "--stride", "0"][..], "--stride"),
+        (&["run", "--out", &out, "--max-frames", "0"], "--max-frames"),
+        (&["run", "--out", &out, "--downscale", "0"], "--downscale"),
+        (&["run", "--out", &out, "--downscale", "17"], "--downscale"),
+        (
+            &["run", "--out", &out, "--prior-scale", "0"],
+            "--prior-scale",
+        ),
+        (
+            &["run", "--out", &out, "--prior-noise=-0.1"],
+            "--prior-noise",
+        ),
+        (&["synth", "--out", &out, "--frames", "0"], "--frames"),
+        (
+            &["synth", "prior", "seq", "--out", &out, "--stride", "0"],
+            "--stride",
+        ),
+        (&["render", "--out", &out, "--stride", "0"], "--stride"),
+        (&["render", "--out", &out, "--width", "0"], "--width"),
+        (
+            &["eval", "traj", "gt.txt", "est.txt", "--max-diff=-1"],
+            "--max-diff",
+        ),
+        (
+            &["query", "map", "--embedding", "e.npy", "--threshold", "1"],
+            "--threshold",
+        ),
+        (
+            &["query", "map", "--embedding", "e.npy", "--views", "65"],
+            "--views",
+        ),
+        (&["bench", "raster", "--reps", "0"], "--reps"),
+    ] {
+        let o = xgs(args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "xgs {args:?}: {err}");
+        assert!(
+            err.starts_with("error: invalid value") && err.contains(flag),
+            "xgs {args:?}: {err}"
+        );
+        assert!(err.contains("--help"), "clap's usage hint: {err}");
+    }
+    assert!(
+        !dir.path().join("out").exists(),
+        "no work before the flags are checked"
+    );
+}
+
+#[test]
+fn failures_exit_1() {
     let o = xgs(&["eval", "traj", "/no/such/gt.txt", "/no/such/est.txt"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("gt.txt"), "{}", stderr(&o));
-    assert!(xgs(&["--help"]).status.success());
+    assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }
 
 /// Runs `args` with stdout a pipe whose reader is already gone.

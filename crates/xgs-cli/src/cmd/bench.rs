@@ -39,7 +39,7 @@ pub struct RasterArgs {
     #[arg(long, default_value_t = -4.5, allow_hyphen_values = true)]
     pub log_scale: f32,
     /// Timed repetitions per measurement (the median is printed).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = super::values::at_least_1::<usize>)]
     pub reps: usize,
     /// Untimed repetitions before timing (pipeline compilation, caches).
     #[arg(long, default_value_t = 3)]
@@ -118,7 +118,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         BenchWhat::Semantic(s) => return super::bench_semantic::run(s, s.gpu.adapter()),
     };
     let adapter = a.gpu.adapter();
-    anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     let gpu = GpuContext::new(adapter)?;
     let cam = camera_at(a.image.0, a.image.1);
     crate::outln!("xgs bench raster — adapter: {}", gpu.describe())?;

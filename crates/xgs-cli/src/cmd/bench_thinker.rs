@@ -19,10 +19,10 @@ pub struct ThinkerArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [100_000usize, 1_000_000])]
     pub sizes: Vec<usize>,
     /// Codewords L.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, value_parser = crate::cmd::values::at_least_1::<u32>)]
     pub codewords: u32,
     /// Embedding dimension D.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = crate::cmd::values::at_least_1::<usize>)]
     pub dim: usize,
     /// Gaussians of the heatmap scene.
     #[arg(long, default_value_t = 300_000)]
@@ -34,7 +34,7 @@ pub struct ThinkerArgs {
     /// Mean log-scale of the random Gaussians (gsplat's benchmark: -4.5).
     #[arg(long, default_value_t = -4.5, allow_hyphen_values = true)]
     pub log_scale: f32,
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = crate::cmd::values::at_least_1::<usize>)]
     pub reps: usize,
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
@@ -91,11 +91,6 @@ fn per_rep(
 }
 
 pub fn run(a: &ThinkerArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
-    anyhow::ensure!(
-        a.dim > 0 && a.codewords > 0,
-        "--dim and --codewords must be ≥ 1"
-    );
     let gpu = GpuContext::new(adapter)?;
     let cam = Camera::identity(
         a.width,

@@ -28,7 +28,7 @@ pub struct TrajArgs {
     #[arg(long, default_value = "se3", value_parser = parse_alignment)]
     pub align: Alignment,
     /// Largest timestamp difference (s) for two poses to be associated.
-    #[arg(long, default_value_t = DEFAULT_MAX_DIFF)]
+    #[arg(long, default_value_t = DEFAULT_MAX_DIFF, value_parser = super::values::non_negative)]
     pub max_diff: f64,
     /// Print one JSON object instead of tables.
     #[arg(long)]

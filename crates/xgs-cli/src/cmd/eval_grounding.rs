@@ -41,10 +41,10 @@ pub struct GroundingArgs {
     #[arg(long, value_enum, default_value_t = ProtocolArg::Classes)]
     pub protocol: ProtocolArg,
     /// Evaluate every k-th remaining frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::values::at_least_1::<usize>)]
     pub every: usize,
     /// Relevance threshold δ (pixels and Gaussians).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = super::values::threshold)]
     pub threshold: f32,
     /// Print one JSON object instead of a table.
     #[arg(long)]
@@ -59,12 +59,6 @@ pub enum ProtocolArg {
 }
 
 pub fn run(a: &GroundingArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    anyhow::ensure!(a.every >= 1, "--every must be ≥ 1");
-    anyhow::ensure!(
-        a.threshold.is_finite() && (0.0..1.0).contains(&a.threshold),
-        "--threshold {} must be in [0, 1)",
-        a.threshold
-    );
     let map = read_map(&a.map)?;
     let scene = Scene::read(&a.scene)?;
     let map_negatives = a.map.join(xgs_core::map::NEGATIVES_NAME);

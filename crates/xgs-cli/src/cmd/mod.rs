@@ -13,6 +13,7 @@ pub mod query;
 pub mod render;
 pub mod run;
 pub mod synth;
+pub mod values;
 pub mod view;
 pub mod view_live;
 

@@ -27,7 +27,7 @@ pub struct QueryArgs {
     #[arg(long)]
     pub negatives: Option<PathBuf>,
     /// Relevance threshold δ of the Gaussian mask.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = super::values::threshold)]
     pub threshold: f32,
     /// Output folder (default: MAP/query).
     #[arg(long)]
@@ -38,11 +38,11 @@ pub struct QueryArgs {
     #[arg(long)]
     pub camera: Vec<PathBuf>,
     /// Number of automatic views around the match.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u8).range(0..=64), usize::from))]
     pub views: usize,
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = 320, value_parser = super::values::at_least_1::<u32>)]
     pub width: u32,
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, default_value_t = 240, value_parser = super::values::at_least_1::<u32>)]
     pub height: u32,
 }
 
@@ -100,12 +100,6 @@ fn png(path: &Path, w: u32, h: u32, rgb: Vec<u8>) -> anyhow::Result<()> {
 }
 
 pub fn run(a: &QueryArgs, adapter: Option<&str>) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        a.threshold.is_finite() && (0.0..1.0).contains(&a.threshold),
-        "--threshold {} must be in [0, 1)",
-        a.threshold
-    );
-    anyhow::ensure!(a.views <= 64, "--views {} must be at most 64", a.views);
     let map = read_map(&a.map)?;
     let dim = map.semantic.as_ref().map(|s| s.dim).with_context(|| {
         format!(

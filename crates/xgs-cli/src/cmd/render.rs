@@ -15,13 +15,13 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 20_000)]
     pub gaussians: usize,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = 320, value_parser = super::values::at_least_1::<u32>)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, default_value_t = 240, value_parser = super::values::at_least_1::<u32>)]
     pub height: u32,
     /// Grid stride (1 = every pixel).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::values::at_least_1::<u32>)]
     pub stride: u32,
     #[command(flatten)]
     pub gpu: super::GpuArgs,
@@ -29,8 +29,6 @@ pub struct RenderArgs {
 
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let adapter = a.gpu.adapter();
-    anyhow::ensure!(a.width > 0 && a.height > 0, "image size must be positive");
-    anyhow::ensure!(a.stride > 0, "--stride must be at least 1");
     let gpu = GpuContext::new(adapter)?;
     eprintln!("adapter: {}", gpu.describe());
     let f = a.width as f32 * 0.85;

@@ -53,10 +53,10 @@ pub struct RunArgs {
     #[arg(long, short)]
     pub verbose: bool,
     /// Process at most this many frames.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::values::at_least_1::<usize>)]
     pub max_frames: Option<usize>,
     /// Read every k-th frame (1 = every frame).
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = super::values::at_least_1::<usize>)]
     pub stride: usize,
     /// Map on the tracking thread (sets the config's `parallel = false`; slower).
     #[arg(long)]
@@ -73,13 +73,13 @@ pub struct RunArgs {
     #[arg(long)]
     pub simulate_prior: bool,
     /// Global scale error of the simulated prior (factor; 1 = exact).
-    #[arg(long, value_name = "FACTOR", default_value_t = 1.05)]
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.05, value_parser = super::values::positive)]
     pub prior_scale: f64,
     /// Relative per-pixel noise of the simulated prior depth (standard deviation, fraction).
-    #[arg(long, value_name = "FRACTION", default_value_t = 0.02)]
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.02, value_parser = super::values::non_negative)]
     pub prior_noise: f64,
     /// Shrink frames by this integer factor (overrides the config's `downscale`).
-    #[arg(long, value_name = "FACTOR")]
+    #[arg(long, value_name = "FACTOR", value_parser = super::values::downscale)]
     pub downscale: Option<u32>,
     /// Write map.ply with only the map's own SH coefficients (default: padded with zero
     /// f_rest_* to degree 3, the layout the Inria 3DGS loader and SIBR expect).

@@ -41,13 +41,13 @@ pub struct SynthArgs {
     #[arg(long, value_enum, default_value_t = LayoutArg::Tum)]
     pub layout: LayoutArg,
     /// Number of frames along the camera arc.
-    #[arg(long, default_value_t = 24)]
+    #[arg(long, default_value_t = 24, value_parser = super::values::at_least_1::<usize>)]
     pub frames: usize,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 96)]
+    #[arg(long, default_value_t = 96, value_parser = super::values::at_least_1::<u32>)]
     pub width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 72)]
+    #[arg(long, default_value_t = 72, value_parser = super::values::at_least_1::<u32>)]
     pub height: u32,
     /// Seeds the layout, textures and random class embeddings.
     #[arg(long, default_value_t = 0)]
@@ -103,25 +103,25 @@ pub struct PriorArgs {
     #[arg(long, value_name = "PRIOR_DIR")]
     pub out: PathBuf,
     /// Global scale error of depth and translation.
-    #[arg(long, default_value_t = 1.05)]
+    #[arg(long, default_value_t = 1.05, value_parser = super::values::positive)]
     pub scale: f64,
     /// Relative per-pixel depth noise (standard deviation).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = 0.02, value_parser = super::values::non_negative)]
     pub noise: f64,
     /// Per-axis translation noise, metres.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::values::non_negative)]
     pub pose_noise_m: f64,
     /// Per-axis rotation noise, radians.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::values::non_negative)]
     pub pose_noise_rad: f64,
     /// Seeds the noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Only the first N frames (after --stride).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::values::at_least_1::<usize>)]
     pub max_frames: Option<usize>,
     /// Every K-th frame.
-    #[arg(long, value_name = "K", default_value_t = 1)]
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = super::values::at_least_1::<usize>)]
     pub stride: usize,
 }
 
