@@ -2,7 +2,7 @@
 # Perceiver benchmark on TUM fr1/xyz (or any sequence): RGB-D, RGB + simulated prior, RGB-only,
 # and variants, each run's metrics.json kept under OUT. Usage:
 #   scripts/bench-perceiver.sh XGS_BINARY SEQ OUT [extra xgs run flags]
-# The table it prints is what the README's Perceiver table quotes (adapter from metrics.json).
+# The table it prints is what docs/benchmarks.md's Perceiver table quotes (adapter from metrics.json).
 set -euo pipefail
 xgs=$1 seq=$2 out=$3
 shift 3
