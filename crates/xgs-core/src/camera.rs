@@ -1,4 +1,6 @@
-//! Pinhole intrinsics with OpenCV radial-tangential distortion (k1, k2, p1, p2, k3).
+//! Pinhole intrinsics with OpenCV radial-tangential distortion (k1, k2, p1, p2, k3), and
+//! [`look_at`], the camera pose that looks from a point at another (synthetic scenes, the
+//! Thinker's views, Python's `Camera.look_at`).
 //!
 //! Pixel convention is OpenCV's: integer pixel coordinates are pixel centres, so the centre of
 //! the top-left pixel is (0, 0). Undistortion keeps the same camera matrix (as `cv::undistort`
@@ -6,11 +8,23 @@
 
 use std::path::Path;
 
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::depth::DepthImage;
 use crate::error::Source;
+use crate::se3::Pose;
 use crate::{Error, Result};
+
+/// Camera-to-world pose looking from `eye` at `target`, OpenCV axes, world z up.
+pub fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Pose {
+    let f = (target - eye).normalize();
+    let r = f.cross(&Vector3::z()).normalize();
+    let d = f.cross(&r);
+    let m = Matrix3::from_columns(&[r, d, f]);
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    Pose::from_parts(eye.coords.into(), rot)
+}
 
 /// A pinhole camera (OpenCV conventions: integer pixel centres, x right, y down), with optional radial-tangential distortion.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -94,7 +94,7 @@ impl Camera {
                 "look_at: target must differ from eye and not be straight above or below it",
             ));
         }
-        let pose = xgs_core::synth::room::look_at(e, t);
+        let pose = xgs_core::camera::look_at(e, t);
         let m: Matrix4<f64> = pose.inverse().to_homogeneous();
         let w2c: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
         Camera::new(

@@ -7,7 +7,6 @@ pub mod bench_thinker;
 pub mod eval;
 pub mod eval_grounding;
 pub mod info;
-pub mod outdir;
 pub mod progress;
 pub mod query;
 pub mod render;
@@ -61,6 +60,6 @@ pub fn save_scene(path: &Path, g: &Gaussians, cam: &Camera) -> anyhow::Result<()
         "height": cam.height,
     });
     let cam_path = path.with_extension("json");
-    xgs_core::error::write_atomic(&cam_path, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    xgs_core::io::write_atomic(&cam_path, serde_json::to_string_pretty(&json)?.as_bytes())?;
     Ok(())
 }

@@ -7,6 +7,7 @@
 //! semantic inputs (`semantic/`) beside any layout are attached per frame.
 
 pub mod arrays;
+mod atomic;
 pub mod camera_toml;
 // Byte-level decoders the fuzz targets drive directly; not an API.
 #[doc(hidden)]
@@ -32,6 +33,7 @@ pub mod tum;
 
 pub use crate::depth::DepthImage;
 pub use arrays::{FrameArrays, RgbData};
+pub use atomic::write_atomic;
 pub use detect::{detect_layout, open, open_sequence};
 pub use frame::{Frame, Layout, Prior, SemanticInput, Sequence};
 pub use options::OpenOptions;

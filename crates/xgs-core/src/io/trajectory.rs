@@ -5,7 +5,7 @@ use std::path::Path;
 
 use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 
-use crate::error::write_atomic;
+use crate::io::write_atomic;
 use crate::se3::Pose;
 use crate::{Error, Result};
 

@@ -13,7 +13,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use xgs_raster::Gaussians;
 
-use crate::error::write_atomic;
+use crate::io::write_atomic;
 use crate::{Error, Result};
 
 pub use ply::{PlyOptions, read_ply, read_ply_from_bytes, write_ply, write_ply_with};

@@ -20,7 +20,7 @@ use std::path::Path;
 use xgs_raster::Gaussians;
 
 use super::MapData;
-use crate::error::write_atomic;
+use crate::io::write_atomic;
 use crate::{Error, Result};
 
 /// How to write a PLY.

@@ -9,9 +9,9 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::error::write_atomic;
 use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
 use crate::io::trajectory::Trajectory;
+use crate::io::write_atomic;
 use crate::se3::Pose;
 use crate::slam::metrics::Metrics;
 use crate::slam::report::MapView;

@@ -10,7 +10,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use crate::error::write_atomic;
+use crate::io::write_atomic;
 use crate::{Error, Result};
 
 /// Below this alpha the pixel is treated as empty: the division would amplify noise.

@@ -28,10 +28,10 @@ use super::{
     ClassEmbeddings, NO_INSTANCE, Room, SceneInfo, SynthConfig, mkdir, png_rgb, png_u16,
     write_scene,
 };
-use crate::error::write_atomic;
 use crate::io::Layout;
 use crate::io::cdr::encode;
 use crate::io::trajectory::Trajectory;
+use crate::io::write_atomic;
 use crate::map::{CANONICAL_NEGATIVES, write_npy_f32};
 
 /// The encoder's name beside the semantic inputs.

@@ -16,8 +16,8 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use crate::camera::Intrinsics;
-use crate::error::write_atomic;
 use crate::io::trajectory::Trajectory;
+use crate::io::write_atomic;
 use crate::map::write_npy_f32;
 use crate::{Error, Result};
 

@@ -16,9 +16,9 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
 use crate::depth::DepthImage;
-use crate::error::write_atomic;
 use crate::io::frame::{Frame, Layout, Prior};
 use crate::io::trajectory::Trajectory;
+use crate::io::write_atomic;
 use crate::io::{OpenOptions, open_sequence};
 use crate::se3::Pose;
 use crate::{Error, Result};

@@ -9,7 +9,7 @@
 //! centres, the convention of [`crate::camera::Intrinsics`] and of real datasets' calibrations
 //! (`se3::to_gpu_camera` shifts it by half a pixel for the rasterizer).
 
-use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -390,15 +390,9 @@ impl Room {
     }
 }
 
-/// Camera-to-world pose looking from `eye` at `target`, OpenCV axes, world z up.
-pub fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Pose {
-    let f = (target - eye).normalize();
-    let r = f.cross(&Vector3::z()).normalize();
-    let d = f.cross(&r);
-    let m = Matrix3::from_columns(&[r, d, f]);
-    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
-    Pose::from_parts(eye.coords.into(), rot)
-}
+// Its home is `crate::camera`; this path stays for code written against it.
+#[doc(hidden)]
+pub use crate::camera::look_at;
 
 /// The camera path: a gentle arc on the near side of the room looking at its middle, with a
 /// slow height bob so the motion is not planar; [`super::Motion::Sweep`] adds yaw and roll

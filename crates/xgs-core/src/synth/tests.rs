@@ -1,7 +1,8 @@
 //! Geometry, path and file tests for synthetic scenes.
 
-use super::room::{camera_pose, look_at, render};
+use super::room::{camera_pose, render};
 use super::*;
+use crate::camera::look_at;
 use nalgebra::{Point3, Vector3};
 
 fn small() -> SynthConfig {
