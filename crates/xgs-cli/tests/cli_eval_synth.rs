@@ -143,7 +143,8 @@ fn bad_inputs_fail_cleanly_naming_the_file() {
     let err = stderr(&o);
     assert!(err.contains("emb.json") && err.contains("wall"), "{err}");
 
+    // A value out of range is a usage error (exit 2), in clap's words.
     let o = xgs(&["synth", "--out", &out, "--frames", "0"]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }

@@ -296,7 +296,7 @@ fn out_folder_policy_is_checked_before_any_work() {
     // A bad flag without SEQ fails before the synthetic scene is written.
     let synth_out = tmp.path().join("synth-out");
     let o = xgs(&["run", "--out", &s(&synth_out), "--stride", "0"]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!synth_out.join("synthetic-input").exists());
 }
 

@@ -96,6 +96,7 @@ pub mod eval;
 pub mod io;
 pub mod map;
 pub mod perceiver;
+pub mod runs;
 pub mod se3;
 pub mod slam;
 pub mod synth;

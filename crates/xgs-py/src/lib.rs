@@ -56,6 +56,8 @@ fn _xgs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sequence::open, m)?)?;
     m.add_function(wrap_pyfunction!(sequence::synth, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::prepare_out, m)?)?;
+    m.add_function(wrap_pyfunction!(run::run_complete, m)?)?;
     m.add_function(wrap_pyfunction!(viewer_page, m)?)?;
     Ok(())
 }

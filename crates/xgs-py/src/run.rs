@@ -1,33 +1,64 @@
-//! `xgs._xgs.run`: a whole run over a sequence, `xgs run`'s core (`perceiver::run::run`) with
-//! the same configuration overrides. The Python `xgs.run` applies the `--out` policy and
-//! renders the synthetic scene first. The first Ctrl-C stops after the current frame and
-//! writes a checkpoint and the partial outputs (as the CLI), then raises `KeyboardInterrupt`;
-//! a second raises at once.
+//! `xgs._xgs.run`: a whole run over a sequence, `xgs run` from Python: the same run
+//! description (`xgs_core::runs::RunRequest`), hence the same checks, `--out` policy,
+//! synthetic scene and outputs. The first Ctrl-C stops after the current frame and writes a
+//! checkpoint and the partial outputs (as the CLI), then raises `KeyboardInterrupt`; a second
+//! raises at once. Also the output folder policy alone (`prepare_out`, for
+//! `Perceiver.save`) and whether a folder holds a finished run (`run_complete`, for batches).
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use pyo3::exceptions::{PyFileExistsError, PyFileNotFoundError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use xgs_core::io::OpenOptions;
-use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
+use xgs_core::perceiver::run::{Progress, run as run_perceiver};
 use xgs_core::perceiver::status::RunStatus;
-use xgs_core::slam::checkpoint::RunSource;
-use xgs_core::slam::metrics::RunInfo;
+use xgs_core::runs::outdir::{self, OutDirError, Spelling};
+use xgs_core::runs::{ConfigOverrides, RunRequest};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 
 use crate::convert;
 use crate::errors::{self, value};
 use crate::gpu;
 
-/// Runs the Perceiver over `seq` into `out` (which the caller prepared) and returns the
-/// metrics written (metrics.json as a dict).
+/// The output folder policy's refusals as Python exceptions: `FileExistsError` for a file in
+/// the way, `FileNotFoundError` for `resume` without a checkpoint, `ValueError` for a folder
+/// in use, `xgs.XgsError` for the rest.
+fn out_error(e: OutDirError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        OutDirError::FileInTheWay(_) => PyFileExistsError::new_err(msg),
+        OutDirError::NoCheckpoint(_) => PyFileNotFoundError::new_err(msg),
+        OutDirError::InUse(_) | OutDirError::Conflict(_) => value(msg),
+        OutDirError::Io(_) => errors::XgsError::new_err(msg),
+        OutDirError::Scene { source, .. } => errors::core(source),
+    }
+}
+
+/// Checks (and creates) the output folder `out`; with `force`, removes an earlier run's
+/// outputs there (only what xgs writes).
 #[pyfunction]
-#[pyo3(signature = (seq, out, config=None, mode=None, max_frames=None, stride=1, sequential=false, refine=None, downscale=None, prior_dir=None, simulate_prior=false, prior_scale=1.05, prior_noise=0.02, semantic_dir=None, no_semantics=false, compact_ply=false, resume=false, adapter=None, progress=None, command_line=None))]
+#[pyo3(signature = (out, force=false, resume=false))]
+pub fn prepare_out(out: PathBuf, force: bool, resume: bool) -> PyResult<()> {
+    outdir::prepare(&out, force, resume, Spelling::PYTHON).map_err(out_error)
+}
+
+/// Whether `out` holds a finished run (metrics not partial, trajectory and map written, no
+/// checkpoint left).
+#[pyfunction]
+pub fn run_complete(out: PathBuf) -> bool {
+    outdir::is_complete(&out)
+}
+
+/// Runs the Perceiver over `seq` (None: the built-in synthetic scene, rendered into
+/// `out/synthetic-input`) into `out` under the output folder policy, and returns the metrics
+/// written (metrics.json as a dict).
+#[pyfunction]
+#[pyo3(signature = (seq, out, config=None, mode=None, max_frames=None, stride=1, sequential=false, refine=None, downscale=None, prior_dir=None, simulate_prior=false, prior_scale=1.05, prior_noise=0.02, semantic_dir=None, no_semantics=false, compact_ply=false, force=false, resume=false, adapter=None, progress=None, command_line=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
-    seq: PathBuf,
+    seq: Option<PathBuf>,
     out: PathBuf,
     config: Option<&Bound<'py, PyAny>>,
     mode: Option<&str>,
@@ -43,85 +74,49 @@ pub fn run<'py>(
     semantic_dir: Option<PathBuf>,
     no_semantics: bool,
     compact_ply: bool,
+    force: bool,
     resume: bool,
     adapter: Option<&str>,
     progress: Option<Py<PyAny>>,
     command_line: Option<String>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let mut cfg = convert::config(py, config)?;
-    if let Some(m) = mode {
-        cfg.mode = convert::mode(m)?;
-    }
-    if sequential {
-        cfg.parallel = false;
-    }
-    if let Some(r) = refine {
-        cfg.color_refinement_iterations = r;
-    }
-    if let Some(d) = downscale {
-        cfg.downscale = d;
-    }
-    if no_semantics {
-        cfg.semantic.enabled = false;
-    }
-    cfg.validate().map_err(errors::core)?;
-    let open = OpenOptions {
+    let mode = mode.map(convert::mode).transpose()?;
+    let command_line = command_line.unwrap_or_else(|| format!("xgs.run({seq:?})"));
+    let req = RunRequest {
+        force,
+        resume,
+        overrides: ConfigOverrides {
+            mode,
+            sequential,
+            refine,
+            downscale,
+            no_semantics,
+        },
         max_frames,
         stride,
-        load_semantics: cfg.semantic.enabled,
-        semantic_dir: semantic_dir.clone(),
-        prior_dir: prior_dir.clone(),
-        ..OpenOptions::default()
+        prior_dir,
+        semantic_dir,
+        simulate_prior: simulate_prior.then(|| SimPriorConfig {
+            scale: prior_scale,
+            noise: prior_noise,
+            ..SimPriorConfig::default()
+        }),
+        compact_ply,
+        command_line,
+        ..RunRequest::new(seq, out)
     };
-    open.validate().map_err(errors::core)?;
-    let simulate_prior = simulate_prior.then(|| SimPriorConfig {
-        scale: prior_scale,
-        noise: prior_noise,
-        ..SimPriorConfig::default()
-    });
-    if let Some(s) = &simulate_prior {
-        s.validate().map_err(errors::core)?;
-    }
-    if !seq.exists() {
-        return Err(pyo3::exceptions::PyFileNotFoundError::new_err(format!(
-            "sequence {} not found",
-            seq.display()
-        )));
-    }
+    let cfg = req
+        .check(convert::config(py, config)?)
+        .map_err(errors::core)?;
+    let seq_path = py
+        .detach(|| req.prepare(Spelling::PYTHON))
+        .map_err(out_error)?;
     let sequence = py
-        .detach(|| xgs_core::open_sequence(&seq, &open))
+        .detach(|| req.open(&seq_path, &cfg))
         .map_err(errors::input)?;
-    let k = *sequence.intrinsics();
-    let f = cfg.downscale.max(1);
-    if !k.width.is_multiple_of(f) || !k.height.is_multiple_of(f) {
-        return Err(value(format!(
-            "downscale {f} does not divide the {}×{} images of {}",
-            k.width,
-            k.height,
-            seq.display()
-        )));
-    }
     let gpu = gpu::context(py, adapter)?;
     let status = Arc::new(RunStatus::default());
-    let opts = RunOptions {
-        out: out.clone(),
-        resume,
-        stop_after: None,
-        simulate_prior,
-        status: status.clone(),
-        compact_ply,
-        info: RunInfo {
-            sequence: seq.display().to_string(),
-            command_line: command_line.unwrap_or_else(|| format!("xgs.run({:?})", seq)),
-            ..RunInfo::default()
-        },
-        source: RunSource::new(&seq, &open),
-        semantic_classes: Some(
-            semantic_dir
-                .unwrap_or_else(|| seq.join("semantic"))
-                .join("classes.json"),
-        ),
-    };
+    let opts = req.run_options(&seq_path, &cfg, status.clone());
     let work = move || {
         let mut on_frame = |p: &Progress| {
             if let Some(cb) = &progress {

@@ -2,24 +2,21 @@
 //! (phase, elapsed, FPS, ETA), Ctrl-C handling and the `--out` policy; and `xgs config`: the
 //! default configuration as commented TOML.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use xgs_core::io::{OpenOptions, open_sequence};
-use xgs_core::perceiver::run::{Progress, RunOptions, run as run_perceiver};
+use xgs_core::perceiver::run::{Progress, run as run_perceiver};
 use xgs_core::perceiver::status::{Phase, RunStatus};
-use xgs_core::slam::metrics::RunInfo;
+use xgs_core::runs::outdir::Spelling;
+use xgs_core::runs::{ConfigOverrides, RunRequest};
 use xgs_core::slam::profile::{cpu_profile, is_cpu_adapter, profile_changes};
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
-use xgs_core::synth::{SynthConfig, write_scene};
 use xgs_raster::GpuContext;
 
-use super::outdir::{self, SYNTHETIC_INPUT};
 use super::progress::{fmt_duration, fmt_fps};
 
 #[derive(clap::Args, Debug)]
@@ -132,10 +129,31 @@ fn parse_mode(s: &str) -> Result<Mode, String> {
     }
 }
 
-/// The configuration a run uses without a profile: the file's (or the defaults), then the
-/// flags.
-pub fn config_for(args: &RunArgs) -> anyhow::Result<SlamConfig> {
-    config_with_profile(args, false)
+/// What the command line asks for, as the one run description CLI and Python share.
+pub fn request(args: &RunArgs) -> RunRequest {
+    RunRequest {
+        force: args.force,
+        resume: args.resume,
+        overrides: ConfigOverrides {
+            mode: args.mode,
+            sequential: args.sequential,
+            refine: args.refine,
+            downscale: args.downscale,
+            no_semantics: args.no_semantics,
+        },
+        max_frames: args.max_frames,
+        stride: args.stride,
+        prior_dir: args.prior_dir.clone(),
+        semantic_dir: args.semantic_dir.clone(),
+        simulate_prior: args.simulate_prior.then(|| SimPriorConfig {
+            scale: args.prior_scale,
+            noise: args.prior_noise,
+            ..SimPriorConfig::default()
+        }),
+        compact_ply: args.compact_ply,
+        command_line: command_line(),
+        ..RunRequest::new(args.seq.clone(), args.out.clone())
+    }
 }
 
 /// Whether `--profile` picks the CPU profile on this adapter.
@@ -147,41 +165,21 @@ pub fn wants_cpu_profile(args: &RunArgs, info: &xgs_raster::wgpu::AdapterInfo) -
     }
 }
 
-/// The file's configuration (or the defaults), the CPU profile if `cpu`, then the flags.
-pub fn config_with_profile(args: &RunArgs, cpu: bool) -> anyhow::Result<SlamConfig> {
-    let mut cfg = match &args.config {
+/// The file's configuration, or the defaults.
+fn base_config(args: &RunArgs) -> anyhow::Result<SlamConfig> {
+    Ok(match &args.config {
         Some(p) => SlamConfig::read(p)?,
         None => SlamConfig::default(),
-    };
+    })
+}
+
+/// The file's configuration (or the defaults), the CPU profile if `cpu`, then the flags.
+pub fn config_with_profile(args: &RunArgs, cpu: bool) -> anyhow::Result<SlamConfig> {
+    let mut cfg = base_config(args)?;
     if cpu {
         cfg = cpu_profile(&cfg);
     }
-    if let Some(m) = args.mode {
-        cfg.mode = m;
-    }
-    if args.sequential {
-        cfg.parallel = false;
-    }
-    if let Some(r) = args.refine {
-        cfg.color_refinement_iterations = r;
-    }
-    if let Some(d) = args.downscale {
-        cfg.downscale = d;
-    }
-    if args.no_semantics {
-        cfg.semantic.enabled = false;
-    }
-    cfg.validate()?;
-    Ok(cfg)
-}
-
-fn synthetic_input(out: &Path) -> anyhow::Result<PathBuf> {
-    let dir = out.join(SYNTHETIC_INPUT);
-    if !dir.join("rgb.txt").exists() {
-        write_scene(&dir, &SynthConfig::default(), None)
-            .with_context(|| format!("writing the synthetic scene to {}", dir.display()))?;
-    }
-    Ok(dir)
+    Ok(request(args).overrides.apply(cfg)?)
 }
 
 /// A run stopped by Ctrl-C after writing its checkpoint and partial outputs (exit 130).
@@ -237,46 +235,12 @@ struct Shown {
 
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Everything that can be checked without work is checked first, the GPU opened last.
-    let mut cfg = config_for(args)?;
-    let open = OpenOptions {
-        max_frames: args.max_frames,
-        stride: args.stride,
-        load_semantics: cfg.semantic.enabled,
-        semantic_dir: args.semantic_dir.clone(),
-        prior_dir: args.prior_dir.clone(),
-        ..OpenOptions::default()
-    };
-    open.validate()?;
-    let simulate_prior = args.simulate_prior.then(|| SimPriorConfig {
-        scale: args.prior_scale,
-        noise: args.prior_noise,
-        ..SimPriorConfig::default()
-    });
-    if let Some(s) = &simulate_prior {
-        s.validate()?;
-    }
-    if let Some(p) = &args.seq
-        && !p.exists()
-    {
-        anyhow::bail!("sequence {} not found", p.display());
-    }
-    outdir::prepare(&args.out, args.force, args.resume)?;
-    let seq_path = match &args.seq {
-        Some(p) => p.clone(),
-        None => synthetic_input(&args.out)?,
-    };
-    let seq = open_sequence(&seq_path, &open)?;
+    let req = request(args);
+    let mut cfg = req.check(base_config(args)?)?;
+    let seq_path = req.prepare(Spelling::CLI)?;
+    let seq = req.open(&seq_path, &cfg)?;
     let k = *seq.intrinsics();
     let f = cfg.downscale.max(1);
-    // Checked again by the run; here so a bad flag fails before the GPU is opened.
-    if !k.width.is_multiple_of(f) || !k.height.is_multiple_of(f) {
-        anyhow::bail!(
-            "--downscale {f} does not divide the {}×{} images of {}",
-            k.width,
-            k.height,
-            seq_path.display()
-        );
-    }
     let gpu = GpuContext::new(args.gpu.adapter())?;
     let cpu = wants_cpu_profile(args, &gpu.info);
     let profile_note = if cpu {
@@ -384,26 +348,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             };
         }
     };
-    let opts = RunOptions {
-        out: args.out.clone(),
-        resume: args.resume,
-        stop_after: None,
-        simulate_prior,
-        status: status.clone(),
-        compact_ply: args.compact_ply,
-        info: RunInfo {
-            sequence: seq_path.display().to_string(),
-            command_line: command_line(),
-            ..RunInfo::default()
-        },
-        source: xgs_core::slam::checkpoint::RunSource::new(&seq_path, &open),
-        semantic_classes: Some(
-            args.semantic_dir
-                .clone()
-                .unwrap_or_else(|| seq_path.join("semantic"))
-                .join("classes.json"),
-        ),
-    };
+    let opts = req.run_options(&seq_path, &cfg, status.clone());
     let result = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame);
     status.set_phase(Phase::Done);
     let _ = ticker.join();
@@ -565,7 +510,7 @@ pub struct ConfigArgs {
 pub fn config(args: &ConfigArgs) -> anyhow::Result<()> {
     let text = SlamConfig::default().to_commented_toml();
     match &args.out {
-        Some(p) => xgs_core::error::write_atomic(p, text.as_bytes())?,
+        Some(p) => xgs_core::io::write_atomic(p, text.as_bytes())?,
         None => crate::out!("{text}")?,
     }
     Ok(())

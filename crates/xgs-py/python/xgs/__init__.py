@@ -304,16 +304,10 @@ def run(
     unknown = sorted(set(overrides) - set(RUN_OPTIONS))
     if unknown:
         raise TypeError(f"run(): unknown option(s) {', '.join(unknown)}; known: {', '.join(RUN_OPTIONS)}")
-    if seq is not None and not _Path(seq).exists():
-        raise FileNotFoundError(f"sequence {seq} not found")
-    outp = _outdir.prepare(out, force=force, resume=resume)
-    if seq is None:
-        seq = outp / _outdir.SYNTHETIC_INPUT
-        if not (seq / "rgb.txt").exists():
-            synth(str(seq))
     if isinstance(config, _Path):
         config = str(config)
-    return _core_run(str(seq), str(outp), config=config, resume=resume, **overrides)
+    return _core_run(None if seq is None else str(seq), str(out), config=config, force=force,
+                     resume=resume, **overrides)
 
 
 class View:

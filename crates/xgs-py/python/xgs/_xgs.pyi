@@ -215,7 +215,7 @@ def synth(
     (tum, replica, scannet, generic, mcap); returns the sequence's path."""
 
 def run(
-    seq: _Path,
+    seq: Optional[_Path],
     out: _Path,
     config: _Config = None,
     mode: Optional[str] = None,
@@ -231,12 +231,21 @@ def run(
     semantic_dir: Optional[_Path] = None,
     no_semantics: bool = False,
     compact_ply: bool = False,
+    force: bool = False,
     resume: bool = False,
     adapter: Optional[str] = None,
     progress: Optional[Callable[[Dict[str, Any]], None]] = None,
     command_line: Optional[str] = None,
 ) -> Dict[str, Any]:
-    """``xgs run``'s core; use ``xgs.run`` (which applies the output-folder policy)."""
+    """``xgs run``'s core (output-folder policy, synthetic scene for ``seq=None``); use
+    ``xgs.run``."""
+
+def prepare_out(out: _Path, force: bool = False, resume: bool = False) -> None:
+    """The output-folder policy of ``xgs run``: checks (and creates) ``out``; with ``force``,
+    removes an earlier run's outputs there."""
+
+def run_complete(out: _Path) -> bool:
+    """Whether ``out`` holds a finished run."""
 
 def viewer_page(path: _Path, max_gaussians: int = 500000) -> str:
     """The splat viewer of a run folder, map folder or PLY as one self-contained HTML page."""
