@@ -115,6 +115,76 @@ fn fitting_gaussians_drives_the_loss_down() {
     assert!(last < 0.02, "final loss {last}");
 }
 
+/// A pixel of weight 0 is no evidence: fitting a map to its own render with half the target
+/// blacked out leaves the map exactly where it is when that half is weighted out, and moves it
+/// when it is not (what an undistorted image's black borders would do to a map).
+#[test]
+fn weighted_out_pixels_move_nothing() {
+    let gpu = common::gpu();
+    let cam = camera();
+    let truth = wall(200, 5);
+    let mut r = Renderer::new(&gpu);
+    let clean = r
+        .render(
+            &GpuGaussians::upload(&gpu, &truth).unwrap(),
+            &cam,
+            &RenderOptions::default(),
+        )
+        .unwrap();
+    let (w, h) = (clean.width, clean.height);
+    let blacked: Vec<[f32; 3]> = (0..(w * h) as usize)
+        .map(|i| if i % w as usize * 2 < w as usize { [0.0; 3] } else { clean.rgb[i] })
+        .collect();
+    let weight: Vec<f32> = (0..(w * h) as usize)
+        .map(|i| if i % w as usize * 2 < w as usize { 0.0 } else { 1.0 })
+        .collect();
+    let loss = LossRgbdConfig {
+        lambda_rgb: 0.9,
+        lambda_depth: 0.1,
+        alpha_threshold: 0.0,
+        rgb_uses_depth_mask: false,
+    };
+    let lr = LearningRates {
+        means: Some(1e-3),
+        quats: None,
+        log_scales: None,
+        opacity_logits: Some(0.05),
+        sh: Some(0.02),
+        features: None,
+    };
+    let opts = RenderOptions::default();
+    let mut moved = Vec::new();
+    for weighted in [true, false] {
+        let mut target = Target::upload(&gpu, w, h, &blacked, &clean.depth).unwrap();
+        if weighted {
+            target.set_weight(&gpu, &weight).unwrap();
+        }
+        let g = GpuGaussians::upload(&gpu, &truth).unwrap();
+        let mut opt = Optimizer::new(&gpu, &g, &cam, &opts).unwrap();
+        for _ in 0..10 {
+            opt.step_gaussians(&g, &cam, &opts, &target, &loss, &lr)
+                .unwrap();
+        }
+        let losses = opt.sync().unwrap();
+        let after = g.download(&gpu).unwrap();
+        let delta = after
+            .sh
+            .iter()
+            .zip(&truth.sh)
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
+            .fold(0.0f32, f32::max);
+        eprintln!("weighted {weighted}: first loss {}, colour moved {delta}", losses[0]);
+        moved.push((losses[0], delta));
+    }
+    // Weighted out, the blacked half adds nothing: the render equals the rest of the target
+    // exactly (same renderer), so loss and gradient are 0 (|x|'s subgradient at 0).
+    assert_eq!(moved[0], (0.0, 0.0), "weighted: {:?}", moved[0]);
+    assert!(moved[1].0 > 0.01 && moved[1].1 > 0.01, "unweighted: {:?}", moved[1]);
+    let mut t = Target::upload(&gpu, w, h, &blacked, &clean.depth).unwrap();
+    let e = t.set_weight(&gpu, &[1.0]).unwrap_err().to_string();
+    assert!(e.contains("1 weights"), "{e}");
+}
+
 fn rotation_angle_deg(a: &[[f32; 3]; 3], b: &[[f32; 3]; 3]) -> f64 {
     // angle of a·bᵀ
     let mut tr = 0.0f64;

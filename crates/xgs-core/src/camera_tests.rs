@@ -160,6 +160,20 @@ fn remap_synthetic_image() {
     let pout = pin.undistort_rgb(&img, Path::new("a.png")).unwrap();
     assert_eq!(*pout.get_pixel(0, 0), image::Rgb([0, 0, 0]));
     assert_ne!(*pout.get_pixel(32, 24), image::Rgb([0, 0, 0]));
+    // The observed mask says exactly which pixels have a source: the rest are black.
+    let seen = pin.observed();
+    assert_eq!(seen.len(), 64 * 48);
+    assert!(!seen[0] && seen[24 * 64 + 32]);
+    let (mut black, mut unseen) = (0, 0);
+    for (i, p) in pout.pixels().enumerate() {
+        if !seen[i] {
+            unseen += 1;
+            assert_eq!(*p, image::Rgb([0, 0, 0]), "pixel {i}");
+        }
+        black += usize::from(*p == image::Rgb([0, 0, 0]));
+    }
+    assert!(unseen > 0 && unseen == black, "{unseen} unseen, {black} black");
+    assert!(und.observed().iter().all(|&o| o), "barrel: every pixel has a source");
 
     let wrong = image::RgbImage::new(10, 10);
     let e = und.undistort_rgb(&wrong, Path::new("w.png")).unwrap_err();

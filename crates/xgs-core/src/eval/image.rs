@@ -312,4 +312,31 @@ mod tests {
         assert!(ssim(&a, &b, 20, 15).is_err());
         assert!(psnr(&[], &[], 0, 0, None).is_err());
     }
+
+    #[test]
+    fn masked_ssim_is_the_ssim_of_the_windows_inside_the_mask() {
+        let (w, h) = (40usize, 32usize);
+        let (a, b) = images(w, h);
+        assert_eq!(
+            ssim_masked(&a, &b, w as u32, h as u32, Some(&vec![true; w * h])).unwrap(),
+            ssim(&a, &b, w as u32, h as u32).unwrap()
+        );
+        // Masking the first 6 columns keeps exactly the windows of the image cropped there.
+        let mask: Vec<bool> = (0..w * h).map(|i| i % w >= 6).collect();
+        let crop = |img: &[[f32; 3]]| -> Vec<[f32; 3]> {
+            (0..w * h).filter(|i| i % w >= 6).map(|i| img[i]).collect()
+        };
+        let masked = ssim_masked(&a, &b, w as u32, h as u32, Some(&mask)).unwrap();
+        let cropped = ssim(&crop(&a), &crop(&b), (w - 6) as u32, h as u32).unwrap();
+        assert!((masked - cropped).abs() < 1e-12, "{masked} vs {cropped}");
+        // A scattered hole removes the windows over it only.
+        let mut holed = vec![true; w * h];
+        holed[16 * w + 20] = false;
+        let s = ssim_masked(&a, &b, w as u32, h as u32, Some(&holed)).unwrap();
+        assert!(s.is_finite() && s != ssim(&a, &b, w as u32, h as u32).unwrap());
+        // No window inside, or a mask of the wrong size: errors, not NaN.
+        let none: Vec<bool> = (0..w * h).map(|i| i % 9 != 0).collect();
+        assert!(ssim_masked(&a, &b, w as u32, h as u32, Some(&none)).is_err());
+        assert!(ssim_masked(&a, &b, w as u32, h as u32, Some(&mask[1..])).is_err());
+    }
 }

@@ -260,6 +260,41 @@ impl HeldOutEval {
     }
 }
 
+/// The rigid transform taking ground-truth poses into the run's frame, fitted on whole poses
+/// (rotations averaged, then translations): the ATE's alignment uses positions alone, which
+/// leaves the roll about a straight path free. `None` without frames in both.
+pub fn map_from_ground_truth(gt: &Trajectory, est: &Trajectory) -> Option<Pose> {
+    use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+    // Both trajectories hold the run's own frames: the same stamps.
+    let by_stamp: std::collections::HashMap<u64, usize> = est
+        .stamps
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.to_bits(), i))
+        .collect();
+    let pairs: Vec<(&Pose, &Pose)> = gt
+        .stamps
+        .iter()
+        .zip(&gt.poses)
+        .filter_map(|(s, g)| Some((&est.poses[*by_stamp.get(&s.to_bits())?], g)))
+        .collect();
+    let first = pairs.first()?;
+    let q0 = (first.0 * first.1.inverse()).rotation;
+    let mut sum = Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    for (e, g) in &pairs {
+        let q = (*e * g.inverse()).rotation;
+        // q and −q are one rotation: sum them on one hemisphere.
+        sum += if q.coords.dot(&q0.coords) < 0.0 { -q.into_inner() } else { q.into_inner() };
+    }
+    let rotation = UnitQuaternion::try_new(sum, 1e-12)?;
+    let translation = pairs
+        .iter()
+        .map(|(e, g)| e.translation.vector - rotation * g.translation.vector)
+        .sum::<Vector3<f64>>()
+        / pairs.len() as f64;
+    Some(Pose::from_parts(translation.into(), rotation))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,5 +335,39 @@ mod tests {
         let kept: Vec<usize> = h.frames().collect();
         assert!(kept.len() <= 3 && !kept.is_empty(), "{kept:?}");
         assert!(kept.iter().all(|f| f % 4 == 0), "{kept:?}");
+    }
+
+    #[test]
+    fn the_ground_truth_maps_into_the_run_by_whole_poses() {
+        // A straight path (as the start of fr1/xyz): positions alone leave the roll about it free.
+        let map_from_gt = Pose::new(
+            nalgebra::Vector3::new(0.3, -0.2, 1.0),
+            nalgebra::Vector3::new(0.1, 0.5, -0.3),
+        );
+        let gt = Trajectory {
+            stamps: (0..10).map(f64::from).collect(),
+            poses: (0..10)
+                .map(|i| {
+                    Pose::new(
+                        nalgebra::Vector3::new(0.01 * f64::from(i), 0.0, 0.0),
+                        nalgebra::Vector3::new(0.0, 0.02 * f64::from(i), 0.0),
+                    )
+                })
+                .collect(),
+        };
+        let mut est = Trajectory {
+            stamps: gt.stamps.clone(),
+            poses: gt.poses.iter().map(|g| map_from_gt * g).collect(),
+        };
+        // The run has one frame without ground truth; stamps pair them.
+        est.stamps.insert(3, 2.5);
+        est.poses.insert(3, Pose::identity());
+        let got = map_from_ground_truth(&gt, &est).unwrap();
+        let d = got.inverse() * map_from_gt;
+        assert!(
+            d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9,
+            "{got:?}"
+        );
+        assert!(map_from_ground_truth(&gt, &Trajectory::default()).is_none());
     }
 }

@@ -38,6 +38,19 @@ fn downscale_averages_colour_and_takes_the_median_valid_depth() {
 }
 
 #[test]
+fn a_downscaled_block_is_observed_only_whole_and_a_wrong_mask_is_refused() {
+    // 4×2 → 2×1: block 0 has one unobserved pixel (its average took in black), block 1 none.
+    let mut f = frame(4, 2, None);
+    f.observed = Some(vec![true, false, true, true, true, true, true, true].into());
+    let d = downscale(f, 2);
+    assert_eq!(d.observed.as_deref(), Some(&[false, true][..]));
+    let mut bad = frame(4, 2, None);
+    bad.observed = Some(vec![true; 3].into());
+    let e = PreparedFrame::new(bad, 4, 2, Mode::Rgb).err().unwrap().to_string();
+    assert!(e.contains("f.png") && e.contains("3 entries"), "{e}");
+}
+
+#[test]
 fn exposure_fit_recovers_an_affine_change_and_falls_back_to_identity() {
     let rendered: Vec<[f32; 3]> = (0..100)
         .map(|i| [i as f32 / 100.0, 0.5, 1.0 - i as f32 / 200.0])

@@ -413,7 +413,7 @@ pub fn write_finished(
     let map_from_gt = o
         .ground_truth
         .as_ref()
-        .and_then(|gt| map_from_ground_truth(gt, &finished.trajectory));
+        .and_then(|gt| super::heldout::map_from_ground_truth(gt, &finished.trajectory));
     let alpha = cfg.tracking.alpha_threshold as f32;
     let eval =
         finished
@@ -487,25 +487,6 @@ pub fn write_finished(
     Ok(written)
 }
 
-/// The rigid transform taking ground-truth poses into the run's frame (the inverse of the
-/// ATE's SE(3) alignment); `None` when the trajectories do not align.
-fn map_from_ground_truth(gt: &Trajectory, est: &Trajectory) -> Option<crate::se3::Pose> {
-    use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
-    let t = evaluate(
-        gt,
-        est,
-        Alignment::Se3,
-        DEFAULT_MAX_DIFF,
-        Path::new("trajectory"),
-    )
-    .ok()?;
-    let rot = nalgebra::Rotation3::from_matrix_unchecked(t.transform.rotation);
-    let gt_from_map = crate::se3::Pose::from_parts(
-        t.transform.translation.into(),
-        nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
-    );
-    Some(gt_from_map.inverse())
-}
 
 /// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
 fn keyframe_picks(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
