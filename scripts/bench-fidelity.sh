@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# Issue 17's measurements in one GPU call: map fidelity (keyframe and non-keyframe PSNR/SSIM,
-# ATE, FPS, Gaussians, refinement seconds) of this build against a baseline build, on TUM
-# fr1/xyz (640×480, 37 frames) and the synthetic scene at 320×240, 40 frames, with the
-# levers toggled one at a time. Usage (repo root, on the GPU machine):
+# Map fidelity of this build against a baseline build, in one call: keyframe and non-keyframe
+# PSNR/SSIM (over the pixels each image observes; "all" = every pixel, as builds that did not
+# know about undistortion borders scored), non-keyframe PSNR at the ground-truth poses (pose vs
+# map error), ATE, FPS, Gaussians, refinement and wall seconds. Usage (repo root):
 #   scripts/bench-fidelity.sh NEW_XGS BASE_XGS FR1_FOLDER OUT [VARIANTS]
-# VARIANTS: "diag" (config sweeps that say what limits PSNR) or "ab" (default: the levers'
-# A/B table). Every run's metrics.json stays under OUT.
+# VARIANTS: "cpu" (a CPU adapter: fr1/xyz at --downscale 4 = 160×120 and the synthetic scene at
+# 320×240, 40 frames, CPU profile, each build twice), "ab" (default, a GPU: fr1/xyz 640×480
+# and the synthetic scene with the levers toggled one at a time) or "diag" (config sweeps).
+# Every run's metrics.json stays under OUT.
 set -u
 X=$1 B=$2 S=$3 T=$4 V=${5:-ab}
 mkdir -p "$T"
@@ -18,9 +20,11 @@ except Exception as e:
     print("%-20s FAILED %s" % (name, e)); sys.exit(0)
 f = lambda v, s=1.0, n=3: ("%." + str(n) + "f") % (v * s) if isinstance(v, (int, float)) else "n/a"
 ph = dict((k, v) for k, v in m.get("phases_s", []))
-print("%-20s FPS %6.2f ATE %s cm  kf %s/%s  nkf %s/%s  KF %d G %d  refine %ss  wall %ss" % (
+print("%-20s FPS %6.2f ATE %s cm  kf %s/%s (all %s)  nkf %s/%s (all %s, at gt pose %s)  KF %d G %d  refine %ss  wall %ss" % (
     name, m["fps"], f(m.get("ate_rmse_m"), 100), f(m.get("psnr"), 1, 2), f(m.get("ssim")),
-    f(m.get("nonkeyframe_psnr"), 1, 2), f(m.get("nonkeyframe_ssim")), m["keyframes"],
+    f(m.get("psnr_all_pixels"), 1, 2), f(m.get("nonkeyframe_psnr"), 1, 2),
+    f(m.get("nonkeyframe_ssim")), f(m.get("nonkeyframe_psnr_all_pixels"), 1, 2),
+    f(m.get("nonkeyframe_psnr_at_gt_pose"), 1, 2), m["keyframes"],
     m["gaussians"], f(ph.get("refinement"), 1, 1), f(sum(ph.values()), 1, 1)))
 PY
 }
@@ -32,7 +36,19 @@ run() { # name binary sequence args...
 cfg() { printf "$1" >"$T/$2.toml"; echo "$T/$2.toml"; }
 "$X" info 2>&1 | head -2
 "$X" synth --out "$T/syn40" --frames 40 --width 320 --height 240 >/dev/null 2>&1
-if [ "$V" = diag ]; then
+if [ "$V" = cpu ]; then
+    # Interleaved (base, new, base, new) so a machine's drift hits both builds alike.
+    for i in 1 2; do
+        echo "== fr1/xyz at --downscale 4 (160x120), CPU profile, round $i"
+        run fr1-160-base-$i "$B" "$S" --downscale 4
+        run fr1-160-new-$i "$X" "$S" --downscale 4
+    done
+    for i in 1 2; do
+        echo "== synthetic 320x240, 40 frames, CPU profile, round $i"
+        run syn-base-$i "$B" "$T/syn40"
+        run syn-new-$i "$X" "$T/syn40"
+    done
+elif [ "$V" = diag ]; then
     # Most decisive first: a call cut short still answers which levers pay.
     echo "== fr1/xyz 640x480 (37 frames), one lever at a time"
     run fr1-base "$B" "$S"

@@ -133,10 +133,22 @@ fn weighted_out_pixels_move_nothing() {
         .unwrap();
     let (w, h) = (clean.width, clean.height);
     let blacked: Vec<[f32; 3]> = (0..(w * h) as usize)
-        .map(|i| if i % w as usize * 2 < w as usize { [0.0; 3] } else { clean.rgb[i] })
+        .map(|i| {
+            if i % w as usize * 2 < w as usize {
+                [0.0; 3]
+            } else {
+                clean.rgb[i]
+            }
+        })
         .collect();
     let weight: Vec<f32> = (0..(w * h) as usize)
-        .map(|i| if i % w as usize * 2 < w as usize { 0.0 } else { 1.0 })
+        .map(|i| {
+            if i % w as usize * 2 < w as usize {
+                0.0
+            } else {
+                1.0
+            }
+        })
         .collect();
     let loss = LossRgbdConfig {
         lambda_rgb: 0.9,
@@ -173,13 +185,20 @@ fn weighted_out_pixels_move_nothing() {
             .zip(&truth.sh)
             .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
             .fold(0.0f32, f32::max);
-        eprintln!("weighted {weighted}: first loss {}, colour moved {delta}", losses[0]);
+        eprintln!(
+            "weighted {weighted}: first loss {}, colour moved {delta}",
+            losses[0]
+        );
         moved.push((losses[0], delta));
     }
     // Weighted out, the blacked half adds nothing: the render equals the rest of the target
     // exactly (same renderer), so loss and gradient are 0 (|x|'s subgradient at 0).
     assert_eq!(moved[0], (0.0, 0.0), "weighted: {:?}", moved[0]);
-    assert!(moved[1].0 > 0.01 && moved[1].1 > 0.01, "unweighted: {:?}", moved[1]);
+    assert!(
+        moved[1].0 > 0.01 && moved[1].1 > 0.01,
+        "unweighted: {:?}",
+        moved[1]
+    );
     let mut t = Target::upload(&gpu, w, h, &blacked, &clean.depth).unwrap();
     let e = t.set_weight(&gpu, &[1.0]).unwrap_err().to_string();
     assert!(e.contains("1 weights"), "{e}");

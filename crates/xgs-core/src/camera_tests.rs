@@ -172,8 +172,14 @@ fn remap_synthetic_image() {
         }
         black += usize::from(*p == image::Rgb([0, 0, 0]));
     }
-    assert!(unseen > 0 && unseen == black, "{unseen} unseen, {black} black");
-    assert!(und.observed().iter().all(|&o| o), "barrel: every pixel has a source");
+    assert!(
+        unseen > 0 && unseen == black,
+        "{unseen} unseen, {black} black"
+    );
+    assert!(
+        und.observed().iter().all(|&o| o),
+        "barrel: every pixel has a source"
+    );
 
     let wrong = image::RgbImage::new(10, 10);
     let e = und.undistort_rgb(&wrong, Path::new("w.png")).unwrap_err();

@@ -284,7 +284,11 @@ pub fn map_from_ground_truth(gt: &Trajectory, est: &Trajectory) -> Option<Pose> 
     for (e, g) in &pairs {
         let q = (*e * g.inverse()).rotation;
         // q and −q are one rotation: sum them on one hemisphere.
-        sum += if q.coords.dot(&q0.coords) < 0.0 { -q.into_inner() } else { q.into_inner() };
+        sum += if q.coords.dot(&q0.coords) < 0.0 {
+            -q.into_inner()
+        } else {
+            q.into_inner()
+        };
     }
     let rotation = UnitQuaternion::try_new(sum, 1e-12)?;
     let translation = pairs

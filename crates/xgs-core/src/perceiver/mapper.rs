@@ -632,7 +632,11 @@ impl Mapper {
                 &depth,
             )?;
             // Unobserved pixels (undistortion's black borders) are no evidence of anything.
-            if let Some(m) = &kf.observed {
+            if let Some(m) = kf
+                .observed
+                .as_ref()
+                .filter(|_| self.cfg.mapping.mask_unobserved)
+            {
                 let w: Vec<f32> = m.iter().map(|&o| f32::from(u8::from(o))).collect();
                 t.set_weight(&self.gpu, &w)?;
             }

@@ -46,7 +46,10 @@ fn a_downscaled_block_is_observed_only_whole_and_a_wrong_mask_is_refused() {
     assert_eq!(d.observed.as_deref(), Some(&[false, true][..]));
     let mut bad = frame(4, 2, None);
     bad.observed = Some(vec![true; 3].into());
-    let e = PreparedFrame::new(bad, 4, 2, Mode::Rgb).err().unwrap().to_string();
+    let e = PreparedFrame::new(bad, 4, 2, Mode::Rgb)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("f.png") && e.contains("3 entries"), "{e}");
 }
 

@@ -487,7 +487,6 @@ pub fn write_finished(
     Ok(written)
 }
 
-
 /// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
 fn keyframe_picks(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
     let frames: Vec<usize> = records.iter().map(|k| k.frame).collect();

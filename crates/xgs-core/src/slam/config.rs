@@ -199,6 +199,9 @@ pub struct MappingConfig {
     pub prune_max_scale: f64,
     /// Weight of the isotropic regulariser.
     pub isotropic_weight: f64,
+    /// Leave the pixels an image does not observe (an undistorted frame's black borders) out
+    /// of the mapping loss; fitted, they pull the map's edges towards black.
+    pub mask_unobserved: bool,
     /// Window bundle adjustment: the poses of the window's keyframes (the run's first fixed)
     /// take an Adam step with every mapping iteration that renders them, at the tracking
     /// rates `lr_translation` / `lr_rotation` (MonoGS's keyframe rates); frames tracked against
@@ -243,6 +246,8 @@ impl Default for MappingConfig {
             prune_opacity: 0.005,
             prune_max_scale: 0.1,
             isotropic_weight: 10.0,
+            // fr1/xyz at 160×120 (lavapipe): non-keyframe PSNR 26.95 vs 25.56 dB fitted.
+            mask_unobserved: true,
             refine_poses: false,
             pose_lr_scale: 1.0,
             refine_exposure: false,

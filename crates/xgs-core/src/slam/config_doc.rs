@@ -182,6 +182,10 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "weight of the isotropic scale regulariser, [0, 1000]",
     ),
     (
+        "mapping.mask_unobserved",
+        "leave pixels an image does not observe (an undistorted frame's black borders) out of the mapping loss, true/false",
+    ),
+    (
         "mapping.refine_poses",
         "window bundle adjustment: refine window keyframe poses with the map (the first keyframe fixed), true/false",
     ),

@@ -117,7 +117,10 @@ fn heldout_panels_show_the_error_and_black_out_unobserved_pixels() {
     let n = (W * H) as usize;
     // The render equals the ground truth except pixel 5 (off by 51/255 in red) and pixel 6
     // (off by 1 everywhere, but unobserved).
-    let mut rgb: Vec<[f32; 3]> = g.pixels().map(|p| p.0.map(|c| f32::from(c) / 255.0)).collect();
+    let mut rgb: Vec<[f32; 3]> = g
+        .pixels()
+        .map(|p| p.0.map(|c| f32::from(c) / 255.0))
+        .collect();
     rgb[5][0] += 51.0 / 255.0;
     rgb[6] = [1.0; 3];
     let mut seen = vec![true; n];
@@ -127,7 +130,10 @@ fn heldout_panels_show_the_error_and_black_out_unobserved_pixels() {
     assert_eq!(img.get_pixel(3, 4).0, g.get_pixel(3, 4).0);
     assert_eq!(img.get_pixel(W + 6, 0).0, [255, 255, 255]);
     assert_eq!(img.get_pixel(2 * W, 0).0, turbo(0.0), "no error");
-    assert_eq!(img.get_pixel(2 * W + 5, 0).0, turbo(51.0 / 255.0 / 3.0 * ERROR_GAIN));
+    assert_eq!(
+        img.get_pixel(2 * W + 5, 0).0,
+        turbo(51.0 / 255.0 / 3.0 * ERROR_GAIN)
+    );
     assert_eq!(img.get_pixel(2 * W + 6, 0).0, [0, 0, 0], "unobserved");
     let e = heldout_panels(Path::new("h.png"), &g, &rgb[1..], None).unwrap_err();
     assert!(e.to_string().contains("h.png"), "{e}");
