@@ -245,7 +245,10 @@ impl Default for MappingConfig {
             occluder_margin: 0.10,
             prune_opacity: 0.005,
             prune_max_scale: 0.1,
-            isotropic_weight: 10.0,
+            // fr1/xyz at 160×120 (lavapipe, CPU profile): non-keyframe PSNR 27.40 vs 26.95 dB
+            // at 10, keyframe 29.28 vs 28.37, ATE 0.65 vs 0.70 cm; 0.1: 27.34 dB, 0.73 cm. On an
+            // H100 at 640×480: +0.1 dB non-keyframe, +0.3–0.4 dB keyframe.
+            isotropic_weight: 1.0,
             // fr1/xyz at 160×120 (lavapipe): non-keyframe PSNR 26.95 vs 25.56 dB fitted.
             mask_unobserved: true,
             refine_poses: false,

@@ -13,8 +13,9 @@ pub const CPU_MAPPING_ITERATIONS: u32 = 30;
 pub const CPU_INITIAL_ITERATIONS: u32 = 150;
 /// Semantic-only iterations per keyframe (GPU default: 50).
 pub const CPU_SEMANTIC_ITERATIONS: u32 = 15;
-/// End-of-run colour refinement (GPU default: 1000).
-pub const CPU_COLOR_REFINEMENT_ITERATIONS: u32 = 100;
+/// End-of-run colour refinement (GPU default: 1000; fr1/xyz at 160×120: 200 gives +0.15 dB
+/// non-keyframe PSNR over 100 for about 14 s more).
+pub const CPU_COLOR_REFINEMENT_ITERATIONS: u32 = 200;
 
 /// `cfg` with the CPU profile's iteration counts, each only ever lowered (a configuration
 /// that already asks for fewer keeps its own).
