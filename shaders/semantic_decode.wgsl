@@ -1,6 +1,13 @@
-// Decoding and loss of the semantic phase, one thread per grid sample. The rendered L-channel
-// weights w(x) decode to F(x) = Eᵀw(x) ∈ R^D with the shared codebook E (L×D, row-major).
-// `decode` writes F (P×D; renders, evaluation). `loss` compares F with the sample's target
+// Decoding and loss of the semantic phase. The rendered L-channel weights w(x) decode to
+// F(x) = Eᵀw(x) ∈ R^D with the shared codebook E (L×D, row-major).
+// `decode` writes F (P×D; renders, evaluation): a P×L by L×D matrix product, tiled — one
+// workgroup per DECODE_PIX samples × 64 components, one thread per component d keeping
+// DECODE_PIX outputs in named registers, so neighbouring threads read neighbouring codebook
+// words and write neighbouring outputs (one thread per sample would write D floats apart).
+// The weights every thread needs at once are handed out by the host's staging choice
+// ({{STAGING}}): workgroup memory, or one weight per subgroup lane shuffled to the others
+// (a CPU adapter pays a workgroup-memory load per lane).
+// `loss`, one thread per grid sample, compares F with the sample's target
 // row of `target_table` (target_row_from_sample = NONE: background or outside the image, mask
 // 0) with λ_sem·[cos + L1] as loss_features does — scale_cos·(1 − cos) + scale_l1·Σ_d|F − t|,
 // norms clamped at 1e-8 — and writes the loss per sample and dL/dw(x) = E·dL/dF (L channels),
@@ -36,17 +43,32 @@ fn samples() -> u32 {
     return params.out_width * params.out_height;
 }
 
-@compute @workgroup_size(ROW_WORKGROUP_SIZE)
-fn decode(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let p = gid.x + gid.y * nwg.x * ROW_WORKGROUP_SIZE;
-    if (p >= samples()) {
-        return;
-    }
-{{LOAD_W}}
-    for (var d = 0u; d < params.dim; d++) {
-        var f = 0.0;
-{{DOT_F}}
-        features_from_sample[p * params.dim + d] = f;
+// Samples per decode workgroup (named output registers per thread) and its threads.
+const DECODE_PIX: u32 = {{DECODE_PIX}}u;
+const DECODE_BLOCK: u32 = 64u;
+var<workgroup> w_sh: array<vec4<f32>, DECODE_PIX * WEIGHT_VEC4S>;
+
+// Weight l of sample p, 0 past the samples or the codewords.
+fn weight_at(p: u32, l: u32) -> f32 {
+    let ok = p < samples() && l < params.codewords;
+    let lc = min(l, params.codewords - 1u);
+    return select(0.0, weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + lc / 4u][lc % 4u], ok);
+}
+
+@compute @workgroup_size(DECODE_BLOCK)
+fn decode(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
+          @builtin(num_workgroups) nwg: vec3<u32>{{SUBGROUP_ARGS}}) {
+    let group = wid.x + wid.y * nwg.x;
+    let dim = params.dim;
+    let dchunks = (dim + DECODE_BLOCK - 1u) / DECODE_BLOCK;
+    let p0 = (group / dchunks) * DECODE_PIX;
+    let d = (group % dchunks) * DECODE_BLOCK + lid;
+    let dc = min(d, dim - 1u);
+    let codewords = params.codewords;
+{{DECL_F}}
+{{DECODE_LOOP}}
+    if (d < dim) {
+{{STORE_F}}
     }
 }
 

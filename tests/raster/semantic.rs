@@ -1,7 +1,8 @@
 //! The semantic phase's kernels over a frozen view (`semantic_softmax`, `semantic_rasterize`,
 //! `semantic_decode`, `semantic_rasterize_backward`) against the f64 reference, the reference
 //! backward against central finite differences, and the frozen-view forward against the
-//! ordinary N-channel rasterizer's grid render of the same weights.
+//! ordinary N-channel rasterizer's grid render of the same weights; the tiled decode against
+//! the f64 product (decoded features within 1e-5: |F| ≤ 1, sums of L products).
 //!
 //! Tolerances: blended weights within 1e-5 of the rasterizer's and 1e-5 of the reference (they
 //! are convex combinations, ≤ 1); loss within 1e-4 relative; gradients within
@@ -12,7 +13,8 @@ mod common;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use xgs_raster::reference::semantic_decode::{SemanticLossConfig, semantic_loss};
+use xgs_raster::kernels::rasterize::Staging;
+use xgs_raster::reference::semantic_decode::{SemanticLossConfig, semantic_decode, semantic_loss};
 use xgs_raster::reference::semantic_rasterize::{
     FrozenView64, SampleGrid, semantic_rasterize, semantic_rasterize_backward,
 };
@@ -70,6 +72,48 @@ fn frozen_view_blends_what_the_rasterizer_blends() {
         }
         assert!(worst <= 1e-5, "stride {stride}: differs by {worst}");
         assert!(r.features.iter().any(|&v| v > 0.1), "nothing rendered");
+    }
+}
+
+#[test]
+fn decode_matches_reference() {
+    // F = Eᵀw of the rendered weights against the f64 product, with both stagings: L = 13 (a
+    // padded last vec4), D = 70 (two 64-component blocks, the second partial), 11×8 = 88
+    // samples (not a multiple of the 16 per workgroup).
+    let gpu = common::gpu();
+    let mut rng = StdRng::seed_from_u64(9);
+    let (w, h, l, d) = (32u32, 24u32, 13usize, 70usize);
+    let cam = common::camera(w, h);
+    let g = common::scene(200, 0, 0, 6);
+    let gg = GpuGaussians::upload(&gpu, &g).unwrap();
+    let mut renderer = Renderer::new(&gpu);
+    let view = FrozenView::capture(&mut renderer, &gg, &cam).unwrap();
+    let book: Vec<f32> = (0..l * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let codebook = upload_f32(&gpu, "codebook", &book);
+    let logits: Vec<f32> = (0..gg.len as usize * l)
+        .map(|_| rng.random_range(-2.0..2.0))
+        .collect();
+    let grid = SampleGrid {
+        stride: 3,
+        offset: [1, 2],
+    };
+    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+        let mut field = SemanticField::new(&gpu, gg.len, l as u32).unwrap();
+        field.set_logits(&logits).unwrap();
+        field.set_decode_staging(staging);
+        let (weights, feats) = field
+            .render(&view, grid, Some((&codebook, d as u32)))
+            .unwrap();
+        assert_eq!(weights.len(), 88 * l);
+        let want = semantic_decode(&f64s(&weights), &f64s(&book), l, d);
+        assert_eq!(feats.len(), want.len());
+        let worst = feats
+            .iter()
+            .zip(&want)
+            .fold(0.0f64, |m, (a, b)| m.max((*a as f64 - b).abs()));
+        // |F| ≤ Σw·max|E| ≤ 1: f32 sums of 13 products.
+        assert!(worst <= 1e-5, "{staging:?}: decode differs by {worst}");
+        assert!(max_abs(&want) > 0.05, "nothing decoded");
     }
 }
 

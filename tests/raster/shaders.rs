@@ -60,14 +60,22 @@ fn all_shaders_validate() {
                 }
             }
         } else if name == "semantic_rasterize" || name == "semantic_decode" {
+            use xgs_raster::kernels::rasterize::Staging;
             use xgs_raster::kernels::{semantic_decode, semantic_rasterize};
             for wv in [1, 16] {
-                let src = if name == "semantic_decode" {
-                    semantic_decode::source(wv)
-                } else {
-                    semantic_rasterize::source(wv)
-                };
-                validate(&name, &src);
+                for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+                    let src = if name == "semantic_decode" {
+                        semantic_decode::source(wv, staging)
+                    } else {
+                        semantic_rasterize::source(wv)
+                    };
+                    validate(&name, &src);
+                }
+            }
+        } else if name == "vq_assign" {
+            use xgs_raster::kernels::rasterize::Staging;
+            for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+                validate(&name, &xgs_raster::kernels::vq_assign::source(staging));
             }
         } else if name == "semantic_rasterize_backward" {
             for wv in [1, 16] {

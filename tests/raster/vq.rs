@@ -14,6 +14,7 @@ mod common;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
+use xgs_raster::kernels::rasterize::Staging;
 use xgs_raster::kernels::vq_assign::NONE;
 use xgs_raster::reference::vq_accumulate::vq_accumulate;
 use xgs_raster::reference::vq_assign::vq_assign;
@@ -34,9 +35,23 @@ fn dist(a: &[f32], b: &[f32]) -> f32 {
 
 #[test]
 fn vq_gpu_matches_reference() {
+    // Odd sizes (D not a multiple of the 64-component blocks, L < one block of threads), two
+    // accumulate chunks; then L past one block and several chunks; each with both stagings.
+    for staging in [Staging::SharedMemory, Staging::SubgroupShuffle] {
+        check_against_reference(300, 37, 13, staging, 7);
+        check_against_reference(1100, 70, 100, staging, 8);
+    }
+}
+
+/// Masked assignments against the reference of the first codebook, one EMA update against the
+/// reference update, then a second batch assigned against the updated codebook (which
+/// `vq_assign` reads in its transposed copy, so this checks that copy too).
+fn check_against_reference(n: usize, d: usize, l: usize, staging: Staging, seed: u64) {
     let gpu = common::gpu();
-    let mut rng = StdRng::seed_from_u64(7);
-    let (n, d, l) = (300usize, 37usize, 13usize);
+    if staging == Staging::SubgroupShuffle && !gpu.features.contains(wgpu::Features::SUBGROUP) {
+        panic!("the adapter has no subgroups: the shuffle staging cannot be tested");
+    }
+    let mut rng = StdRng::seed_from_u64(seed);
     let features: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mut initial: Vec<f32> = (0..l * d).map(|_| rng.random_range(-0.5..0.5)).collect();
     // Codeword 12 far away: never nearest, so it decays under δ and restarts.
@@ -62,6 +77,7 @@ fn vq_gpu_matches_reference() {
         dead_threshold: 0.97,
     };
     let mut vq = GpuVq::new(&gpu, cfg, &initial).unwrap();
+    vq.set_staging(staging);
     vq.update(&features, &reservoir, &rows).unwrap();
 
     let want = vq_assign(&f64s(&features), &f64s(&initial), d, 0.7, gamma as f64);
@@ -143,6 +159,35 @@ fn vq_gpu_matches_reference() {
     let row = rows[12] as usize;
     assert!(dist(&book[12 * d..], &reservoir[row * d..(row + 1) * d]) < 1e-3);
     assert!((counts[12] - 1.0).abs() < 1e-4);
+
+    // A second batch against the updated codebook.
+    let second: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+    vq.update(&second, &reservoir, &rows).unwrap();
+    let want = vq_assign(&f64s(&second), &f64s(&book), d, 0.7, gamma as f64);
+    let (got_a, got_p) = vq.read_assignments().unwrap();
+    let mut checked = 0;
+    for i in 0..n {
+        let x = &second[i * d..(i + 1) * d];
+        let mut ds: Vec<f32> = (0..l).map(|k| dist(x, &book[k * d..(k + 1) * d])).collect();
+        ds.sort_by(f32::total_cmp);
+        let (wa, wp) = want[i];
+        assert!(
+            (got_p[i] as f64 - wp).abs() <= 1e-4 * wp,
+            "second batch, confidence {i}"
+        );
+        if ds[1] - ds[0] >= 1e-4 && (got_p[i] - gamma).abs() > 1e-5 {
+            assert_eq!(
+                got_a[i],
+                wa.map_or(NONE, |a| a as u32),
+                "second batch, assignment {i}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(
+        checked > n / 2,
+        "only {checked} of {n} assignments compared"
+    );
 }
 
 /// Samples around `centres` (`k × d`), σ = 0.02.

@@ -52,6 +52,28 @@ impl SampleGrid {
     }
 }
 
+/// `count` timestamp queries with their resolve buffer and a readable copy of it (kernels
+/// timed from inside one encoder; the caller checks `GpuContext::has_timestamps`).
+pub(crate) fn timestamp_set(
+    gpu: &GpuContext,
+    label: &str,
+    count: u32,
+) -> (wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer) {
+    let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+        label: Some(label),
+        ty: wgpu::QueryType::Timestamp,
+        count,
+    });
+    let bytes = u64::from(count) * 8;
+    let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes,
+        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    (qs, resolve, storage(gpu, label, bytes))
+}
+
 /// Target row of a masked sample (background, outside the image).
 pub const NO_TARGET: u32 = u32::MAX;
 
@@ -267,20 +289,9 @@ impl SemanticField {
         }
         let wv4 = codewords.div_ceil(4);
         let floats = u64::from(len.max(1)) * u64::from(wv4) * 4;
-        let timestamps = gpu.has_timestamps().then(|| {
-            let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("semantic timestamps"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 4,
-            });
-            let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("semantic timestamp resolve"),
-                size: 32,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (qs, resolve, storage(gpu, "semantic timestamp copy", 32))
-        });
+        let timestamps = gpu
+            .has_timestamps()
+            .then(|| timestamp_set(gpu, "semantic", 4));
         Ok(SemanticField {
             gpu: gpu.clone(),
             len,
@@ -308,6 +319,11 @@ impl SemanticField {
             timestamps,
             last_samples: 0,
         })
+    }
+
+    /// Uses `staging` in the decode instead of the adapter's own (tests run both).
+    pub fn set_decode_staging(&mut self, staging: crate::kernels::rasterize::Staging) {
+        self.decode = SemanticDecode::with_staging(staging);
     }
 
     /// Uses a compare-exchange loop instead of float atomics in the backward (tests).
@@ -655,7 +671,7 @@ impl SemanticField {
             );
             if let Some(bg) = &decode_bg {
                 self.decode
-                    .dispatch_decode(&gpu, &mut pass, wv4, bg, samples);
+                    .dispatch_decode(&gpu, &mut pass, wv4, bg, samples, dim);
             }
         }
         self.stamp(&mut enc, 1);

@@ -1,12 +1,13 @@
-//! The online EMA vector quantiser on the GPU: a codebook `E` (L×D) with its EMA statistics,
-//! updated from batches of observed features by `vq_assign` → `vq_accumulate` → `vq_update`
-//! in one submission. The host keeps the reservoir of recent features and picks the rows dead
+//! The online EMA vector quantiser on the GPU: a codebook `E` (L×D, and its transpose for
+//! `vq_assign`) with its EMA statistics, updated from batches of observed features by
+//! `vq_assign` (a tiled N×L distance product) → `vq_accumulate` (one reduction over the
+//! assignments, in per-chunk partials) → `vq_update` (adds the partials, EMA) in one submission. The host keeps the reservoir of recent features and picks the rows dead
 //! codes restart from (it owns the random state); everything per feature stays on the GPU.
 
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::VqParams;
 use crate::kernels::prefix_sum::storage;
-use crate::kernels::vq_accumulate::{VqAccumulate, VqAccumulateBindings};
+use crate::kernels::vq_accumulate::{VqAccumulate, VqAccumulateBindings, chunking};
 use crate::kernels::vq_assign::{VqAssign, VqAssignBindings};
 use crate::kernels::vq_update::{VqUpdate, VqUpdateBindings};
 
@@ -45,7 +46,10 @@ impl VqConfig {
     }
 
     fn params(&self, count: u32, reservoir_rows: u32, decay: f32) -> VqParams {
+        let (chunk_features, chunks) = chunking(count);
         VqParams {
+            chunk_features,
+            chunks,
             count,
             dim: self.dim,
             codewords: self.codewords,
@@ -71,16 +75,20 @@ pub struct GpuVq {
     params: wgpu::Buffer,
     /// `L × D` codewords, row-major.
     pub codebook: wgpu::Buffer,
+    /// The same, transposed (`D × L`): what `vq_assign` reads.
+    codebook_t: wgpu::Buffer,
     ema_count: wgpu::Buffer,
     ema_sum: wgpu::Buffer,
-    count_from_codeword: wgpu::Buffer,
-    sum_from_codeword: wgpu::Buffer,
+    partial_count: Option<wgpu::Buffer>,
+    partial_sum: Option<wgpu::Buffer>,
     row_from_codeword: wgpu::Buffer,
     features: Option<wgpu::Buffer>,
     codeword_from_feature: Option<wgpu::Buffer>,
     confidence_from_feature: Option<wgpu::Buffer>,
     reservoir: Option<wgpu::Buffer>,
     last_count: u32,
+    last_chunks: u32,
+    timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
 }
 
 fn ensure(gpu: &GpuContext, b: &mut Option<wgpu::Buffer>, label: &str, bytes: u64) {
@@ -100,12 +108,24 @@ impl GpuVq {
                 initial.len()
             )));
         }
+        if l > crate::semantic::MAX_CODEWORDS {
+            return Err(GpuError::Input(format!(
+                "{l} codewords: at most {}",
+                crate::semantic::MAX_CODEWORDS
+            )));
+        }
         if initial.iter().any(|v| !v.is_finite()) {
             return Err(GpuError::Input("non-finite initial codebook".into()));
         }
         let codebook = storage(gpu, "vq codebook", (l * d * 4) as u64);
         gpu.queue
             .write_buffer(&codebook, 0, bytemuck::cast_slice(initial));
+        let codebook_t = storage(gpu, "vq codebook_t", (l * d * 4) as u64);
+        gpu.queue.write_buffer(
+            &codebook_t,
+            0,
+            bytemuck::cast_slice(&transpose(initial, l, d)),
+        );
         let ema_sum = storage(gpu, "vq ema_sum", (l * d * 4) as u64);
         gpu.queue
             .write_buffer(&ema_sum, 0, bytemuck::cast_slice(initial));
@@ -126,17 +146,27 @@ impl GpuVq {
             update: VqUpdate::new(gpu),
             params,
             codebook,
+            codebook_t,
             ema_count,
             ema_sum,
-            count_from_codeword: storage(gpu, "vq count_from_codeword", (l * 4) as u64),
-            sum_from_codeword: storage(gpu, "vq sum_from_codeword", (l * d * 4) as u64),
+            partial_count: None,
+            partial_sum: None,
             row_from_codeword: storage(gpu, "vq reservoir_row_from_codeword", (l * 4) as u64),
             features: None,
             codeword_from_feature: None,
             confidence_from_feature: None,
             reservoir: None,
             last_count: 0,
+            last_chunks: 0,
+            timestamps: gpu
+                .has_timestamps()
+                .then(|| crate::semantic::timestamp_set(gpu, "vq timestamps", 4)),
         })
+    }
+
+    /// Recompiles `vq_assign` with another staging than the adapter's own (tests run both).
+    pub fn set_staging(&mut self, staging: crate::kernels::rasterize::Staging) {
+        self.assign = VqAssign::with_staging(&self.gpu, staging);
     }
 
     /// Replaces the EMA state with the batch's statistics (λ = 0): the warm start from an
@@ -205,17 +235,32 @@ impl GpuVq {
             "vq confidence_from_feature",
             n as u64 * 4,
         );
+        let (_, chunks) = chunking(n);
+        ensure(
+            &gpu,
+            &mut self.partial_count,
+            "vq partial_count",
+            u64::from(chunks) * l as u64 * 4,
+        );
+        ensure(
+            &gpu,
+            &mut self.partial_sum,
+            "vq partial_sum",
+            u64::from(chunks) * (l * d) as u64 * 4,
+        );
         ensure(
             &gpu,
             &mut self.reservoir,
             "vq reservoir",
             (reservoir.len() * 4) as u64,
         );
-        let (Some(fb), Some(cw), Some(conf), Some(res)) = (
+        let (Some(fb), Some(cw), Some(conf), Some(res), Some(pc), Some(ps)) = (
             &self.features,
             &self.codeword_from_feature,
             &self.confidence_from_feature,
             &self.reservoir,
+            &self.partial_count,
+            &self.partial_sum,
         ) else {
             return Err(GpuError::Input("VQ buffers missing".into()));
         };
@@ -241,7 +286,7 @@ impl GpuVq {
             VqAssignBindings {
                 params: ub(),
                 features: fb,
-                codebook: &self.codebook,
+                codebook_t: &self.codebook_t,
                 codeword_from_feature: cw,
                 confidence_from_feature: conf,
             },
@@ -252,36 +297,57 @@ impl GpuVq {
                 params: ub(),
                 features: fb,
                 codeword_from_feature: cw,
-                count_from_codeword: &self.count_from_codeword,
-                sum_from_codeword: &self.sum_from_codeword,
+                partial_count: pc,
+                partial_sum: ps,
             },
         );
         let update_bgs = self.update.bind(
             &gpu,
             VqUpdateBindings {
                 params: ub(),
-                count_from_codeword: &self.count_from_codeword,
-                sum_from_codeword: &self.sum_from_codeword,
+                partial_count: pc,
+                partial_sum: ps,
                 reservoir: res,
                 reservoir_row_from_codeword: &self.row_from_codeword,
                 ema_count: &self.ema_count,
                 ema_sum: &self.ema_sum,
                 codebook: &self.codebook,
+                codebook_t: &self.codebook_t,
             },
         );
         let mut enc = gpu.device.create_command_encoder(&Default::default());
+        if let Some((qs, _, _)) = &self.timestamps {
+            enc.write_timestamp(qs, 0);
+        }
+        // Three passes so that each kernel can be timed.
+        if n > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.assign.dispatch(&mut pass, &assign_bg, n);
+        }
+        if let Some((qs, _, _)) = &self.timestamps {
+            enc.write_timestamp(qs, 1);
+        }
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            if n > 0 {
-                self.assign.dispatch(&mut pass, &assign_bg, n);
-            }
             self.accumulate
-                .dispatch(&mut pass, &acc_bg, self.cfg.codewords, self.cfg.dim);
+                .dispatch(&mut pass, &acc_bg, chunks, self.cfg.dim);
+        }
+        if let Some((qs, _, _)) = &self.timestamps {
+            enc.write_timestamp(qs, 2);
+        }
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
             self.update
                 .dispatch(&mut pass, &update_bgs, self.cfg.codewords, self.cfg.dim);
         }
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.write_timestamp(qs, 3);
+            enc.resolve_query_set(qs, 0..4, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
+        }
         gpu.submit([enc.finish()]);
         self.last_count = n;
+        self.last_chunks = chunks;
         Ok(())
     }
 
@@ -314,14 +380,36 @@ impl GpuVq {
         }
     }
 
-    /// The batch's per-codeword counts c and sums s of the last update, read back.
+    /// The batch's per-codeword counts c and sums s of the last update: its partials, read
+    /// back and added in chunk order in f32, as `vq_update` adds them.
     pub fn read_batch_stats(&self) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
         let l = self.cfg.codewords as usize;
-        Ok((
-            self.gpu.read::<f32>(&self.count_from_codeword, l)?,
-            self.gpu
-                .read::<f32>(&self.sum_from_codeword, l * self.cfg.dim as usize)?,
-        ))
+        let ld = l * self.cfg.dim as usize;
+        let chunks = self.last_chunks as usize;
+        let (mut c, mut s) = (vec![0.0f32; l], vec![0.0f32; ld]);
+        if let (Some(pc), Some(ps)) = (&self.partial_count, &self.partial_sum)
+            && chunks > 0
+        {
+            let pcs = self.gpu.read::<f32>(pc, chunks * l)?;
+            let pss = self.gpu.read::<f32>(ps, chunks * ld)?;
+            for k in 0..chunks {
+                c.iter_mut().zip(&pcs[k * l..]).for_each(|(a, b)| *a += b);
+                s.iter_mut().zip(&pss[k * ld..]).for_each(|(a, b)| *a += b);
+            }
+        }
+        Ok((c, s))
+    }
+
+    /// GPU times of the last update's kernels in ms, `[assign, accumulate, EMA update]`,
+    /// when the adapter has timestamp queries.
+    pub fn last_gpu_ms(&self) -> Result<Option<[f64; 3]>, GpuError> {
+        let Some((_, _, host)) = &self.timestamps else {
+            return Ok(None);
+        };
+        let t = self.gpu.read::<u64>(host, 4)?;
+        let ms = self.gpu.queue.get_timestamp_period() as f64 * 1e-6;
+        let d = |a: usize| t[a + 1].wrapping_sub(t[a]) as f64 * ms;
+        Ok(Some([d(0), d(1), d(2)]))
     }
 
     /// Restores an EMA state (checkpoints): counts N (L) and sums M (L×D); E is recomputed.
@@ -342,6 +430,22 @@ impl GpuVq {
         self.gpu
             .queue
             .write_buffer(&self.codebook, 0, bytemuck::cast_slice(&e));
+        self.gpu.queue.write_buffer(
+            &self.codebook_t,
+            0,
+            bytemuck::cast_slice(&transpose(&e, l, d)),
+        );
         Ok(())
     }
+}
+
+/// `rows × cols` row-major → `cols × rows` row-major.
+fn transpose(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut t = vec![0.0; m.len()];
+    for r in 0..rows {
+        for c in 0..cols {
+            t[c * rows + r] = m[r * cols + c];
+        }
+    }
+    t
 }

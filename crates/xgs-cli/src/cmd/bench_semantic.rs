@@ -147,18 +147,39 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     let rows: Vec<u32> = (0..l).map(|i| i * 17 % cells as u32).collect();
     let reservoir = feats[..(256.min(cells) * d as usize)].to_vec();
     let mut vq_ms = Vec::new();
+    let mut vq_gpu: [Vec<f64>; 4] = Default::default();
     for i in 0..a.warmup + a.reps {
         let t0 = Instant::now();
         vq.update(&feats, &reservoir, &rows)?;
         gpu.wait();
         if i >= a.warmup {
             vq_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            if let Some(t) = vq.last_gpu_ms()? {
+                for (v, x) in vq_gpu.iter_mut().zip(t.iter().chain([&t.iter().sum()])) {
+                    v.push(*x);
+                }
+            }
         }
     }
+    let gpu_part = match vq_gpu
+        .iter_mut()
+        .map(|v| (!v.is_empty()).then(|| median(v)))
+        .collect::<Option<Vec<f64>>>()
+    {
+        Some(t) => format!(
+            ", {:.3} ms GPU (assign {:.3}, accumulate {:.3}, EMA {:.3}; {:.0} M multiply-adds)",
+            t[3],
+            t[0],
+            t[1],
+            t[2],
+            (cells as u64 * u64::from(l * d)) as f64 / 1e6
+        ),
+        None => String::new(),
+    };
     println!(
-        "VQ update ({} features of D = {d}, L = {l}; upload + assign + accumulate + EMA): {:.3} ms wall",
+        "VQ update ({} features of D = {d}, L = {l}; upload + assign + accumulate + EMA): {:.3} ms wall{gpu_part}",
         cells,
-        median(&mut vq_ms)
+        median(&mut vq_ms),
     );
 
     // Dense target map D×H_f×W_f, as a feature source would give it.
@@ -252,6 +273,7 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         }
     }
     let wall = median(&mut r_ms);
+    let sem_gpu = (!r_gpu.is_empty()).then(|| median(&mut r_gpu));
     match timestamps {
         true => {
             let t = median(&mut r_gpu);
@@ -270,5 +292,55 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             1e3 / wall
         ),
     }
+
+    // The yardstick: an ordinary 64-channel feature render of the same map and view (the
+    // whole pipeline: projection, sort, blend), as `xgs bench raster` times it.
+    let (feat_gpu, feat_wall) = feature_render(&gpu, &host, &cam, a)?;
+    let feat = feat_gpu.unwrap_or(feat_wall);
+    let sem = sem_gpu.unwrap_or(wall);
+    println!(
+        "feature render {}×{} of the same map (64 channels, project + sort + blend): {feat:.3} ms {} = {:.0} FPS",
+        a.width,
+        a.height,
+        if feat_gpu.is_some() { "GPU" } else { "wall" },
+        1e3 / feat
+    );
+    println!(
+        "semantic render / feature render: ×{:.2} (issue 26's bound: ≤ ×3)",
+        sem / feat
+    );
     Ok(())
+}
+
+/// GPU (when timed) and wall ms of a 64-channel feature render of `host`'s geometry with
+/// random features, GPU-driven as `xgs bench raster` renders.
+fn feature_render(
+    gpu: &GpuContext,
+    host: &xgs_raster::Gaussians,
+    cam: &xgs_raster::Camera,
+    a: &SemanticBenchArgs,
+) -> anyhow::Result<(Option<f64>, f64)> {
+    let mut host = host.clone();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    host.channels = 64;
+    host.features = (0..host.len() * 64)
+        .map(|_| rng.random_range(0.0..1.0))
+        .collect();
+    let g = GpuGaussians::upload(gpu, &host)?;
+    let mut r = Renderer::new(gpu);
+    let opts = xgs_raster::RenderOptions::default();
+    let isects = r.render_gpu(&g, cam, &opts)?.intersections;
+    r.set_gpu_driven(Some(isects + isects / 4 + 1024));
+    let (mut t_gpu, mut t_wall) = (Vec::new(), Vec::new());
+    for i in 0..a.warmup + a.reps {
+        let t0 = Instant::now();
+        r.render_gpu(&g, cam, &opts)?;
+        gpu.wait();
+        if i >= a.warmup {
+            t_wall.push(t0.elapsed().as_secs_f64() * 1e3);
+            t_gpu.extend(r.last_gpu_ms()?);
+        }
+    }
+    let g_ms = (!t_gpu.is_empty()).then(|| median(&mut t_gpu));
+    Ok((g_ms, median(&mut t_wall)))
 }

@@ -313,12 +313,12 @@ gpu_struct! {
         pub eps: f32,
         /// δ: codewords whose EMA count falls below it restart from the reservoir.
         pub dead_threshold: f32,
+        /// Features per chunk of `vq_accumulate` (each chunk's sums are one partial).
+        pub chunk_features: u32,
+        /// Chunks of `vq_accumulate`, ⌈N / chunk_features⌉: partials `vq_update` adds in order.
+        pub chunks: u32,
         /// Padding: uniforms are laid out in 16-byte rows.
         pub _pad0: u32,
-        /// Padding: uniforms are laid out in 16-byte rows.
-        pub _pad1: u32,
-        /// Padding: uniforms are laid out in 16-byte rows.
-        pub _pad2: u32,
     }
 }
 
@@ -526,6 +526,7 @@ pub fn wgsl_preamble() -> String {
         ("ROW_WORKGROUP_SIZE", ROW_WORKGROUP_SIZE),
         ("RELEVANCE_WORKGROUP_SIZE", RELEVANCE_WORKGROUP_SIZE),
         ("SAMPLE_TILE", SAMPLE_TILE),
+        ("MAX_CODEWORDS", crate::semantic::MAX_CODEWORDS as u32),
         ("ODOMETRY_WORKGROUP_SIZE", ODOMETRY_WORKGROUP_SIZE),
         ("ODOMETRY_SYSTEM_LEN", ODOMETRY_SYSTEM_LEN),
         (

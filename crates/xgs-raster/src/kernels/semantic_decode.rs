@@ -1,16 +1,26 @@
-//! Host side of `shaders/semantic_decode.wgsl`: `decode` (F = Eᵀw per sample) and `loss`
-//! (masked cos + L1 against target rows, dL/dw per sample); one pipeline pair per weight width.
+//! Host side of `shaders/semantic_decode.wgsl`: `decode` (F = Eᵀw per sample, a tiled matrix
+//! product) and `loss` (masked cos + L1 against target rows, dL/dw per sample); one pipeline
+//! pair per weight width.
 
 use std::collections::HashMap;
 
+use super::rasterize::{SUBGROUP_BUILTINS, Staging};
 use super::semantic_rasterize::each;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_decode.wgsl`.
 pub struct SemanticDecode {
+    staging: Option<Staging>,
     pipelines: HashMap<u32, (wgpu::ComputePipeline, wgpu::ComputePipeline)>,
 }
+
+/// Samples per `decode` workgroup: each thread keeps this many outputs in registers, so every
+/// codebook word it reads serves this many samples.
+pub const DECODE_PIX: u32 = 16;
+
+/// Components of D per `decode` workgroup (its threads).
+const DECODE_BLOCK: u32 = 64;
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_decode.wgsl`
 /// (whose comments say what each holds).
@@ -21,9 +31,54 @@ pub struct DecodeBindings<'a> {
     pub weights_from_sample: &'a wgpu::Buffer,
 }
 
-/// The shader text for `weight_vec4s` vec4s per sample.
-pub fn source(weight_vec4s: u32) -> String {
+/// The shader text for `weight_vec4s` vec4s per sample and a staging strategy for `decode`.
+pub fn source(weight_vec4s: u32, staging: Staging) -> String {
+    let decode_loop = match staging {
+        // The workgroup's DECODE_PIX weight rows in workgroup memory, read by every thread.
+        Staging::SharedMemory => format!(
+            "    for (var i = lid; i < DECODE_PIX * WEIGHT_VEC4S; i += DECODE_BLOCK) {{\n        let p = p0 + i / WEIGHT_VEC4S;\n        w_sh[i] = select(vec4<f32>(0.0), weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + i % WEIGHT_VEC4S], p < samples());\n    }}\n    workgroupBarrier();\n    for (var k = 0u; k < WEIGHT_VEC4S; k++) {{\n        let e = codeword4(k, dc);\n{}\n    }}",
+            each(DECODE_PIX, |j| format!(
+                "        f{j} += dot(w_sh[{j}u * WEIGHT_VEC4S + k], e);"
+            ))
+        ),
+        // Each lane loads one weight per sample; shuffles hand it to the other lanes.
+        Staging::SubgroupShuffle => format!(
+            "    for (var l0 = 0u; l0 < codewords; l0 += sg_size) {{\n{}\n        let cnt = min(sg_size, codewords - l0);\n        for (var j = 0u; j < cnt; j++) {{\n            let e = codebook[(l0 + j) * dim + dc];\n{}\n        }}\n    }}",
+            each(DECODE_PIX, |j| format!(
+                "        let w{j} = weight_at(p0 + {j}u, l0 + sg_lane);"
+            )),
+            each(DECODE_PIX, |j| format!(
+                "            f{j} += subgroupShuffle(w{j}, j) * e;"
+            ))
+        ),
+    };
     shader_source!("semantic_decode")
+        .replace("{{DECODE_LOOP}}", &decode_loop)
+        .replace(
+            "{{DECL_F}}",
+            &each(DECODE_PIX, |j| format!("    var f{j} = 0.0;")),
+        )
+        .replace(
+            "{{STORE_F}}",
+            &each(DECODE_PIX, |j| {
+                format!("        if (p0 + {j}u < samples()) {{ features_from_sample[(p0 + {j}u) * dim + d] = f{j}; }}")
+            }),
+        )
+        .replace(
+            "{{SUBGROUP_ARGS}}",
+            match staging {
+                Staging::SharedMemory => "",
+                Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
+            },
+        )
+        .replace(
+            "{{STAGING}}",
+            match staging {
+                Staging::SharedMemory => "here: workgroup memory",
+                Staging::SubgroupShuffle => "here: subgroup shuffles",
+            },
+        )
+        .replace("{{DECODE_PIX}}", &DECODE_PIX.to_string())
         .replace(
             "{{LOAD_W}}",
             &each(weight_vec4s, |k| {
@@ -59,6 +114,16 @@ impl SemanticDecode {
     /// No pipelines yet: each width is compiled on first use.
     pub fn new() -> Self {
         SemanticDecode {
+            staging: None,
+            pipelines: HashMap::new(),
+        }
+    }
+
+    /// Uses `staging` for `decode` instead of the adapter's own ([`Staging::for_gpu`]; tests
+    /// run both).
+    pub fn with_staging(staging: Staging) -> Self {
+        SemanticDecode {
+            staging: Some(staging),
             pipelines: HashMap::new(),
         }
     }
@@ -68,8 +133,9 @@ impl SemanticDecode {
         gpu: &GpuContext,
         weight_vec4s: u32,
     ) -> &(wgpu::ComputePipeline, wgpu::ComputePipeline) {
+        let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
         self.pipelines.entry(weight_vec4s).or_insert_with(|| {
-            let module = shader(gpu, "semantic_decode", &source(weight_vec4s));
+            let module = shader(gpu, "semantic_decode", &source(weight_vec4s, staging));
             (
                 pipeline(gpu, &module, "decode"),
                 pipeline(gpu, &module, "loss"),
@@ -126,7 +192,9 @@ impl SemanticDecode {
         )
     }
 
-    /// Records `decode` over `samples` samples.
+    /// Records `decode` over `samples` samples of `dim` components: one workgroup per
+    /// [`DECODE_PIX`] samples and 64 components.
+    #[allow(clippy::too_many_arguments)]
     pub fn dispatch_decode(
         &mut self,
         gpu: &GpuContext,
@@ -134,9 +202,11 @@ impl SemanticDecode {
         weight_vec4s: u32,
         bg: &wgpu::BindGroup,
         samples: u32,
+        dim: u32,
     ) {
+        let dim_blocks = dim.div_ceil(DECODE_BLOCK);
         let p = &self.pipelines(gpu, weight_vec4s).0;
-        dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
+        dispatch(pass, p, bg, samples.div_ceil(DECODE_PIX) * dim_blocks);
     }
 
     /// Records `loss` over `samples` samples.

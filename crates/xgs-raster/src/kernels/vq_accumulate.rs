@@ -1,7 +1,24 @@
-//! Host side of `shaders/vq_accumulate.wgsl`: per-codeword counts and sums, in a fixed order.
+//! Host side of `shaders/vq_accumulate.wgsl`: per-codeword counts and sums as one reduction
+//! over the assignments, in partials per chunk of features, in a fixed order.
 
-use super::{ROW_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
+
+/// Components of D per workgroup (its threads).
+const BLOCK: u32 = 64;
+
+/// Most chunks a batch is cut into: enough workgroups to fill a GPU, few enough partials
+/// (`chunks × L × D` floats) to keep the buffer and vq_update's adds small.
+pub const MAX_CHUNKS: u32 = 64;
+
+/// Smallest chunk: below it a workgroup's walk is shorter than its setup.
+pub const MIN_CHUNK_FEATURES: u32 = 256;
+
+/// `(chunk_features, chunks)` for a batch of `count` features.
+pub fn chunking(count: u32) -> (u32, u32) {
+    let per = count.div_ceil(MAX_CHUNKS).max(MIN_CHUNK_FEATURES);
+    (per, count.div_ceil(per))
+}
 
 /// The pipelines of `shaders/vq_accumulate.wgsl`.
 pub struct VqAccumulate {
@@ -15,8 +32,8 @@ pub struct VqAccumulateBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub features: &'a wgpu::Buffer,
     pub codeword_from_feature: &'a wgpu::Buffer,
-    pub count_from_codeword: &'a wgpu::Buffer,
-    pub sum_from_codeword: &'a wgpu::Buffer,
+    pub partial_count: &'a wgpu::Buffer,
+    pub partial_sum: &'a wgpu::Buffer,
 }
 
 impl VqAccumulate {
@@ -37,25 +54,20 @@ impl VqAccumulate {
                 b.params,
                 b.features.as_entire_binding(),
                 b.codeword_from_feature.as_entire_binding(),
-                b.count_from_codeword.as_entire_binding(),
-                b.sum_from_codeword.as_entire_binding(),
+                b.partial_count.as_entire_binding(),
+                b.partial_sum.as_entire_binding(),
             ],
         )
     }
 
-    /// One 64-thread workgroup per (codeword, 64 components of D).
+    /// One 64-thread workgroup per (chunk, 64 components of D).
     pub fn dispatch(
         &self,
         pass: &mut wgpu::ComputePass,
         bg: &wgpu::BindGroup,
-        codewords: u32,
+        chunks: u32,
         dim: u32,
     ) {
-        dispatch(
-            pass,
-            &self.pipeline,
-            bg,
-            codewords * dim.div_ceil(ROW_WORKGROUP_SIZE),
-        );
+        dispatch(pass, &self.pipeline, bg, chunks * dim.div_ceil(BLOCK));
     }
 }

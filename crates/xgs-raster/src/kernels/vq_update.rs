@@ -15,13 +15,14 @@ pub struct VqUpdate {
 #[allow(missing_docs)]
 pub struct VqUpdateBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
-    pub count_from_codeword: &'a wgpu::Buffer,
-    pub sum_from_codeword: &'a wgpu::Buffer,
+    pub partial_count: &'a wgpu::Buffer,
+    pub partial_sum: &'a wgpu::Buffer,
     pub reservoir: &'a wgpu::Buffer,
     pub reservoir_row_from_codeword: &'a wgpu::Buffer,
     pub ema_count: &'a wgpu::Buffer,
     pub ema_sum: &'a wgpu::Buffer,
     pub codebook: &'a wgpu::Buffer,
+    pub codebook_t: &'a wgpu::Buffer,
 }
 
 impl VqUpdate {
@@ -42,13 +43,14 @@ impl VqUpdate {
     ) -> (wgpu::BindGroup, wgpu::BindGroup) {
         let all = [
             b.params,
-            b.count_from_codeword.as_entire_binding(),
-            b.sum_from_codeword.as_entire_binding(),
+            b.partial_count.as_entire_binding(),
+            b.partial_sum.as_entire_binding(),
             b.reservoir.as_entire_binding(),
             b.reservoir_row_from_codeword.as_entire_binding(),
             b.ema_count.as_entire_binding(),
             b.ema_sum.as_entire_binding(),
             b.codebook.as_entire_binding(),
+            b.codebook_t.as_entire_binding(),
         ];
         let numbered: Vec<(u32, wgpu::BindingResource)> = all
             .iter()
