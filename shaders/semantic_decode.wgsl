@@ -1,12 +1,13 @@
 // Decoding and loss of the semantic phase. The rendered L-channel weights w(x) decode to
 // F(x) = Eᵀw(x) ∈ R^D with the shared codebook E (L×D, row-major).
 // `decode` writes F (P×D; renders, evaluation): a P×L by L×D matrix product, tiled — one
-// workgroup per DECODE_PIX samples × 64 components, one thread per component d keeping
-// DECODE_PIX outputs in named registers, so neighbouring threads read neighbouring codebook
-// words and write neighbouring outputs (one thread per sample would write D floats apart).
-// The weights every thread needs at once are handed out by the host's staging choice
-// ({{STAGING}}): workgroup memory, or one weight per subgroup lane shuffled to the others
-// (a CPU adapter pays a workgroup-memory load per lane).
+// workgroup per DECODE_PIX samples × 64 components, each of its DECODE_THREADS threads keeping
+// DECODE_PIX × DECODE_CPT outputs (DECODE_CPT components, DECODE_THREADS apart) in named
+// registers, so neighbouring threads read neighbouring codebook words and write neighbouring
+// outputs (one thread per sample would write D floats apart). The weights every thread needs
+// at once are handed out by the host's staging choice ({{STAGING}}): workgroup memory, or one
+// weight per subgroup lane shuffled to the others (a CPU adapter pays every load and shuffle
+// per lane, so there the tile is square, 4 × 4, to need the fewest per multiply-add).
 // `loss`, one thread per grid sample, compares F with the sample's target
 // row of `target_table` (target_row_from_sample = NONE: background or outside the image, mask
 // 0) with λ_sem·[cos + L1] as loss_features does — scale_cos·(1 − cos) + scale_l1·Σ_d|F − t|,
@@ -43,9 +44,11 @@ fn samples() -> u32 {
     return params.out_width * params.out_height;
 }
 
-// Samples per decode workgroup (named output registers per thread) and its threads.
+// Samples per decode workgroup, components per thread, threads (host-chosen).
 const DECODE_PIX: u32 = {{DECODE_PIX}}u;
-const DECODE_BLOCK: u32 = 64u;
+const DECODE_CPT: u32 = {{DECODE_CPT}}u;
+const DECODE_THREADS: u32 = {{DECODE_THREADS}}u;
+const DECODE_BLOCK: u32 = DECODE_THREADS * DECODE_CPT;
 var<workgroup> w_sh: array<vec4<f32>, DECODE_PIX * WEIGHT_VEC4S>;
 
 // Weight l of sample p, 0 past the samples or the codewords.
@@ -55,21 +58,18 @@ fn weight_at(p: u32, l: u32) -> f32 {
     return select(0.0, weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + lc / 4u][lc % 4u], ok);
 }
 
-@compute @workgroup_size(DECODE_BLOCK)
+@compute @workgroup_size(DECODE_THREADS)
 fn decode(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
           @builtin(num_workgroups) nwg: vec3<u32>{{SUBGROUP_ARGS}}) {
     let group = wid.x + wid.y * nwg.x;
     let dim = params.dim;
     let dchunks = (dim + DECODE_BLOCK - 1u) / DECODE_BLOCK;
     let p0 = (group / dchunks) * DECODE_PIX;
-    let d = (group % dchunks) * DECODE_BLOCK + lid;
-    let dc = min(d, dim - 1u);
+    let dbase = (group % dchunks) * DECODE_BLOCK + lid;
     let codewords = params.codewords;
 {{DECL_F}}
 {{DECODE_LOOP}}
-    if (d < dim) {
 {{STORE_F}}
-    }
 }
 
 @compute @workgroup_size(ROW_WORKGROUP_SIZE)

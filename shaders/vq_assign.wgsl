@@ -4,21 +4,27 @@
 // hard. Ties go to the lowest index. Reference: crates/xgs-raster/src/reference/vq_assign.rs.
 //
 // The distances are an N×L×D product, so the kernel is tiled like a matrix product: one
-// workgroup per FEATS features, one thread per codeword (blocks of 64 when L > 64), each thread
-// keeping FEATS squared distances in named registers. The codeword a thread needs comes from the
-// transposed codebook (D×L, kept by vq_update) so that neighbouring threads read neighbouring
-// words; the feature components every thread needs at once are handed out by the host's
-// staging choice ({{STAGING}}): workgroup memory (a broadcast load on a GPU) or one component
-// per subgroup lane, shuffled to the others (a CPU adapter pays a workgroup-memory load per
-// lane). (x − e)² is summed directly, not ‖x‖² − 2x·e + ‖e‖², so near-equal distances keep
-// their f32 precision. The softmax over the codewords is then built from workgroup memory by
-// one thread per feature, online (running minimum m and Σ exp(−(d_k − m)/τ)).
+// workgroup per FEATS features and 64 codewords at a time, each of its THREADS threads keeping
+// FEATS × CPT squared distances (CPT codewords, THREADS apart) in named registers. A codeword
+// component a thread reads serves FEATS features and a feature component it is handed serves CPT
+// codewords. Codewords come from the transposed codebook (D×L, kept by vq_update) so that
+// neighbouring threads read neighbouring words; the feature components every thread needs at
+// once are handed out by the host's staging choice ({{STAGING}}): workgroup memory (a
+// broadcast load on a GPU) or one component per subgroup lane, shuffled to the others (a CPU
+// adapter pays every load and shuffle per lane, so there the tile is square, 4 × 4, to need
+// the fewest per multiply-add). (x − e)² is summed directly, not ‖x‖² − 2x·e + ‖e‖², so
+// near-equal distances keep their f32 precision. The softmax over the codewords is then built
+// from workgroup memory by one thread per feature, online (running minimum m and
+// Σ exp(−(d_k − m)/τ)).
 
 const NONE: u32 = 0xffffffffu;
-// Features per workgroup (= named distance registers per thread).
+// Features per workgroup, codewords per thread, threads per workgroup (host-chosen).
 const FEATS: u32 = {{FEATS}}u;
-// Threads per workgroup: codewords handled at once.
-const BLOCK: u32 = 64u;
+const CPT: u32 = {{CPT}}u;
+const THREADS: u32 = {{THREADS}}u;
+// Codewords handled at once, and feature components staged at once in workgroup memory.
+const BLOCK: u32 = THREADS * CPT;
+const DCHUNK: u32 = 64u;
 
 @group(0) @binding(0) var<uniform> params: VqParams;
 @group(0) @binding(1) var<storage, read> features: array<f32>;
@@ -27,7 +33,7 @@ const BLOCK: u32 = 64u;
 @group(0) @binding(4) var<storage, read_write> confidence_from_feature: array<f32>;
 
 var<workgroup> dist_sh: array<f32, FEATS * MAX_CODEWORDS>;
-var<workgroup> x_sh: array<f32, FEATS * BLOCK>;
+var<workgroup> x_sh: array<f32, FEATS * DCHUNK>;
 
 // Component d of feature n0 + k, 0 past the batch or the dimension (uniform control flow:
 // no early return before the shuffles).
@@ -36,19 +42,16 @@ fn x_at(n: u32, d: u32) -> f32 {
     return select(0.0, features[min(n, params.count - 1u) * params.dim + min(d, params.dim - 1u)], ok);
 }
 
-@compute @workgroup_size(BLOCK)
+@compute @workgroup_size(THREADS)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>{{SUBGROUP_ARGS}}) {
     let n0 = (wid.x + wid.y * nwg.x) * FEATS;
     let dim = params.dim;
     let codewords = params.codewords;
     for (var b0 = 0u; b0 < codewords; b0 += BLOCK) {
-        let l = min(b0 + lid, codewords - 1u);
 {{DECL}}
 {{D_LOOP}}
-        if (b0 + lid < codewords) {
 {{STORE}}
-        }
     }
     workgroupBarrier();
     let n = n0 + lid;

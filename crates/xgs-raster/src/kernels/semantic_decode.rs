@@ -6,6 +6,7 @@ use std::collections::HashMap;
 
 use super::rasterize::{SUBGROUP_BUILTINS, Staging};
 use super::semantic_rasterize::each;
+use super::vq_assign::each2;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
@@ -14,13 +15,6 @@ pub struct SemanticDecode {
     staging: Option<Staging>,
     pipelines: HashMap<u32, (wgpu::ComputePipeline, wgpu::ComputePipeline)>,
 }
-
-/// Samples per `decode` workgroup: each thread keeps this many outputs in registers, so every
-/// codebook word it reads serves this many samples.
-pub const DECODE_PIX: u32 = 16;
-
-/// Components of D per `decode` workgroup (its threads).
-const DECODE_BLOCK: u32 = 64;
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_decode.wgsl`
 /// (whose comments say what each holds).
@@ -31,39 +25,64 @@ pub struct DecodeBindings<'a> {
     pub weights_from_sample: &'a wgpu::Buffer,
 }
 
+/// The tile of one `decode` workgroup for a staging: `(samples, components per thread,
+/// threads)`. On a GPU 16 samples × 64 threads (every codebook word read serves 16 samples);
+/// on a CPU adapter, which pays every load and shuffle per lane, 4 × 4 per thread over 16
+/// threads: one load and one shuffle per 4 multiply-adds.
+pub fn decode_tile(staging: Staging) -> (u32, u32, u32) {
+    match staging {
+        Staging::SharedMemory => (16, 1, 64),
+        Staging::SubgroupShuffle => (4, 4, 16),
+    }
+}
+
 /// The shader text for `weight_vec4s` vec4s per sample and a staging strategy for `decode`.
 pub fn source(weight_vec4s: u32, staging: Staging) -> String {
+    let (pix, cpt, threads) = decode_tile(staging);
     let decode_loop = match staging {
         // The workgroup's DECODE_PIX weight rows in workgroup memory, read by every thread.
         Staging::SharedMemory => format!(
-            "    for (var i = lid; i < DECODE_PIX * WEIGHT_VEC4S; i += DECODE_BLOCK) {{\n        let p = p0 + i / WEIGHT_VEC4S;\n        w_sh[i] = select(vec4<f32>(0.0), weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + i % WEIGHT_VEC4S], p < samples());\n    }}\n    workgroupBarrier();\n    for (var k = 0u; k < WEIGHT_VEC4S; k++) {{\n        let e = codeword4(k, dc);\n{}\n    }}",
-            each(DECODE_PIX, |j| format!(
-                "        f{j} += dot(w_sh[{j}u * WEIGHT_VEC4S + k], e);"
-            ))
+            "    for (var i = lid; i < DECODE_PIX * WEIGHT_VEC4S; i += DECODE_THREADS) {{\n        let p = p0 + i / WEIGHT_VEC4S;\n        w_sh[i] = select(vec4<f32>(0.0), weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + i % WEIGHT_VEC4S], p < samples());\n    }}\n    workgroupBarrier();\n    for (var k = 0u; k < WEIGHT_VEC4S; k++) {{\n{}\n{}\n{}\n    }}",
+            each(cpt, |c| format!("        let e{c} = codeword4(k, dc{c});")),
+            each(pix, |p| format!(
+                "        let w{p} = w_sh[{p}u * WEIGHT_VEC4S + k];"
+            )),
+            each2(pix, cpt, |p, c| format!(
+                "        f{p}_{c} += dot(w{p}, e{c});"
+            )),
         ),
         // Each lane loads one weight per sample; shuffles hand it to the other lanes.
         Staging::SubgroupShuffle => format!(
-            "    for (var l0 = 0u; l0 < codewords; l0 += sg_size) {{\n{}\n        let cnt = min(sg_size, codewords - l0);\n        for (var j = 0u; j < cnt; j++) {{\n            let e = codebook[(l0 + j) * dim + dc];\n{}\n        }}\n    }}",
-            each(DECODE_PIX, |j| format!(
-                "        let w{j} = weight_at(p0 + {j}u, l0 + sg_lane);"
+            "    for (var l0 = 0u; l0 < codewords; l0 += sg_size) {{\n{}\n        let cnt = min(sg_size, codewords - l0);\n        for (var j = 0u; j < cnt; j++) {{\n{}\n{}\n{}\n        }}\n    }}",
+            each(pix, |p| format!(
+                "        let w{p} = weight_at(p0 + {p}u, l0 + sg_lane);"
             )),
-            each(DECODE_PIX, |j| format!(
-                "            f{j} += subgroupShuffle(w{j}, j) * e;"
-            ))
+            each(cpt, |c| format!(
+                "            let e{c} = codebook[(l0 + j) * dim + dc{c}];"
+            )),
+            each(pix, |p| format!(
+                "            let ws{p} = subgroupShuffle(w{p}, j);"
+            )),
+            each2(pix, cpt, |p, c| format!(
+                "            f{p}_{c} += ws{p} * e{c};"
+            )),
         ),
     };
+    let decl = each(cpt, |c| {
+        format!(
+            "    let dd{c} = dbase + {c}u * DECODE_THREADS;\n    let dc{c} = min(dd{c}, dim - 1u);"
+        )
+    }) + "\n"
+        + &each2(pix, cpt, |p, c| format!("    var f{p}_{c} = 0.0;"));
+    let store = each2(pix, cpt, |p, c| {
+        format!(
+            "    if (dd{c} < dim && p0 + {p}u < samples()) {{ features_from_sample[(p0 + {p}u) * dim + dd{c}] = f{p}_{c}; }}"
+        )
+    });
     shader_source!("semantic_decode")
         .replace("{{DECODE_LOOP}}", &decode_loop)
-        .replace(
-            "{{DECL_F}}",
-            &each(DECODE_PIX, |j| format!("    var f{j} = 0.0;")),
-        )
-        .replace(
-            "{{STORE_F}}",
-            &each(DECODE_PIX, |j| {
-                format!("        if (p0 + {j}u < samples()) {{ features_from_sample[(p0 + {j}u) * dim + d] = f{j}; }}")
-            }),
-        )
+        .replace("{{DECL_F}}", &decl)
+        .replace("{{STORE_F}}", &store)
         .replace(
             "{{SUBGROUP_ARGS}}",
             match staging {
@@ -78,7 +97,9 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
                 Staging::SubgroupShuffle => "here: subgroup shuffles",
             },
         )
-        .replace("{{DECODE_PIX}}", &DECODE_PIX.to_string())
+        .replace("{{DECODE_PIX}}", &pix.to_string())
+        .replace("{{DECODE_CPT}}", &cpt.to_string())
+        .replace("{{DECODE_THREADS}}", &threads.to_string())
         .replace(
             "{{LOAD_W}}",
             &each(weight_vec4s, |k| {
@@ -192,8 +213,8 @@ impl SemanticDecode {
         )
     }
 
-    /// Records `decode` over `samples` samples of `dim` components: one workgroup per
-    /// [`DECODE_PIX`] samples and 64 components.
+    /// Records `decode` over `samples` samples of `dim` components: one workgroup per tile
+    /// ([`decode_tile`]).
     #[allow(clippy::too_many_arguments)]
     pub fn dispatch_decode(
         &mut self,
@@ -204,9 +225,11 @@ impl SemanticDecode {
         samples: u32,
         dim: u32,
     ) {
-        let dim_blocks = dim.div_ceil(DECODE_BLOCK);
+        let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
+        let (pix, cpt, threads) = decode_tile(staging);
+        let dim_blocks = dim.div_ceil(cpt * threads);
         let p = &self.pipelines(gpu, weight_vec4s).0;
-        dispatch(pass, p, bg, samples.div_ceil(DECODE_PIX) * dim_blocks);
+        dispatch(pass, p, bg, samples.div_ceil(pix) * dim_blocks);
     }
 
     /// Records `loss` over `samples` samples.

@@ -1,5 +1,5 @@
 //! Host side of `shaders/vq_assign.wgsl`: nearest codeword and confidence per feature, tiled
-//! like a matrix product (one workgroup per [`FEATS`] features, one thread per codeword).
+//! like a matrix product (one workgroup per few features, a few codewords per thread: [`tile`]).
 
 use super::rasterize::{SUBGROUP_BUILTINS, Staging};
 use super::semantic_rasterize::each;
@@ -9,13 +9,21 @@ use crate::gpu::GpuContext;
 /// Assignment of a masked (low-confidence) feature.
 pub const NONE: u32 = u32::MAX;
 
-/// Features per workgroup: each thread keeps this many distances in registers, so every
-/// codeword component it reads serves this many features.
-pub const FEATS: u32 = 16;
+/// The tile of one workgroup for a staging: `(features, codewords per thread, threads)`.
+/// On a GPU 16 features × 64 threads (every codeword read serves 16 features); on a CPU
+/// adapter, which pays every load and shuffle per lane, 4 × 4 per thread over 16 threads:
+/// one load and one shuffle per 4 multiply-adds instead of one shuffle per multiply-add.
+pub fn tile(staging: Staging) -> (u32, u32, u32) {
+    match staging {
+        Staging::SharedMemory => (16, 1, 64),
+        Staging::SubgroupShuffle => (4, 4, 16),
+    }
+}
 
 /// The pipelines of `shaders/vq_assign.wgsl`.
 pub struct VqAssign {
     pipeline: wgpu::ComputePipeline,
+    feats: u32,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/vq_assign.wgsl`
@@ -30,42 +38,60 @@ pub struct VqAssignBindings<'a> {
     pub confidence_from_feature: &'a wgpu::Buffer,
 }
 
+/// `f(i, j)` for every `i < a`, `j < b`, joined by newlines.
+pub(crate) fn each2(a: u32, b: u32, f: impl Fn(u32, u32) -> String) -> String {
+    each(a, |i| each(b, |j| f(i, j)))
+}
+
 /// The shader text for a staging strategy (how a feature's components reach every thread).
 pub fn source(staging: Staging) -> String {
+    let (feats, cpt, _) = tile(staging);
+    let codewords = each(cpt, |c| {
+        format!("                let e{c} = codebook_t[(d0 + j) * codewords + l{c}];")
+    });
+    let accumulate = |x: &dyn Fn(u32) -> String| {
+        each2(feats, cpt, |f, c| {
+            format!(
+                "                let t{f}_{c} = {} - e{c};\n                acc{f}_{c} += t{f}_{c} * t{f}_{c};",
+                x(f)
+            )
+        })
+    };
     let d_loop = match staging {
-        // A workgroup-wide chunk of BLOCK components per feature, read by every thread.
+        // A workgroup-wide chunk of DCHUNK components per feature, read by every thread.
         Staging::SharedMemory => format!(
-            "        for (var d0 = 0u; d0 < dim; d0 += BLOCK) {{\n            workgroupBarrier();\n{}\n            workgroupBarrier();\n            let cnt = min(BLOCK, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook_t[(d0 + j) * codewords + l];\n{}\n            }}\n        }}",
-            each(FEATS, |k| format!(
-                "            x_sh[{k}u * BLOCK + lid] = x_at(n0 + {k}u, d0 + lid);"
-            )),
-            each(FEATS, |k| format!(
-                "                let t{k} = x_sh[{k}u * BLOCK + j] - e;\n                acc{k} += t{k} * t{k};"
-            )),
+            "        for (var d0 = 0u; d0 < dim; d0 += DCHUNK) {{\n            workgroupBarrier();\n            for (var i = lid; i < FEATS * DCHUNK; i += THREADS) {{\n                x_sh[i] = x_at(n0 + i / DCHUNK, d0 + i % DCHUNK);\n            }}\n            workgroupBarrier();\n            let cnt = min(DCHUNK, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{codewords}\n{}\n            }}\n        }}",
+            accumulate(&|f| format!("x_sh[{f}u * DCHUNK + j]")),
         ),
         // Each lane loads one component per feature; shuffles hand it to the other lanes.
         Staging::SubgroupShuffle => format!(
-            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook_t[(d0 + j) * codewords + l];\n{}\n            }}\n        }}",
-            each(FEATS, |k| format!(
-                "            let x{k} = x_at(n0 + {k}u, d0 + sg_lane);"
+            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{codewords}\n{}\n{}\n            }}\n        }}",
+            each(feats, |f| format!(
+                "            let x{f} = x_at(n0 + {f}u, d0 + sg_lane);"
             )),
-            each(FEATS, |k| format!(
-                "                let t{k} = subgroupShuffle(x{k}, j) - e;\n                acc{k} += t{k} * t{k};"
+            each(feats, |f| format!(
+                "                let xs{f} = subgroupShuffle(x{f}, j);"
             )),
+            accumulate(&|f| format!("xs{f}")),
         ),
     };
+    let decl = each(cpt, |c| {
+        format!("        let l{c} = min(b0 + {c}u * THREADS + lid, codewords - 1u);")
+    }) + "\n"
+        + &each2(feats, cpt, |f, c| format!("        var acc{f}_{c} = 0.0;"));
+    let store = each(cpt, |c| {
+        format!(
+            "        if (b0 + {c}u * THREADS + lid < codewords) {{\n{}\n        }}",
+            each(feats, |f| format!(
+                "            dist_sh[{f}u * MAX_CODEWORDS + b0 + {c}u * THREADS + lid] = sqrt(acc{f}_{c});"
+            ))
+        )
+    });
+    let (f, c, t) = tile(staging);
     shader_source!("vq_assign")
-        .replace(
-            "{{DECL}}",
-            &each(FEATS, |k| format!("        var acc{k} = 0.0;")),
-        )
+        .replace("{{DECL}}", &decl)
         .replace("{{D_LOOP}}", &d_loop)
-        .replace(
-            "{{STORE}}",
-            &each(FEATS, |k| {
-                format!("            dist_sh[{k}u * MAX_CODEWORDS + b0 + lid] = sqrt(acc{k});")
-            }),
-        )
+        .replace("{{STORE}}", &store)
         .replace(
             "{{SUBGROUP_ARGS}}",
             match staging {
@@ -80,7 +106,9 @@ pub fn source(staging: Staging) -> String {
                 Staging::SubgroupShuffle => "here: subgroup shuffles",
             },
         )
-        .replace("{{FEATS}}", &FEATS.to_string())
+        .replace("{{FEATS}}", &f.to_string())
+        .replace("{{CPT}}", &c.to_string())
+        .replace("{{THREADS}}", &t.to_string())
 }
 
 impl VqAssign {
@@ -94,6 +122,7 @@ impl VqAssign {
         let module = shader(gpu, "vq_assign", &source(staging));
         VqAssign {
             pipeline: pipeline(gpu, &module, "main"),
+            feats: tile(staging).0,
         }
     }
 
@@ -112,8 +141,8 @@ impl VqAssign {
         )
     }
 
-    /// One workgroup per [`FEATS`] features.
+    /// One workgroup per tile of features ([`tile`]).
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
-        dispatch(pass, &self.pipeline, bg, count.div_ceil(FEATS));
+        dispatch(pass, &self.pipeline, bg, count.div_ceil(self.feats));
     }
 }
