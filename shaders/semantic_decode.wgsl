@@ -7,7 +7,7 @@
 // outputs (one thread per sample would write D floats apart). The weights every thread needs
 // at once are handed out by the host's staging choice ({{STAGING}}): workgroup memory, or one
 // weight per subgroup lane shuffled to the others (a CPU adapter pays every load and shuffle
-// per lane, so there the tile is square, 4 × 4, to need the fewest per multiply-add).
+// per lane).
 // `loss`, one thread per grid sample, compares F with the sample's target
 // row of `target_table` (target_row_from_sample = NONE: background or outside the image, mask
 // 0) with λ_sem·[cos + L1] as loss_features does — scale_cos·(1 − cos) + scale_l1·Σ_d|F − t|,

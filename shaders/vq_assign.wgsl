@@ -11,8 +11,7 @@
 // neighbouring threads read neighbouring words; the feature components every thread needs at
 // once are handed out by the host's staging choice ({{STAGING}}): workgroup memory (a
 // broadcast load on a GPU) or one component per subgroup lane, shuffled to the others (a CPU
-// adapter pays every load and shuffle per lane, so there the tile is square, 4 × 4, to need
-// the fewest per multiply-add). (x − e)² is summed directly, not ‖x‖² − 2x·e + ‖e‖², so
+// adapter pays a workgroup-memory load per lane). (x − e)² is summed directly, not ‖x‖² − 2x·e + ‖e‖², so
 // near-equal distances keep their f32 precision. The softmax over the codewords is then built
 // from workgroup memory by one thread per feature, online (running minimum m and
 // Σ exp(−(d_k − m)/τ)).

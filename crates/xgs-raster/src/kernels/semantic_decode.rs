@@ -27,12 +27,13 @@ pub struct DecodeBindings<'a> {
 
 /// The tile of one `decode` workgroup for a staging: `(samples, components per thread,
 /// threads)`. On a GPU 16 samples × 64 threads (every codebook word read serves 16 samples);
-/// on a CPU adapter, which pays every load and shuffle per lane, 4 × 4 per thread over 16
-/// threads: one load and one shuffle per 4 multiply-adds.
+/// on a CPU adapter 16 samples × 2 components per thread × 32 threads (lavapipe, 160×120
+/// bench, measured: 16 × 2 and 32 × 1 the fastest, 16 × 1 1.2–1.6× and a square 4 × 4 —
+/// fewer shuffles, more loads — 2× slower).
 pub fn decode_tile(staging: Staging) -> (u32, u32, u32) {
     match staging {
         Staging::SharedMemory => (16, 1, 64),
-        Staging::SubgroupShuffle => (4, 4, 16),
+        Staging::SubgroupShuffle => (16, 2, 32),
     }
 }
 

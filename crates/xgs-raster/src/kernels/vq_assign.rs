@@ -10,13 +10,14 @@ use crate::gpu::GpuContext;
 pub const NONE: u32 = u32::MAX;
 
 /// The tile of one workgroup for a staging: `(features, codewords per thread, threads)`.
-/// On a GPU 16 features × 64 threads (every codeword read serves 16 features); on a CPU
-/// adapter, which pays every load and shuffle per lane, 4 × 4 per thread over 16 threads:
-/// one load and one shuffle per 4 multiply-adds instead of one shuffle per multiply-add.
+/// 16 features × 1 codeword per thread × 64 threads on either: every codeword component read
+/// serves 16 features. (Lavapipe, 160×120 bench, measured: 8 × 1, 16 × 1, 32 × 1 and 16 × 2
+/// within noise of one another, a square 4 × 4 — fewer shuffles, more loads — 1.3–1.5×
+/// slower; constant-index shuffles in unrolled blocks of 8 gained nothing.)
 pub fn tile(staging: Staging) -> (u32, u32, u32) {
     match staging {
         Staging::SharedMemory => (16, 1, 64),
-        Staging::SubgroupShuffle => (4, 4, 16),
+        Staging::SubgroupShuffle => (16, 1, 64),
     }
 }
 
