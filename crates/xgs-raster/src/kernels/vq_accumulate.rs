@@ -11,8 +11,10 @@ const BLOCK: u32 = 64;
 /// (`chunks × L × D` floats) to keep the buffer and vq_update's adds small.
 pub const MAX_CHUNKS: u32 = 64;
 
-/// Smallest chunk: below it a workgroup's walk is shorter than its setup.
-pub const MIN_CHUNK_FEATURES: u32 = 256;
+/// Smallest chunk: below it a workgroup's walk is shorter than its setup, and each chunk
+/// more is one more partial for every (l, d) thread of vq_update to add (4800 features: 5
+/// chunks × ⌈D/64⌉ workgroups, enough for a CPU's cores).
+pub const MIN_CHUNK_FEATURES: u32 = 1024;
 
 /// `(chunk_features, chunks)` for a batch of `count` features.
 pub fn chunking(count: u32) -> (u32, u32) {
