@@ -117,3 +117,98 @@ fn loss(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 {{STORE_V}}
 }
+
+// The loss in three passes, for grids whose decoded features fit one buffer (the host's
+// choice; `loss` above otherwise): `decode` writes F, `loss_reduce` (one workgroup per sample,
+// threads over d) sums F·t, |F|², |t|² and Σ|F − t| across its threads, writes the loss and
+// overwrites F with dL/dF in place (0 for masked samples), and `loss_backward` forms
+// dL/dw = E·dL/dF tiled like vq_assign: one workgroup per FEATS samples, one thread per
+// codeword (blocks of BACKWARD_THREADS), FEATS sums in named registers, the dL/dF components
+// handed out by the same staging as `decode`. Every pass reads and writes neighbouring words
+// from neighbouring threads, where `loss` walks D per thread three times.
+const REDUCE_THREADS: u32 = 64u;
+var<workgroup> partials: array<vec4<f32>, REDUCE_THREADS>;
+
+@compute @workgroup_size(REDUCE_THREADS)
+fn loss_reduce(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
+               @builtin(num_workgroups) nwg: vec3<u32>) {
+    let p = wid.x + wid.y * nwg.x;
+    if (p >= samples()) {
+        return;
+    }
+    let dim = params.dim;
+    let row = target_row_from_sample[p];
+    let fbase = p * dim;
+    if (row == NONE) {
+        for (var d = lid; d < dim; d += REDUCE_THREADS) {
+            features_from_sample[fbase + d] = 0.0;
+        }
+        if (lid == 0u) {
+            loss_from_sample[p] = 0.0;
+        }
+        return;
+    }
+    let tbase = row * dim;
+    // (F·t, |F|², |t|², Σ|F − t|) over this thread's components.
+    var acc = vec4<f32>(0.0);
+    for (var d = lid; d < dim; d += REDUCE_THREADS) {
+        let f = features_from_sample[fbase + d];
+        let t = target_table[tbase + d];
+        acc += vec4<f32>(f * t, f * f, t * t, abs(f - t));
+    }
+    partials[lid] = acc;
+    for (var half = REDUCE_THREADS / 2u; half > 0u; half /= 2u) {
+        workgroupBarrier();
+        if (lid < half) {
+            partials[lid] += partials[lid + half];
+        }
+    }
+    workgroupBarrier();
+    let sums = partials[0];
+    let nf_raw = sqrt(sums.y);
+    let nf = max(nf_raw, 1e-8);
+    let nt = max(sqrt(sums.z), 1e-8);
+    let cos = sums.x / (nf * nt);
+    if (lid == 0u) {
+        loss_from_sample[p] = params.scale_cos * (1.0 - cos) + params.scale_l1 * sums.w;
+    }
+    // d(1 − cos)/dF = −t/(|F||t|) + cos·F/|F|² (the second term only where |F| is not clamped).
+    let a = -params.scale_cos / (nf * nt);
+    let b = select(0.0, params.scale_cos * cos / (nf * nf), nf_raw > 1e-8);
+    for (var d = lid; d < dim; d += REDUCE_THREADS) {
+        let f = features_from_sample[fbase + d];
+        let t = target_table[tbase + d];
+        features_from_sample[fbase + d] = a * t + b * f + params.scale_l1 * sign(f - t);
+    }
+}
+
+// Samples per loss_backward workgroup and its threads (codewords at once).
+const BACKWARD_FEATS: u32 = 16u;
+const BACKWARD_THREADS: u32 = 64u;
+var<workgroup> g_sh: array<f32, BACKWARD_FEATS * BACKWARD_THREADS>;
+
+// Component d of sample p's dL/dF, 0 past the samples or the dimension.
+fn grad_at(p: u32, d: u32) -> f32 {
+    let ok = p < samples() && d < params.dim;
+    return select(0.0, features_from_sample[min(p, samples() - 1u) * params.dim + min(d, params.dim - 1u)], ok);
+}
+
+@compute @workgroup_size(BACKWARD_THREADS)
+fn loss_backward(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
+                 @builtin(num_workgroups) nwg: vec3<u32>{{SUBGROUP_ARGS}}) {
+    let p0 = (wid.x + wid.y * nwg.x) * BACKWARD_FEATS;
+    let dim = params.dim;
+    let lanes = WEIGHT_VEC4S * 4u;
+    for (var b0 = 0u; b0 < lanes; b0 += BACKWARD_THREADS) {
+        let l = min(b0 + lid, params.codewords - 1u);
+{{BWD_DECL}}
+{{BWD_LOOP}}
+        // Padding lanes (L ≤ l < 4·WEIGHT_VEC4S) are written 0.
+        let real = b0 + lid < params.codewords;
+        if (b0 + lid < lanes) {
+            let k = (b0 + lid) / 4u;
+            let c = (b0 + lid) % 4u;
+{{BWD_STORE}}
+        }
+    }
+}

@@ -157,7 +157,8 @@ impl Case {
 fn semantic_gradients_match_reference_and_finite_differences() {
     let gpu = common::gpu();
     let mut rng = StdRng::seed_from_u64(21);
-    let (w, h, l, d) = (26u32, 21u32, 6usize, 5usize);
+    // D = 70: the tiled loss's 64-component blocks, the second partial.
+    let (w, h, l, d) = (26u32, 21u32, 6usize, 70usize);
     let cam = common::camera(w, h);
     let g = common::scene(60, 0, 0, 9);
     let gg = GpuGaussians::upload(&gpu, &g).unwrap();
@@ -217,11 +218,19 @@ fn semantic_gradients_match_reference_and_finite_differences() {
 
     let codebook = upload_f32(&gpu, "codebook", &case.codebook);
     let table = TargetTable::upload(&gpu, &case.table, d as u32).unwrap();
-    for cas in [false, true] {
+    // (CAS atomics, tiled loss, staging of the tiled passes).
+    for (cas, tiled, staging) in [
+        (false, false, Staging::SharedMemory),
+        (true, false, Staging::SharedMemory),
+        (false, true, Staging::SharedMemory),
+        (true, true, Staging::SubgroupShuffle),
+    ] {
         let mut field = SemanticField::new(&gpu, gg.len, l as u32).unwrap();
         if cas {
             field.force_cas_atomics();
         }
+        field.set_tiled_loss(tiled);
+        field.set_decode_staging(staging);
         field.set_logits(&case.logits).unwrap();
         let step = SemanticStep {
             view: &view,
@@ -236,18 +245,21 @@ fn semantic_gradients_match_reference_and_finite_differences() {
             lr: 0.01,
         };
         let (gl, g_vwx, g_vz) = field.gradients(&step).unwrap();
-        assert!((gl - loss).abs() <= 1e-4 * loss, "loss {gl} vs {loss}");
+        assert!(
+            (gl - loss).abs() <= 1e-4 * loss,
+            "loss {gl} vs {loss} (tiled {tiled})"
+        );
         let tol = |r: &[f64]| 1e-4 * max_abs(r) + 1e-7;
         for (i, (a, b)) in g_vwx.iter().zip(&v_wx).enumerate() {
             assert!(
                 (*a as f64 - b).abs() <= tol(&v_wx),
-                "dL/dw(x) {i}: {a} vs {b}"
+                "dL/dw(x) {i} (tiled {tiled}, {staging:?}): {a} vs {b}"
             );
         }
         for (i, (a, b)) in g_vz.iter().zip(&v_z).enumerate() {
             assert!(
                 (*a as f64 - b).abs() <= tol(&v_z),
-                "dL/dz {i} (cas {cas}): {a} vs {b}"
+                "dL/dz {i} (cas {cas}, tiled {tiled}, {staging:?}): {a} vs {b}"
             );
         }
     }

@@ -275,6 +275,7 @@ pub struct SemanticField {
     params: wgpu::Buffer,
     per_sample: Option<(u64, [wgpu::Buffer; 4])>,
     features_from_sample: Option<wgpu::Buffer>,
+    tiled_loss: Option<bool>,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
     last_samples: u32,
 }
@@ -316,9 +317,16 @@ impl SemanticField {
             }),
             per_sample: None,
             features_from_sample: None,
+            tiled_loss: None,
             timestamps,
             last_samples: 0,
         })
+    }
+
+    /// Forces the loss to the tiled three passes (`true`) or the one-thread-per-sample `loss`
+    /// (`false`) instead of choosing by buffer size (tests run both).
+    pub fn set_tiled_loss(&mut self, tiled: bool) {
+        self.tiled_loss = Some(tiled);
     }
 
     /// Uses `staging` in the decode instead of the adapter's own (tests run both).
@@ -419,6 +427,18 @@ impl SemanticField {
         })
     }
 
+    /// The decoded features per sample (renders; dL/dF in the tiled loss), at least `bytes`.
+    fn features_buffer(&mut self, bytes: u64) -> wgpu::Buffer {
+        if self
+            .features_from_sample
+            .as_ref()
+            .is_none_or(|b| b.size() < bytes)
+        {
+            self.features_from_sample = Some(storage(&self.gpu, "features_from_sample", bytes));
+        }
+        self.features_from_sample.clone().expect("allocated above")
+    }
+
     /// Per-sample buffers: weights, dL/dw, target rows, loss.
     fn per_sample(&mut self, samples: u64) -> &[wgpu::Buffer; 4] {
         let wv = u64::from(self.weight_vec4s) * 16;
@@ -481,6 +501,15 @@ impl SemanticField {
         let [wfs, vwfs, rows, loss] = self.per_sample(samples as u64).clone();
         gpu.queue
             .write_buffer(&rows, 0, bytemuck::cast_slice(s.rows));
+        // The tiled three-pass loss where the grid's decoded features fit one buffer.
+        let feat_bytes = u64::from(samples) * u64::from(dim) * 4;
+        let tiled = self.tiled_loss.unwrap_or(true)
+            && feat_bytes <= u64::from(gpu.limits.max_storage_buffer_binding_size).min(1 << 30);
+        let feats = if tiled {
+            Some(self.features_buffer(feat_bytes))
+        } else {
+            None
+        };
         let wv4 = self.weight_vec4s;
         let ub = || self.params.as_entire_binding();
         let soft_fwd = self
@@ -489,19 +518,36 @@ impl SemanticField {
         let raster_bg = self
             .raster
             .bind(&gpu, wv4, s.view.bindings(ub()), &self.weights, &wfs);
-        let loss_bg = self.decode.bind_loss(
-            &gpu,
-            wv4,
-            DecodeBindings {
-                params: ub(),
-                codebook: s.codebook,
-                weights_from_sample: &wfs,
-            },
-            &s.table.buffer,
-            &rows,
-            &vwfs,
-            &loss,
-        );
+        let bindings = || DecodeBindings {
+            params: self.params.as_entire_binding(),
+            codebook: s.codebook,
+            weights_from_sample: &wfs,
+        };
+        let loss_bgs = match &feats {
+            Some(f) => {
+                let decode = self.decode.bind_decode(&gpu, wv4, bindings(), f);
+                let rest = self.decode.bind_tiled_loss(
+                    &gpu,
+                    wv4,
+                    bindings(),
+                    &s.table.buffer,
+                    &rows,
+                    f,
+                    &vwfs,
+                    &loss,
+                );
+                Err((decode, rest))
+            }
+            None => Ok(self.decode.bind_loss(
+                &gpu,
+                wv4,
+                bindings(),
+                &s.table.buffer,
+                &rows,
+                &vwfs,
+                &loss,
+            )),
+        };
         let bwd_bg =
             self.raster_backward
                 .bind(&gpu, wv4, s.view.bindings(ub()), &vwfs, &self.v_weights);
@@ -516,8 +562,15 @@ impl SemanticField {
             self.softmax
                 .dispatch_forward(&mut pass, &soft_fwd, self.len);
             self.raster.dispatch(&gpu, &mut pass, wv4, &raster_bg, out);
-            self.decode
-                .dispatch_loss(&gpu, &mut pass, wv4, &loss_bg, samples);
+            match &loss_bgs {
+                Ok(bg) => self.decode.dispatch_loss(&gpu, &mut pass, wv4, bg, samples),
+                Err((decode, rest)) => {
+                    self.decode
+                        .dispatch_decode(&gpu, &mut pass, wv4, decode, samples, dim);
+                    self.decode
+                        .dispatch_tiled_loss(&gpu, &mut pass, wv4, rest, samples);
+                }
+            }
         }
         self.stamp(&mut enc, 1);
         enc.clear_buffer(&self.v_weights, 0, None);
@@ -629,14 +682,7 @@ impl SemanticField {
         let [wfs, _, _, _] = self.per_sample(samples as u64).clone();
         let wv4 = self.weight_vec4s;
         let feat_bytes = u64::from(samples) * u64::from(dim) * 4;
-        if self
-            .features_from_sample
-            .as_ref()
-            .is_none_or(|b| b.size() < feat_bytes)
-        {
-            self.features_from_sample = Some(storage(&gpu, "features_from_sample", feat_bytes));
-        }
-        let feats = self.features_from_sample.clone().expect("allocated above");
+        let feats = self.features_buffer(feat_bytes);
         let ub = || self.params.as_entire_binding();
         let soft_fwd = self
             .softmax

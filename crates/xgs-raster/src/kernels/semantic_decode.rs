@@ -13,7 +13,15 @@ use crate::gpu::GpuContext;
 /// The pipelines of `shaders/semantic_decode.wgsl`.
 pub struct SemanticDecode {
     staging: Option<Staging>,
-    pipelines: HashMap<u32, (wgpu::ComputePipeline, wgpu::ComputePipeline)>,
+    pipelines: HashMap<u32, Pipelines>,
+}
+
+/// The entry points of one weight width.
+struct Pipelines {
+    decode: wgpu::ComputePipeline,
+    loss: wgpu::ComputePipeline,
+    loss_reduce: wgpu::ComputePipeline,
+    loss_backward: wgpu::ComputePipeline,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_decode.wgsl`
@@ -24,6 +32,9 @@ pub struct DecodeBindings<'a> {
     pub codebook: &'a wgpu::Buffer,
     pub weights_from_sample: &'a wgpu::Buffer,
 }
+
+/// Samples per `loss_backward` workgroup.
+pub const BACKWARD_FEATS: u32 = 16;
 
 /// The tile of one `decode` workgroup for a staging: `(samples, components per thread,
 /// threads)`. On a GPU 16 samples × 64 threads (every codebook word read serves 16 samples);
@@ -80,7 +91,35 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             "    if (dd{c} < dim && p0 + {p}u < samples()) {{ features_from_sample[(p0 + {p}u) * dim + dd{c}] = f{p}_{c}; }}"
         )
     });
+    // loss_backward: v[p][l] = Σ_d E[l][d]·g[p][d], thread l, BACKWARD_FEATS samples.
+    let bf = BACKWARD_FEATS;
+    let bwd_acc =
+        |g: &dyn Fn(u32) -> String| each(bf, |p| format!("                v{p} += {} * e;", g(p)));
+    let bwd_loop = match staging {
+        Staging::SharedMemory => format!(
+            "        for (var d0 = 0u; d0 < dim; d0 += BACKWARD_THREADS) {{\n            workgroupBarrier();\n            for (var i = lid; i < BACKWARD_FEATS * BACKWARD_THREADS; i += BACKWARD_THREADS) {{\n                g_sh[i] = grad_at(p0 + i / BACKWARD_THREADS, d0 + i % BACKWARD_THREADS);\n            }}\n            workgroupBarrier();\n            let cnt = min(BACKWARD_THREADS, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook[l * dim + d0 + j];\n{}\n            }}\n        }}",
+            bwd_acc(&|p| format!("g_sh[{p}u * BACKWARD_THREADS + j]"))
+        ),
+        Staging::SubgroupShuffle => format!(
+            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook[l * dim + d0 + j];\n{}\n            }}\n        }}",
+            each(bf, |p| format!(
+                "            let g{p} = grad_at(p0 + {p}u, d0 + sg_lane);"
+            )),
+            bwd_acc(&|p| format!("subgroupShuffle(g{p}, j)"))
+        ),
+    };
     shader_source!("semantic_decode")
+        .replace("{{BWD_LOOP}}", &bwd_loop)
+        .replace(
+            "{{BWD_DECL}}",
+            &each(bf, |p| format!("        var v{p} = 0.0;")),
+        )
+        .replace(
+            "{{BWD_STORE}}",
+            &each(bf, |p| {
+                format!("            if (p0 + {p}u < samples()) {{ v_weights_from_sample[(p0 + {p}u) * WEIGHT_VEC4S + k][c] = select(0.0, v{p}, real); }}")
+            }),
+        )
         .replace("{{DECODE_LOOP}}", &decode_loop)
         .replace("{{DECL_F}}", &decl)
         .replace("{{STORE_F}}", &store)
@@ -150,18 +189,16 @@ impl SemanticDecode {
         }
     }
 
-    fn pipelines(
-        &mut self,
-        gpu: &GpuContext,
-        weight_vec4s: u32,
-    ) -> &(wgpu::ComputePipeline, wgpu::ComputePipeline) {
+    fn pipelines(&mut self, gpu: &GpuContext, weight_vec4s: u32) -> &Pipelines {
         let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
         self.pipelines.entry(weight_vec4s).or_insert_with(|| {
             let module = shader(gpu, "semantic_decode", &source(weight_vec4s, staging));
-            (
-                pipeline(gpu, &module, "decode"),
-                pipeline(gpu, &module, "loss"),
-            )
+            Pipelines {
+                decode: pipeline(gpu, &module, "decode"),
+                loss: pipeline(gpu, &module, "loss"),
+                loss_reduce: pipeline(gpu, &module, "loss_reduce"),
+                loss_backward: pipeline(gpu, &module, "loss_backward"),
+            }
         })
     }
 
@@ -173,7 +210,7 @@ impl SemanticDecode {
         b: DecodeBindings,
         features_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let p = self.pipelines(gpu, weight_vec4s).0.clone();
+        let p = self.pipelines(gpu, weight_vec4s).decode.clone();
         bind_numbered(
             gpu,
             &p,
@@ -198,7 +235,7 @@ impl SemanticDecode {
         v_weights_from_sample: &wgpu::Buffer,
         loss_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let p = self.pipelines(gpu, weight_vec4s).1.clone();
+        let p = self.pipelines(gpu, weight_vec4s).loss.clone();
         bind_numbered(
             gpu,
             &p,
@@ -229,7 +266,7 @@ impl SemanticDecode {
         let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
         let (pix, cpt, threads) = decode_tile(staging);
         let dim_blocks = dim.div_ceil(cpt * threads);
-        let p = &self.pipelines(gpu, weight_vec4s).0;
+        let p = &self.pipelines(gpu, weight_vec4s).decode;
         dispatch(pass, p, bg, samples.div_ceil(pix) * dim_blocks);
     }
 
@@ -242,8 +279,69 @@ impl SemanticDecode {
         bg: &wgpu::BindGroup,
         samples: u32,
     ) {
-        let p = &self.pipelines(gpu, weight_vec4s).1;
+        let p = &self.pipelines(gpu, weight_vec4s).loss;
         dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
+    }
+
+    /// Bind groups of `loss_reduce` and `loss_backward` (the three-pass loss after `decode`
+    /// into `features_from_sample`, which they overwrite with dL/dF).
+    #[allow(clippy::too_many_arguments)]
+    pub fn bind_tiled_loss(
+        &mut self,
+        gpu: &GpuContext,
+        weight_vec4s: u32,
+        b: DecodeBindings,
+        target_table: &wgpu::Buffer,
+        target_row_from_sample: &wgpu::Buffer,
+        features_from_sample: &wgpu::Buffer,
+        v_weights_from_sample: &wgpu::Buffer,
+        loss_from_sample: &wgpu::Buffer,
+    ) -> (wgpu::BindGroup, wgpu::BindGroup) {
+        let ps = self.pipelines(gpu, weight_vec4s);
+        let (reduce, backward) = (ps.loss_reduce.clone(), ps.loss_backward.clone());
+        (
+            bind_numbered(
+                gpu,
+                &reduce,
+                &[
+                    (0, b.params.clone()),
+                    (3, target_table.as_entire_binding()),
+                    (4, target_row_from_sample.as_entire_binding()),
+                    (5, features_from_sample.as_entire_binding()),
+                    (7, loss_from_sample.as_entire_binding()),
+                ],
+            ),
+            bind_numbered(
+                gpu,
+                &backward,
+                &[
+                    (0, b.params),
+                    (1, b.codebook.as_entire_binding()),
+                    (5, features_from_sample.as_entire_binding()),
+                    (6, v_weights_from_sample.as_entire_binding()),
+                ],
+            ),
+        )
+    }
+
+    /// Records `loss_reduce` (one workgroup per sample) then `loss_backward` (one per
+    /// [`BACKWARD_FEATS`] samples).
+    pub fn dispatch_tiled_loss(
+        &mut self,
+        gpu: &GpuContext,
+        pass: &mut wgpu::ComputePass,
+        weight_vec4s: u32,
+        bgs: &(wgpu::BindGroup, wgpu::BindGroup),
+        samples: u32,
+    ) {
+        let ps = self.pipelines(gpu, weight_vec4s);
+        dispatch(pass, &ps.loss_reduce, &bgs.0, samples);
+        dispatch(
+            pass,
+            &ps.loss_backward,
+            &bgs.1,
+            samples.div_ceil(BACKWARD_FEATS),
+        );
     }
 }
 
