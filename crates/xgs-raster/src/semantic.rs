@@ -4,9 +4,11 @@
 //! A [`FrozenView`] is captured once per view from one ordinary full-resolution render (no
 //! feature channels): its splats, tile lists and per-pixel last contributors. Every semantic
 //! iteration then runs `semantic_softmax` (w = softmax(z) per Gaussian) → `semantic_rasterize`
-//! (blend w at the grid samples only) → `semantic_decode::loss` (F = Eᵀw, masked cos + L1 against
-//! the target rows, dL/dw per sample) → `semantic_rasterize_backward` (dL/dw_i, no geometry
-//! gradients) → `semantic_softmax::backward` (dL/dz) → Adam on the logits. Projection, sorting
+//! (blend w at the grid samples only) → `semantic_decode` `decode` → `loss_reduce` →
+//! `loss_backward` (F = Eᵀw as a tiled matrix product, masked cos + L1 against the target rows,
+//! dL/dF in place, dL/dw = E·dL/dF tiled again; the one-thread-per-sample `loss` where the
+//! grid's P×D features would not fit one buffer) → `semantic_rasterize_backward` (dL/dw_i, no
+//! geometry gradients) → `semantic_softmax::backward` (dL/dz) → Adam on the logits. Projection, sorting
 //! and binning are not repeated, so a step's work is proportional to the samples, 1/s² of the
 //! image. Targets are a table of D-dimensional rows on the GPU (a region table, or a dense
 //! map's cells) and one row index per sample, built on the host (`NO_TARGET` = masked).
@@ -504,7 +506,7 @@ impl SemanticField {
         // The tiled three-pass loss where the grid's decoded features fit one buffer.
         let feat_bytes = u64::from(samples) * u64::from(dim) * 4;
         let tiled = self.tiled_loss.unwrap_or(true)
-            && feat_bytes <= u64::from(gpu.limits.max_storage_buffer_binding_size).min(1 << 30);
+            && feat_bytes <= gpu.limits.max_storage_buffer_binding_size.min(1 << 30);
         let feats = if tiled {
             Some(self.features_buffer(feat_bytes))
         } else {
