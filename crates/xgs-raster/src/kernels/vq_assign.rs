@@ -17,7 +17,7 @@ pub const NONE: u32 = u32::MAX;
 pub fn tile(staging: Staging) -> (u32, u32, u32) {
     match staging {
         Staging::SharedMemory => (16, 1, 64),
-        Staging::SubgroupShuffle => (16, 2, 32),
+        Staging::SubgroupShuffle => (16, 4, 16),
     }
 }
 
