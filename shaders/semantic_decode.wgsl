@@ -122,10 +122,12 @@ fn loss(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 // choice; `loss` above otherwise): `decode` writes F, `loss_reduce` (one workgroup per sample,
 // threads over d) sums F·t, |F|², |t|² and Σ|F − t| across its threads, writes the loss and
 // overwrites F with dL/dF in place (0 for masked samples), and `loss_backward` forms
-// dL/dw = E·dL/dF tiled like vq_assign: one workgroup per FEATS samples, one thread per
-// codeword (blocks of BACKWARD_THREADS), FEATS sums in named registers, the dL/dF components
-// handed out by the same staging as `decode`. Every pass reads and writes neighbouring words
-// from neighbouring threads, where `loss` walks D per thread three times.
+// dL/dw = E·dL/dF tiled like vq_assign: one workgroup per BACKWARD_FEATS samples, each thread
+// BACKWARD_CPT codewords (BACKWARD_THREADS apart), BACKWARD_FEATS × BACKWARD_CPT sums in named
+// registers, the dL/dF components handed out by the same staging as `decode`. Every pass
+// reads and writes neighbouring words from neighbouring threads where `loss` walks D per
+// thread three times (one thread per sample: its codebook reads are per-lane loads on a CPU
+// adapter and 2 KB-strided writes on a GPU).
 const REDUCE_THREADS: u32 = 64u;
 var<workgroup> partials: array<vec4<f32>, REDUCE_THREADS>;
 
@@ -182,10 +184,14 @@ fn loss_reduce(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id)
     }
 }
 
-// Samples per loss_backward workgroup and its threads (codewords at once).
+// Samples per loss_backward workgroup, codewords per thread and threads (host-chosen); dL/dF
+// components staged at once in workgroup memory.
 const BACKWARD_FEATS: u32 = 16u;
-const BACKWARD_THREADS: u32 = 64u;
-var<workgroup> g_sh: array<f32, BACKWARD_FEATS * BACKWARD_THREADS>;
+const BACKWARD_CPT: u32 = {{BWD_CPT}}u;
+const BACKWARD_THREADS: u32 = {{BWD_THREADS}}u;
+const BACKWARD_BLOCK: u32 = BACKWARD_THREADS * BACKWARD_CPT;
+const BACKWARD_DCHUNK: u32 = 64u;
+var<workgroup> g_sh: array<f32, BACKWARD_FEATS * BACKWARD_DCHUNK>;
 
 // Component d of sample p's dL/dF, 0 past the samples or the dimension.
 fn grad_at(p: u32, d: u32) -> f32 {
@@ -199,16 +205,10 @@ fn loss_backward(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_i
     let p0 = (wid.x + wid.y * nwg.x) * BACKWARD_FEATS;
     let dim = params.dim;
     let lanes = WEIGHT_VEC4S * 4u;
-    for (var b0 = 0u; b0 < lanes; b0 += BACKWARD_THREADS) {
-        let l = min(b0 + lid, params.codewords - 1u);
+    for (var b0 = 0u; b0 < lanes; b0 += BACKWARD_BLOCK) {
 {{BWD_DECL}}
 {{BWD_LOOP}}
         // Padding lanes (L ≤ l < 4·WEIGHT_VEC4S) are written 0.
-        let real = b0 + lid < params.codewords;
-        if (b0 + lid < lanes) {
-            let k = (b0 + lid) / 4u;
-            let c = (b0 + lid) % 4u;
 {{BWD_STORE}}
-        }
     }
 }

@@ -157,8 +157,9 @@ impl Case {
 fn semantic_gradients_match_reference_and_finite_differences() {
     let gpu = common::gpu();
     let mut rng = StdRng::seed_from_u64(21);
-    // D = 70: the tiled loss's 64-component blocks, the second partial.
-    let (w, h, l, d) = (26u32, 21u32, 6usize, 70usize);
+    // D = 70: the tiled loss's 64-component blocks, the second partial; L = 20: past the 16
+    // threads of a CPU adapter's loss_backward, so its second codeword per thread is used.
+    let (w, h, l, d) = (26u32, 21u32, 20usize, 70usize);
     let cam = common::camera(w, h);
     let g = common::scene(60, 0, 0, 9);
     let gg = GpuGaussians::upload(&gpu, &g).unwrap();

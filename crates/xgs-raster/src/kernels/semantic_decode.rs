@@ -36,6 +36,15 @@ pub struct DecodeBindings<'a> {
 /// Samples per `loss_backward` workgroup.
 pub const BACKWARD_FEATS: u32 = 16;
 
+/// The tile of one `loss_backward` workgroup for a staging: `(samples, codewords per thread,
+/// threads)`, as [`super::vq_assign::tile`] (the same product shape, thread per codeword).
+pub fn backward_tile(staging: Staging) -> (u32, u32, u32) {
+    match staging {
+        Staging::SharedMemory => (BACKWARD_FEATS, 1, 64),
+        Staging::SubgroupShuffle => (BACKWARD_FEATS, 4, 16),
+    }
+}
+
 /// The tile of one `decode` workgroup for a staging: `(samples, components per thread,
 /// threads)`. On a GPU 16 samples × 64 threads (every codebook word read serves 16 samples);
 /// on a CPU adapter 16 samples × 2 components per thread × 32 threads (lavapipe, 160×120
@@ -91,35 +100,53 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             "    if (dd{c} < dim && p0 + {p}u < samples()) {{ features_from_sample[(p0 + {p}u) * dim + dd{c}] = f{p}_{c}; }}"
         )
     });
-    // loss_backward: v[p][l] = Σ_d E[l][d]·g[p][d], thread l, BACKWARD_FEATS samples.
-    let bf = BACKWARD_FEATS;
-    let bwd_acc =
-        |g: &dyn Fn(u32) -> String| each(bf, |p| format!("                v{p} += {} * e;", g(p)));
+    // loss_backward: v[p][l] = Σ_d E[l][d]·g[p][d], BACKWARD_FEATS samples × CPT codewords
+    // per thread.
+    let (bf, bcpt, bthreads) = backward_tile(staging);
+    let bwd_codewords = each(bcpt, |c| {
+        format!("                let e{c} = codebook[l{c} * dim + d0 + j];")
+    });
+    let bwd_acc = |g: &dyn Fn(u32) -> String| {
+        each2(bf, bcpt, |p, c| {
+            format!("                v{p}_{c} += {} * e{c};", g(p))
+        })
+    };
     let bwd_loop = match staging {
         Staging::SharedMemory => format!(
-            "        for (var d0 = 0u; d0 < dim; d0 += BACKWARD_THREADS) {{\n            workgroupBarrier();\n            for (var i = lid; i < BACKWARD_FEATS * BACKWARD_THREADS; i += BACKWARD_THREADS) {{\n                g_sh[i] = grad_at(p0 + i / BACKWARD_THREADS, d0 + i % BACKWARD_THREADS);\n            }}\n            workgroupBarrier();\n            let cnt = min(BACKWARD_THREADS, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook[l * dim + d0 + j];\n{}\n            }}\n        }}",
-            bwd_acc(&|p| format!("g_sh[{p}u * BACKWARD_THREADS + j]"))
+            "        for (var d0 = 0u; d0 < dim; d0 += BACKWARD_DCHUNK) {{\n            workgroupBarrier();\n            for (var i = lid; i < BACKWARD_FEATS * BACKWARD_DCHUNK; i += BACKWARD_THREADS) {{\n                g_sh[i] = grad_at(p0 + i / BACKWARD_DCHUNK, d0 + i % BACKWARD_DCHUNK);\n            }}\n            workgroupBarrier();\n            let cnt = min(BACKWARD_DCHUNK, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{bwd_codewords}\n{}\n            }}\n        }}",
+            bwd_acc(&|p| format!("g_sh[{p}u * BACKWARD_DCHUNK + j]"))
         ),
         Staging::SubgroupShuffle => format!(
-            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n                let e = codebook[l * dim + d0 + j];\n{}\n            }}\n        }}",
+            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{bwd_codewords}\n{}\n{}\n            }}\n        }}",
             each(bf, |p| format!(
                 "            let g{p} = grad_at(p0 + {p}u, d0 + sg_lane);"
             )),
-            bwd_acc(&|p| format!("subgroupShuffle(g{p}, j)"))
+            each(bf, |p| format!(
+                "                let gs{p} = subgroupShuffle(g{p}, j);"
+            )),
+            bwd_acc(&|p| format!("gs{p}"))
         ),
     };
+    let bwd_decl = each(bcpt, |c| {
+        format!(
+            "        let l{c} = min(b0 + {c}u * BACKWARD_THREADS + lid, params.codewords - 1u);"
+        )
+    }) + "\n"
+        + &each2(bf, bcpt, |p, c| format!("        var v{p}_{c} = 0.0;"));
+    let bwd_store = each(bcpt, |c| {
+        format!(
+            "        let lane{c} = b0 + {c}u * BACKWARD_THREADS + lid;\n        if (lane{c} < lanes) {{\n{}\n        }}",
+            each(bf, |p| format!(
+                "            if (p0 + {p}u < samples()) {{ v_weights_from_sample[(p0 + {p}u) * WEIGHT_VEC4S + lane{c} / 4u][lane{c} % 4u] = select(0.0, v{p}_{c}, lane{c} < params.codewords); }}"
+            ))
+        )
+    });
     shader_source!("semantic_decode")
         .replace("{{BWD_LOOP}}", &bwd_loop)
-        .replace(
-            "{{BWD_DECL}}",
-            &each(bf, |p| format!("        var v{p} = 0.0;")),
-        )
-        .replace(
-            "{{BWD_STORE}}",
-            &each(bf, |p| {
-                format!("            if (p0 + {p}u < samples()) {{ v_weights_from_sample[(p0 + {p}u) * WEIGHT_VEC4S + k][c] = select(0.0, v{p}, real); }}")
-            }),
-        )
+        .replace("{{BWD_DECL}}", &bwd_decl)
+        .replace("{{BWD_STORE}}", &bwd_store)
+        .replace("{{BWD_CPT}}", &bcpt.to_string())
+        .replace("{{BWD_THREADS}}", &bthreads.to_string())
         .replace("{{DECODE_LOOP}}", &decode_loop)
         .replace("{{DECL_F}}", &decl)
         .replace("{{STORE_F}}", &store)
