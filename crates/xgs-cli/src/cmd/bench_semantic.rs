@@ -2,8 +2,11 @@
 //! grid strides, measured in one run against stride 1: VQ update (one keyframe's dense
 //! features), target construction (host, per offset), semantic forward (softmax + frozen-view
 //! blend + decode/loss) and backward (frozen-view logit backward + softmax backward), the
-//! frozen view's one-off capture, and the semantic render rate (L weights + decode to D at
-//! full resolution).
+//! frozen view's one-off capture, the semantic render rate (L weights + decode to D at full
+//! resolution) and, as its yardstick, an ordinary 64-channel feature render of the same map and
+//! view with the ratio of the two (issue 26's bound: ≤ 3). The VQ line gives its GPU time per
+//! kernel where the adapter has timestamps. `scripts/bench-semantic.sh NEW BASE` runs two
+//! builds alternately and prints every figure with the ratio.
 
 use std::time::Instant;
 
