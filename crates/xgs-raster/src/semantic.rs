@@ -4,9 +4,11 @@
 //! A [`FrozenView`] is captured once per view from one ordinary full-resolution render (no
 //! feature channels): its splats, tile lists and per-pixel last contributors. Every semantic
 //! iteration then runs `semantic_softmax` (w = softmax(z) per Gaussian) → `semantic_rasterize`
-//! (blend w at the grid samples only) → `semantic_decode::loss` (F = Eᵀw, masked cos + L1 against
-//! the target rows, dL/dw per sample) → `semantic_rasterize_backward` (dL/dw_i, no geometry
-//! gradients) → `semantic_softmax::backward` (dL/dz) → Adam on the logits. Projection, sorting
+//! (blend w at the grid samples only) → `semantic_decode` `decode` → `loss_reduce` →
+//! `loss_backward` (F = Eᵀw as a tiled matrix product, masked cos + L1 against the target rows,
+//! dL/dF in place, dL/dw = E·dL/dF tiled again; the one-thread-per-sample `loss` where the
+//! grid's P×D features would not fit one buffer) → `semantic_rasterize_backward` (dL/dw_i, no
+//! geometry gradients) → `semantic_softmax::backward` (dL/dz) → Adam on the logits. Projection, sorting
 //! and binning are not repeated, so a step's work is proportional to the samples, 1/s² of the
 //! image. Targets are a table of D-dimensional rows on the GPU (a region table, or a dense
 //! map's cells) and one row index per sample, built on the host (`NO_TARGET` = masked).
@@ -50,6 +52,28 @@ impl SampleGrid {
         let v = self.offset[1] + n * self.stride;
         (u < height && v < width).then_some((u, v))
     }
+}
+
+/// `count` timestamp queries with their resolve buffer and a readable copy of it (kernels
+/// timed from inside one encoder; the caller checks `GpuContext::has_timestamps`).
+pub(crate) fn timestamp_set(
+    gpu: &GpuContext,
+    label: &str,
+    count: u32,
+) -> (wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer) {
+    let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+        label: Some(label),
+        ty: wgpu::QueryType::Timestamp,
+        count,
+    });
+    let bytes = u64::from(count) * 8;
+    let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes,
+        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    (qs, resolve, storage(gpu, label, bytes))
 }
 
 /// Target row of a masked sample (background, outside the image).
@@ -253,6 +277,7 @@ pub struct SemanticField {
     params: wgpu::Buffer,
     per_sample: Option<(u64, [wgpu::Buffer; 4])>,
     features_from_sample: Option<wgpu::Buffer>,
+    tiled_loss: Option<bool>,
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
     last_samples: u32,
 }
@@ -267,20 +292,9 @@ impl SemanticField {
         }
         let wv4 = codewords.div_ceil(4);
         let floats = u64::from(len.max(1)) * u64::from(wv4) * 4;
-        let timestamps = gpu.has_timestamps().then(|| {
-            let qs = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("semantic timestamps"),
-                ty: wgpu::QueryType::Timestamp,
-                count: 4,
-            });
-            let resolve = gpu.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("semantic timestamp resolve"),
-                size: 32,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (qs, resolve, storage(gpu, "semantic timestamp copy", 32))
-        });
+        let timestamps = gpu
+            .has_timestamps()
+            .then(|| timestamp_set(gpu, "semantic", 4));
         Ok(SemanticField {
             gpu: gpu.clone(),
             len,
@@ -305,9 +319,21 @@ impl SemanticField {
             }),
             per_sample: None,
             features_from_sample: None,
+            tiled_loss: None,
             timestamps,
             last_samples: 0,
         })
+    }
+
+    /// Forces the loss to the tiled three passes (`true`) or the one-thread-per-sample `loss`
+    /// (`false`) instead of choosing by buffer size (tests run both).
+    pub fn set_tiled_loss(&mut self, tiled: bool) {
+        self.tiled_loss = Some(tiled);
+    }
+
+    /// Uses `staging` in the decode instead of the adapter's own (tests run both).
+    pub fn set_decode_staging(&mut self, staging: crate::kernels::rasterize::Staging) {
+        self.decode = SemanticDecode::with_staging(staging);
     }
 
     /// Uses a compare-exchange loop instead of float atomics in the backward (tests).
@@ -403,6 +429,18 @@ impl SemanticField {
         })
     }
 
+    /// The decoded features per sample (renders; dL/dF in the tiled loss), at least `bytes`.
+    fn features_buffer(&mut self, bytes: u64) -> wgpu::Buffer {
+        if self
+            .features_from_sample
+            .as_ref()
+            .is_none_or(|b| b.size() < bytes)
+        {
+            self.features_from_sample = Some(storage(&self.gpu, "features_from_sample", bytes));
+        }
+        self.features_from_sample.clone().expect("allocated above")
+    }
+
     /// Per-sample buffers: weights, dL/dw, target rows, loss.
     fn per_sample(&mut self, samples: u64) -> &[wgpu::Buffer; 4] {
         let wv = u64::from(self.weight_vec4s) * 16;
@@ -465,6 +503,15 @@ impl SemanticField {
         let [wfs, vwfs, rows, loss] = self.per_sample(samples as u64).clone();
         gpu.queue
             .write_buffer(&rows, 0, bytemuck::cast_slice(s.rows));
+        // The tiled three-pass loss where the grid's decoded features fit one buffer.
+        let feat_bytes = u64::from(samples) * u64::from(dim) * 4;
+        let tiled = self.tiled_loss.unwrap_or(true)
+            && feat_bytes <= gpu.limits.max_storage_buffer_binding_size.min(1 << 30);
+        let feats = if tiled {
+            Some(self.features_buffer(feat_bytes))
+        } else {
+            None
+        };
         let wv4 = self.weight_vec4s;
         let ub = || self.params.as_entire_binding();
         let soft_fwd = self
@@ -473,19 +520,36 @@ impl SemanticField {
         let raster_bg = self
             .raster
             .bind(&gpu, wv4, s.view.bindings(ub()), &self.weights, &wfs);
-        let loss_bg = self.decode.bind_loss(
-            &gpu,
-            wv4,
-            DecodeBindings {
-                params: ub(),
-                codebook: s.codebook,
-                weights_from_sample: &wfs,
-            },
-            &s.table.buffer,
-            &rows,
-            &vwfs,
-            &loss,
-        );
+        let bindings = || DecodeBindings {
+            params: self.params.as_entire_binding(),
+            codebook: s.codebook,
+            weights_from_sample: &wfs,
+        };
+        let loss_bgs = match &feats {
+            Some(f) => {
+                let decode = self.decode.bind_decode(&gpu, wv4, bindings(), f);
+                let rest = self.decode.bind_tiled_loss(
+                    &gpu,
+                    wv4,
+                    bindings(),
+                    &s.table.buffer,
+                    &rows,
+                    f,
+                    &vwfs,
+                    &loss,
+                );
+                Err((decode, rest))
+            }
+            None => Ok(self.decode.bind_loss(
+                &gpu,
+                wv4,
+                bindings(),
+                &s.table.buffer,
+                &rows,
+                &vwfs,
+                &loss,
+            )),
+        };
         let bwd_bg =
             self.raster_backward
                 .bind(&gpu, wv4, s.view.bindings(ub()), &vwfs, &self.v_weights);
@@ -500,8 +564,15 @@ impl SemanticField {
             self.softmax
                 .dispatch_forward(&mut pass, &soft_fwd, self.len);
             self.raster.dispatch(&gpu, &mut pass, wv4, &raster_bg, out);
-            self.decode
-                .dispatch_loss(&gpu, &mut pass, wv4, &loss_bg, samples);
+            match &loss_bgs {
+                Ok(bg) => self.decode.dispatch_loss(&gpu, &mut pass, wv4, bg, samples),
+                Err((decode, rest)) => {
+                    self.decode
+                        .dispatch_decode(&gpu, &mut pass, wv4, decode, samples, dim);
+                    self.decode
+                        .dispatch_tiled_loss(&gpu, &mut pass, wv4, rest, samples);
+                }
+            }
         }
         self.stamp(&mut enc, 1);
         enc.clear_buffer(&self.v_weights, 0, None);
@@ -613,14 +684,7 @@ impl SemanticField {
         let [wfs, _, _, _] = self.per_sample(samples as u64).clone();
         let wv4 = self.weight_vec4s;
         let feat_bytes = u64::from(samples) * u64::from(dim) * 4;
-        if self
-            .features_from_sample
-            .as_ref()
-            .is_none_or(|b| b.size() < feat_bytes)
-        {
-            self.features_from_sample = Some(storage(&gpu, "features_from_sample", feat_bytes));
-        }
-        let feats = self.features_from_sample.clone().expect("allocated above");
+        let feats = self.features_buffer(feat_bytes);
         let ub = || self.params.as_entire_binding();
         let soft_fwd = self
             .softmax
@@ -655,7 +719,7 @@ impl SemanticField {
             );
             if let Some(bg) = &decode_bg {
                 self.decode
-                    .dispatch_decode(&gpu, &mut pass, wv4, bg, samples);
+                    .dispatch_decode(&gpu, &mut pass, wv4, bg, samples, dim);
             }
         }
         self.stamp(&mut enc, 1);

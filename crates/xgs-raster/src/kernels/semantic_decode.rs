@@ -1,15 +1,27 @@
-//! Host side of `shaders/semantic_decode.wgsl`: `decode` (F = Eᵀw per sample) and `loss`
-//! (masked cos + L1 against target rows, dL/dw per sample); one pipeline pair per weight width.
+//! Host side of `shaders/semantic_decode.wgsl`: `decode` (F = Eᵀw per sample, a tiled matrix
+//! product) and `loss` (masked cos + L1 against target rows, dL/dw per sample); one pipeline
+//! pair per weight width.
 
 use std::collections::HashMap;
 
+use super::rasterize::{SUBGROUP_BUILTINS, Staging};
 use super::semantic_rasterize::each;
+use super::vq_assign::each2;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_decode.wgsl`.
 pub struct SemanticDecode {
-    pipelines: HashMap<u32, (wgpu::ComputePipeline, wgpu::ComputePipeline)>,
+    staging: Option<Staging>,
+    pipelines: HashMap<u32, Pipelines>,
+}
+
+/// The entry points of one weight width.
+struct Pipelines {
+    decode: wgpu::ComputePipeline,
+    loss: wgpu::ComputePipeline,
+    loss_reduce: wgpu::ComputePipeline,
+    loss_backward: wgpu::ComputePipeline,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_decode.wgsl`
@@ -21,9 +33,140 @@ pub struct DecodeBindings<'a> {
     pub weights_from_sample: &'a wgpu::Buffer,
 }
 
-/// The shader text for `weight_vec4s` vec4s per sample.
-pub fn source(weight_vec4s: u32) -> String {
+/// Samples per `loss_backward` workgroup.
+pub const BACKWARD_FEATS: u32 = 16;
+
+/// The tile of one `loss_backward` workgroup for a staging: `(samples, codewords per thread,
+/// threads)`, as [`super::vq_assign::tile`] (the same product shape, thread per codeword).
+pub fn backward_tile(staging: Staging) -> (u32, u32, u32) {
+    match staging {
+        Staging::SharedMemory => (BACKWARD_FEATS, 1, 64),
+        Staging::SubgroupShuffle => (BACKWARD_FEATS, 4, 16),
+    }
+}
+
+/// The tile of one `decode` workgroup for a staging: `(samples, components per thread,
+/// threads)`. On a GPU 16 samples × 64 threads (every codebook word read serves 16 samples);
+/// on a CPU adapter 16 samples × 2 components per thread × 32 threads (lavapipe, 160×120
+/// bench, measured: 16 × 2 and 32 × 1 the fastest, 16 × 1 1.2–1.6× and a square 4 × 4 —
+/// fewer shuffles, more loads — 2× slower).
+pub fn decode_tile(staging: Staging) -> (u32, u32, u32) {
+    match staging {
+        Staging::SharedMemory => (16, 1, 64),
+        Staging::SubgroupShuffle => (16, 2, 32),
+    }
+}
+
+/// The shader text for `weight_vec4s` vec4s per sample and a staging strategy for `decode`.
+pub fn source(weight_vec4s: u32, staging: Staging) -> String {
+    let (pix, cpt, threads) = decode_tile(staging);
+    let decode_loop = match staging {
+        // The workgroup's DECODE_PIX weight rows in workgroup memory, read by every thread.
+        Staging::SharedMemory => format!(
+            "    for (var i = lid; i < DECODE_PIX * WEIGHT_VEC4S; i += DECODE_THREADS) {{\n        let p = p0 + i / WEIGHT_VEC4S;\n        w_sh[i] = select(vec4<f32>(0.0), weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + i % WEIGHT_VEC4S], p < samples());\n    }}\n    workgroupBarrier();\n    for (var k = 0u; k < WEIGHT_VEC4S; k++) {{\n{}\n{}\n{}\n    }}",
+            each(cpt, |c| format!("        let e{c} = codeword4(k, dc{c});")),
+            each(pix, |p| format!(
+                "        let w{p} = w_sh[{p}u * WEIGHT_VEC4S + k];"
+            )),
+            each2(pix, cpt, |p, c| format!(
+                "        f{p}_{c} += dot(w{p}, e{c});"
+            )),
+        ),
+        // Each lane loads one weight per sample; shuffles hand it to the other lanes.
+        Staging::SubgroupShuffle => format!(
+            "    for (var l0 = 0u; l0 < codewords; l0 += sg_size) {{\n{}\n        let cnt = min(sg_size, codewords - l0);\n        for (var j = 0u; j < cnt; j++) {{\n{}\n{}\n{}\n        }}\n    }}",
+            each(pix, |p| format!(
+                "        let w{p} = weight_at(p0 + {p}u, l0 + sg_lane);"
+            )),
+            each(cpt, |c| format!(
+                "            let e{c} = codebook[(l0 + j) * dim + dc{c}];"
+            )),
+            each(pix, |p| format!(
+                "            let ws{p} = subgroupShuffle(w{p}, j);"
+            )),
+            each2(pix, cpt, |p, c| format!(
+                "            f{p}_{c} += ws{p} * e{c};"
+            )),
+        ),
+    };
+    let decl = each(cpt, |c| {
+        format!(
+            "    let dd{c} = dbase + {c}u * DECODE_THREADS;\n    let dc{c} = min(dd{c}, dim - 1u);"
+        )
+    }) + "\n"
+        + &each2(pix, cpt, |p, c| format!("    var f{p}_{c} = 0.0;"));
+    let store = each2(pix, cpt, |p, c| {
+        format!(
+            "    if (dd{c} < dim && p0 + {p}u < samples()) {{ features_from_sample[(p0 + {p}u) * dim + dd{c}] = f{p}_{c}; }}"
+        )
+    });
+    // loss_backward: v[p][l] = Σ_d E[l][d]·g[p][d], BACKWARD_FEATS samples × CPT codewords
+    // per thread.
+    let (bf, bcpt, bthreads) = backward_tile(staging);
+    let bwd_codewords = each(bcpt, |c| {
+        format!("                let e{c} = codebook[l{c} * dim + d0 + j];")
+    });
+    let bwd_acc = |g: &dyn Fn(u32) -> String| {
+        each2(bf, bcpt, |p, c| {
+            format!("                v{p}_{c} += {} * e{c};", g(p))
+        })
+    };
+    let bwd_loop = match staging {
+        Staging::SharedMemory => format!(
+            "        for (var d0 = 0u; d0 < dim; d0 += BACKWARD_DCHUNK) {{\n            workgroupBarrier();\n            for (var i = lid; i < BACKWARD_FEATS * BACKWARD_DCHUNK; i += BACKWARD_THREADS) {{\n                g_sh[i] = grad_at(p0 + i / BACKWARD_DCHUNK, d0 + i % BACKWARD_DCHUNK);\n            }}\n            workgroupBarrier();\n            let cnt = min(BACKWARD_DCHUNK, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{bwd_codewords}\n{}\n            }}\n        }}",
+            bwd_acc(&|p| format!("g_sh[{p}u * BACKWARD_DCHUNK + j]"))
+        ),
+        Staging::SubgroupShuffle => format!(
+            "        for (var d0 = 0u; d0 < dim; d0 += sg_size) {{\n{}\n            let cnt = min(sg_size, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{bwd_codewords}\n{}\n{}\n            }}\n        }}",
+            each(bf, |p| format!(
+                "            let g{p} = grad_at(p0 + {p}u, d0 + sg_lane);"
+            )),
+            each(bf, |p| format!(
+                "                let gs{p} = subgroupShuffle(g{p}, j);"
+            )),
+            bwd_acc(&|p| format!("gs{p}"))
+        ),
+    };
+    let bwd_decl = each(bcpt, |c| {
+        format!(
+            "        let l{c} = min(b0 + {c}u * BACKWARD_THREADS + lid, params.codewords - 1u);"
+        )
+    }) + "\n"
+        + &each2(bf, bcpt, |p, c| format!("        var v{p}_{c} = 0.0;"));
+    let bwd_store = each(bcpt, |c| {
+        format!(
+            "        let lane{c} = b0 + {c}u * BACKWARD_THREADS + lid;\n        if (lane{c} < lanes) {{\n{}\n        }}",
+            each(bf, |p| format!(
+                "            if (p0 + {p}u < samples()) {{ v_weights_from_sample[(p0 + {p}u) * WEIGHT_VEC4S + lane{c} / 4u][lane{c} % 4u] = select(0.0, v{p}_{c}, lane{c} < params.codewords); }}"
+            ))
+        )
+    });
     shader_source!("semantic_decode")
+        .replace("{{BWD_LOOP}}", &bwd_loop)
+        .replace("{{BWD_DECL}}", &bwd_decl)
+        .replace("{{BWD_STORE}}", &bwd_store)
+        .replace("{{BWD_CPT}}", &bcpt.to_string())
+        .replace("{{BWD_THREADS}}", &bthreads.to_string())
+        .replace("{{DECODE_LOOP}}", &decode_loop)
+        .replace("{{DECL_F}}", &decl)
+        .replace("{{STORE_F}}", &store)
+        .replace(
+            "{{SUBGROUP_ARGS}}",
+            match staging {
+                Staging::SharedMemory => "",
+                Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
+            },
+        )
+        .replace(
+            "{{STAGING}}",
+            match staging {
+                Staging::SharedMemory => "here: workgroup memory",
+                Staging::SubgroupShuffle => "here: subgroup shuffles",
+            },
+        )
+        .replace("{{DECODE_PIX}}", &pix.to_string())
+        .replace("{{DECODE_CPT}}", &cpt.to_string())
+        .replace("{{DECODE_THREADS}}", &threads.to_string())
         .replace(
             "{{LOAD_W}}",
             &each(weight_vec4s, |k| {
@@ -59,21 +202,30 @@ impl SemanticDecode {
     /// No pipelines yet: each width is compiled on first use.
     pub fn new() -> Self {
         SemanticDecode {
+            staging: None,
             pipelines: HashMap::new(),
         }
     }
 
-    fn pipelines(
-        &mut self,
-        gpu: &GpuContext,
-        weight_vec4s: u32,
-    ) -> &(wgpu::ComputePipeline, wgpu::ComputePipeline) {
+    /// Uses `staging` for `decode` instead of the adapter's own ([`Staging::for_gpu`]; tests
+    /// run both).
+    pub fn with_staging(staging: Staging) -> Self {
+        SemanticDecode {
+            staging: Some(staging),
+            pipelines: HashMap::new(),
+        }
+    }
+
+    fn pipelines(&mut self, gpu: &GpuContext, weight_vec4s: u32) -> &Pipelines {
+        let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
         self.pipelines.entry(weight_vec4s).or_insert_with(|| {
-            let module = shader(gpu, "semantic_decode", &source(weight_vec4s));
-            (
-                pipeline(gpu, &module, "decode"),
-                pipeline(gpu, &module, "loss"),
-            )
+            let module = shader(gpu, "semantic_decode", &source(weight_vec4s, staging));
+            Pipelines {
+                decode: pipeline(gpu, &module, "decode"),
+                loss: pipeline(gpu, &module, "loss"),
+                loss_reduce: pipeline(gpu, &module, "loss_reduce"),
+                loss_backward: pipeline(gpu, &module, "loss_backward"),
+            }
         })
     }
 
@@ -85,7 +237,7 @@ impl SemanticDecode {
         b: DecodeBindings,
         features_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let p = self.pipelines(gpu, weight_vec4s).0.clone();
+        let p = self.pipelines(gpu, weight_vec4s).decode.clone();
         bind_numbered(
             gpu,
             &p,
@@ -110,7 +262,7 @@ impl SemanticDecode {
         v_weights_from_sample: &wgpu::Buffer,
         loss_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let p = self.pipelines(gpu, weight_vec4s).1.clone();
+        let p = self.pipelines(gpu, weight_vec4s).loss.clone();
         bind_numbered(
             gpu,
             &p,
@@ -126,7 +278,9 @@ impl SemanticDecode {
         )
     }
 
-    /// Records `decode` over `samples` samples.
+    /// Records `decode` over `samples` samples of `dim` components: one workgroup per tile
+    /// ([`decode_tile`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn dispatch_decode(
         &mut self,
         gpu: &GpuContext,
@@ -134,9 +288,13 @@ impl SemanticDecode {
         weight_vec4s: u32,
         bg: &wgpu::BindGroup,
         samples: u32,
+        dim: u32,
     ) {
-        let p = &self.pipelines(gpu, weight_vec4s).0;
-        dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
+        let staging = *self.staging.get_or_insert_with(|| Staging::for_gpu(gpu));
+        let (pix, cpt, threads) = decode_tile(staging);
+        let dim_blocks = dim.div_ceil(cpt * threads);
+        let p = &self.pipelines(gpu, weight_vec4s).decode;
+        dispatch(pass, p, bg, samples.div_ceil(pix) * dim_blocks);
     }
 
     /// Records `loss` over `samples` samples.
@@ -148,8 +306,69 @@ impl SemanticDecode {
         bg: &wgpu::BindGroup,
         samples: u32,
     ) {
-        let p = &self.pipelines(gpu, weight_vec4s).1;
+        let p = &self.pipelines(gpu, weight_vec4s).loss;
         dispatch(pass, p, bg, samples.div_ceil(ROW_WORKGROUP_SIZE));
+    }
+
+    /// Bind groups of `loss_reduce` and `loss_backward` (the three-pass loss after `decode`
+    /// into `features_from_sample`, which they overwrite with dL/dF).
+    #[allow(clippy::too_many_arguments)]
+    pub fn bind_tiled_loss(
+        &mut self,
+        gpu: &GpuContext,
+        weight_vec4s: u32,
+        b: DecodeBindings,
+        target_table: &wgpu::Buffer,
+        target_row_from_sample: &wgpu::Buffer,
+        features_from_sample: &wgpu::Buffer,
+        v_weights_from_sample: &wgpu::Buffer,
+        loss_from_sample: &wgpu::Buffer,
+    ) -> (wgpu::BindGroup, wgpu::BindGroup) {
+        let ps = self.pipelines(gpu, weight_vec4s);
+        let (reduce, backward) = (ps.loss_reduce.clone(), ps.loss_backward.clone());
+        (
+            bind_numbered(
+                gpu,
+                &reduce,
+                &[
+                    (0, b.params.clone()),
+                    (3, target_table.as_entire_binding()),
+                    (4, target_row_from_sample.as_entire_binding()),
+                    (5, features_from_sample.as_entire_binding()),
+                    (7, loss_from_sample.as_entire_binding()),
+                ],
+            ),
+            bind_numbered(
+                gpu,
+                &backward,
+                &[
+                    (0, b.params),
+                    (1, b.codebook.as_entire_binding()),
+                    (5, features_from_sample.as_entire_binding()),
+                    (6, v_weights_from_sample.as_entire_binding()),
+                ],
+            ),
+        )
+    }
+
+    /// Records `loss_reduce` (one workgroup per sample) then `loss_backward` (one per
+    /// [`BACKWARD_FEATS`] samples).
+    pub fn dispatch_tiled_loss(
+        &mut self,
+        gpu: &GpuContext,
+        pass: &mut wgpu::ComputePass,
+        weight_vec4s: u32,
+        bgs: &(wgpu::BindGroup, wgpu::BindGroup),
+        samples: u32,
+    ) {
+        let ps = self.pipelines(gpu, weight_vec4s);
+        dispatch(pass, &ps.loss_reduce, &bgs.0, samples);
+        dispatch(
+            pass,
+            &ps.loss_backward,
+            &bgs.1,
+            samples.div_ceil(BACKWARD_FEATS),
+        );
     }
 }
 
