@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 20: sequences per hour on one GPU and on all GPUs of the host, through xgs.batch.run_many
+# Sequences per hour on one GPU and on all GPUs of the host, through xgs.batch.run_many
 # on a local Ray instance (one GPU per task). Needs the wheel installed with its ray extra and an
 # `xgs` binary for `xgs synth`. Usage, on the GPU machine:
 #   scripts/bench-batch.sh XGS_BINARY FR1_FOLDER OUT

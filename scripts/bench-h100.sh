@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One H100 call: every measurement of issues 9, 10 and 11, summary lines only. Run from the repo
+# One H100 call: the real-time, rasterizer and semantic measurements, summary lines only. Run from the repo
 # root on the GPU machine with the release binaries at .bin/xgs (this tree) and .bin/xgs-base (a
 # baseline build), TUM fr1/xyz at .data/tum_fr1_xyz, MiniLM class embeddings (xgs.thinker.MiniLMText
 # of the scene classes + "object", "things", "stuff", "texture") at .bin/minilm_table.json, and

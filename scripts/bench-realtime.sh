@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Real-time Perceiver benchmark (issue 9), one call, summary lines only:
+# Real-time Perceiver benchmark, one call, summary lines only:
 #   scripts/bench-realtime.sh XGS_BINARY SEQ OUT [extra xgs run flags]
 # 1. `xgs bench raster` at 300k Gaussians: wall ms of one tracking iteration (stride 1 and the
-#    grid strides), the issue's ≤ 0.5 ms target.
+#    grid strides), a ≤ 0.5 ms target.
 # 2. Runs over SEQ (e.g. TUM fr1/xyz 640×480): RGB-D at the defaults and with tracking
 #    variants (learning rate ×2, looser convergence, stride-2 grid; same binary, same call),
 #    RGB + simulated prior, RGB only.
@@ -18,7 +18,7 @@ echo "== xgs bench raster, $sizes Gaussians"
 "$xgs" bench raster --sizes "$sizes" --channels 0 --strides 2,4 --reps "${BENCH_REPS:-20}" 2>&1 |
     grep -vE "^\s*$" | tail -n 12 || echo "bench raster: FAILED"
 
-# Tracking variants for the iteration-count A/B (issue 9, lever "fewer tracking iterations"),
+# Tracking variants for the iteration-count A/B,
 # against the defaults in the same call. Defaults: lr 1e-3 / 3e-3 (MonoGS), convergence 1e-4.
 # BENCH_BASE: TOML (no [tracking] table) under every run's config, e.g. fewer mapping
 # iterations for the lavapipe smoke test; empty = the defaults.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 26's figures for two builds in one run: `xgs bench semantic` of NEW and BASE (release
+# The semantic half's figures for two builds in one run: `xgs bench semantic` of NEW and BASE (release
 # binaries, e.g. this branch and main) alternately, RUNS times each, on the same map and view,
 # then one table: every figure's runs for BASE and NEW and the ratio of their medians.
 #
