@@ -51,6 +51,25 @@ fn camera() -> Camera {
     c
 }
 
+/// The RGB-D loss and rates of the map-fitting tests (positions, opacities, colours).
+fn fit_settings() -> (LossRgbdConfig, LearningRates) {
+    let loss = LossRgbdConfig {
+        lambda_rgb: 0.9,
+        lambda_depth: 0.1,
+        alpha_threshold: 0.0,
+        rgb_uses_depth_mask: false,
+    };
+    let lr = LearningRates {
+        means: Some(1e-3),
+        quats: None,
+        log_scales: None,
+        opacity_logits: Some(0.05),
+        sh: Some(0.02),
+        features: None,
+    };
+    (loss, lr)
+}
+
 fn target_of(r: &mut Renderer, g: &Gaussians, cam: &Camera) -> Target {
     let gpu = r.gpu.clone();
     let out = r
@@ -83,20 +102,7 @@ fn fitting_gaussians_drives_the_loss_down() {
     let g = GpuGaussians::upload(&gpu, &start).unwrap();
     let opts = RenderOptions::default();
     let mut opt = Optimizer::new(&gpu, &g, &cam, &opts).unwrap();
-    let loss = LossRgbdConfig {
-        lambda_rgb: 0.9,
-        lambda_depth: 0.1,
-        alpha_threshold: 0.0,
-        rgb_uses_depth_mask: false,
-    };
-    let lr = LearningRates {
-        means: Some(1e-3),
-        quats: None,
-        log_scales: None,
-        opacity_logits: Some(0.05),
-        sh: Some(0.02),
-        features: None,
-    };
+    let (loss, lr) = fit_settings();
     let mut first = None;
     let mut last = f32::NAN;
     for it in 0..200 {
@@ -150,20 +156,7 @@ fn weighted_out_pixels_move_nothing() {
             }
         })
         .collect();
-    let loss = LossRgbdConfig {
-        lambda_rgb: 0.9,
-        lambda_depth: 0.1,
-        alpha_threshold: 0.0,
-        rgb_uses_depth_mask: false,
-    };
-    let lr = LearningRates {
-        means: Some(1e-3),
-        quats: None,
-        log_scales: None,
-        opacity_logits: Some(0.05),
-        sh: Some(0.02),
-        features: None,
-    };
+    let (loss, lr) = fit_settings();
     let opts = RenderOptions::default();
     let mut moved = Vec::new();
     for weighted in [true, false] {

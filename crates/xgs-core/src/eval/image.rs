@@ -33,6 +33,16 @@ fn check_sizes(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Resul
     Ok(n)
 }
 
+fn check_mask(metric: &str, mask: Option<&[bool]>, n: usize) -> Result<()> {
+    match mask {
+        Some(m) if m.len() != n => Err(Error::Config(format!(
+            "{metric}: mask has {} entries, image {n} pixels",
+            m.len()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Peak signal-to-noise ratio in dB for images in [0, 1] (data range 1), over the pixels where
 /// `mask` is true (all pixels without a mask). Identical images give `+∞`.
 pub fn psnr(
@@ -43,14 +53,7 @@ pub fn psnr(
     mask: Option<&[bool]>,
 ) -> Result<f64> {
     let n = check_sizes(a, b, width, height)?;
-    if let Some(m) = mask
-        && m.len() != n
-    {
-        return Err(Error::Config(format!(
-            "psnr: mask has {} entries, image {n} pixels",
-            m.len()
-        )));
-    }
+    check_mask("psnr", mask, n)?;
     let mut sse = 0.0f64;
     let mut count = 0usize;
     for (i, (pa, pb)) in a.iter().zip(b).enumerate() {
@@ -147,14 +150,7 @@ pub fn ssim_masked(
             "ssim: image {w}×{h} is smaller than the 11×11 window"
         )));
     }
-    if let Some(m) = mask
-        && m.len() != n
-    {
-        return Err(Error::Config(format!(
-            "ssim: mask has {} entries, image {n} pixels",
-            m.len()
-        )));
-    }
+    check_mask("ssim", mask, n)?;
     let inside = mask.map(|m| windows_inside(m, w, h));
     if inside
         .as_ref()
