@@ -94,6 +94,21 @@ impl Intrinsics {
         }
     }
 
+    /// The camera of the images shrunk by the integer factor `f` (1 or 0: unchanged); an error
+    /// naming `at` (the images' sequence) when `f` does not divide both sides.
+    pub fn downscaled(&self, f: u32, at: &Path) -> Result<Intrinsics> {
+        let f = f.max(1);
+        if !self.width.is_multiple_of(f) || !self.height.is_multiple_of(f) {
+            return Err(Error::Config(format!(
+                "downscale = {f} does not divide the {}×{} images of {}",
+                self.width,
+                self.height,
+                at.display()
+            )));
+        }
+        Ok(self.scaled_to(self.width / f, self.height / f))
+    }
+
     /// The camera of the image resampled to `width × height`. Pixel centres are aligned as an
     /// area resize aligns them: `c' = (c + ½)·s − ½`.
     pub fn scaled_to(&self, width: u32, height: u32) -> Intrinsics {

@@ -259,3 +259,22 @@ fn scaling_keeps_pixel_centres_aligned() {
     let s = k.scaled_to(2, 2);
     assert_eq!((s.fx, s.cx, s.width), (50.0, 0.0, 2));
 }
+
+#[test]
+fn downscale_must_divide_the_images() {
+    let k = Intrinsics {
+        fx: 80.0,
+        fy: 80.0,
+        cx: 47.5,
+        cy: 35.5,
+        width: 96,
+        height: 72,
+        distortion: None,
+    };
+    let half = k.downscaled(2, Path::new("seq")).unwrap();
+    assert_eq!((half.width, half.height), (48, 36));
+    assert_eq!(half, k.scaled_to(48, 36));
+    assert_eq!(k.downscaled(1, Path::new("seq")).unwrap(), k);
+    let e = k.downscaled(7, Path::new("seq")).unwrap_err();
+    assert!(e.to_string().contains("downscale = 7") && e.to_string().contains("seq"));
+}

@@ -188,10 +188,6 @@ impl Error {
     }
 }
 
-// The old path of `io::write_atomic`, for code written against it.
-#[doc(hidden)]
-pub use crate::io::write_atomic;
-
 #[cfg(test)]
 mod tests {
     use super::*;

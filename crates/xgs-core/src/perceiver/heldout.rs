@@ -8,7 +8,8 @@
 //! evenly spread over the run (all of them on short sequences such as TUM fr1/xyz).
 
 use super::mapper::Mapper;
-use super::prepared_frame::{Exposure, unit_rgb};
+use super::prepared_frame::unit_rgb;
+use crate::slam::exposure::Exposure;
 use std::sync::Arc;
 
 use crate::eval::image::{mean_psnr, psnr, ssim_masked};
@@ -222,11 +223,7 @@ impl HeldOut {
         let e = exposure.or(f.exposure).unwrap_or_else(|| {
             Exposure::fit_opaque(&r.rgb, &r.alpha, &unit_rgb(&f.rgb), alpha_threshold, seen)
         });
-        let rendered = r
-            .rgb
-            .iter()
-            .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
-            .collect();
+        let rendered = r.rgb.iter().map(|&c| e.apply(c)).collect();
         Ok(Some((rendered, e)))
     }
 }

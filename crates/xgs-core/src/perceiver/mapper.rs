@@ -19,13 +19,14 @@ use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{LearningRates, Optimizer, PoseVariable, Target};
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
-use super::prepared_frame::{Exposure, loss_weights, unit_rgb};
+use super::prepared_frame::{loss_weights, unit_rgb};
 use super::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
 use crate::depth::DepthImage;
 use crate::error::Source;
 use crate::se3::Pose;
 use crate::slam::SlamConfig;
+use crate::slam::exposure::Exposure;
 use crate::slam::insert::{
     InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask,
 };

@@ -47,9 +47,10 @@ use std::time::Instant;
 
 use xgs_raster::{Camera, GpuContext, GpuGaussians};
 
+pub use crate::slam::exposure::Exposure;
 pub use heldout::HeldOut;
 pub use mapper::{Mapper, StoredKeyframe};
-pub use prepared_frame::{Exposure, PreparedFrame};
+pub use prepared_frame::PreparedFrame;
 pub use tracker::{Tracked, Tracker};
 
 use crate::camera::Intrinsics;

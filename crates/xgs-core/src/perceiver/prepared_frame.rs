@@ -1,77 +1,16 @@
 //! What one frame gives the optimisers: linear RGB in [0, 1], the depth that drives geometry in
 //! this mode (sensor, prior, or none), and the exposure correction that maps the camera's
 //! colours onto the map's.
-//!
-//! Exposure follows MonoGS's affine model `observed ≈ a · rendered + b` (one `a`, `b` per frame
-//! over all channels). Instead of optimising (a, b) inside the tracking loss it is fitted in
-//! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
-//! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
+//! ([`Exposure`], from [`crate::slam::exposure`], is applied to the target, never the render.)
 
 use std::sync::Arc;
 
-use crate::slam::exposure::fit_affine;
+use crate::slam::exposure::Exposure;
 
 use crate::depth::DepthImage;
 use crate::io::Frame;
 use crate::slam::Mode;
 use crate::{Error, Result};
-
-/// Affine exposure `observed ≈ a · rendered + b`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Exposure {
-    /// Gain.
-    pub a: f32,
-    /// Offset.
-    pub b: f32,
-}
-
-impl Default for Exposure {
-    fn default() -> Self {
-        Exposure { a: 1.0, b: 0.0 }
-    }
-}
-
-impl Exposure {
-    /// The observed colour mapped into the map's radiometry.
-    pub fn correct(&self, c: [f32; 3]) -> [f32; 3] {
-        c.map(|v| (v - self.b) / self.a)
-    }
-
-    /// [`Exposure::fit`] over the pixels a render covers (alpha above `alpha_threshold`) and
-    /// the image observes (`seen`; `None`: all), needing a tenth of the image.
-    pub fn fit_opaque(
-        rendered: &[[f32; 3]],
-        alpha: &[f32],
-        observed: &[[f32; 3]],
-        alpha_threshold: f32,
-        seen: Option<&[bool]>,
-    ) -> Exposure {
-        let mask: Vec<bool> = alpha
-            .iter()
-            .enumerate()
-            .map(|(i, &a)| a > alpha_threshold && seen.is_none_or(|m| m[i]))
-            .collect();
-        Exposure::fit(rendered, observed, &mask, observed.len() / 10)
-    }
-
-    /// Least-squares `(a, b)` with `observed ≈ a · rendered + b` over the pixels in `mask`
-    /// (`a` clamped to [0.5, 2]: a change larger than a stop between frames is a tracking
-    /// failure, not lighting); the identity when fewer than `min_pixels` qualify.
-    pub fn fit(
-        rendered: &[[f32; 3]],
-        observed: &[[f32; 3]],
-        mask: &[bool],
-        min_pixels: usize,
-    ) -> Exposure {
-        if mask.iter().filter(|&&m| m).count() < min_pixels.max(1) {
-            return Exposure::default();
-        }
-        match fit_affine(rendered, observed, Some(mask)) {
-            Ok((a, b)) => Exposure { a, b },
-            Err(_) => Exposure::default(),
-        }
-    }
-}
 
 /// An 8-bit image as row-major colours in [0, 1].
 pub fn unit_rgb(img: &image::RgbImage) -> Vec<[f32; 3]> {

@@ -2,6 +2,7 @@ use super::prepared_frame::*;
 use crate::depth::DepthImage;
 use crate::io::Frame;
 use crate::slam::Mode;
+use crate::slam::exposure::Exposure;
 
 fn frame(w: u32, h: u32, depth: Option<Vec<f32>>) -> Frame {
     Frame {

@@ -743,11 +743,7 @@ fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<R
         };
         let kf = &mapper.keyframes()[&f];
         let e = kf.exposure;
-        let rendered: Vec<[f32; 3]> = r
-            .rgb
-            .iter()
-            .map(|c| c.map(|v| (e.a * v + e.b).clamp(0.0, 1.0)))
-            .collect();
+        let rendered: Vec<[f32; 3]> = r.rgb.iter().map(|&c| e.apply(c)).collect();
         let gt = super::prepared_frame::unit_rgb(&kf.rgb);
         scores.add(&rendered, &gt, (r.width, r.height), kf.observed.as_deref())?;
         if picked.contains(&f) {

@@ -23,13 +23,14 @@ use xgs_raster::odometry::{Odometry, OdometryConfig};
 use xgs_raster::optim::{Optimizer, Target};
 use xgs_raster::{GpuContext, RenderOptions, Renderer};
 
-use super::prepared_frame::{Exposure, PreparedFrame, loss_weights};
+use super::prepared_frame::{PreparedFrame, loss_weights};
 use super::{MapSnapshot, gpu_camera};
 use crate::Result;
 use crate::camera::Intrinsics;
 use crate::se3::{Pose, from_gpu_extrinsics};
 use crate::slam::Mode;
 use crate::slam::config::{TrackingConfig, TrackingMethod};
+use crate::slam::exposure::Exposure;
 use crate::slam::keyframes::median_depth;
 
 /// Iterations between convergence checks (each is a small blocking readback).
@@ -320,7 +321,7 @@ impl Tracker {
             f64::from(*depths.select_nth_unstable_by(mid, f32::total_cmp).1)
         };
         let fitted = if self.cfg.exposure {
-            exposure_from_sums(&r.exposure_sums, exposure, (w * h) as f64 / 10.0)
+            exposure.refit_from_sums(&r.exposure_sums, (w * h) as f64 / 10.0)
         } else {
             Exposure::default()
         };
@@ -570,28 +571,4 @@ fn pose_of_matrix(m: &[[f64; 4]; 4]) -> Pose {
     let r = Matrix3::from_fn(|i, j| m[i][j]);
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
     Pose::from_parts(Translation3::new(m[0][3], m[1][3], m[2][3]), q)
-}
-
-/// The frame's exposure `observed ≈ a·rendered + b` from the odometry's intensity sums over
-/// its photometric pairs, which compared the *corrected* frame `(observed − b₀)/a₀` with the
-/// render: that fit `(a′, b′)` composes with the previous `(a₀, b₀)`. `a` is clamped to
-/// [0.5, 2] as [`Exposure::fit`] does; too few pairs keep the previous exposure.
-fn exposure_from_sums(s: &[f64; 5], previous: Exposure, min_pairs: f64) -> Exposure {
-    let [sr, so, srr, sro, n] = *s;
-    let det = n * srr - sr * sr;
-    if n < min_pairs.max(1.0) || det.is_nan() || det.abs() <= 1e-12 * n * n {
-        return previous;
-    }
-    let a1 = (n * sro - sr * so) / det;
-    let b1 = (so - a1 * sr) / n;
-    let (a0, b0) = (f64::from(previous.a), f64::from(previous.b));
-    let a = (a0 * a1).clamp(0.5, 2.0);
-    let b = a0 * b1 + b0;
-    if !(a.is_finite() && b.is_finite()) {
-        return previous;
-    }
-    Exposure {
-        a: a as f32,
-        b: b as f32,
-    }
 }

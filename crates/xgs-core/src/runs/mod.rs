@@ -7,4 +7,4 @@
 pub mod outdir;
 mod request;
 
-pub use request::{ConfigOverrides, RunRequest, check_downscale};
+pub use request::{ConfigOverrides, RunRequest};

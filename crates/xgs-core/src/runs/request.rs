@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::outdir::{self, OutDirError, SYNTHETIC_INPUT, Spelling};
-use crate::camera::Intrinsics;
 use crate::io::{OpenOptions, Sequence, open_sequence};
 use crate::perceiver::run::RunOptions;
 use crate::perceiver::status::RunStatus;
@@ -163,7 +162,7 @@ impl RunRequest {
     /// that `cfg.downscale` divides its images, so a bad factor fails before a GPU is opened.
     pub fn open(&self, seq_path: &Path, cfg: &SlamConfig) -> Result<Box<dyn Sequence>> {
         let seq = open_sequence(seq_path, &self.open_options(cfg))?;
-        check_downscale(seq.intrinsics(), cfg.downscale, seq_path)?;
+        seq.intrinsics().downscaled(cfg.downscale, seq_path)?;
         Ok(seq)
     }
 
@@ -196,20 +195,6 @@ impl RunRequest {
             ),
         }
     }
-}
-
-/// That an integer `downscale` factor divides a sequence's images (`at` names the sequence).
-pub fn check_downscale(k: &Intrinsics, downscale: u32, at: &Path) -> Result<()> {
-    let f = downscale.max(1);
-    if !k.width.is_multiple_of(f) || !k.height.is_multiple_of(f) {
-        return Err(Error::Config(format!(
-            "downscale = {f} does not divide the {}×{} images of {}",
-            k.width,
-            k.height,
-            at.display()
-        )));
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -251,21 +236,5 @@ mod tests {
             !dir.path().join("out").exists(),
             "no folder made by a check"
         );
-    }
-
-    #[test]
-    fn downscale_must_divide_the_images() {
-        let k = Intrinsics {
-            fx: 80.0,
-            fy: 80.0,
-            cx: 47.5,
-            cy: 35.5,
-            width: 96,
-            height: 72,
-            distortion: None,
-        };
-        assert!(check_downscale(&k, 2, Path::new("seq")).is_ok());
-        let e = check_downscale(&k, 7, Path::new("seq")).unwrap_err();
-        assert!(e.to_string().contains("downscale = 7") && e.to_string().contains("seq"));
     }
 }

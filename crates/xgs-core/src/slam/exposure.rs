@@ -1,13 +1,18 @@
-//! Exposure compensation (SLAM logic, CPU only): the affine brightness change `target ≈ a·render + b`
-//! (one `a` and one `b` shared by all channels) that best explains a frame, by least squares.
+//! Exposure compensation (SLAM logic, CPU only), in one place: the affine brightness change
+//! `observed ≈ a·render + b` (one `a` and one `b` shared by all channels) of a frame, its
+//! least-squares fits, and its correction of an observed colour.
 //!
+//! The model is MonoGS's. Instead of optimising (a, b) inside the tracking loss it is fitted in
+//! closed form against the converged render and applied to the *target* (`(observed − b) / a`),
+//! so the GPU loss kernels stay exposure-free; the next frame starts from this frame's fit.
 //! Auto-exposure makes a camera's frames brighter or darker as a whole; fitting `(a, b)` and
 //! comparing `a·render + b` with the frame keeps such changes from being explained away by
-//! moving the camera or recolouring the map. The gain is clamped to `[0.5, 2]`, a band real
-//! exposure changes between neighbouring frames stay inside, so a bad fit (few or textureless
-//! pixels) cannot blow the comparison up; `b` is then the best offset for the clamped gain,
-//! which makes `(a, b)` the exact least-squares optimum under that constraint. Pixels with any
-//! non-finite value are skipped.
+//! moving the camera or recolouring the map. The gain is clamped to [`GAIN_RANGE`], a band real
+//! exposure changes between neighbouring frames stay inside (a change larger than a stop is a
+//! tracking failure, not lighting), so a bad fit (few or textureless pixels) cannot blow the
+//! comparison up; `b` is then the best offset for the clamped gain, which makes `(a, b)` the
+//! exact least-squares optimum under that constraint. Pixels with any non-finite value are
+//! skipped.
 
 /// Inputs whose sizes disagree.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -73,12 +78,105 @@ pub fn fit_affine(
         var_r += (r - mean_r) * (r - mean_r);
         cov += (r - mean_r) * (t - mean_t);
     }
-    let a = if var_r <= 1e-12 * n as f64 {
-        1.0
-    } else {
-        (cov / var_r).clamp(GAIN_RANGE.0, GAIN_RANGE.1)
-    };
+    let a = gain(n as f64, var_r, cov).map_or(1.0, clamp_gain);
     Ok((a as f32, (mean_t - a * mean_r) as f32))
+}
+
+/// The least-squares gain `cov / var_r` of `n` pairs with centred sums `var_r = Σ(r − r̄)²` and
+/// `cov = Σ(r − r̄)(t − t̄)`, unclamped; `None` when the render carries no gain information
+/// (constant, to within 1e-12 per pair).
+fn gain(n: f64, var_r: f64, cov: f64) -> Option<f64> {
+    (var_r > 1e-12 * n).then(|| cov / var_r)
+}
+
+fn clamp_gain(a: f64) -> f64 {
+    a.clamp(GAIN_RANGE.0, GAIN_RANGE.1)
+}
+
+/// Affine exposure `observed ≈ a · rendered + b`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exposure {
+    /// Gain.
+    pub a: f32,
+    /// Offset.
+    pub b: f32,
+}
+
+impl Default for Exposure {
+    fn default() -> Self {
+        Exposure { a: 1.0, b: 0.0 }
+    }
+}
+
+impl Exposure {
+    /// The observed colour mapped into the map's radiometry.
+    pub fn correct(&self, c: [f32; 3]) -> [f32; 3] {
+        c.map(|v| (v - self.b) / self.a)
+    }
+
+    /// A rendered colour as the camera would see it, clamped to [0, 1] (evaluation).
+    pub fn apply(&self, c: [f32; 3]) -> [f32; 3] {
+        c.map(|v| (self.a * v + self.b).clamp(0.0, 1.0))
+    }
+
+    /// [`Exposure::fit`] over the pixels a render covers (alpha above `alpha_threshold`) and
+    /// the image observes (`seen`; `None`: all), needing a tenth of the image.
+    pub fn fit_opaque(
+        rendered: &[[f32; 3]],
+        alpha: &[f32],
+        observed: &[[f32; 3]],
+        alpha_threshold: f32,
+        seen: Option<&[bool]>,
+    ) -> Exposure {
+        let mask: Vec<bool> = alpha
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| a > alpha_threshold && seen.is_none_or(|m| m[i]))
+            .collect();
+        Exposure::fit(rendered, observed, &mask, observed.len() / 10)
+    }
+
+    /// [`fit_affine`] over the pixels in `mask`; the identity when fewer than `min_pixels`
+    /// qualify.
+    pub fn fit(
+        rendered: &[[f32; 3]],
+        observed: &[[f32; 3]],
+        mask: &[bool],
+        min_pixels: usize,
+    ) -> Exposure {
+        if mask.iter().filter(|&&m| m).count() < min_pixels.max(1) {
+            return Exposure::default();
+        }
+        match fit_affine(rendered, observed, Some(mask)) {
+            Ok((a, b)) => Exposure { a, b },
+            Err(_) => Exposure::default(),
+        }
+    }
+
+    /// The exposure from the tracker's raw sums `[Σr, Σo, Σr², Σro, n]` over its photometric
+    /// pairs, which compared the frame *corrected by `self`* `(observed − b₀)/a₀` with the
+    /// render: that fit `(a′, b′)` composes with `self` (`a = a₀a′`, clamped; `b = a₀b′ + b₀`).
+    /// Fewer than `min_pairs` pairs, or a render without gain information, keep `self`.
+    pub fn refit_from_sums(self, sums: &[f64; 5], min_pairs: f64) -> Exposure {
+        let [sr, so, srr, sro, n] = *sums;
+        if n < min_pairs.max(1.0) {
+            return self;
+        }
+        let (mean_r, mean_o) = (sr / n, so / n);
+        let Some(a1) = gain(n, srr - sr * mean_r, sro - sr * mean_o) else {
+            return self;
+        };
+        let b1 = mean_o - a1 * mean_r;
+        let (a0, b0) = (f64::from(self.a), f64::from(self.b));
+        let (a, b) = (clamp_gain(a0 * a1), a0 * b1 + b0);
+        if !(a.is_finite() && b.is_finite()) {
+            return self;
+        }
+        Exposure {
+            a: a as f32,
+            b: b as f32,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -218,6 +316,48 @@ mod tests {
         let (a, b) = fit_affine(&flat, &t, None).unwrap();
         assert_eq!(a, 1.0);
         assert!((f64::from(b) - (mean_t - 0.4)).abs() < 1e-6, "{b}");
+    }
+
+    /// The raw sums `[Σr, Σo, Σr², Σro, n]` of `render` against `target` corrected by `e`.
+    fn sums(render: &[[f32; 3]], target: &[[f32; 3]], e: Exposure) -> [f64; 5] {
+        let mut s = [0.0; 5];
+        for (r, t) in render.iter().zip(target) {
+            let o = e.correct(*t);
+            for c in 0..3 {
+                let (r, o) = (f64::from(r[c]), f64::from(o[c]));
+                s = [s[0] + r, s[1] + o, s[2] + r * r, s[3] + r * o, s[4] + 1.0];
+            }
+        }
+        s
+    }
+
+    /// Refitting from the sums of a corrected frame composes with the exposure it was
+    /// corrected by: the result is the direct fit of the uncorrected frame; too few pairs or
+    /// a flat render keep the exposure.
+    #[test]
+    fn refit_from_sums_composes_with_the_previous_exposure() {
+        let mut rng = StdRng::seed_from_u64(56);
+        let r = image(&mut rng, 300);
+        let t = apply(&r, 1.4, -0.05);
+        let previous = Exposure { a: 1.1, b: 0.02 };
+        let e = previous.refit_from_sums(&sums(&r, &t, previous), 10.0);
+        let (a, b) = fit_affine(&r, &t, None).unwrap();
+        assert!(
+            (e.a - a).abs() < 1e-4 && (e.b - b).abs() < 1e-4,
+            "{e:?} vs ({a}, {b})"
+        );
+        assert_eq!(
+            previous.refit_from_sums(&sums(&r, &t, previous), 1e6),
+            previous
+        );
+        let flat = vec![[0.3f32; 3]; 50];
+        assert_eq!(
+            previous.refit_from_sums(&sums(&flat, &t[..50], previous), 1.0),
+            previous
+        );
+        // The gain composes and then clamps, as `fit_affine` clamps.
+        let e = previous.refit_from_sums(&sums(&r, &apply(&r, 3.0, 0.0), previous), 1.0);
+        assert_eq!(e.a, 2.0);
     }
 
     #[test]

@@ -14,6 +14,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use super::SynthConfig;
+use crate::camera::look_at;
 use crate::se3::Pose;
 
 /// Region id of pixels that see no object (matches `SemanticInput::BACKGROUND`).
@@ -389,10 +390,6 @@ impl Room {
         albedo.map(|a| (a * (AMBIENT + (1.0 - AMBIENT) * lambert)).clamp(0.0, 1.0))
     }
 }
-
-// Its home is `crate::camera`; this path stays for code written against it.
-#[doc(hidden)]
-pub use crate::camera::look_at;
 
 /// The camera path: a gentle arc on the near side of the room looking at its middle, with a
 /// slow height bob so the motion is not planar; [`super::Motion::Sweep`] adds yaw and roll

@@ -194,7 +194,7 @@ pub fn orbit_cameras(
                 - std::f64::consts::FRAC_PI_2;
             let e = 30f64.to_radians();
             let eye = c + nalgebra::Vector3::new(a.cos() * e.cos(), a.sin() * e.cos(), e.sin()) * d;
-            let pose = crate::synth::room::look_at(eye, c);
+            let pose = crate::camera::look_at(eye, c);
             to_gpu_camera(&pose, &k, 0.01, 1000.0)
         })
         .collect()
