@@ -351,16 +351,7 @@ impl Perceiver {
             .ok_or_else(|| value("internal: not finished"))?;
         let mut m = self.metrics(&st, f);
         m.gaussians = data.gaussians.len();
-        for (k, v) in f
-            .timings
-            .timings_ms
-            .iter()
-            .chain(&f.mapper.timings.timings_ms)
-        {
-            let t = m.timings_ms.entry(k.clone()).or_default();
-            t.total_ms += v.total_ms;
-            t.calls += v.calls;
-        }
+        f.add_timings(&mut m);
         if !st.ground_truth.poses.is_empty() {
             m.ate_rmse_m = xgs_core::slam::outputs::ate_rmse(&st.ground_truth, &f.trajectory).ok();
         }

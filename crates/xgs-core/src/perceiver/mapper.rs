@@ -20,7 +20,7 @@ use xgs_raster::optim::{LearningRates, Optimizer, PoseVariable, Target};
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
 use super::prepared_frame::{loss_weights, unit_rgb};
-use super::{MapSnapshot, gpu_camera};
+use super::shared::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
 use crate::depth::DepthImage;
 use crate::error::Source;
@@ -80,27 +80,91 @@ pub struct Mapper {
     gpu: GpuContext,
     cfg: SlamConfig,
     intrinsics: Intrinsics,
-    map: Option<GpuGaussians>,
+    /// What mapping takes from the tracking configuration, fixed at the start.
+    terms: TrackingTerms,
+    /// The map on the GPU and what optimises and renders it.
+    gpu_map: GpuMap,
+    window: KeyframeWindow,
+    keyframes: BTreeMap<usize, StoredKeyframe>,
+    /// How much optimisation is owed, and what an iteration costs.
+    budget: Budget,
+    /// Window bundle adjustment's pose variables.
+    ba: BundleAdjustment,
+    /// Semantic distillation (`None` when `semantic.enabled` is off).
+    pub semantic: Option<super::semantic::SemanticPhase>,
+    /// Counters and timers for the metrics.
+    pub stats: MapperStats,
+    rng: StdRng,
+    /// Scene size for the oversized-Gaussian test, fixed at the first keyframe.
+    extent: Option<f64>,
+}
+
+/// The tracking settings the mapping loss and bundle adjustment share with tracking.
+struct TrackingTerms {
+    /// L1 colour everywhere, L1 depth where the depth is valid, weighted as tracking weighs them.
+    loss: LossRgbdConfig,
+    /// Tracking's translation learning rate and its rotation-to-translation ratio.
+    lr_translation: f64,
+    rotation_ratio: f64,
+    /// Exposure compensation is on.
+    exposure: bool,
+}
+
+impl TrackingTerms {
+    fn new(cfg: &SlamConfig) -> TrackingTerms {
+        let t = &cfg.tracking;
+        let (lambda_rgb, lambda_depth) = loss_weights(t, cfg.mode);
+        TrackingTerms {
+            loss: LossRgbdConfig {
+                lambda_rgb,
+                lambda_depth,
+                alpha_threshold: 0.0,
+                rgb_uses_depth_mask: false,
+            },
+            lr_translation: t.lr_translation,
+            rotation_ratio: t.lr_rotation / t.lr_translation,
+            exposure: t.exposure,
+        }
+    }
+}
+
+/// The map on the GPU, its optimiser and the keyframes' uploaded targets.
+struct GpuMap {
+    gaussians: Option<GpuGaussians>,
     opt: Option<Optimizer>,
     /// Renders with readback (insertion masks, touched counts), outside the optimiser's
     /// GPU-driven renderer.
     renderer: Renderer,
-    window: KeyframeWindow,
-    keyframes: BTreeMap<usize, StoredKeyframe>,
     targets: HashMap<usize, Target>,
-    rng: StdRng,
+    /// Increases with every map edit.
     version: u64,
-    /// Scene size for the oversized-Gaussian test, fixed at the first keyframe.
-    extent: Option<f64>,
+}
+
+/// The optimisation owed and what it costs.
+#[derive(Default)]
+struct Budget {
+    /// The optimisation the newest keyframe still owes (see [`Mapper::begin_keyframe`]).
+    work: Option<Work>,
+    /// Wall milliseconds of one mapping iteration, a running mean (`schedule.target_fps`
+    /// budgets from it).
+    iteration_ms: Option<f64>,
+}
+
+/// Window bundle adjustment (`mapping.refine_poses`): the pose variable of every window
+/// keyframe but the run's first (it fixes the gauge), made when the keyframe is first
+/// optimised and dropped when it leaves the window.
+#[derive(Default)]
+struct BundleAdjustment {
+    poses: HashMap<usize, PoseVariable>,
+}
+
+/// What mapping counts and times.
+pub struct MapperStats {
     pub timings: Metrics,
     pub gaussians_inserted: usize,
     pub gaussians_pruned: usize,
     /// Gaussians added by clone / split (a split's parent counts as pruned).
     pub gaussians_densified: usize,
-    /// Semantic distillation (`None` when `semantic.enabled` is off).
-    pub semantic: Option<super::semantic::SemanticPhase>,
-    /// The optimisation the newest keyframe still owes (see [`Mapper::begin_keyframe`]).
-    work: Option<Work>,
     /// Mapping iterations run so far (all keyframes).
     pub iterations_done: u64,
     /// Start and end of every optimisation chunk, milliseconds since `epoch` (the metrics'
@@ -108,13 +172,6 @@ pub struct Mapper {
     pub timeline: Vec<crate::slam::metrics::TimelineEvent>,
     /// The clock the timeline counts from (the Perceiver shares it).
     pub epoch: Instant,
-    /// Window bundle adjustment (`mapping.refine_poses`): the pose variable of every window
-    /// keyframe but the run's first (it fixes the gauge), made when the keyframe is first
-    /// optimised and dropped when it leaves the window.
-    poses: HashMap<usize, PoseVariable>,
-    /// Wall milliseconds of one mapping iteration, a running mean (`schedule.target_fps`
-    /// budgets from it).
-    iteration_ms: Option<f64>,
 }
 
 /// The pending optimisation of the newest keyframe: which keyframes the schedule alternates
@@ -131,38 +188,43 @@ struct Work {
 
 impl Mapper {
     pub fn new(gpu: &GpuContext, intrinsics: &Intrinsics, cfg: &SlamConfig) -> Mapper {
+        let semantic = cfg.semantic.enabled.then(|| {
+            super::semantic::SemanticPhase::new(
+                gpu,
+                &cfg.semantic,
+                cfg.mapping.semantic_iterations,
+                (intrinsics.width, intrinsics.height),
+                cfg.seed,
+            )
+        });
         Mapper {
             gpu: gpu.clone(),
             cfg: cfg.clone(),
             intrinsics: *intrinsics,
-            map: None,
-            opt: None,
-            renderer: Renderer::new(gpu),
+            terms: TrackingTerms::new(cfg),
+            gpu_map: GpuMap {
+                gaussians: None,
+                opt: None,
+                renderer: Renderer::new(gpu),
+                targets: HashMap::new(),
+                version: 0,
+            },
             window: KeyframeWindow::new(&cfg.keyframes),
             keyframes: BTreeMap::new(),
-            targets: HashMap::new(),
+            budget: Budget::default(),
+            ba: BundleAdjustment::default(),
+            semantic,
+            stats: MapperStats {
+                timings: Metrics::default(),
+                gaussians_inserted: 0,
+                gaussians_pruned: 0,
+                gaussians_densified: 0,
+                iterations_done: 0,
+                timeline: Vec::new(),
+                epoch: Instant::now(),
+            },
             rng: StdRng::seed_from_u64(cfg.seed),
-            version: 0,
             extent: None,
-            timings: Metrics::default(),
-            gaussians_inserted: 0,
-            gaussians_pruned: 0,
-            gaussians_densified: 0,
-            semantic: cfg.semantic.enabled.then(|| {
-                super::semantic::SemanticPhase::new(
-                    gpu,
-                    &cfg.semantic,
-                    cfg.mapping.semantic_iterations,
-                    (intrinsics.width, intrinsics.height),
-                    cfg.seed,
-                )
-            }),
-            work: None,
-            iterations_done: 0,
-            timeline: Vec::new(),
-            epoch: Instant::now(),
-            poses: HashMap::new(),
-            iteration_ms: None,
         }
     }
 
@@ -203,13 +265,7 @@ impl Mapper {
 
     /// The mapping loss of this mode: L1 colour everywhere, L1 depth where the depth is valid.
     pub fn loss_config(&self) -> LossRgbdConfig {
-        let (lambda_rgb, lambda_depth) = loss_weights(&self.cfg.tracking, self.cfg.mode);
-        LossRgbdConfig {
-            lambda_rgb,
-            lambda_depth,
-            alpha_threshold: 0.0,
-            rgb_uses_depth_mask: false,
-        }
+        self.terms.loss
     }
 
     fn learning_rates(&self) -> LearningRates {
@@ -220,7 +276,10 @@ impl Mapper {
     }
 
     pub fn len(&self) -> usize {
-        self.map.as_ref().map_or(0, |g| g.len as usize)
+        self.gpu_map
+            .gaussians
+            .as_ref()
+            .map_or(0, |g| g.len as usize)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -255,18 +314,18 @@ impl Mapper {
     /// Renders the current map from `pose` with every output read back.
     fn render_at(&mut self, pose: &Pose, touched: bool) -> Result<Option<RenderOutput>> {
         let cam = self.camera(pose);
-        let Some(g) = &self.map else {
+        let Some(g) = &self.gpu_map.gaussians else {
             return Ok(None);
         };
         let opts = RenderOptions {
             count_touched: touched,
             ..Default::default()
         };
-        Ok(Some(self.renderer.render(g, &cam, &opts)?))
+        Ok(Some(self.gpu_map.renderer.render(g, &cam, &opts)?))
     }
 
     fn download(&self) -> Result<Gaussians> {
-        match &self.map {
+        match &self.gpu_map.gaussians {
             Some(g) => Ok(g.download(&self.gpu)?),
             None => Ok(Gaussians::default()),
         }
@@ -278,9 +337,9 @@ impl Mapper {
     }
 
     fn install(&mut self, g: &Gaussians) -> Result<()> {
-        self.version += 1;
+        self.gpu_map.version += 1;
         if g.is_empty() {
-            self.map = None;
+            self.gpu_map.gaussians = None;
             return Ok(());
         }
         let gpu_g = GpuGaussians::upload(&self.gpu, g)?;
@@ -291,16 +350,16 @@ impl Mapper {
             .unwrap_or_else(Pose::identity);
         let cam = self.camera(&newest);
         let opts = RenderOptions::default();
-        match &mut self.opt {
+        match &mut self.gpu_map.opt {
             None => {
                 let mut o = Optimizer::new(&self.gpu, &gpu_g, &cam, &opts)?;
                 o.set_isotropic_weight(self.cfg.mapping.isotropic_weight as f32);
                 o.set_collect_densify_stats(self.cfg.mapping.densify);
-                self.opt = Some(o);
+                self.gpu_map.opt = Some(o);
             }
             Some(o) => o.resize(&gpu_g, &cam, &opts)?,
         }
-        self.map = Some(gpu_g);
+        self.gpu_map.gaussians = Some(gpu_g);
         Ok(())
     }
 
@@ -336,7 +395,7 @@ impl Mapper {
     }
 
     /// The semantic input of a keyframe added earlier without one
-    /// ([`super::Perceiver::add_semantics`]): updates the codebook and supervises the keyframe
+    /// ([`super::frame_loop::Perceiver::add_semantics`]): updates the codebook and supervises the keyframe
     /// while it stays in the window, running the window's semantic iterations again. Nothing
     /// when semantics are off.
     pub fn add_semantics(
@@ -349,7 +408,7 @@ impl Mapper {
             return Ok(());
         };
         s.observe(frame, input, &format!("frame {frame}"), true)?;
-        if let Some(m) = &self.map {
+        if let Some(m) = &self.gpu_map.gaussians {
             s.resize(m.len as usize);
         }
         if !in_window {
@@ -371,7 +430,7 @@ impl Mapper {
 
     /// Iterations the newest keyframe still owes.
     pub fn owed_iterations(&self) -> u32 {
-        self.work.as_ref().map_or(0, |w| w.remaining)
+        self.budget.work.as_ref().map_or(0, |w| w.remaining)
     }
 
     /// The first half of a keyframe: prune, insert its Gaussians and put it in the window, and
@@ -381,16 +440,13 @@ impl Mapper {
     /// `initial_iterations` so a mapper that cannot keep up drops the oldest work rather than
     /// falling further behind. Spend it with [`Mapper::optimise_chunk`].
     pub fn begin_keyframe(&mut self, kf: StoredKeyframe) -> Result<Arc<MapSnapshot>> {
-        let carried = match self.work.take() {
+        let carried = match self.budget.work.take() {
             Some(w) => {
-                for f in w.older {
-                    self.targets.remove(&f);
-                }
+                self.drop_older_targets(&w);
                 w.remaining
             }
             None => 0,
         };
-        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         if self.extent.is_none() {
             self.extent = Some(self.extent_from(&kf));
         }
@@ -398,48 +454,78 @@ impl Mapper {
             s.observe(kf.frame, input, &kf.source.to_string(), true)?;
         }
         let rendered = self.render_at(&kf.pose, true)?;
-
-        // Pruning: occluders in front of the new observation, near-transparent, oversized.
         let t0 = Instant::now();
         let mut g = self.download()?;
+        self.prune_and_densify(&mut g, &kf, rendered.as_ref())?;
+        self.stats.timings.add_time("pruning", ms(t0));
+        let t0 = Instant::now();
+        self.insert(&mut g, &kf, rendered.as_ref())?;
+        self.stats.timings.add_time("insertion", ms(t0));
+        let frame = kf.frame;
+        self.enter_window(kf);
+        let previous = self.window.history().iter().rev().nth(1).copied();
+        let iterations = match previous {
+            None => self.cfg.mapping.initial_iterations,
+            Some(p) => self.keyframe_budget(frame - p),
+        };
+        self.install(&g)?;
+        self.plan_work(iterations, carried);
+        self.snapshot()
+    }
+
+    /// Pruning: occluders in front of the new observation, near-transparent, oversized; then
+    /// densification from the statistics of the iterations since the last keyframe (planned
+    /// before compaction: the statistics are indexed like `g` before it).
+    fn prune_and_densify(
+        &mut self,
+        g: &mut Gaussians,
+        kf: &StoredKeyframe,
+        rendered: Option<&RenderOutput>,
+    ) -> Result<()> {
         let n_old = g.len();
         let extent = self.extent.unwrap_or(1.0);
+        let m = &self.cfg.mapping;
         let mut remove = prune_mask(
             &g.opacity_logits,
             &g.log_scales,
-            (self.cfg.mapping.prune_max_scale * extent) as f32,
-            self.cfg.mapping.prune_opacity as f32,
+            (m.prune_max_scale * extent) as f32,
+            m.prune_opacity as f32,
         );
-        if let (Some(depth), Some(r)) = (&kf.depth, &rendered) {
+        if let (Some(depth), Some(r)) = (&kf.depth, rendered) {
             let (gz, obs) = centre_depths(&g.means, &self.intrinsics, &kf.pose, depth);
-            let occ = occluder_mask(&gz, &obs, self.cfg.mapping.occluder_margin as f32);
+            let occ = occluder_mask(&gz, &obs, m.occluder_margin as f32);
             for (i, o) in occ.iter().enumerate() {
                 remove[i] |= *o && r.touched.get(i).is_some_and(|&c| c > 0);
             }
         }
-        // Densification from the statistics of the iterations since the last keyframe,
-        // planned before compaction (the statistics are indexed like `g` now).
-        let children = self.densify_children(&g, &mut remove, kf.frame)?;
+        let children = self.densify_children(g, &mut remove, kf.frame)?;
         let keep: Vec<bool> = remove.iter().map(|r| !r).collect();
-        compact(&mut g, &keep)?;
+        compact(g, &keep)?;
         self.window.compact(&keep);
         if let Some(s) = self.semantic.as_mut().filter(|s| s.active()) {
             s.compact(&keep);
         }
-        self.gaussians_pruned += n_old - g.len();
+        self.stats.gaussians_pruned += n_old - g.len();
         if let Some(kids) = children {
-            self.gaussians_densified += kids.len();
-            crate::slam::densify::append(&mut g, kids)?;
+            self.stats.gaussians_densified += kids.len();
+            crate::slam::densify::append(g, kids)?;
         }
-        self.timings.add_time("pruning", ms(t0));
+        Ok(())
+    }
 
-        // Insertion where the map is thin.
-        let t0 = Instant::now();
+    /// Insertion where the map is thin, from the keyframe's depth (RGB only: a guess).
+    fn insert(
+        &mut self,
+        g: &mut Gaussians,
+        kf: &StoredKeyframe,
+        rendered: Option<&RenderOutput>,
+    ) -> Result<()> {
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         let guessed;
         let depth = match &kf.depth {
             Some(d) => d,
             None => {
-                guessed = Self::guessed_depth(rendered.as_ref(), w, h);
+                guessed = Self::guessed_depth(rendered, w, h);
                 &guessed
             }
         };
@@ -448,56 +534,62 @@ impl Mapper {
             depth,
             intrinsics: &self.intrinsics,
             camera_to_world: &kf.pose,
-            rendered: rendered.as_ref().map(|r| (&r.alpha[..], &r.depth[..])),
+            rendered: rendered.map(|r| (&r.alpha[..], &r.depth[..])),
             source: &kf.source,
         };
         let seed = self.cfg.seed ^ (kf.frame as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        self.gaussians_inserted += back_project(&input, &self.cfg.mapping, seed, &mut g)?;
-        self.timings.add_time("insertion", ms(t0));
+        self.stats.gaussians_inserted += back_project(&input, &self.cfg.mapping, seed, g)?;
         if g.is_empty() {
             return Err(Error::invalid(
                 &kf.source,
                 "the first keyframe has no valid depth to start a map from",
             ));
         }
+        Ok(())
+    }
 
-        let frame = kf.frame;
-        let touched = kf.touched.clone();
+    /// Stores the keyframe and puts it in the window; what leaves the window drops its
+    /// target, pose variable (its pose stays where BA left it) and semantic supervision.
+    fn enter_window(&mut self, kf: StoredKeyframe) {
         let keyframe = Keyframe {
-            frame,
+            frame: kf.frame,
             stamp: kf.stamp,
             pose: kf.pose,
-            touched,
+            touched: kf.touched.clone(),
         };
-        self.keyframes.insert(frame, kf);
+        self.keyframes.insert(kf.frame, kf);
         for gone in self.window.insert(keyframe) {
-            self.targets.remove(&gone.frame);
-            // Its pose was read back after the last chunk; it stays where BA left it.
-            self.poses.remove(&gone.frame);
+            self.gpu_map.targets.remove(&gone.frame);
+            self.ba.poses.remove(&gone.frame);
             if let Some(s) = &mut self.semantic {
                 s.forget(gone.frame);
             }
         }
-        let previous = self.window.history().iter().rev().nth(1).copied();
-        let iterations = match previous {
-            None => self.cfg.mapping.initial_iterations,
-            Some(p) => self.keyframe_budget(frame - p),
-        };
-        self.install(&g)?;
+    }
+
+    /// The newest keyframe's owed work: `iterations` plus what the previous one left
+    /// (`carried`), capped at `initial_iterations`, over the window and random older keyframes.
+    fn plan_work(&mut self, iterations: u32, carried: u32) {
         let cap = self.cfg.mapping.initial_iterations.max(iterations);
         let window = self.window.frames();
         let older = self
             .window
             .pick_random_older(self.cfg.mapping.random_older, &mut self.rng);
         let others: Vec<usize> = window[1..].iter().chain(&older).copied().collect();
-        self.work = Some(Work {
+        self.budget.work = Some(Work {
             newest: window[0],
             others,
             older,
             remaining: iterations.saturating_add(carried).min(cap),
             done: 0,
         });
-        self.snapshot()
+    }
+
+    /// The random older keyframes' targets go once their work is done.
+    fn drop_older_targets(&mut self, w: &Work) {
+        for f in &w.older {
+            self.gpu_map.targets.remove(f);
+        }
     }
 
     /// Mapping iterations for a keyframe `interval` frames after the previous one:
@@ -506,7 +598,7 @@ impl Mapper {
     fn keyframe_budget(&self, interval: usize) -> u32 {
         let full = self.cfg.mapping.iterations;
         let s = &self.cfg.schedule;
-        match self.iteration_ms {
+        match self.budget.iteration_ms {
             Some(ms) if s.target_fps > 0.0 && ms > 0.0 => {
                 let fits = interval as f64 * 1e3 / s.target_fps / ms;
                 (fits.floor().min(f64::from(full)) as u32).max(s.min_iterations.min(full))
@@ -518,14 +610,14 @@ impl Mapper {
     /// Runs up to `max` of the owed iterations (each its own submission, waited for, so a
     /// tracking submission never queues behind more than one) and returns how many are left.
     pub fn optimise_chunk(&mut self, max: u32) -> Result<u32> {
-        let Some(w) = self.work.as_mut() else {
+        let Some(w) = self.budget.work.as_ref() else {
             return Ok(0);
         };
         let n = max.min(w.remaining);
         if n == 0 {
             return Ok(0);
         }
-        let start = self.epoch.elapsed().as_secs_f64() * 1e3;
+        let start = self.stats.epoch.elapsed().as_secs_f64() * 1e3;
         let (newest, others, done) = (w.newest, w.others.clone(), w.done);
         let loss = self.loss_config();
         let lr = self.learning_rates();
@@ -542,37 +634,42 @@ impl Mapper {
         }
         self.sync()?;
         self.pull_poses()?;
-        if let Some(opt) = &self.opt
+        self.record_chunk(newest, n, start)?;
+        let w = self.budget.work.as_mut().expect("checked above");
+        w.done += n;
+        w.remaining -= n;
+        Ok(w.remaining)
+    }
+
+    /// A chunk's GPU times, iteration count, running cost per iteration and timeline span.
+    fn record_chunk(&mut self, newest: usize, n: u32, start: f64) -> Result<()> {
+        let stats = &mut self.stats;
+        if let Some(opt) = &self.gpu_map.opt
             && let Some((f, b)) = opt.renderer.last_gpu_times()?
         {
-            self.timings.add_time("mapping_fwd", f);
-            self.timings.add_time("mapping_bwd", b);
+            stats.timings.add_time("mapping_fwd", f);
+            stats.timings.add_time("mapping_bwd", b);
         }
-        self.iterations_done += u64::from(n);
-        let per = (self.epoch.elapsed().as_secs_f64() * 1e3 - start) / f64::from(n);
-        self.iteration_ms = Some(match self.iteration_ms {
+        stats.iterations_done += u64::from(n);
+        let per = (stats.epoch.elapsed().as_secs_f64() * 1e3 - start) / f64::from(n);
+        self.budget.iteration_ms = Some(match self.budget.iteration_ms {
             Some(m) => 0.8 * m + 0.2 * per,
             None => per,
         });
-        let w = self.work.as_mut().expect("checked above");
-        w.done += n;
-        w.remaining -= n;
-        self.timeline.push(crate::slam::metrics::TimelineEvent {
+        stats.timeline.push(crate::slam::metrics::TimelineEvent {
             thread: "mapping".into(),
             what: format!("keyframe {newest}: {n} iterations"),
             start_ms: start,
-            end_ms: self.epoch.elapsed().as_secs_f64() * 1e3,
+            end_ms: stats.epoch.elapsed().as_secs_f64() * 1e3,
         });
-        Ok(w.remaining)
+        Ok(())
     }
 
     /// The second half of a keyframe, once its owed iterations are spent: the window's
     /// touched counts against the optimised map, the semantic phase, and the snapshot.
     pub fn end_keyframe(&mut self) -> Result<Arc<MapSnapshot>> {
-        if let Some(w) = self.work.take() {
-            for f in w.older {
-                self.targets.remove(&f);
-            }
+        if let Some(w) = self.budget.work.take() {
+            self.drop_older_targets(&w);
         }
         self.refresh_touched()?;
         self.optimise_semantics()?;
@@ -587,7 +684,7 @@ impl Mapper {
             .iter()
             .map(|k| (k.frame, self.camera(&k.pose)))
             .collect();
-        match (&mut self.semantic, &self.map) {
+        match (&mut self.semantic, &self.gpu_map.gaussians) {
             (Some(s), Some(map)) if s.active() => s.optimise(map, &views),
             _ => Ok(()),
         }
@@ -615,11 +712,11 @@ impl Mapper {
 
     /// The current geometry on the GPU (semantic renders for evaluation).
     pub fn gpu_map(&self) -> Option<&GpuGaussians> {
-        self.map.as_ref()
+        self.gpu_map.gaussians.as_ref()
     }
 
     fn target(&mut self, frame: usize) -> Result<&Target> {
-        if !self.targets.contains_key(&frame) {
+        if !self.gpu_map.targets.contains_key(&frame) {
             let kf = self
                 .keyframes
                 .get(&frame)
@@ -641,9 +738,9 @@ impl Mapper {
                 let w: Vec<f32> = m.iter().map(|&o| f32::from(u8::from(o))).collect();
                 t.set_weight(&self.gpu, &w)?;
             }
-            self.targets.insert(frame, t);
+            self.gpu_map.targets.insert(frame, t);
         }
-        Ok(&self.targets[&frame])
+        Ok(&self.gpu_map.targets[&frame])
     }
 
     /// End-of-run colour refinement: every keyframe in turn, positions frozen (MonoGS refines
@@ -662,7 +759,7 @@ impl Mapper {
             let f = all[i % all.len()];
             self.step(f, &loss, &lr)?;
             if all.len() > 16 {
-                self.targets.remove(&f);
+                self.gpu_map.targets.remove(&f);
             }
         }
         self.sync()?;
@@ -677,20 +774,20 @@ impl Mapper {
         let cam = self.camera(&pose);
         self.target(frame)?;
         let refine = lr.means.is_some() && self.refines_pose(frame);
-        let (Some(g), Some(opt)) = (&self.map, &mut self.opt) else {
+        let (Some(g), Some(opt)) = (&self.gpu_map.gaussians, &mut self.gpu_map.opt) else {
             return Ok(());
         };
-        let target = &self.targets[&frame];
+        let target = &self.gpu_map.targets[&frame];
         let opts = RenderOptions::default();
         if refine {
-            let t = &self.cfg.tracking;
+            let t = &self.terms;
             let scale = self.cfg.mapping.pose_lr_scale;
-            let var = self.poses.entry(frame).or_insert_with(|| {
+            let var = self.ba.poses.entry(frame).or_insert_with(|| {
                 PoseVariable::new(
                     &self.gpu,
                     &cam,
                     (t.lr_translation * scale) as f32,
-                    (t.lr_rotation / t.lr_translation) as f32,
+                    t.rotation_ratio as f32,
                 )
             });
             opt.step_gaussians_and_pose(g, &cam, &opts, target, loss, lr, var)?;
@@ -710,6 +807,7 @@ impl Mapper {
     ) -> Result<Option<Gaussians>> {
         let m = &self.cfg.mapping;
         let Some(opt) = self
+            .gpu_map
             .opt
             .as_ref()
             .filter(|o| m.densify && o.len() as usize == g.len())
@@ -748,7 +846,7 @@ impl Mapper {
     /// Reads the bundle-adjusted poses back into the keyframes and the window (the next
     /// snapshot carries them to tracking and the trajectory).
     fn pull_poses(&mut self) -> Result<()> {
-        for (&f, var) in &self.poses {
+        for (&f, var) in &self.ba.poses {
             let (r, t) = var.read(&self.gpu)?;
             let pose = crate::se3::from_gpu_extrinsics(&r, &t);
             if let Some(kf) = self.keyframes.get_mut(&f) {
@@ -760,7 +858,7 @@ impl Mapper {
     }
 
     fn sync(&mut self) -> Result<()> {
-        if let Some(opt) = &mut self.opt {
+        if let Some(opt) = &mut self.gpu_map.opt {
             opt.sync()?;
         }
         Ok(())
@@ -785,7 +883,7 @@ impl Mapper {
     /// map's brightness, which the exposures could otherwise trade against it.
     fn refit_exposure(&mut self, frame: usize, r: &RenderOutput) {
         if !self.cfg.mapping.refine_exposure
-            || !self.cfg.tracking.exposure
+            || !self.terms.exposure
             || self.window.history().first() == Some(&frame)
         {
             return;
@@ -801,14 +899,15 @@ impl Mapper {
             Exposure::fit_opaque(&r.rgb, &r.alpha, &observed, 0.95, kf.observed.as_deref());
         if (fitted.a - kf.exposure.a).abs() + (fitted.b - kf.exposure.b).abs() > 1e-4 {
             kf.exposure = fitted;
-            self.targets.remove(&frame);
+            self.gpu_map.targets.remove(&frame);
         }
     }
 
     /// A frozen copy of the map and the window for tracking (made on the GPU).
     pub fn snapshot(&self) -> Result<Arc<MapSnapshot>> {
         let g = self
-            .map
+            .gpu_map
+            .gaussians
             .as_ref()
             .ok_or_else(|| Error::Invariant("snapshot of an empty map".into()))?;
         if self.window.is_empty() {
@@ -816,7 +915,7 @@ impl Mapper {
         }
         Ok(Arc::new(MapSnapshot {
             gaussians: g.duplicate(&self.gpu),
-            version: self.version,
+            version: self.gpu_map.version,
             window: self.window.clone(),
             semantic: self.semantic.as_ref().and_then(|s| s.state(g.len as usize)),
         }))

@@ -17,10 +17,12 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
+use super::frame_loop::{Finished, FrameResult, Perceiver, Resumed};
+use super::heldout::HeldOut;
 use super::heldout::HeldOutScores;
+use super::mapper::{Mapper, StoredKeyframe};
 use super::prepared_frame::PreparedFrame;
 use super::status::{Phase, PhaseClock, RunStatus};
-use super::{FrameResult, HeldOut, Mapper, Perceiver, Resumed, StoredKeyframe};
 use crate::error::Source;
 use crate::io::Sequence;
 use crate::io::trajectory::Trajectory;
@@ -383,27 +385,17 @@ pub fn write_finished(
     o: &FinishedOutputs,
 ) -> Result<Metrics> {
     let out = o.out;
+    finished.add_timings(&mut metrics);
     let mapper = &mut finished.mapper;
-    for (k, v) in finished
-        .timings
-        .timings_ms
-        .iter()
-        .chain(&mapper.timings.timings_ms)
-        .chain(mapper.semantic.iter().flat_map(|s| &s.timings.timings_ms))
-    {
-        let t = metrics.timings_ms.entry(k.clone()).or_default();
-        t.total_ms += v.total_ms;
-        t.calls += v.calls;
-    }
     metrics.notes.push(format!(
         "mode {}, {} frames at {}×{}; mapping inserted {}, densified {} and pruned {} Gaussians",
         cfg.mode.name(),
         metrics.frames,
         o.intrinsics.width,
         o.intrinsics.height,
-        mapper.gaussians_inserted,
-        mapper.gaussians_densified,
-        mapper.gaussians_pruned
+        mapper.stats.gaussians_inserted,
+        mapper.stats.gaussians_densified,
+        mapper.stats.gaussians_pruned
     ));
     let (kf, renders, render_depth_m) = evaluate_keyframes(mapper, out, cfg.output.renders)?;
     metrics.psnr = kf.psnr;

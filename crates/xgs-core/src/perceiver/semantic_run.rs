@@ -4,10 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
+use super::mapper::Mapper;
 use super::semantic_eval::{
     ClassList, IouCounts, argmax_classes, class_colour, pca_colours, write_panel,
 };
-use super::{Mapper, gpu_camera};
+use super::shared::gpu_camera;
 use crate::Result;
 use crate::camera::Intrinsics;
 use crate::io::frame::SemanticInput;

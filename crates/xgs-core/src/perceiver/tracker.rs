@@ -24,7 +24,7 @@ use xgs_raster::optim::{Optimizer, Target};
 use xgs_raster::{GpuContext, RenderOptions, Renderer};
 
 use super::prepared_frame::{PreparedFrame, loss_weights};
-use super::{MapSnapshot, gpu_camera};
+use super::shared::{MapSnapshot, gpu_camera};
 use crate::Result;
 use crate::camera::Intrinsics;
 use crate::se3::{Pose, from_gpu_extrinsics};
