@@ -31,7 +31,7 @@ use crate::slam::SlamConfig;
 use crate::slam::checkpoint::{
     CHECKPOINT_DIR, Checkpoint, RunSource, read_checkpoint, write_checkpoint,
 };
-use crate::slam::metrics::{Metrics, RunInfo, utc_string};
+use crate::slam::metrics::{Metrics, Percentiles, RunInfo, utc_string};
 use crate::slam::outputs::{RunOutputs, write_outputs};
 use crate::slam::renders::{depth_range, surface_depth, write_keyframe_render};
 use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
@@ -96,243 +96,34 @@ pub fn run(
         config_toml: cfg.to_toml_string(),
         ..opts.info.clone()
     };
-    let intrinsics = *seq.intrinsics();
-    if intrinsics.distortion.is_some() {
-        return Err(Error::Config(
-            "the sequence's camera has distortion: open it with undistortion on".into(),
-        ));
-    }
-    let f = cfg.downscale;
-    if !intrinsics.width.is_multiple_of(f) || !intrinsics.height.is_multiple_of(f) {
-        return Err(Error::Config(format!(
-            "downscale = {f} does not divide the {}×{} images",
-            intrinsics.width, intrinsics.height
-        )));
-    }
-    let intrinsics = intrinsics.scaled_to(intrinsics.width / f, intrinsics.height / f);
-    let total = seq.len_hint();
-    let out = &opts.out;
+    let intrinsics = working_camera(seq.intrinsics(), cfg, opts)?;
     let source = RunSource {
-        frames: total,
+        frames: seq.len_hint(),
         simulated_prior: opts.simulate_prior.as_ref().map(|s| format!("{s:?}")),
         ..opts.source.clone()
     };
+    let out = &opts.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let ck = if opts.resume {
-        let ck = read_checkpoint(out)?;
-        ck.check_config(out, cfg)?;
-        ck.check_source(out, &source)?;
-        Some(ck)
-    } else {
-        None
-    };
-    let next_frame = ck.as_ref().map_or(0, |c| c.next_frame);
-    let kf_frames: BTreeSet<usize> = ck
-        .as_ref()
-        .map(|c| c.keyframes.iter().map(|k| k.frame).collect())
-        .unwrap_or_default();
-    let mut restored: Vec<StoredKeyframe> = Vec::new();
-    let mut restored_priors = Vec::new();
-    let mut restored_held_out = HeldOut::default();
-    let mut gt = Trajectory {
-        stamps: Vec::new(),
-        poses: Vec::new(),
-    };
-    let mut perceiver: Option<Perceiver> = None;
-    let mut since_checkpoint = 0usize;
-    // The frame the newest checkpoint resumes at.
-    let mut checkpointed_at = next_frame;
-    let mut processed = 0usize;
-    let mut t_start = Instant::now();
-    let mut index = 0usize;
-    // Until a frame is tracked, the map is being started from the first keyframe.
-    let mut tracked_once = ck.is_some();
-    let mut interrupted = false;
-    let mut simulated = opts
-        .simulate_prior
-        .as_ref()
-        .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed)));
-    let mut semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)> = Vec::new();
+    let ck = open_checkpoint(out, cfg, &source, opts.resume)?;
+    let mut state = RunLoop::new(gpu, cfg, opts, intrinsics, source, ck);
     for frame in seq.by_ref() {
-        let mut frame = super::prepared_frame::downscale(frame?, f);
-        if let Some((sim, rng)) = &mut simulated {
-            frame.prior = simulate_prior(&frame, sim, rng);
-        }
-        if let Some(p) = frame.gt_pose {
-            gt.stamps.push(frame.timestamp);
-            gt.poses.push(p);
-        }
-        if index < next_frame
-            && let Some(c) = &ck
-        {
-            check_restamp(out, c, &frame, index)?;
-            restored_priors.push(frame.prior.as_ref().and_then(|p| p.pose));
-            // The semantic evaluation frames before the checkpoint, as an unstopped run keeps.
-            if !kf_frames.contains(&index)
-                && super::semantic_run::wanted(index, semantic_eval.len())
-                && let Some(input) = &frame.semantic
-            {
-                semantic_eval.push((index, input.clone()));
-            }
-            if kf_frames.contains(&index) {
-                restored.push(restored_keyframe(c, frame, index, cfg, &intrinsics)?);
-            } else {
-                restored_held_out.offer(super::heldout::HeldOutFrame {
-                    frame: index,
-                    rgb: frame.rgb,
-                    exposure: None,
-                    observed: frame.observed,
-                    gt_pose: frame.gt_pose,
-                });
-            }
-            index += 1;
-            continue;
-        }
-        if perceiver.is_none() {
-            perceiver = Some(match &ck {
-                Some(c) => resume(
-                    gpu,
-                    c,
-                    cfg,
-                    &intrinsics,
-                    Restored {
-                        keyframes: std::mem::take(&mut restored),
-                        prior_poses: std::mem::take(&mut restored_priors),
-                        held_out: std::mem::take(&mut restored_held_out),
-                    },
-                )?,
-                None => Perceiver::new(gpu, &intrinsics, cfg)?,
-            });
-            t_start = Instant::now();
-        }
-        let p = perceiver.as_mut().expect("created above");
-        clock.enter(if tracked_once {
-            Phase::Tracking
-        } else {
-            Phase::FirstKeyframe
-        });
-        let eval_input = super::semantic_run::wanted(index, semantic_eval.len())
-            .then(|| frame.semantic.clone())
-            .flatten();
-        let res = p.process(frame)?;
-        tracked_once |= res.iterations > 0;
-        if let Some(input) = eval_input
-            && !res.keyframe
-        {
-            semantic_eval.push((res.index, input));
-        }
-        processed += 1;
-        let fps = processed as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
-        progress(&Progress {
-            frame: &res,
-            total,
-            fps,
-            perceiver: p,
-        });
-        if res.keyframe {
-            since_checkpoint += 1;
-        }
-        let every = cfg.output.checkpoint_every;
-        if every > 0 && since_checkpoint >= every {
-            p.settle()?;
-            write_run_checkpoint(out, p, cfg, &source, index + 1, fps)?;
-            since_checkpoint = 0;
-            checkpointed_at = index + 1;
-        }
-        index += 1;
-        if opts.stop_after.is_some_and(|n| processed >= n) {
-            // A deliberate stop (tests of resume): leave a checkpoint, write no outputs.
-            p.settle()?;
-            write_run_checkpoint(out, p, cfg, &source, index, fps)?;
-            return Ok(Metrics::default());
-        }
-        if opts.status.stop_requested() {
-            // Ctrl-C: keep what is done resumable, then write the outputs so far.
-            p.settle()?;
-            write_run_checkpoint(out, p, cfg, &source, index, fps)?;
-            interrupted = true;
-            break;
+        match state.frame(frame?, &mut clock, progress)? {
+            Next::Frame => {}
+            Next::Interrupted => break,
+            // A deliberate stop (tests of resume): a checkpoint, no outputs.
+            Next::StoppedAfter => return Ok(Metrics::default()),
         }
     }
-    let loop_s = t_start.elapsed().as_secs_f64();
-    if index == 0 {
-        return Err(Error::Config("the sequence has no frames".into()));
-    }
-    if index < next_frame {
-        return Err(Error::mismatch(
-            out.join(CHECKPOINT_DIR),
-            format!("the checkpoint resumes at frame {next_frame}, the sequence has {index}"),
-        ));
-    }
-    let p = match (perceiver, &ck) {
-        (Some(mut p), _) => {
-            // Every frame is tracked: a checkpoint now makes a kill during refinement or
-            // output writing resumable without tracking anything again.
-            if cfg.output.checkpoint_every > 0 && checkpointed_at != index {
-                p.settle()?;
-                let fps = processed as f64 / loop_s.max(1e-9);
-                write_run_checkpoint(out, &p, cfg, &source, index, fps)?;
-            }
-            p
-        }
-        // Killed after the last checkpoint, which had tracked every frame: finish from it.
-        (None, Some(c)) => resume(
-            gpu,
-            c,
-            cfg,
-            &intrinsics,
-            Restored {
-                keyframes: restored,
-                prior_poses: restored_priors,
-                held_out: restored_held_out,
-            },
-        )?,
-        (None, None) => unreachable!("frames were read, and without a checkpoint each is tracked"),
-    };
-    let prior_metrics = ck.map(|c| c.metrics).unwrap_or_default();
-    let mut finished = if interrupted {
+    let loop_s = state.t_start.elapsed().as_secs_f64();
+    let p = state.last_perceiver(loop_s)?;
+    let mut finished = if state.interrupted {
         p.finish_unrefined()?
     } else {
         clock.enter(Phase::Refinement);
         p.finish()?
     };
     clock.enter(Phase::WritingOutputs);
-    let mut metrics = Metrics {
-        fps: if processed > 0 {
-            processed as f64 / loop_s.max(1e-9)
-        } else {
-            prior_metrics.fps
-        },
-        frames: finished.trajectory.poses.len(),
-        keyframes: finished.keyframes.len(),
-        lost_frames: finished.lost.clone(),
-        tracking_iterations: finished.timings.tracking_iterations,
-        tracking_ms: crate::slam::metrics::Percentiles::of(&finished.track_ms),
-        wait_for_map_ms: crate::slam::metrics::Percentiles::of(&finished.wait_ms),
-        lag_iterations: crate::slam::metrics::Percentiles::of(&finished.lag),
-        timeline: finished.timeline.clone(),
-        gpu_per_tracked_frame: finished.gpu_work.summary(),
-        device: Some(xgs_raster::gpu::describe(&gpu.info)),
-        timings_ms: prior_metrics.timings_ms,
-        partial: interrupted,
-        run: Some(run_info),
-        ..Default::default()
-    };
-    if interrupted {
-        metrics.notes.push(format!(
-            "PARTIAL: stopped by the user after frame {index}{}; no color refinement; checkpoint/ kept for --resume",
-            total.map_or(String::new(), |n| format!(" of {n}"))
-        ));
-    }
-    if let Some(s) = &opts.simulate_prior {
-        metrics.notes.push(format!(
-            "prior: SIMULATED from sensor depth and ground truth (depth scale {}, noise {}, pose noise {} m / {} rad), not a VFM",
-            s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
-        ));
-    }
-    if let Some(note) = simulated_prior_folder_note(&source) {
-        metrics.notes.push(note);
-    }
+    let metrics = state.loop_metrics(&finished, loop_s, run_info);
     let classes = opts.semantic_classes.as_deref().filter(|p| p.is_file());
     let written = write_finished(
         &mut finished,
@@ -341,19 +132,337 @@ pub fn run(
         &mut clock,
         &FinishedOutputs {
             out,
-            intrinsics: &intrinsics,
-            ground_truth: (!gt.poses.is_empty()).then_some(gt),
-            semantic_eval: &semantic_eval,
+            intrinsics: &state.intrinsics,
+            ground_truth: (!state.gt.poses.is_empty()).then_some(state.gt.clone()),
+            semantic_eval: &state.semantic_eval,
             semantic_classes: classes,
             compact_ply: opts.compact_ply,
         },
     )?;
     clock.enter(Phase::Done);
     let ck_dir = out.join(CHECKPOINT_DIR);
-    if !interrupted && ck_dir.exists() {
+    if !state.interrupted && ck_dir.exists() {
         std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
     }
     Ok(written)
+}
+
+/// The camera the Perceiver takes: the sequence's, undistorted, shrunk by `cfg.downscale`.
+fn working_camera(
+    k: &crate::camera::Intrinsics,
+    cfg: &SlamConfig,
+    opts: &RunOptions,
+) -> Result<crate::camera::Intrinsics> {
+    if k.distortion.is_some() {
+        return Err(Error::Config(
+            "the sequence's camera has distortion: open it with undistortion on".into(),
+        ));
+    }
+    let at = opts
+        .source
+        .sequence
+        .as_deref()
+        .unwrap_or("the built-in scene");
+    k.downscaled(cfg.downscale, Path::new(at))
+}
+
+/// With `resume`, the checkpoint in `out`, checked against this configuration and source.
+fn open_checkpoint(
+    out: &Path,
+    cfg: &SlamConfig,
+    source: &RunSource,
+    resume: bool,
+) -> Result<Option<Checkpoint>> {
+    if !resume {
+        return Ok(None);
+    }
+    let ck = read_checkpoint(out)?;
+    ck.check_config(out, cfg)?;
+    ck.check_source(out, source)?;
+    Ok(Some(ck))
+}
+
+/// What the loop does after a frame.
+enum Next {
+    Frame,
+    /// Ctrl-C: a checkpoint is written; write the outputs so far.
+    Interrupted,
+    /// `stop_after` frames were processed; a checkpoint is written.
+    StoppedAfter,
+}
+
+/// A run's state between frames.
+struct RunLoop<'a> {
+    gpu: &'a GpuContext,
+    cfg: &'a SlamConfig,
+    opts: &'a RunOptions,
+    intrinsics: crate::camera::Intrinsics,
+    source: RunSource,
+    ck: Option<Checkpoint>,
+    /// The checkpoint's keyframes, re-read before it.
+    kf_frames: BTreeSet<usize>,
+    restored: Restored,
+    gt: Trajectory,
+    perceiver: Option<Perceiver>,
+    since_checkpoint: usize,
+    /// The frame the newest checkpoint resumes at.
+    checkpointed_at: usize,
+    /// Frames tracked in this process, and since when.
+    processed: usize,
+    t_start: Instant,
+    /// Frames read (the next frame's index).
+    index: usize,
+    /// Until a frame is tracked, the map is being started from the first keyframe.
+    tracked_once: bool,
+    interrupted: bool,
+    simulated: Option<(SimPriorConfig, StdRng)>,
+    semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)>,
+}
+
+impl<'a> RunLoop<'a> {
+    fn new(
+        gpu: &'a GpuContext,
+        cfg: &'a SlamConfig,
+        opts: &'a RunOptions,
+        intrinsics: crate::camera::Intrinsics,
+        source: RunSource,
+        ck: Option<Checkpoint>,
+    ) -> RunLoop<'a> {
+        let next_frame = ck.as_ref().map_or(0, |c| c.next_frame);
+        RunLoop {
+            gpu,
+            cfg,
+            opts,
+            intrinsics,
+            source,
+            kf_frames: ck
+                .as_ref()
+                .map(|c| c.keyframes.iter().map(|k| k.frame).collect())
+                .unwrap_or_default(),
+            restored: Restored::default(),
+            gt: Trajectory::default(),
+            perceiver: None,
+            since_checkpoint: 0,
+            checkpointed_at: next_frame,
+            processed: 0,
+            t_start: Instant::now(),
+            index: 0,
+            tracked_once: ck.is_some(),
+            interrupted: false,
+            simulated: opts
+                .simulate_prior
+                .as_ref()
+                .map(|c| (c.clone(), StdRng::seed_from_u64(c.seed))),
+            semantic_eval: Vec::new(),
+            ck,
+        }
+    }
+
+    fn next_frame(&self) -> usize {
+        self.ck.as_ref().map_or(0, |c| c.next_frame)
+    }
+
+    /// One frame of the sequence: re-read before the checkpoint, else tracked.
+    fn frame(
+        &mut self,
+        frame: crate::io::Frame,
+        clock: &mut PhaseClock,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Next> {
+        let mut frame = super::prepared_frame::downscale(frame, self.cfg.downscale);
+        if let Some((sim, rng)) = &mut self.simulated {
+            frame.prior = simulate_prior(&frame, sim, rng);
+        }
+        if let Some(p) = frame.gt_pose {
+            self.gt.stamps.push(frame.timestamp);
+            self.gt.poses.push(p);
+        }
+        if self.index < self.next_frame() {
+            self.re_read(frame)?;
+            self.index += 1;
+            return Ok(Next::Frame);
+        }
+        if self.perceiver.is_none() {
+            self.perceiver = Some(self.start_perceiver()?);
+            self.t_start = Instant::now();
+        }
+        self.track(frame, clock, progress)
+    }
+
+    /// A frame before the checkpoint: its stamp checked, its prior pose, keyframe image,
+    /// held-out image and semantic evaluation input kept as an unstopped run keeps them.
+    fn re_read(&mut self, frame: crate::io::Frame) -> Result<()> {
+        let (index, c) = (
+            self.index,
+            self.ck.as_ref().expect("frames before a checkpoint"),
+        );
+        check_restamp(&self.opts.out, c, &frame, index)?;
+        let r = &mut self.restored;
+        r.prior_poses
+            .push(frame.prior.as_ref().and_then(|p| p.pose));
+        let keyframe = self.kf_frames.contains(&index);
+        if !keyframe
+            && super::semantic_run::wanted(index, self.semantic_eval.len())
+            && let Some(input) = &frame.semantic
+        {
+            self.semantic_eval.push((index, input.clone()));
+        }
+        if keyframe {
+            let kf = restored_keyframe(c, frame, index, self.cfg, &self.intrinsics)?;
+            r.keyframes.push(kf);
+        } else {
+            r.held_out.offer(super::heldout::HeldOutFrame {
+                frame: index,
+                rgb: frame.rgb,
+                exposure: None,
+                observed: frame.observed,
+                gt_pose: frame.gt_pose,
+            });
+        }
+        Ok(())
+    }
+
+    /// A new Perceiver, or one resumed from the checkpoint with what was re-read.
+    fn start_perceiver(&mut self) -> Result<Perceiver> {
+        let restored = std::mem::take(&mut self.restored);
+        match &self.ck {
+            Some(c) => resume(self.gpu, c, self.cfg, &self.intrinsics, restored),
+            None => Perceiver::new(self.gpu, &self.intrinsics, self.cfg),
+        }
+    }
+
+    /// Tracks a frame, reports progress, and checkpoints or stops when it is time.
+    fn track(
+        &mut self,
+        frame: crate::io::Frame,
+        clock: &mut PhaseClock,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Next> {
+        let index = self.index;
+        let p = self.perceiver.as_mut().expect("started by the caller");
+        clock.enter(if self.tracked_once {
+            Phase::Tracking
+        } else {
+            Phase::FirstKeyframe
+        });
+        let eval_input = super::semantic_run::wanted(index, self.semantic_eval.len())
+            .then(|| frame.semantic.clone())
+            .flatten();
+        let res = p.process(frame)?;
+        self.tracked_once |= res.iterations > 0;
+        if let Some(input) = eval_input.filter(|_| !res.keyframe) {
+            self.semantic_eval.push((res.index, input));
+        }
+        self.processed += 1;
+        let fps = self.processed as f64 / self.t_start.elapsed().as_secs_f64().max(1e-9);
+        let total = self.source.frames;
+        progress(&Progress {
+            frame: &res,
+            total,
+            fps,
+            perceiver: p,
+        });
+        self.since_checkpoint += usize::from(res.keyframe);
+        let every = self.cfg.output.checkpoint_every;
+        if every > 0 && self.since_checkpoint >= every {
+            self.checkpoint(index + 1, fps)?;
+            self.since_checkpoint = 0;
+            self.checkpointed_at = index + 1;
+        }
+        self.index += 1;
+        if self.opts.stop_after.is_some_and(|n| self.processed >= n) {
+            self.checkpoint(self.index, fps)?;
+            return Ok(Next::StoppedAfter);
+        }
+        if self.opts.status.stop_requested() {
+            // Ctrl-C: keep what is done resumable, then write the outputs so far.
+            self.checkpoint(self.index, fps)?;
+            self.interrupted = true;
+            return Ok(Next::Interrupted);
+        }
+        Ok(Next::Frame)
+    }
+
+    /// Settles mapping and writes a checkpoint that resumes at `next_frame`.
+    fn checkpoint(&mut self, next_frame: usize, fps: f64) -> Result<()> {
+        let p = self
+            .perceiver
+            .as_mut()
+            .expect("checkpoints follow a tracked frame");
+        p.settle()?;
+        write_run_checkpoint(&self.opts.out, p, self.cfg, &self.source, next_frame, fps)
+    }
+
+    /// The Perceiver to finish once every frame is read: with checkpoints on, one more is
+    /// written first, so a kill during refinement or output writing resumes without
+    /// tracking anything again.
+    fn last_perceiver(&mut self, loop_s: f64) -> Result<Perceiver> {
+        let (index, next_frame) = (self.index, self.next_frame());
+        if index == 0 {
+            return Err(Error::Config("the sequence has no frames".into()));
+        }
+        if index < next_frame {
+            return Err(Error::mismatch(
+                self.opts.out.join(CHECKPOINT_DIR),
+                format!("the checkpoint resumes at frame {next_frame}, the sequence has {index}"),
+            ));
+        }
+        if self.perceiver.is_none() {
+            // Killed after the last checkpoint, which had tracked every frame: finish from it.
+            return self.start_perceiver();
+        }
+        if self.cfg.output.checkpoint_every > 0 && self.checkpointed_at != index {
+            self.checkpoint(index, self.processed as f64 / loop_s.max(1e-9))?;
+        }
+        Ok(self.perceiver.take().expect("checked above"))
+    }
+
+    /// What the loop measured, with its notes, for [`write_finished`].
+    fn loop_metrics(&self, finished: &Finished, loop_s: f64, run_info: RunInfo) -> Metrics {
+        let prior = self
+            .ck
+            .as_ref()
+            .map(|c| c.metrics.clone())
+            .unwrap_or_default();
+        let mut metrics = Metrics {
+            fps: if self.processed > 0 {
+                self.processed as f64 / loop_s.max(1e-9)
+            } else {
+                prior.fps
+            },
+            frames: finished.trajectory.poses.len(),
+            keyframes: finished.keyframes.len(),
+            lost_frames: finished.lost.clone(),
+            tracking_iterations: finished.timings.tracking_iterations,
+            tracking_ms: Percentiles::of(&finished.track_ms),
+            wait_for_map_ms: Percentiles::of(&finished.wait_ms),
+            lag_iterations: Percentiles::of(&finished.lag),
+            timeline: finished.timeline.clone(),
+            gpu_per_tracked_frame: finished.gpu_work.summary(),
+            device: Some(xgs_raster::gpu::describe(&self.gpu.info)),
+            timings_ms: prior.timings_ms,
+            partial: self.interrupted,
+            run: Some(run_info),
+            ..Default::default()
+        };
+        if self.interrupted {
+            metrics.notes.push(format!(
+                "PARTIAL: stopped by the user after frame {}{}; no color refinement; checkpoint/ kept for --resume",
+                self.index,
+                self.source.frames.map_or(String::new(), |n| format!(" of {n}"))
+            ));
+        }
+        if let Some(s) = &self.opts.simulate_prior {
+            metrics.notes.push(format!(
+                "prior: SIMULATED from sensor depth and ground truth (depth scale {}, noise {}, pose noise {} m / {} rad), not a VFM",
+                s.scale, s.noise, s.pose_noise_m, s.pose_noise_rad
+            ));
+        }
+        if let Some(note) = simulated_prior_folder_note(&self.source) {
+            metrics.notes.push(note);
+        }
+        metrics
+    }
 }
 
 /// What [`write_finished`] needs besides the finished run.
@@ -378,7 +487,7 @@ pub struct FinishedOutputs<'a> {
 /// it. Returns the metrics written. [`run`] ends with it; a caller driving
 /// [`Perceiver::process`] itself (the Python wheel) calls it after [`Perceiver::finish`].
 pub fn write_finished(
-    finished: &mut super::Finished,
+    finished: &mut Finished,
     cfg: &SlamConfig,
     mut metrics: Metrics,
     clock: &mut PhaseClock,
@@ -386,70 +495,29 @@ pub fn write_finished(
 ) -> Result<Metrics> {
     let out = o.out;
     finished.add_timings(&mut metrics);
-    let mapper = &mut finished.mapper;
+    let stats = &finished.mapper.stats;
     metrics.notes.push(format!(
         "mode {}, {} frames at {}×{}; mapping inserted {}, densified {} and pruned {} Gaussians",
         cfg.mode.name(),
         metrics.frames,
         o.intrinsics.width,
         o.intrinsics.height,
-        mapper.stats.gaussians_inserted,
-        mapper.stats.gaussians_densified,
-        mapper.stats.gaussians_pruned
+        stats.gaussians_inserted,
+        stats.gaussians_densified,
+        stats.gaussians_pruned
     ));
-    let (kf, renders, render_depth_m) = evaluate_keyframes(mapper, out, cfg.output.renders)?;
+    let (kf, mut renders, mut render_depth_m) =
+        evaluate_keyframes(&mut finished.mapper, out, cfg.output.renders)?;
     metrics.psnr = kf.psnr;
     metrics.psnr_exact = kf.exact;
     metrics.ssim = kf.ssim;
     metrics.psnr_all_pixels = kf.psnr_all_pixels;
-    let map_from_gt = o
-        .ground_truth
-        .as_ref()
-        .and_then(|gt| super::heldout::map_from_ground_truth(gt, &finished.trajectory));
-    let alpha = cfg.tracking.alpha_threshold as f32;
-    let eval =
-        finished
-            .held_out
-            .evaluate(mapper, &finished.trajectory, alpha, map_from_gt.as_ref())?;
-    let heldout_render = match eval.median_frame() {
-        Some(f) => {
-            let rel = PathBuf::from("renders").join(format!("heldout_{f:05}.png"));
-            finished.held_out.write_panels(
-                mapper,
-                &finished.trajectory,
-                f,
-                alpha,
-                &out.join(&rel),
-            )?;
-            Some(rel)
-        }
-        None => None,
-    };
-    metrics.nonkeyframe_psnr_at_gt_pose = eval.at_ground_truth.and_then(|s| s.psnr);
-    let held = eval.scores;
-    metrics.nonkeyframe_psnr = held.psnr;
-    metrics.nonkeyframe_ssim = held.ssim;
-    metrics.nonkeyframes_evaluated = held.evaluated;
-    metrics.nonkeyframe_psnr_exact = held.exact;
-    metrics.nonkeyframe_psnr_all_pixels = held.psnr_all_pixels;
-    let classes = match o.semantic_classes {
-        Some(p) => Some(super::semantic_eval::ClassList::read(p)?),
-        None => None,
-    };
-    let (miou, panels) = super::semantic_run::semantic_outputs(
-        mapper,
-        out,
-        o.intrinsics,
-        &finished.trajectory,
-        o.semantic_eval,
-        classes.as_ref(),
-        &keyframe_picks(&finished.keyframes, cfg.output.renders),
-    )?;
-    metrics.semantic_miou = miou;
+    let heldout_render = evaluate_held_out(finished, cfg, o, &mut metrics)?;
+    let panels = evaluate_semantics(finished, cfg, o, &mut metrics)?;
     // Semantic panels have no depth panel, hence no depth scale.
-    let (mut renders, mut render_depth_m) = (renders, render_depth_m);
     render_depth_m.extend(panels.iter().map(|_| None));
     renders.extend(panels);
+    let mapper = &mut finished.mapper;
     let g = mapper.gaussians()?;
     metrics.gaussians = g.len();
     metrics.camera = Some(*o.intrinsics);
@@ -463,7 +531,7 @@ pub fn write_finished(
         },
     )?;
     metrics.phases_s = clock.totals();
-    let written = write_outputs(
+    write_outputs(
         out,
         &RunOutputs {
             trajectory: finished.trajectory.clone(),
@@ -475,18 +543,83 @@ pub fn write_finished(
             heldout_render,
             sim3: cfg.mode == crate::slam::Mode::Rgb,
         },
-    )?;
-    Ok(written)
+    )
 }
 
-/// `count` keyframes evenly spread from the first to the last (as `evaluate_keyframes`).
-fn keyframe_picks(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
-    let frames: Vec<usize> = records.iter().map(|k| k.frame).collect();
+/// The non-keyframes' scores (at tracked poses, and at ground-truth poses when there are
+/// some) into `metrics`; writes the median frame's panel and returns its path.
+fn evaluate_held_out(
+    finished: &mut Finished,
+    cfg: &SlamConfig,
+    o: &FinishedOutputs,
+    metrics: &mut Metrics,
+) -> Result<Option<PathBuf>> {
+    let map_from_gt = o
+        .ground_truth
+        .as_ref()
+        .and_then(|gt| super::heldout::map_from_ground_truth(gt, &finished.trajectory));
+    let alpha = cfg.tracking.alpha_threshold as f32;
+    let (mapper, trajectory) = (&mut finished.mapper, &finished.trajectory);
+    let eval = finished
+        .held_out
+        .evaluate(mapper, trajectory, alpha, map_from_gt.as_ref())?;
+    let heldout_render = match eval.median_frame() {
+        Some(f) => {
+            let rel = PathBuf::from("renders").join(format!("heldout_{f:05}.png"));
+            let path = o.out.join(&rel);
+            finished
+                .held_out
+                .write_panels(mapper, trajectory, f, alpha, &path)?;
+            Some(rel)
+        }
+        None => None,
+    };
+    metrics.nonkeyframe_psnr_at_gt_pose = eval.at_ground_truth.and_then(|s| s.psnr);
+    let held = eval.scores;
+    metrics.nonkeyframe_psnr = held.psnr;
+    metrics.nonkeyframe_ssim = held.ssim;
+    metrics.nonkeyframes_evaluated = held.evaluated;
+    metrics.nonkeyframe_psnr_exact = held.exact;
+    metrics.nonkeyframe_psnr_all_pixels = held.psnr_all_pixels;
+    Ok(heldout_render)
+}
+
+/// mIoU into `metrics`; writes the semantic panels and returns their paths.
+fn evaluate_semantics(
+    finished: &mut Finished,
+    cfg: &SlamConfig,
+    o: &FinishedOutputs,
+    metrics: &mut Metrics,
+) -> Result<Vec<PathBuf>> {
+    let classes = match o.semantic_classes {
+        Some(p) => Some(super::semantic_eval::ClassList::read(p)?),
+        None => None,
+    };
+    let (miou, panels) = super::semantic_run::semantic_outputs(
+        &mut finished.mapper,
+        o.out,
+        o.intrinsics,
+        &finished.trajectory,
+        o.semantic_eval,
+        classes.as_ref(),
+        &spread_records(&finished.keyframes, cfg.output.renders),
+    )?;
+    metrics.semantic_miou = miou;
+    Ok(panels)
+}
+
+/// `count` of `frames` evenly spread from the first to the last.
+fn spread(frames: &[usize], count: usize) -> BTreeSet<usize> {
     let k = count.min(frames.len());
-    let picked: BTreeSet<usize> = (0..k)
+    (0..k)
         .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
-        .collect();
-    picked.into_iter().collect()
+        .collect()
+}
+
+/// [`spread`] over keyframe records (the renders' keyframes).
+fn spread_records(records: &[crate::slam::outputs::KeyframeRecord], count: usize) -> Vec<usize> {
+    let frames: Vec<usize> = records.iter().map(|k| k.frame).collect();
+    spread(&frames, count).into_iter().collect()
 }
 
 fn restored_keyframe(
@@ -561,6 +694,7 @@ fn simulated_prior_folder_note(source: &RunSource) -> Option<String> {
 }
 
 /// What resuming re-read from the frames before the checkpoint.
+#[derive(Default)]
 struct Restored {
     keyframes: Vec<StoredKeyframe>,
     prior_poses: Vec<Option<crate::se3::Pose>>,
@@ -722,11 +856,7 @@ type Renders = (HeldOutScores, Vec<PathBuf>, Vec<Option<(f32, f32)>>);
 fn evaluate_keyframes(mapper: &mut Mapper, out: &Path, count: usize) -> Result<Renders> {
     let frames: Vec<usize> = mapper.keyframes().keys().copied().collect();
     let mut scores = super::heldout::Scorer::default();
-    // `count` keyframes evenly spread from the first to the last.
-    let k = count.min(frames.len());
-    let picked: BTreeSet<usize> = (0..k)
-        .map(|i| frames[i * (frames.len() - 1) / (k - 1).max(1)])
-        .collect();
+    let picked = spread(&frames, count);
     let mut renders = Vec::new();
     let mut ranges = Vec::new();
     for &f in &frames {
