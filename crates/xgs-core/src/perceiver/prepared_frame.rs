@@ -54,88 +54,14 @@ pub struct PreparedFrame {
 impl PreparedFrame {
     /// Checks the frame against the sequence's size and picks the depth for `mode`.
     pub fn new(frame: Frame, width: u32, height: u32, mode: Mode) -> Result<PreparedFrame> {
-        let src = frame.source.clone();
-        if frame.rgb.width() != width || frame.rgb.height() != height {
-            return Err(Error::mismatch(
-                &src,
-                format!(
-                    "frame is {}×{}, the sequence's camera {width}×{height}",
-                    frame.rgb.width(),
-                    frame.rgb.height()
-                ),
-            ));
-        }
-        let prior = frame.prior.as_ref();
-        let depth = match mode {
-            Mode::Rgbd => Some(frame.depth.clone().ok_or_else(|| {
-                Error::invalid(
-                    &src,
-                    "this frame has no depth image, and mode rgbd needs one for every frame (use mode rgb_prior or rgb)",
-                )
-            })?),
-            Mode::RgbPrior => prior.and_then(|p| p.depth.clone()),
-            Mode::Rgb => None,
-        };
-        if mode == Mode::RgbPrior && depth.is_none() && prior.and_then(|p| p.pose).is_none() {
+        check_sizes(&frame, width, height)?;
+        let depth = mode_depth(&frame, mode)?;
+        if let Some(d) = &depth
+            && d.data.iter().any(|z| z.is_nan() || *z < 0.0)
+        {
             return Err(Error::invalid(
-                &src,
-                "this frame has no prior, and mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
-            ));
-        }
-        // Every array of the frame must match its size, on every frame (a reader, a
-        // downscale or a caller with arrays can get one wrong after the first frame).
-        for (name, d) in [
-            ("sensor depth", frame.depth.as_ref()),
-            ("prior depth", prior.and_then(|p| p.depth.as_ref())),
-            (
-                "prior confidence",
-                prior.and_then(|p| p.confidence.as_ref()),
-            ),
-        ] {
-            if let Some(d) = d
-                && (d.width != width
-                    || d.height != height
-                    || d.data.len() != d.width as usize * d.height as usize)
-            {
-                return Err(Error::mismatch(
-                    &src,
-                    format!("{name} is {}×{}, RGB {width}×{height}", d.width, d.height),
-                ));
-            }
-        }
-        if let Some(crate::io::frame::SemanticInput::Regions {
-            width: rw,
-            height: rh,
-            region_ids,
-            ..
-        }) = &frame.semantic
-            && (*rw != width || *rh != height || region_ids.len() != (width * height) as usize)
-        {
-            return Err(Error::mismatch(
-                &src,
-                format!("semantic region map is {rw}×{rh}, RGB {width}×{height}"),
-            ));
-        }
-        if let Some(d) = &depth {
-            if d.width != width || d.height != height {
-                return Err(Error::mismatch(
-                    &src,
-                    format!("depth is {}×{}, RGB {width}×{height}", d.width, d.height),
-                ));
-            }
-            if d.data.iter().any(|z| z.is_nan() || *z < 0.0) {
-                return Err(Error::invalid(&src, "depth has NaN or negative values"));
-            }
-        }
-        if let Some(m) = &frame.observed
-            && m.len() != (width * height) as usize
-        {
-            return Err(Error::mismatch(
-                &src,
-                format!(
-                    "observed-pixel mask has {} entries, RGB {width}×{height}",
-                    m.len()
-                ),
+                &frame.source,
+                "depth has NaN or negative values",
             ));
         }
         let colour = unit_rgb(&frame.rgb);
@@ -144,7 +70,7 @@ impl PreparedFrame {
             stamp: frame.timestamp,
             colour,
             depth,
-            prior_pose: prior.and_then(|p| p.pose),
+            prior_pose: frame.prior.as_ref().and_then(|p| p.pose),
             gt_pose: frame.gt_pose,
             semantic: frame.semantic,
             rgb: frame.rgb,
@@ -257,4 +183,88 @@ fn downscale_depth(d: &DepthImage, f: u32) -> DepthImage {
         height: h,
         data,
     }
+}
+
+/// Every array of the frame must match its size, on every frame (a reader, a downscale or a
+/// caller with arrays can get one wrong after the first frame).
+fn check_sizes(frame: &Frame, width: u32, height: u32) -> Result<()> {
+    let src = &frame.source;
+    if frame.rgb.width() != width || frame.rgb.height() != height {
+        return Err(Error::mismatch(
+            src,
+            format!(
+                "frame is {}×{}, the sequence's camera {width}×{height}",
+                frame.rgb.width(),
+                frame.rgb.height()
+            ),
+        ));
+    }
+    let prior = frame.prior.as_ref();
+    for (name, d) in [
+        ("sensor depth", frame.depth.as_ref()),
+        ("prior depth", prior.and_then(|p| p.depth.as_ref())),
+        (
+            "prior confidence",
+            prior.and_then(|p| p.confidence.as_ref()),
+        ),
+    ] {
+        if let Some(d) = d
+            && (d.width != width
+                || d.height != height
+                || d.data.len() != d.width as usize * d.height as usize)
+        {
+            return Err(Error::mismatch(
+                src,
+                format!("{name} is {}×{}, RGB {width}×{height}", d.width, d.height),
+            ));
+        }
+    }
+    if let Some(crate::io::frame::SemanticInput::Regions {
+        width: rw,
+        height: rh,
+        region_ids,
+        ..
+    }) = &frame.semantic
+        && (*rw != width || *rh != height || region_ids.len() != (width * height) as usize)
+    {
+        return Err(Error::mismatch(
+            src,
+            format!("semantic region map is {rw}×{rh}, RGB {width}×{height}"),
+        ));
+    }
+    if let Some(m) = &frame.observed
+        && m.len() != (width * height) as usize
+    {
+        return Err(Error::mismatch(
+            src,
+            format!(
+                "observed-pixel mask has {} entries, RGB {width}×{height}",
+                m.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The depth that drives geometry in `mode` (sensor, prior, none); an error when the mode
+/// needs an input the frame lacks.
+fn mode_depth(frame: &Frame, mode: Mode) -> Result<Option<DepthImage>> {
+    let prior = frame.prior.as_ref();
+    let depth = match mode {
+        Mode::Rgbd => Some(frame.depth.clone().ok_or_else(|| {
+            Error::invalid(
+                &frame.source,
+                "this frame has no depth image, and mode rgbd needs one for every frame (use mode rgb_prior or rgb)",
+            )
+        })?),
+        Mode::RgbPrior => prior.and_then(|p| p.depth.clone()),
+        Mode::Rgb => None,
+    };
+    if mode == Mode::RgbPrior && depth.is_none() && prior.and_then(|p| p.pose).is_none() {
+        return Err(Error::invalid(
+            &frame.source,
+            "this frame has no prior, and mode rgb_prior needs a prior (depth or pose) for every frame: prior/ beside the sequence, --prior-dir, or --simulate-prior",
+        ));
+    }
+    Ok(depth)
 }

@@ -159,20 +159,32 @@ impl SemanticPhase {
             )));
         }
         let obs = source.observations(self.cfg.vq_features);
-        if obs.is_empty() || (!update_codebook && self.vq.is_some()) {
-            if !obs.is_empty() {
-                let table = TargetTable::upload(&self.gpu, source.table(), d as u32)?;
-                self.keyframes.insert(
-                    frame,
-                    Supervised {
-                        source: Arc::new(source),
-                        table,
-                    },
-                );
-            }
+        if obs.is_empty() {
             // All background: nothing to learn from or to supervise.
             return Ok(());
         }
+        if !update_codebook && self.vq.is_some() {
+            return self.supervise(frame, source);
+        }
+        self.update_codebook(&obs, d)?;
+        self.timings.add_time("semantic_vq_update", ms(t0));
+        let t0 = Instant::now();
+        self.supervise(frame, source)?;
+        self.timings.add_time("semantic_target_upload", ms(t0));
+        Ok(())
+    }
+
+    /// Uploads a keyframe's targets: it supervises while it is in the window.
+    fn supervise(&mut self, frame: usize, source: TargetSource) -> Result<()> {
+        let table = TargetTable::upload(&self.gpu, source.table(), source.dim() as u32)?;
+        let source = Arc::new(source);
+        self.keyframes.insert(frame, Supervised { source, table });
+        Ok(())
+    }
+
+    /// One EMA update of the codebook with a keyframe's observations (`d` features each),
+    /// through the reservoir of recent ones; the first creates the codebook.
+    fn update_codebook(&mut self, obs: &[f32], d: usize) -> Result<()> {
         let n_obs = obs.len() / d;
         let l = self.l();
         // The reservoir: a ring of recent observations (a random subset of each batch).
@@ -211,26 +223,14 @@ impl SemanticPhase {
                     })
                     .collect();
                 let mut vq = GpuVq::new(&self.gpu, cfg, &init)?;
-                vq.warm_start(&obs, &self.reservoir, &picks)?;
+                vq.warm_start(obs, &self.reservoir, &picks)?;
                 self.vq = Some(vq);
                 self.dim = d;
             }
-            Some(vq) => vq.update(&obs, &self.reservoir, &picks)?,
+            Some(vq) => vq.update(obs, &self.reservoir, &picks)?,
         }
         self.gpu.wait();
-        self.read_vq()?;
-        self.timings.add_time("semantic_vq_update", ms(t0));
-        let t0 = Instant::now();
-        let table = TargetTable::upload(&self.gpu, source.table(), d as u32)?;
-        self.keyframes.insert(
-            frame,
-            Supervised {
-                source: Arc::new(source),
-                table,
-            },
-        );
-        self.timings.add_time("semantic_target_upload", ms(t0));
-        Ok(())
+        self.read_vq()
     }
 
     /// Keeps the logits (and supervision counts) of the Gaussians `keep` says survive a prune.
@@ -298,7 +298,6 @@ impl SemanticPhase {
         }
         // Every Gaussian has logits and a count, whether or not this phase runs.
         self.resize(map.len as usize);
-        let Some(vq) = &self.vq else { return Ok(()) };
         let views: Vec<&(usize, Camera)> = views
             .iter()
             .filter(|(f, _)| self.keyframes.contains_key(f))
@@ -307,20 +306,8 @@ impl SemanticPhase {
             return Ok(());
         }
         let t_phase = Instant::now();
-        let s = self.cfg.stride;
-        // Plan every iteration and queue its targets first: the workers run ahead.
-        let plan: Vec<(usize, SampleGrid)> = (0..self.iterations as usize)
-            .map(|i| {
-                // Newest every other iteration, the rest in turn (as geometric mapping).
-                let v = if i % 2 == 0 || views.len() == 1 {
-                    0
-                } else {
-                    1 + (i / 2) % (views.len() - 1)
-                };
-                let offset = [self.rng.random_range(0..s), self.rng.random_range(0..s)];
-                (v, SampleGrid { stride: s, offset })
-            })
-            .collect();
+        let plan = self.plan(views.len());
+        let Some(vq) = &self.vq else { return Ok(()) };
         let tickets: Vec<u64> = plan
             .iter()
             .map(|(v, grid)| {
@@ -367,6 +354,36 @@ impl SemanticPhase {
             }
         }
         let after = field.read_logits()?;
+        self.count_supervision(&after);
+        self.logits = Arc::new(after);
+        let secs = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        self.timings
+            .add_time("semantic_target_build", secs(self.pool.build_time - build0));
+        self.timings
+            .add_time("semantic_optimiser_wait", secs(self.pool.wait_time - wait0));
+        self.timings.add_time("semantic_phase", ms(t_phase));
+        Ok(())
+    }
+
+    /// The phase's iterations over `views` views: (view, sample grid) each, the newest every
+    /// other iteration and the rest in turn (as geometric mapping), random grid offsets.
+    fn plan(&mut self, views: usize) -> Vec<(usize, SampleGrid)> {
+        let s = self.cfg.stride;
+        (0..self.iterations as usize)
+            .map(|i| {
+                let v = if i % 2 == 0 || views == 1 {
+                    0
+                } else {
+                    1 + (i / 2) % (views - 1)
+                };
+                let offset = [self.rng.random_range(0..s), self.rng.random_range(0..s)];
+                (v, SampleGrid { stride: s, offset })
+            })
+            .collect()
+    }
+
+    /// Counts a supervision for every Gaussian whose logits the phase moved.
+    fn count_supervision(&mut self, after: &[f32]) {
         let l = self.l();
         let sup = Arc::make_mut(&mut self.supervision);
         for (i, (a, b)) in after
@@ -378,14 +395,6 @@ impl SemanticPhase {
                 sup[i] += 1.0;
             }
         }
-        self.logits = Arc::new(after);
-        let secs = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-        self.timings
-            .add_time("semantic_target_build", secs(self.pool.build_time - build0));
-        self.timings
-            .add_time("semantic_optimiser_wait", secs(self.pool.wait_time - wait0));
-        self.timings.add_time("semantic_phase", ms(t_phase));
-        Ok(())
     }
 
     /// The durable state (map, checkpoints) with logits and supervision of `n` Gaussians (the

@@ -19,9 +19,9 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
-use xgs_raster::odometry::{Odometry, OdometryConfig};
+use xgs_raster::odometry::{Odometry, OdometryConfig, OdometryResult};
 use xgs_raster::optim::{Optimizer, Target};
-use xgs_raster::{GpuContext, RenderOptions, Renderer};
+use xgs_raster::{Camera, GpuContext, RenderOptions, Renderer};
 
 use super::prepared_frame::{PreparedFrame, loss_weights};
 use super::shared::{MapSnapshot, gpu_camera};
@@ -238,76 +238,12 @@ impl Tracker {
         exposure: Exposure,
         cfg: &OdometryConfig,
     ) -> Result<Tracked> {
-        let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
-        let renderer = self
-            .renderer
-            .get_or_insert_with(|| Renderer::new(&self.gpu));
-        let opts = RenderOptions {
-            count_touched: true,
-            ..RenderOptions::default()
-        };
-        // GPU-driven renders (one submission, fixed buffer ranges, so cached bind groups stay
-        // valid), sized at twice one exact render per snapshot (a view moving into the newest
-        // keyframe's Gaussians sees more of them); the count comes back with the
-        // odometry's readback, and an overflow re-renders exactly and aligns again.
-        let fresh = !self
-            .reference_for
-            .as_ref()
-            .is_some_and(|m| Arc::ptr_eq(m, map));
-        if fresh {
-            renderer.set_gpu_driven(None);
-            renderer.render_gpu(g, &cam, &opts)?;
-            let m = renderer.read_isect_count()?;
-            renderer.set_gpu_driven(Some(m.saturating_mul(2).max(4096)));
-            self.reference_for = Some(map.clone());
-        } else {
-            renderer.render_gpu(g, &cam, &opts)?;
-        }
-        let odometry = match &mut self.odometry {
-            Some(o) if o.size() == (w, h) => o,
-            slot => slot.insert(Odometry::new(&self.gpu, w, h, self.cfg.gn_levels as usize)),
-        };
-        self.observed.clear();
-        let depth = frame.depth.as_ref().map(|d| &d.data[..]);
-        self.observed
-            .extend(frame.colour.iter().enumerate().map(|(i, &c)| {
-                let c = exposure.correct(c);
-                [c[0], c[1], c[2], depth.map_or(0.0, |d| d[i])]
-            }));
-        odometry.write_observed(&self.observed)?;
-        let n = u64::from(g.len);
-        let identity = [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ];
-        let count = renderer
-            .isect_count_buffer()
-            .expect("rendered above")
-            .clone();
-        let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
-        let mut r = odometry.align(renderer, &cam, &identity, cfg, &extra)?;
-        let capacity = renderer.gpu_driven_capacity().unwrap_or(u32::MAX);
-        if bytemuck::pod_read_unaligned::<u32>(&r.extra[1]) > capacity {
-            renderer.set_gpu_driven(None);
-            renderer.render_gpu(g, &cam, &opts)?;
-            let m = renderer.read_isect_count()?;
-            renderer.set_gpu_driven(Some(m.saturating_mul(2)));
-            let count = renderer
-                .isect_count_buffer()
-                .expect("rendered above")
-                .clone();
-            let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
-            r = odometry.align(renderer, &cam, &identity, cfg, &extra)?;
-        }
+        self.upload_observed(frame, exposure)?;
+        let r = self.align(map, &cam, cfg)?;
         let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&r.extra[0]);
-        let visible = touched.iter().filter(|&&c| c > 0).count();
         let current_from_reference = pose_of_matrix(&r.current_from_reference);
-        // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
-        let mut pose = init * current_from_reference.inverse();
         let mut depths: Vec<f32> = r
             .coarse_reference
             .iter()
@@ -325,28 +261,132 @@ impl Tracker {
         } else {
             Exposure::default()
         };
-        let last_loss = r.mean_cost;
-        let lost_reason = self.lost_reason(&pose, last_loss, visible, map, History::Main);
-        let lost = !lost_reason.is_empty();
-        if lost {
-            pose = *init;
-        } else {
-            self.remember_loss(last_loss, History::Main);
-        }
-        Ok(Tracked {
-            pose,
+        let candidate = Candidate {
+            // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
+            pose: init * current_from_reference.inverse(),
             iterations: r.steps,
             converged: r.converged,
+            loss: r.mean_cost,
+            median_depth,
+            touched,
+            exposure: fitted,
+            gpu_ms: (None, None),
+        };
+        Ok(self.conclude(candidate, init, map, History::Main))
+    }
+
+    /// The observed frame (exposure-corrected colour, depth) into the odometry's input.
+    fn upload_observed(&mut self, frame: &PreparedFrame, exposure: Exposure) -> Result<()> {
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let odometry = match &mut self.odometry {
+            Some(o) if o.size() == (w, h) => o,
+            slot => slot.insert(Odometry::new(&self.gpu, w, h, self.cfg.gn_levels as usize)),
+        };
+        self.observed.clear();
+        let depth = frame.depth.as_ref().map(|d| &d.data[..]);
+        self.observed
+            .extend(frame.colour.iter().enumerate().map(|(i, &c)| {
+                let c = exposure.correct(c);
+                [c[0], c[1], c[2], depth.map_or(0.0, |d| d[i])]
+            }));
+        odometry.write_observed(&self.observed)?;
+        Ok(())
+    }
+
+    /// Renders the reference at `cam` and aligns the uploaded frame to it; the touched counts
+    /// and the intersection count come back with the odometry's readback (`extra`).
+    ///
+    /// Renders are GPU-driven (one submission, fixed buffer ranges, so cached bind groups stay
+    /// valid), sized at twice one exact render per snapshot (a view moving into the newest
+    /// keyframe's Gaussians sees more of them); an overflow re-renders exactly and aligns again.
+    fn align(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        cam: &Camera,
+        cfg: &OdometryConfig,
+    ) -> Result<OdometryResult> {
+        let g = &map.gaussians;
+        let fresh = !self
+            .reference_for
+            .as_ref()
+            .is_some_and(|m| Arc::ptr_eq(m, map));
+        let renderer = self
+            .renderer
+            .get_or_insert_with(|| Renderer::new(&self.gpu));
+        let odometry = self.odometry.as_mut().expect("uploaded first");
+        let opts = RenderOptions {
+            count_touched: true,
+            ..RenderOptions::default()
+        };
+        let identity = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let n = u64::from(g.len);
+        let mut exact = fresh;
+        loop {
+            if exact {
+                renderer.set_gpu_driven(None);
+                renderer.render_gpu(g, cam, &opts)?;
+                let m = renderer.read_isect_count()?;
+                // The first render of a snapshot has a floor: it may be a nearly empty view.
+                let floor = if fresh { 4096 } else { 0 };
+                renderer.set_gpu_driven(Some(m.saturating_mul(2).max(floor)));
+            } else {
+                renderer.render_gpu(g, cam, &opts)?;
+            }
+            let count = renderer
+                .isect_count_buffer()
+                .expect("rendered above")
+                .clone();
+            let extra = [(renderer.touched_buffer(), n * 4), (&count, 4)];
+            let r = odometry.align(renderer, cam, &identity, cfg, &extra)?;
+            let capacity = renderer.gpu_driven_capacity().unwrap_or(u32::MAX);
+            if exact || bytemuck::pod_read_unaligned::<u32>(&r.extra[1]) <= capacity {
+                if fresh {
+                    self.reference_for = Some(map.clone());
+                }
+                return Ok(r);
+            }
+            exact = true;
+        }
+    }
+
+    /// A pass's result as [`Tracked`]: lost (back to `init`, identity exposure) when
+    /// [`Tracker::lost_reason`] says so, else its loss joins `history`.
+    fn conclude(
+        &mut self,
+        c: Candidate,
+        init: &Pose,
+        map: &MapSnapshot,
+        history: History,
+    ) -> Tracked {
+        let visible = c.touched.iter().filter(|&&n| n > 0).count();
+        let lost_reason = self.lost_reason(&c.pose, c.loss, visible, map, history);
+        let lost = !lost_reason.is_empty();
+        if !lost {
+            self.remember_loss(c.loss, history);
+        }
+        Tracked {
+            pose: if lost { *init } else { c.pose },
+            iterations: c.iterations,
+            converged: c.converged,
             lost,
             lost_reason,
-            loss: last_loss,
-            touched,
+            loss: c.loss,
+            touched: c.touched,
             visible,
-            median_depth,
-            exposure: if lost { Exposure::default() } else { fitted },
-            fwd_ms: None,
-            bwd_ms: None,
-        })
+            median_depth: c.median_depth,
+            exposure: if lost {
+                Exposure::default()
+            } else {
+                c.exposure
+            },
+            fwd_ms: c.gpu_ms.0,
+            bwd_ms: c.gpu_ms.1,
+        }
     }
 
     /// Why a frame counts as lost (empty when it does not).
@@ -413,18 +453,10 @@ impl Tracker {
             Some(_) => {}
         }
         self.sized_for = map.version;
+        self.upload_target(frame, exposure, &opts, &cam)?;
         let loss = self.loss_config();
         let opt = self.opt.as_mut().expect("created above");
-        let (rgb, depth) = frame.target_data(&exposure);
-        let (rgb, depth, tw, th) = on_grid(rgb, depth, &opts, &cam);
-        let target = match self.target.take() {
-            Some(t) if (t.width, t.height) == (tw, th) => {
-                t.write(&self.gpu, &rgb, &depth)?;
-                t
-            }
-            _ => Target::upload(&self.gpu, tw, th, &rgb, &depth)?,
-        };
-        let target = &*self.target.insert(target);
+        let target = self.target.as_ref().expect("uploaded above");
         let lr = self.cfg.lr_translation as f32;
         opt.reset_pose_state((self.cfg.lr_rotation / self.cfg.lr_translation) as f32);
         let pose_buf = opt.pose_buffer(&cam);
@@ -439,58 +471,90 @@ impl Tracker {
             }
         }
         let losses = opt.sync()?;
-        let last_loss = losses.last().copied().unwrap_or(f32::NAN);
         let times = opt.renderer.last_gpu_times()?;
-        let (fwd_ms, bwd_ms) = (times.map(|t| t.0), times.map(|t| t.1));
         let (r, t) = opt.read_pose(&pose_buf)?;
-        let mut pose = from_gpu_extrinsics(&r, &t);
+        let pose = from_gpu_extrinsics(&r, &t);
+        let mut c = self.adam_outcome(map, frame, pose)?;
+        c.iterations = iterations;
+        c.converged = converged;
+        c.loss = losses.last().copied().unwrap_or(f32::NAN);
+        c.gpu_ms = (times.map(|t| t.0), times.map(|t| t.1));
+        Ok(self.conclude(c, init, map, history))
+    }
 
+    /// The frame's target on Adam's grid, rewritten in place when the size allows.
+    fn upload_target(
+        &mut self,
+        frame: &PreparedFrame,
+        exposure: Exposure,
+        opts: &RenderOptions,
+        cam: &Camera,
+    ) -> Result<()> {
+        let (rgb, depth) = frame.target_data(&exposure);
+        let (rgb, depth, tw, th) = on_grid(rgb, depth, opts, cam);
+        let target = match self.target.take() {
+            Some(t) if (t.width, t.height) == (tw, th) => {
+                t.write(&self.gpu, &rgb, &depth)?;
+                t
+            }
+            _ => Target::upload(&self.gpu, tw, th, &rgb, &depth)?,
+        };
+        self.target = Some(target);
+        Ok(())
+    }
+
+    /// A full render at Adam's final `pose`: its touched counts, median depth and exposure
+    /// fit (over covered, observed pixels).
+    fn adam_outcome(
+        &mut self,
+        map: &MapSnapshot,
+        frame: &PreparedFrame,
+        pose: Pose,
+    ) -> Result<Candidate> {
+        let opt = self.opt.as_mut().expect("created by the caller");
         let final_cam = gpu_camera(&pose, &self.intrinsics);
         // Exactly sized: the optimiser's GPU-driven capacity fits its (grid) renders only.
         let out = opt.renderer.render_exact(
-            g,
+            &map.gaussians,
             &final_cam,
             &RenderOptions {
                 count_touched: true,
                 ..RenderOptions::default()
             },
         )?;
-        let visible = out.touched.iter().filter(|&&c| c > 0).count();
-        let seen = frame.observed.as_deref();
-        let mask: Vec<bool> = out
-            .alpha
-            .iter()
-            .enumerate()
-            .map(|(i, &a)| a > self.cfg.alpha_threshold as f32 && seen.is_none_or(|m| m[i]))
-            .collect();
         let exposure = if self.cfg.exposure {
-            Exposure::fit(&out.rgb, &frame.colour, &mask, frame.colour.len() / 10)
+            let threshold = self.cfg.alpha_threshold as f32;
+            let seen = frame.observed.as_deref();
+            Exposure::fit_opaque(&out.rgb, &out.alpha, &frame.colour, threshold, seen)
         } else {
             Exposure::default()
         };
-
-        let lost_reason = self.lost_reason(&pose, last_loss, visible, map, history);
-        let lost = !lost_reason.is_empty();
-        if lost {
-            pose = *init;
-        } else {
-            self.remember_loss(last_loss, history);
-        }
-        Ok(Tracked {
+        Ok(Candidate {
             pose,
-            iterations,
-            converged,
-            lost,
-            lost_reason,
-            loss: last_loss,
+            iterations: 0,
+            converged: false,
+            loss: f32::NAN,
             median_depth: median_depth(&out.depth, &out.alpha, 0.95).unwrap_or(f64::NAN),
             touched: out.touched,
-            visible,
-            exposure: if lost { Exposure::default() } else { exposure },
-            fwd_ms,
-            bwd_ms,
+            exposure,
+            gpu_ms: (None, None),
         })
     }
+}
+
+/// One tracking pass's estimate, before the lost test.
+struct Candidate {
+    pose: Pose,
+    iterations: u32,
+    converged: bool,
+    /// The pass's final loss (its method's scale).
+    loss: f32,
+    median_depth: f64,
+    /// Per-Gaussian touched counts of the render at (or near) `pose`.
+    touched: Vec<u32>,
+    exposure: Exposure,
+    /// GPU milliseconds of the last forward and backward, when the adapter times them.
+    gpu_ms: (Option<f64>, Option<f64>),
 }
 
 /// Which divergence-test history a tracking pass reads and extends.
