@@ -75,21 +75,16 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         if (lid < n_batch) {
             let g = gaussian_from_isect[start + lid];
             let s = splats[g];
-            batch_xy_opacity_depth[lid] = vec4<f32>(s.xy_depth_opacity.xy, s.xy_depth_opacity.w, s.xy_depth_opacity.z);
-            batch_conic_gaussian[lid] = vec4<f32>(s.conic.xyz, bitcast<f32>(g));
+            batch_xy_opacity_depth[lid] = staged_xy_opacity_depth(s);
+            batch_conic_gaussian[lid] = staged_conic_gaussian(s, g);
         }
         if (params.count_touched != 0u) {
             atomicStore(&batch_touched[lid], 0u);
         }
         workgroupBarrier();
 {{ENTRY_LOOP_OPEN}}
-            let d = px - xo.xy;
-            let power = -0.5 * (cg.x * d.x * d.x + cg.z * d.y * d.y) - cg.y * d.x * d.y;
-            if (power > 0.0) {
-                continue;
-            }
-            let alpha = min(ALPHA_MAX, xo.z * exp(power));
-            if (alpha < ALPHA_MIN) {
+            let alpha = splat_alpha(cg.xyz, xo.xy, xo.z, px);
+            if (alpha == 0.0) {
                 continue;
             }
             let next_t = t * (1.0 - alpha);

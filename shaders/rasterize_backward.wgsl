@@ -93,19 +93,19 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         if (lid < n_batch) {
             let g = gaussian_from_isect[batch_start + lid];
             let s = splats[g];
-            batch_xy_opacity_depth[lid] = vec4<f32>(s.xy_depth_opacity.xy, s.xy_depth_opacity.w, s.xy_depth_opacity.z);
-            batch_conic_gaussian[lid] = vec4<f32>(s.conic.xyz, bitcast<f32>(g));
+            batch_xy_opacity_depth[lid] = staged_xy_opacity_depth(s);
+            batch_conic_gaussian[lid] = staged_conic_gaussian(s, g);
         }
         workgroupBarrier();
         // Back to front; every thread walks every entry so subgroup sums stay in uniform flow.
 {{ENTRY_LOOP_OPEN}}
             let g = bitcast<u32>(cg.w);
             let d = px - xo.xy;
-            let power = -0.5 * (cg.x * d.x * d.x + cg.z * d.y * d.y) - cg.y * d.x * d.y;
+            let power = splat_power(cg.xyz, d);
             let gauss = exp(power);
             let raw_alpha = xo.z * gauss;
-            let alpha = min(ALPHA_MAX, raw_alpha);
-            let contributes = inside && (batch_start + j) < last && power <= 0.0 && alpha >= ALPHA_MIN;
+            let alpha = blend_alpha(power, raw_alpha);
+            let contributes = inside && (batch_start + j) < last && alpha != 0.0;
             var v_xy = vec2<f32>(0.0);
             var v_conic = vec3<f32>(0.0);
             var v_opacity = 0.0;

@@ -53,14 +53,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var i = start; i < last; i++) {
         let g = gaussian_from_isect[i];
         let s = splats[g];
-        let d = px - s.xy_depth_opacity.xy;
-        let c = s.conic;
-        let power = -0.5 * (c.x * d.x * d.x + c.z * d.y * d.y) - c.y * d.x * d.y;
-        if (power > 0.0) {
-            continue;
-        }
-        let alpha = min(ALPHA_MAX, s.xy_depth_opacity.w * exp(power));
-        if (alpha < ALPHA_MIN) {
+        let alpha = splat_alpha(s.conic.xyz, s.xy_depth_opacity.xy, s.xy_depth_opacity.w, px);
+        if (alpha == 0.0) {
             continue;
         }
         let w = alpha * t;
