@@ -11,46 +11,10 @@
 @group(0) @binding(1) var<storage, read> system_partial_from_workgroup: array<f32>;
 @group(0) @binding(2) var<storage, read_write> state: OdometryState;
 
-var<workgroup> system_scratch: array<f32, ODOMETRY_SCRATCH_LEN>;
-
 // Residuals below this many leave the 6-DoF system underdetermined in practice.
 const MIN_RESIDUALS: f32 = 12.0;
 const LAMBDA_MIN: f32 = 1e-7;
 const LAMBDA_MAX: f32 = 1e4;
-
-fn skew3(v: vec3<f32>) -> mat3x3<f32> {
-    // Columns of [v]×.
-    return mat3x3<f32>(vec3<f32>(0.0, v.z, -v.y), vec3<f32>(-v.z, 0.0, v.x), vec3<f32>(v.y, -v.x, 0.0));
-}
-
-// exp of ξ = (ρ, θ) in SE(3), as a column-major 4×4.
-fn se3_exp(rho: vec3<f32>, theta: vec3<f32>) -> mat4x4<f32> {
-    let t2 = dot(theta, theta);
-    let t1 = sqrt(t2);
-    // sinθ/θ, (1 − cosθ)/θ², (θ − sinθ)/θ³ — by series near 0.
-    var a = 1.0 - t2 / 6.0;
-    var b = 0.5 - t2 / 24.0;
-    var c = 1.0 / 6.0 - t2 / 120.0;
-    if (t1 > 1e-3) {
-        a = sin(t1) / t1;
-        b = (1.0 - cos(t1)) / t2;
-        c = (t1 - sin(t1)) / (t2 * t1);
-    }
-    let k = skew3(theta);
-    let k2 = k * k;
-    let id = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-    let r = id + a * k + b * k2;
-    let t = (id + b * k + c * k2) * rho;
-    return mat4x4<f32>(vec4<f32>(r[0], 0.0), vec4<f32>(r[1], 0.0), vec4<f32>(r[2], 0.0), vec4<f32>(t, 1.0));
-}
-
-// Re-orthonormalised rotation, so f32 drift cannot build up over steps and frames.
-fn orthonormal(m: mat4x4<f32>) -> mat4x4<f32> {
-    let c0 = normalize(m[0].xyz);
-    let c1 = normalize(m[1].xyz - dot(m[1].xyz, c0) * c0);
-    let c2 = cross(c0, c1);
-    return mat4x4<f32>(vec4<f32>(c0, 0.0), vec4<f32>(c1, 0.0), vec4<f32>(c2, 0.0), m[3]);
-}
 
 fn sys_at(k: u32) -> f32 {
     return state.accepted_system[k / 4u][k % 4u];
@@ -173,20 +137,7 @@ fn main(@builtin(local_invocation_index) lid: u32) {
             }
         }
     }
-    let base = lid * ODOMETRY_SYSTEM_LEN;
-    for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
-        system_scratch[base + k] = acc[k];
-    }
-    workgroupBarrier();
-    for (var s = ODOMETRY_WORKGROUP_SIZE / 2u; s > 0u; s >>= 1u) {
-        if (lid < s) {
-            let other = (lid + s) * ODOMETRY_SYSTEM_LEN;
-            for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
-                system_scratch[base + k] += system_scratch[other + k];
-            }
-        }
-        workgroupBarrier();
-    }
+    workgroup_system_sum(lid, &acc);
     // Every invocation read `state` above; only now may one write it.
     storageBarrier();
     if (lid == 0u && !skip) {

@@ -18,8 +18,6 @@
 @group(0) @binding(4) var<storage, read> state: OdometryState;
 @group(0) @binding(5) var<storage, read_write> system_partial_from_workgroup: array<f32>;
 
-var<workgroup> system_scratch: array<f32, ODOMETRY_SCRATCH_LEN>;
-
 // Depth jumps above this fraction between neighbours are edges: no normal there.
 const NORMAL_MAX_JUMP: f32 = 0.05;
 
@@ -150,20 +148,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             accumulate_pixel(&acc, p);
         }
     }
-    let base = lid * ODOMETRY_SYSTEM_LEN;
-    for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
-        system_scratch[base + k] = acc[k];
-    }
-    workgroupBarrier();
-    for (var s = ODOMETRY_WORKGROUP_SIZE / 2u; s > 0u; s >>= 1u) {
-        if (lid < s) {
-            let other = (lid + s) * ODOMETRY_SYSTEM_LEN;
-            for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
-                system_scratch[base + k] += system_scratch[other + k];
-            }
-        }
-        workgroupBarrier();
-    }
+    workgroup_system_sum(lid, &acc);
     if (lid < ODOMETRY_SYSTEM_LEN) {
         system_partial_from_workgroup[wid.x * ODOMETRY_SYSTEM_LEN + lid] = system_scratch[lid];
     }

@@ -69,3 +69,65 @@ fn staged_xy_opacity_depth(s: Splat) -> vec4<f32> {
 fn staged_conic_gaussian(s: Splat, g: u32) -> vec4<f32> {
     return vec4<f32>(s.conic.xyz, bitcast<f32>(g));
 }
+
+// Columns of the skew matrix [v]×, with [v]× w = v × w.
+fn skew(v: vec3<f32>) -> mat3x3<f32> {
+    return mat3x3<f32>(vec3<f32>(0.0, v.z, -v.y), vec3<f32>(-v.z, 0.0, v.x), vec3<f32>(v.y, -v.x, 0.0));
+}
+
+// exp of ξ = (ρ, θ) in SE(3), as a column-major 4×4. The tracker's pose step and the odometry
+// solver must move a pose by the same map.
+fn se3_exp(rho: vec3<f32>, theta: vec3<f32>) -> mat4x4<f32> {
+    let t2 = dot(theta, theta);
+    let t1 = sqrt(t2);
+    // sinθ/θ, (1 − cosθ)/θ², (θ − sinθ)/θ³ — by series near 0.
+    var a = 1.0 - t2 / 6.0;
+    var b = 0.5 - t2 / 24.0;
+    var c = 1.0 / 6.0 - t2 / 120.0;
+    if (t1 > 1e-3) {
+        a = sin(t1) / t1;
+        b = (1.0 - cos(t1)) / t2;
+        c = (t1 - sin(t1)) / (t2 * t1);
+    }
+    let k = skew(theta);
+    let k2 = k * k;
+    let id = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    let r = id + a * k + b * k2;
+    let t = (id + b * k + c * k2) * rho;
+    return mat4x4<f32>(vec4<f32>(r[0], 0.0), vec4<f32>(r[1], 0.0), vec4<f32>(r[2], 0.0), vec4<f32>(t, 1.0));
+}
+
+// `m` with its rotation re-orthonormalised (Gram–Schmidt on the first two columns), so f32
+// drift cannot build up over pose steps and frames.
+fn orthonormal(m: mat4x4<f32>) -> mat4x4<f32> {
+    let c0 = normalize(m[0].xyz);
+    let c1 = normalize(m[1].xyz - dot(m[1].xyz, c0) * c0);
+    let c2 = cross(c0, c1);
+    return mat4x4<f32>(vec4<f32>(c0, 0.0), vec4<f32>(c1, 0.0), vec4<f32>(c2, 0.0), m[3]);
+}
+
+// Only the odometry kernels use it; naga zero-initialises and drivers allocate workgroup
+// memory per entry point by use, so it costs the other kernels nothing.
+var<workgroup> system_scratch: array<f32, ODOMETRY_SCRATCH_LEN>;
+
+// Σ of every invocation's normal-equation system `acc` over a workgroup of
+// ODOMETRY_WORKGROUP_SIZE invocations, `lid` the local index, by a tree in a fixed order (the
+// same order in the per-workgroup partials and in the solver's sum of them, so a system is
+// bit-identical run to run). The sum lands in system_scratch[0 .. ODOMETRY_SYSTEM_LEN]; call
+// from uniform control flow (it holds barriers).
+fn workgroup_system_sum(lid: u32, acc: ptr<function, array<f32, ODOMETRY_SYSTEM_LEN>>) {
+    let base = lid * ODOMETRY_SYSTEM_LEN;
+    for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
+        system_scratch[base + k] = (*acc)[k];
+    }
+    workgroupBarrier();
+    for (var s = ODOMETRY_WORKGROUP_SIZE / 2u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            let other = (lid + s) * ODOMETRY_SYSTEM_LEN;
+            for (var k = 0u; k < ODOMETRY_SYSTEM_LEN; k++) {
+                system_scratch[base + k] += system_scratch[other + k];
+            }
+        }
+        workgroupBarrier();
+    }
+}
