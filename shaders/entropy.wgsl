@@ -17,11 +17,6 @@
 @group(0) @binding(4) var<storage, read_write> row_from_key: array<u32>;
 @group(0) @binding(5) var<storage, read> supervision: array<f32>;
 
-fn lane_valid(v: u32, l: u32) -> vec4<bool> {
-    let base = v * 4u;
-    return vec4<bool>(base < l, base + 1u < l, base + 2u < l, base + 3u < l);
-}
-
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
@@ -32,8 +27,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let lv = (l + 3u) / 4u;
     var m = -3.4e38;
     for (var v = 0u; v < lv; v++) {
-        let y = select(vec4<f32>(-3.4e38), logits[i * lv + v], lane_valid(v, l));
-        m = max(m, max(max(y.x, y.y), max(y.z, y.w)));
+        m = max_valid_lanes(m, logits[i * lv + v], v, l);
     }
     var s = 0.0;
     var t = 0.0;

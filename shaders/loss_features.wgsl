@@ -24,7 +24,7 @@ fn lanes(k: u32) -> vec4<f32> {
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>) {
-    let group = wid.x + wid.y * nwg.x;
+    let group = workgroup_index(wid, nwg);
     let pix = group * WORKGROUP_SIZE + lid;
     var loss = 0.0;
     if (pix < lp.pixels) {

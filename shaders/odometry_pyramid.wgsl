@@ -22,7 +22,7 @@ fn luma(c: vec3<f32>) -> f32 {
 }
 
 fn level_pixel(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
-    return (wid.x + wid.y * nwg.x) * WORKGROUP_SIZE + lid;
+    return workgroup_index(wid, nwg) * WORKGROUP_SIZE + lid;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -68,8 +68,11 @@ fn merge(a: vec2<f32>, b: vec2<f32>, c: vec2<f32>, d: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(i, select(0.0, sum / n, n > 0.0));
 }
 
-fn src_index(x: u32, y: u32) -> u32 {
-    return op.src_offset + y * op.src_width + x;
+// Indices of level pixel `p`'s 2×2 block in the finer level: (x, y), (x+1, y), (x, y+1),
+// (x+1, y+1).
+fn source_block(p: u32) -> vec4<u32> {
+    let i = op.src_offset + 2u * (p / op.width) * op.src_width + 2u * (p % op.width);
+    return vec4<u32>(i, i + 1u, i + op.src_width, i + op.src_width + 1u);
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -79,11 +82,9 @@ fn downsample_reference(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     if (p >= op.width * op.height) {
         return;
     }
-    let x = 2u * (p % op.width);
-    let y = 2u * (p / op.width);
-    reference_from_pixel[op.offset + p] = merge(
-        reference_from_pixel[src_index(x, y)], reference_from_pixel[src_index(x + 1u, y)],
-        reference_from_pixel[src_index(x, y + 1u)], reference_from_pixel[src_index(x + 1u, y + 1u)]);
+    let q = source_block(p);
+    reference_from_pixel[op.offset + p] = merge(reference_from_pixel[q.x], reference_from_pixel[q.y],
+                                                reference_from_pixel[q.z], reference_from_pixel[q.w]);
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -93,11 +94,9 @@ fn downsample_observed(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workg
     if (p >= op.width * op.height) {
         return;
     }
-    let x = 2u * (p % op.width);
-    let y = 2u * (p / op.width);
-    observed_from_pixel[op.offset + p] = merge(
-        observed_from_pixel[src_index(x, y)], observed_from_pixel[src_index(x + 1u, y)],
-        observed_from_pixel[src_index(x, y + 1u)], observed_from_pixel[src_index(x + 1u, y + 1u)]);
+    let q = source_block(p);
+    observed_from_pixel[op.offset + p] = merge(observed_from_pixel[q.x], observed_from_pixel[q.y],
+                                               observed_from_pixel[q.z], observed_from_pixel[q.w]);
 }
 
 fn intensity(x: u32, y: u32) -> f32 {

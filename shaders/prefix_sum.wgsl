@@ -9,14 +9,10 @@
 const BLOCK: u32 = 1024u;
 var<workgroup> partial: array<u32, 256>;
 
-fn block_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return wid.x + wid.y * nwg.x;
-}
-
 @compute @workgroup_size(256)
 fn scan_blocks(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
                @builtin(num_workgroups) nwg: vec3<u32>) {
-    let block = block_index(wid, nwg);
+    let block = workgroup_index(wid, nwg);
     if (block >= sp.num_blocks) {
         return;
     }
@@ -54,7 +50,7 @@ fn scan_blocks(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id)
 @compute @workgroup_size(256)
 fn add_block_offsets(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
                      @builtin(num_workgroups) nwg: vec3<u32>) {
-    let block = block_index(wid, nwg);
+    let block = workgroup_index(wid, nwg);
     if (block >= sp.num_blocks) {
         return;
     }

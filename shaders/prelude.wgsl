@@ -16,6 +16,25 @@ fn rotation_from_quat(q: vec4<f32>) -> mat3x3<f32> {
     );
 }
 
+// Index of this workgroup in a grid the host made 2D past the per-dimension limit
+// (`kernels::grid`): x + y·num_workgroups.x.
+fn workgroup_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wid.x + wid.y * nwg.x;
+}
+
+// Which lanes of vec4 `v` of a row of `l` values, padded to whole vec4s, hold a value.
+fn lane_valid(v: u32, l: u32) -> vec4<bool> {
+    let base = v * 4u;
+    return vec4<bool>(base < l, base + 1u < l, base + 2u < l, base + 3u < l);
+}
+
+// max(m, the valid lanes of vec4 `v` of a padded row of `l` values): padding, NaN included,
+// never wins.
+fn max_valid_lanes(m: f32, x: vec4<f32>, v: u32, l: u32) -> f32 {
+    let y = select(vec4<f32>(-3.4e38), x, lane_valid(v, l));
+    return max(m, max(max(y.x, y.y), max(y.z, y.w)));
+}
+
 var<workgroup> tree_sum_scratch: array<f32, WORKGROUP_SIZE>;
 
 // Σ `value` over a workgroup of WORKGROUP_SIZE invocations, `lid` the local index, by a tree in

@@ -18,10 +18,6 @@ var<workgroup> lo_words: array<vec4<u32>, 256>;
 var<workgroup> hi_words: array<vec4<u32>, 256>;
 var<workgroup> block_offsets: array<u32, 16>;
 
-fn block_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return wid.x + wid.y * nwg.x;
-}
-
 fn element_count() -> u32 {
     if (sp.dynamic != 0u) {
         return min(sp.count, dynamic_count[0]);
@@ -36,7 +32,7 @@ fn digit_of(key: u32) -> u32 {
 @compute @workgroup_size(256)
 fn histogram(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
              @builtin(num_workgroups) nwg: vec3<u32>) {
-    let block = block_index(wid, nwg);
+    let block = workgroup_index(wid, nwg);
     if (block >= sp.num_blocks) {
         return;
     }
@@ -72,7 +68,7 @@ fn one_hot(d: u32, upper: bool) -> vec4<u32> {
 @compute @workgroup_size(256)
 fn scatter(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
            @builtin(num_workgroups) nwg: vec3<u32>) {
-    let block = block_index(wid, nwg);
+    let block = workgroup_index(wid, nwg);
     if (block >= sp.num_blocks) {
         return;
     }

@@ -17,11 +17,6 @@ const MAX_VEC4S: u32 = 32u; // L ≤ 128
 @group(0) @binding(2) var<storage, read> tables: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> relevance: array<f32>;
 
-fn lane_valid(v: u32, l: u32) -> vec4<bool> {
-    let base = v * 4u;
-    return vec4<bool>(base < l, base + 1u < l, base + 2u < l, base + 3u < l);
-}
-
 @compute @workgroup_size(RELEVANCE_WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = gid.x + gid.y * nwg.x * RELEVANCE_WORKGROUP_SIZE;
@@ -35,8 +30,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     for (var v = 0u; v < lv; v++) {
         let x = rows[i * lv + v];
         w[v] = x;
-        let y = select(vec4<f32>(-3.4e38), x, lane_valid(v, l));
-        m = max(m, max(max(y.x, y.y), max(y.z, y.w)));
+        m = max_valid_lanes(m, x, v, l);
     }
     var mass = 0.0;
     for (var v = 0u; v < lv; v++) {

@@ -61,7 +61,7 @@ fn weight_at(p: u32, l: u32) -> f32 {
 @compute @workgroup_size(DECODE_THREADS)
 fn decode(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
           @builtin(num_workgroups) nwg: vec3<u32>{{SUBGROUP_ARGS}}) {
-    let group = wid.x + wid.y * nwg.x;
+    let group = workgroup_index(wid, nwg);
     let dim = params.dim;
     let dchunks = (dim + DECODE_BLOCK - 1u) / DECODE_BLOCK;
     let p0 = (group / dchunks) * DECODE_PIX;

@@ -24,7 +24,7 @@ var<workgroup> acc: array<f32, BLOCK * BLOCK>;
 @compute @workgroup_size(BLOCK)
 fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>,
         @builtin(num_workgroups) nwg: vec3<u32>) {
-    let group = wid.x + wid.y * nwg.x;
+    let group = workgroup_index(wid, nwg);
     let dim = params.dim;
     let codewords = params.codewords;
     let dchunks = (dim + BLOCK - 1u) / BLOCK;
