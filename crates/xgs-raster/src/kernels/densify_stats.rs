@@ -4,7 +4,7 @@
 
 use super::layout::{DensifyStatsParams, Splat};
 use super::loss_rgbd::{check_len, upload};
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, encode_with_uniform, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 
@@ -56,29 +56,19 @@ impl DensifyStats {
         if count == 0 {
             return Ok(());
         }
-        self.arena.reset();
-        let slot = self.arena.push(&DensifyStatsParams {
+        let params = DensifyStatsParams {
             count,
             half_width: width as f32 / 2.0,
             half_height: height as f32 / 2.0,
             _pad0: 0,
-        });
-        let bg = bind(
+        };
+        encode_with_uniform(
             gpu,
+            enc,
             &self.pipeline,
-            &[
-                self.arena.binding(slot),
-                splats.as_entire_binding(),
-                v_splat_from_gaussian.as_entire_binding(),
-                stats_from_gaussian.as_entire_binding(),
-            ],
-        );
-        self.arena.upload(gpu);
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        dispatch(
-            &mut pass,
-            &self.pipeline,
-            &bg,
+            &mut self.arena,
+            &params,
+            &[splats, v_splat_from_gaussian, stats_from_gaussian],
             count.div_ceil(WORKGROUP_SIZE),
         );
         Ok(())

@@ -6,7 +6,7 @@ use super::loss_rgbd::upload;
 use super::prefix_sum::{PrefixSum, storage};
 use super::radix_sort::{RadixSort, SortScratch};
 use super::relevance::{MAX_CODEWORDS, pad_rows};
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind_with_uniform, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::EntropyParams;
@@ -111,30 +111,24 @@ impl Entropy {
         if bufs.count == 0 {
             return Ok(());
         }
-        self.arena.reset();
-        let slot = self.arena.push(&EntropyParams {
+        let params = EntropyParams {
             count: bufs.count,
             codewords,
             masked: u32::from(supervision.is_some()),
             min_supervision: supervision.map_or(0.0, |s| s.1),
-        });
+        };
         let sup = match supervision {
             Some((b, _)) => b,
             None => self
                 .dummy
                 .get_or_insert_with(|| storage(gpu, "entropy no supervision", 16)),
         };
-        let bg = bind(
+        let bg = bind_with_uniform(
             gpu,
             &self.pipeline,
-            &[
-                self.arena.binding(slot),
-                logits.as_entire_binding(),
-                bufs.entropy.as_entire_binding(),
-                bufs.keys[0].as_entire_binding(),
-                bufs.rows[0].as_entire_binding(),
-                sup.as_entire_binding(),
-            ],
+            &mut self.arena,
+            &params,
+            &[logits, &bufs.entropy, &bufs.keys[0], &bufs.rows[0], sup],
         );
         let plan = self.sort.plan(
             gpu,

@@ -5,7 +5,7 @@
 //! [`crate::GpuGradients`] hold them); the padding lane of the gradient is left untouched.
 
 use super::loss_rgbd::{check_len, upload};
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, encode_with_uniform, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::IsotropicParams;
@@ -80,17 +80,21 @@ impl Isotropic {
         if count == 0 || weight == 0.0 {
             return Ok(());
         }
-        self.arena.reset();
-        let slot = self.arena.push(&IsotropicParams {
+        let params = IsotropicParams {
             count,
             weight,
             _pad0: 0,
             _pad1: 0,
-        });
-        let bg = self.bind(gpu, self.arena.binding(slot), log_scales, v_log_scales);
-        self.arena.upload(gpu);
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        self.dispatch(&mut pass, &bg, count);
+        };
+        encode_with_uniform(
+            gpu,
+            enc,
+            &self.pipeline,
+            &mut self.arena,
+            &params,
+            &[log_scales, v_log_scales],
+            count.div_ceil(WORKGROUP_SIZE),
+        );
         Ok(())
     }
 }

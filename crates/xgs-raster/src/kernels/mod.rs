@@ -36,6 +36,10 @@ pub mod vq_accumulate;
 pub mod vq_assign;
 pub mod vq_update;
 
+use std::collections::HashMap;
+use std::hash::Hash;
+
+use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
 use layout::wgsl_preamble;
 pub use layout::{RELEVANCE_WORKGROUP_SIZE, ROW_WORKGROUP_SIZE, SAMPLE_TILE, WORKGROUP_SIZE};
@@ -131,16 +135,92 @@ pub(crate) fn grid(groups: u32) -> (u32, u32) {
     }
 }
 
+/// Records `pipeline` with bind group `bg` over `groups` workgroups, laid out by [`grid`].
 pub(crate) fn dispatch(
     pass: &mut wgpu::ComputePass,
     pipeline: &wgpu::ComputePipeline,
     bg: &wgpu::BindGroup,
     groups: u32,
 ) {
-    let (x, y) = grid(groups);
+    dispatch_xy(pass, pipeline, bg, grid(groups));
+}
+
+/// Records `pipeline` with bind group `bg` over an `(x, y)` grid of workgroups the kernel reads
+/// as 2D (output tiles, sample tiles).
+pub(crate) fn dispatch_xy(
+    pass: &mut wgpu::ComputePass,
+    pipeline: &wgpu::ComputePipeline,
+    bg: &wgpu::BindGroup,
+    (x, y): (u32, u32),
+) {
     pass.set_pipeline(pipeline);
     pass.set_bind_group(0, bg, &[]);
     pass.dispatch_workgroups(x, y, 1);
+}
+
+/// A bind group of `pipeline` whose binding 0 is `params`, alone in the refilled `arena` (the
+/// kernel's own uniform; later pushes may follow it), ahead of `buffers` (bindings 1, 2, …).
+pub(crate) fn bind_with_uniform<T: bytemuck::Pod>(
+    gpu: &GpuContext,
+    pipeline: &wgpu::ComputePipeline,
+    arena: &mut UniformArena,
+    params: &T,
+    buffers: &[&wgpu::Buffer],
+) -> wgpu::BindGroup {
+    arena.reset();
+    let slot = arena.push(params);
+    let resources: Vec<wgpu::BindingResource> = std::iter::once(arena.binding(slot))
+        .chain(buffers.iter().map(|b| b.as_entire_binding()))
+        .collect();
+    bind(gpu, pipeline, &resources)
+}
+
+/// The encode of a kernel that is one dispatch with its own uniform: [`bind_with_uniform`],
+/// queues the uniform and records `groups` workgroups in a new pass of `enc`. The next call
+/// refills the same slot, so `enc` must be submitted first.
+pub(crate) fn encode_with_uniform<T: bytemuck::Pod>(
+    gpu: &GpuContext,
+    enc: &mut wgpu::CommandEncoder,
+    pipeline: &wgpu::ComputePipeline,
+    arena: &mut UniformArena,
+    params: &T,
+    buffers: &[&wgpu::Buffer],
+    groups: u32,
+) {
+    let bg = bind_with_uniform(gpu, pipeline, arena, params, buffers);
+    arena.upload(gpu);
+    let mut pass = enc.begin_compute_pass(&Default::default());
+    dispatch(&mut pass, pipeline, &bg, groups);
+}
+
+/// The pipelines of one kernel's variants (a host-substituted width, tile side, strategy), each
+/// compiled on first use.
+pub(crate) struct Variants<K> {
+    name: &'static str,
+    pipelines: HashMap<K, wgpu::ComputePipeline>,
+}
+
+impl<K: Eq + Hash> Variants<K> {
+    /// None compiled yet; `name` is the kernel's (the shader module's label).
+    pub(crate) fn new(name: &'static str) -> Self {
+        Variants {
+            name,
+            pipelines: HashMap::new(),
+        }
+    }
+
+    /// The `main` pipeline of variant `key`, compiling `source()` the first time.
+    pub(crate) fn get(
+        &mut self,
+        gpu: &GpuContext,
+        key: K,
+        source: impl FnOnce() -> String,
+    ) -> &wgpu::ComputePipeline {
+        let name = self.name;
+        self.pipelines
+            .entry(key)
+            .or_insert_with(|| pipeline(gpu, &shader(gpu, name, &source()), "main"))
+    }
 }
 
 /// Source of one shader file in `shaders/` (`build.rs` says where that folder is, inside the

@@ -2,7 +2,7 @@
 //! Levenberg–Marquardt step on the [`OdometryState`](crate::kernels::layout::OdometryState)
 //! buffer, on the GPU, so a frame's steps need no readback.
 
-use super::{bind, pipeline, shader, shader_source};
+use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/odometry_solve.wgsl`.
@@ -41,8 +41,6 @@ impl OdometrySolve {
 
     /// One workgroup.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        dispatch(pass, &self.pipeline, bg, 1);
     }
 }

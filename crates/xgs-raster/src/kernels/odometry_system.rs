@@ -2,7 +2,7 @@
 //! odometry at one pyramid level, as per-workgroup partial systems
 //! ([`ODOMETRY_SYSTEM_LEN`] floats each) that `odometry_solve` sums.
 
-use super::{bind, pipeline, shader, shader_source};
+use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 use crate::kernels::layout::{ODOMETRY_SYSTEM_LEN, ODOMETRY_WORKGROUP_SIZE};
 
@@ -67,8 +67,6 @@ impl OdometrySystem {
 
     /// `groups` from [`system_groups`] (and the same value in the params' `groups`).
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, groups: u32) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(groups, 1, 1);
+        dispatch(pass, &self.pipeline, bg, groups);
     }
 }

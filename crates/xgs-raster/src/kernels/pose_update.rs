@@ -4,7 +4,7 @@
 //! `k` in `[6]` (kept; 0 or negative means 1) and, written by the kernel, the applied step's
 //! norm `‖(ρ, k·θ)‖` in `[7]` (see [`crate::reference::pose_update::pose_update_scaled`]).
 
-use super::{bind, pipeline, shader, shader_source};
+use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/pose_update.wgsl`.
@@ -38,8 +38,6 @@ impl PoseUpdate {
 
     /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        dispatch(pass, &self.pipeline, bg, 1);
     }
 }

@@ -1,9 +1,7 @@
 //! Host side of `shaders/rasterize.wgsl`; one pipeline per feature width (the accumulator
 //! array's size is a compile-time constant of the shader).
 
-use std::collections::HashMap;
-
-use super::{bind, pipeline, shader, shader_source};
+use super::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// How the threads of a tile read the Gaussians staged in workgroup memory (rasterize and its
@@ -94,6 +92,20 @@ impl Staging {
             Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
         }
     }
+
+    /// `source` with this staging's entry-point builtins (`{{SUBGROUP_ARGS}}`) and its name for
+    /// the header comment (`{{STAGING}}`) filled in: what every staged kernel substitutes.
+    pub(crate) fn fill(self, source: &str) -> String {
+        source
+            .replace("{{SUBGROUP_ARGS}}", self.builtins())
+            .replace(
+                "{{STAGING}}",
+                match self {
+                    Staging::SharedMemory => "here: workgroup memory",
+                    Staging::SubgroupShuffle => "here: subgroup shuffles",
+                },
+            )
+    }
 }
 
 /// The subgroup builtins a kernel's entry point takes when it uses subgroup operations.
@@ -103,7 +115,7 @@ pub(crate) const SUBGROUP_BUILTINS: &str =
 /// The pipelines of `shaders/rasterize.wgsl`.
 pub struct Rasterize {
     staging: Staging,
-    pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
+    pipelines: Variants<(u32, u32)>,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/rasterize.wgsl`
@@ -144,12 +156,12 @@ pub fn source(feature_vec4s: u32, tile: u32, staging: Staging) -> String {
     } else {
         each(&|k| format!("        features_from_pixel[pix * FEATURE_VEC4S + {k}u] = feat{k};"))
     };
-    shader_source!("rasterize")
+    staging
+        .fill(shader_source!("rasterize"))
         .replace("{{ENTRY_LOOP_OPEN}}", &open)
         .replace("{{ENTRY_LOOP_CLOSE}}", &close)
         .replace("{{STOP}}", stop)
         .replace("{{ENTRY_RGB}}", staging.entry_rgb())
-        .replace("{{SUBGROUP_ARGS}}", staging.builtins())
         .replace("{{FEAT_DECL}}", &decl)
         .replace("{{FEAT_ACCUM}}", &accum)
         .replace("{{FEAT_STORE}}", &store)
@@ -164,7 +176,7 @@ impl Rasterize {
     pub fn new(staging: Staging) -> Self {
         Rasterize {
             staging,
-            pipelines: HashMap::new(),
+            pipelines: Variants::new("rasterize"),
         }
     }
 
@@ -180,12 +192,9 @@ impl Rasterize {
         tile: u32,
     ) -> &wgpu::ComputePipeline {
         let staging = self.staging;
-        self.pipelines
-            .entry((feature_vec4s, tile))
-            .or_insert_with(|| {
-                let module = shader(gpu, "rasterize", &source(feature_vec4s, tile, staging));
-                pipeline(gpu, &module, "main")
-            })
+        self.pipelines.get(gpu, (feature_vec4s, tile), || {
+            source(feature_vec4s, tile, staging)
+        })
     }
 
     /// A bind group of these buffers for the kernel.
@@ -227,9 +236,6 @@ impl Rasterize {
         bg: &wgpu::BindGroup,
         tiles: (u32, u32),
     ) {
-        let pipeline = self.pipeline(gpu, feature_vec4s, tile);
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(tiles.0, tiles.1, 1);
+        dispatch_xy(pass, self.pipeline(gpu, feature_vec4s, tile), bg, tiles);
     }
 }

@@ -1,10 +1,8 @@
 //! Host side of `shaders/rasterize_backward.wgsl`; one pipeline per feature width, with the
 //! subgroup pre-reduction and float atomics chosen from the adapter's features.
 
-use std::collections::HashMap;
-
 use super::rasterize::{SUBGROUP_BUILTINS, Staging};
-use super::{bind, pipeline, shader, shader_source};
+use super::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// How per-pixel gradient contributions reach the per-Gaussian sums.
@@ -26,28 +24,41 @@ impl Accumulation {
     }
 }
 
+/// The element type of a buffer of f32 sums added with float atomics, or with
+/// [`atomic_add_fn`]'s compare-exchange loop on the u32 bits where the adapter lacks them.
+pub(crate) fn atomic_f32(float_atomics: bool) -> &'static str {
+    if float_atomics {
+        "atomic<f32>"
+    } else {
+        "atomic<u32>"
+    }
+}
+
+/// WGSL `fn <name>(i: u32, v: f32)` adding `v` to element `i` of `buffer` (of
+/// [`atomic_f32`] elements).
+pub(crate) fn atomic_add_fn(name: &str, buffer: &str, float_atomics: bool) -> String {
+    if float_atomics {
+        format!("fn {name}(i: u32, v: f32) {{ atomicAdd(&{buffer}[i], v); }}\n")
+    } else {
+        format!(
+            "fn {name}(i: u32, v: f32) {{\n    var old = atomicLoad(&{buffer}[i]);\n    loop {{\n        \
+             let r = atomicCompareExchangeWeak(&{buffer}[i], old, bitcast<u32>(bitcast<f32>(old) + v));\n        \
+             if (r.exchanged) {{ break; }}\n        old = r.old_value;\n    }}\n}}\n"
+        )
+    }
+}
+
 /// The shader text for a feature width, accumulation and staging strategy.
 pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging) -> String {
     let (open, close, _) = staging.entry_loop(true, false);
-    let add_fns: String = ["splat", "rgb", "feature"]
-        .iter()
-        .map(|name| {
-            let buf = match *name {
-                "splat" => "v_splat_from_gaussian",
-                "rgb" => "v_rgb_from_gaussian",
-                _ => "v_features_from_gaussian",
-            };
-            if acc.float_atomics {
-                format!("fn add_{name}(i: u32, v: f32) {{ atomicAdd(&{buf}[i], v); }}\n")
-            } else {
-                format!(
-                    "fn add_{name}(i: u32, v: f32) {{\n    var old = atomicLoad(&{buf}[i]);\n    loop {{\n        \
-                     let r = atomicCompareExchangeWeak(&{buf}[i], old, bitcast<u32>(bitcast<f32>(old) + v));\n        \
-                     if (r.exchanged) {{ break; }}\n        old = r.old_value;\n    }}\n}}\n"
-                )
-            }
-        })
-        .collect();
+    let add_fns: String = [
+        ("add_splat", "v_splat_from_gaussian"),
+        ("add_rgb", "v_rgb_from_gaussian"),
+        ("add_feature", "v_features_from_gaussian"),
+    ]
+    .iter()
+    .map(|(name, buf)| atomic_add_fn(name, buf, acc.float_atomics))
+    .collect();
     // Feature code is unrolled into named vec4 variables (registers, not an indexed array).
     let each = |sep: &str, f: &dyn Fn(u32) -> String| {
         (0..feature_vec4s).map(f).collect::<Vec<_>>().join(sep)
@@ -94,14 +105,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging
         .replace("{{ENABLE_SUBGROUPS}}", "")
         .replace("{{FEATURE_VEC4S}}", &feature_vec4s.to_string())
         .replace("{{FEATURE_SLOTS}}", &feature_vec4s.max(1).to_string())
-        .replace(
-            "{{ATOMIC_F32}}",
-            if acc.float_atomics {
-                "atomic<f32>"
-            } else {
-                "atomic<u32>"
-            },
-        )
+        .replace("{{ATOMIC_F32}}", atomic_f32(acc.float_atomics))
         .replace("{{ADD_FUNCTIONS}}", &add_fns)
         .replace("{{REDUCE}}", if acc.subgroups { "subgroupAdd" } else { "" })
         .replace(
@@ -127,7 +131,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging
 pub struct RasterizeBackward {
     acc: Accumulation,
     staging: Staging,
-    pipelines: HashMap<(u32, u32), wgpu::ComputePipeline>,
+    pipelines: Variants<(u32, u32)>,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/rasterize_backward.wgsl`
@@ -156,7 +160,7 @@ impl RasterizeBackward {
         RasterizeBackward {
             acc,
             staging,
-            pipelines: HashMap::new(),
+            pipelines: Variants::new("rasterize_backward"),
         }
     }
 
@@ -173,17 +177,8 @@ impl RasterizeBackward {
     ) -> wgpu::ComputePipeline {
         let (acc, staging) = (self.acc, self.staging);
         self.pipelines
-            .entry((feature_vec4s, tile))
-            .or_insert_with(|| {
-                pipeline(
-                    gpu,
-                    &shader(
-                        gpu,
-                        "rasterize_backward",
-                        &source(feature_vec4s, tile, acc, staging),
-                    ),
-                    "main",
-                )
+            .get(gpu, (feature_vec4s, tile), || {
+                source(feature_vec4s, tile, acc, staging)
             })
             .clone()
     }
@@ -229,9 +224,6 @@ impl RasterizeBackward {
         bg: &wgpu::BindGroup,
         tiles: (u32, u32),
     ) {
-        let p = self.pipeline(gpu, feature_vec4s, tile);
-        pass.set_pipeline(&p);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(tiles.0, tiles.1, 1);
+        dispatch_xy(pass, &self.pipeline(gpu, feature_vec4s, tile), bg, tiles);
     }
 }

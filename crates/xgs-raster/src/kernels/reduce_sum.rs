@@ -4,7 +4,7 @@
 //! gives a bit-identical loss on one device.
 
 use super::prefix_sum::storage;
-use super::{WORKGROUP_SIZE, bind, pipeline, shader, shader_source};
+use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::ReduceParams;
 
@@ -43,9 +43,7 @@ impl ReduceSum {
 
     /// One workgroup, whatever the count.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        dispatch(pass, &self.pipeline, bg, 1);
     }
 }
 

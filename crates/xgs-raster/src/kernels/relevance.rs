@@ -6,7 +6,7 @@
 
 use super::loss_rgbd::{check_len, upload};
 use super::prefix_sum::storage;
-use super::{RELEVANCE_WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::{RELEVANCE_WORKGROUP_SIZE, encode_with_uniform, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::RelevanceParams;
@@ -123,24 +123,13 @@ impl Relevance {
         if n == 0 {
             return Ok(());
         }
-        self.arena.reset();
-        let slot = self.arena.push(&params);
-        let bg = bind(
+        encode_with_uniform(
             gpu,
+            enc,
             &self.pipeline,
-            &[
-                self.arena.binding(slot),
-                rows.as_entire_binding(),
-                tables.as_entire_binding(),
-                relevance.as_entire_binding(),
-            ],
-        );
-        self.arena.upload(gpu);
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        dispatch(
-            &mut pass,
-            &self.pipeline,
-            &bg,
+            &mut self.arena,
+            &params,
+            &[rows, tables, relevance],
             params.count.div_ceil(RELEVANCE_WORKGROUP_SIZE),
         );
         Ok(())

@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use super::rasterize::{SUBGROUP_BUILTINS, Staging};
+use super::rasterize::Staging;
 use super::semantic_rasterize::each;
 use super::vq_assign::each2;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
@@ -141,7 +141,8 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             ))
         )
     });
-    shader_source!("semantic_decode")
+    staging
+        .fill(shader_source!("semantic_decode"))
         .replace("{{BWD_LOOP}}", &bwd_loop)
         .replace("{{BWD_DECL}}", &bwd_decl)
         .replace("{{BWD_STORE}}", &bwd_store)
@@ -150,20 +151,6 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
         .replace("{{DECODE_LOOP}}", &decode_loop)
         .replace("{{DECL_F}}", &decl)
         .replace("{{STORE_F}}", &store)
-        .replace(
-            "{{SUBGROUP_ARGS}}",
-            match staging {
-                Staging::SharedMemory => "",
-                Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
-            },
-        )
-        .replace(
-            "{{STAGING}}",
-            match staging {
-                Staging::SharedMemory => "here: workgroup memory",
-                Staging::SubgroupShuffle => "here: subgroup shuffles",
-            },
-        )
         .replace("{{DECODE_PIX}}", &pix.to_string())
         .replace("{{DECODE_CPT}}", &cpt.to_string())
         .replace("{{DECODE_THREADS}}", &threads.to_string())

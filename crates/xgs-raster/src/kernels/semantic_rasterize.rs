@@ -1,14 +1,12 @@
 //! Host side of `shaders/semantic_rasterize.wgsl`: blends per-Gaussian weights at grid
 //! samples of a frozen view; one pipeline per weight width.
 
-use std::collections::HashMap;
-
-use super::{SAMPLE_TILE, bind, pipeline, shader, shader_source};
+use super::{SAMPLE_TILE, Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_rasterize.wgsl`.
 pub struct SemanticRasterize {
-    pipelines: HashMap<u32, wgpu::ComputePipeline>,
+    pipelines: Variants<u32>,
 }
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_rasterize.wgsl`
@@ -20,6 +18,41 @@ pub struct FrozenBindings<'a> {
     pub gaussian_from_isect: &'a wgpu::Buffer,
     pub splats: &'a wgpu::Buffer,
     pub last_isect_from_pixel: &'a wgpu::Buffer,
+}
+
+impl FrozenBindings<'_> {
+    /// A bind group of `pipeline` (semantic_rasterize or its backward: both bind the frozen view
+    /// first, then what they read per Gaussian or sample and what they write).
+    pub(crate) fn bind(
+        self,
+        gpu: &GpuContext,
+        pipeline: &wgpu::ComputePipeline,
+        input: &wgpu::Buffer,
+        output: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            pipeline,
+            &[
+                self.params,
+                self.isect_range_from_tile.as_entire_binding(),
+                self.gaussian_from_isect.as_entire_binding(),
+                self.splats.as_entire_binding(),
+                self.last_isect_from_pixel.as_entire_binding(),
+                input.as_entire_binding(),
+                output.as_entire_binding(),
+            ],
+        )
+    }
+}
+
+/// Workgroups of a semantic kernel over an `out` = (width, height) sample grid: one thread per
+/// sample, [`SAMPLE_TILE`]² per workgroup.
+pub(crate) fn sample_groups(out: (u32, u32)) -> (u32, u32) {
+    (
+        out.0.div_ceil(SAMPLE_TILE).max(1),
+        out.1.div_ceil(SAMPLE_TILE).max(1),
+    )
 }
 
 /// `each(n, f)`: `f(0) … f(n−1)` joined by newlines (named-register code generation).
@@ -55,15 +88,13 @@ impl SemanticRasterize {
     /// No pipelines yet: each width is compiled on first use.
     pub fn new() -> Self {
         SemanticRasterize {
-            pipelines: HashMap::new(),
+            pipelines: Variants::new("semantic_rasterize"),
         }
     }
 
     fn pipeline(&mut self, gpu: &GpuContext, weight_vec4s: u32) -> &wgpu::ComputePipeline {
-        self.pipelines.entry(weight_vec4s).or_insert_with(|| {
-            let module = shader(gpu, "semantic_rasterize", &source(weight_vec4s));
-            pipeline(gpu, &module, "main")
-        })
+        self.pipelines
+            .get(gpu, weight_vec4s, || source(weight_vec4s))
     }
 
     /// A bind group of these buffers for the kernel.
@@ -76,19 +107,7 @@ impl SemanticRasterize {
         weights_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipeline(gpu, weight_vec4s).clone();
-        bind(
-            gpu,
-            &p,
-            &[
-                f.params,
-                f.isect_range_from_tile.as_entire_binding(),
-                f.gaussian_from_isect.as_entire_binding(),
-                f.splats.as_entire_binding(),
-                f.last_isect_from_pixel.as_entire_binding(),
-                weights.as_entire_binding(),
-                weights_from_sample.as_entire_binding(),
-            ],
-        )
+        f.bind(gpu, &p, weights, weights_from_sample)
     }
 
     /// One thread per sample, 8×8 per workgroup.
@@ -100,13 +119,7 @@ impl SemanticRasterize {
         bg: &wgpu::BindGroup,
         out: (u32, u32),
     ) {
-        pass.set_pipeline(self.pipeline(gpu, weight_vec4s));
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(
-            out.0.div_ceil(SAMPLE_TILE).max(1),
-            out.1.div_ceil(SAMPLE_TILE).max(1),
-            1,
-        );
+        dispatch_xy(pass, self.pipeline(gpu, weight_vec4s), bg, sample_groups(out));
     }
 }
 

@@ -1,34 +1,19 @@
 //! Host side of `shaders/semantic_rasterize_backward.wgsl`: the frozen-view backward to the
 //! per-Gaussian weights; one pipeline per weight width, float atomics or a CAS loop.
 
-use std::collections::HashMap;
-
-use super::semantic_rasterize::{FrozenBindings, each};
-use super::{SAMPLE_TILE, bind, pipeline, shader, shader_source};
+use super::rasterize_backward::{atomic_add_fn, atomic_f32};
+use super::semantic_rasterize::{FrozenBindings, each, sample_groups};
+use super::{Variants, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_rasterize_backward.wgsl`.
 pub struct SemanticRasterizeBackward {
     float_atomics: bool,
-    pipelines: HashMap<u32, wgpu::ComputePipeline>,
+    pipelines: Variants<u32>,
 }
 
 /// The shader text for `weight_vec4s` vec4s per Gaussian.
 pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
-    let (atomic, add) = if float_atomics {
-        (
-            "atomic<f32>",
-            "fn add(i: u32, v: f32) { atomicAdd(&v_weights_from_gaussian[i], v); }".to_string(),
-        )
-    } else {
-        (
-            "atomic<u32>",
-            "fn add(i: u32, v: f32) {\n    var old = atomicLoad(&v_weights_from_gaussian[i]);\n    loop {\n        \
-             let r = atomicCompareExchangeWeak(&v_weights_from_gaussian[i], old, bitcast<u32>(bitcast<f32>(old) + v));\n        \
-             if (r.exchanged) { break; }\n        old = r.old_value;\n    }\n}"
-                .to_string(),
-        )
-    };
     let load = format!(
         "{}\n    let any_nonzero = {};",
         each(weight_vec4s, |k| format!(
@@ -41,8 +26,11 @@ pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
     );
     shader_source!("semantic_rasterize_backward")
         .replace("{{ENABLE}}", "")
-        .replace("{{ATOMIC}}", atomic)
-        .replace("{{ADD_FN}}", &add)
+        .replace("{{ATOMIC}}", atomic_f32(float_atomics))
+        .replace(
+            "{{ADD_FN}}",
+            &atomic_add_fn("add", "v_weights_from_gaussian", float_atomics),
+        )
         .replace("{{LOAD}}", &load)
         .replace(
             "{{SCATTER}}",
@@ -63,20 +51,14 @@ impl SemanticRasterizeBackward {
     pub fn with_float_atomics(float_atomics: bool) -> Self {
         SemanticRasterizeBackward {
             float_atomics,
-            pipelines: HashMap::new(),
+            pipelines: Variants::new("semantic_rasterize_backward"),
         }
     }
 
     fn pipeline(&mut self, gpu: &GpuContext, weight_vec4s: u32) -> &wgpu::ComputePipeline {
         let fa = self.float_atomics;
-        self.pipelines.entry(weight_vec4s).or_insert_with(|| {
-            let module = shader(
-                gpu,
-                "semantic_rasterize_backward",
-                &source(weight_vec4s, fa),
-            );
-            pipeline(gpu, &module, "main")
-        })
+        self.pipelines
+            .get(gpu, weight_vec4s, || source(weight_vec4s, fa))
     }
 
     /// A bind group of these buffers for the kernel.
@@ -89,19 +71,7 @@ impl SemanticRasterizeBackward {
         v_weights_from_gaussian: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipeline(gpu, weight_vec4s).clone();
-        bind(
-            gpu,
-            &p,
-            &[
-                f.params,
-                f.isect_range_from_tile.as_entire_binding(),
-                f.gaussian_from_isect.as_entire_binding(),
-                f.splats.as_entire_binding(),
-                f.last_isect_from_pixel.as_entire_binding(),
-                v_weights_from_sample.as_entire_binding(),
-                v_weights_from_gaussian.as_entire_binding(),
-            ],
-        )
+        f.bind(gpu, &p, v_weights_from_sample, v_weights_from_gaussian)
     }
 
     /// Records the kernel's dispatch into `pass`.
@@ -113,12 +83,6 @@ impl SemanticRasterizeBackward {
         bg: &wgpu::BindGroup,
         out: (u32, u32),
     ) {
-        pass.set_pipeline(self.pipeline(gpu, weight_vec4s));
-        pass.set_bind_group(0, bg, &[]);
-        pass.dispatch_workgroups(
-            out.0.div_ceil(SAMPLE_TILE).max(1),
-            out.1.div_ceil(SAMPLE_TILE).max(1),
-            1,
-        );
+        dispatch_xy(pass, self.pipeline(gpu, weight_vec4s), bg, sample_groups(out));
     }
 }

@@ -1,7 +1,7 @@
 //! Host side of `shaders/vq_assign.wgsl`: nearest codeword and confidence per feature, tiled
 //! like a matrix product (one workgroup per few features, a few codewords per thread: [`tile`]).
 
-use super::rasterize::{SUBGROUP_BUILTINS, Staging};
+use super::rasterize::Staging;
 use super::semantic_rasterize::each;
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
@@ -89,24 +89,11 @@ pub fn source(staging: Staging) -> String {
         )
     });
     let (f, c, t) = tile(staging);
-    shader_source!("vq_assign")
+    staging
+        .fill(shader_source!("vq_assign"))
         .replace("{{DECL}}", &decl)
         .replace("{{D_LOOP}}", &d_loop)
         .replace("{{STORE}}", &store)
-        .replace(
-            "{{SUBGROUP_ARGS}}",
-            match staging {
-                Staging::SharedMemory => "",
-                Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
-            },
-        )
-        .replace(
-            "{{STAGING}}",
-            match staging {
-                Staging::SharedMemory => "here: workgroup memory",
-                Staging::SubgroupShuffle => "here: subgroup shuffles",
-            },
-        )
         .replace("{{FEATS}}", &f.to_string())
         .replace("{{CPT}}", &c.to_string())
         .replace("{{THREADS}}", &t.to_string())
