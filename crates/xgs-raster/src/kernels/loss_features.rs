@@ -4,10 +4,8 @@
 //! Deterministic: fixed-order sums, no float atomics.
 
 use super::loss_rgbd::{check_len, pixel_count, upload};
-use super::prefix_sum::storage;
-use super::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
+use super::reduce_sum::{loss_once, partial_count};
 use super::{bind, dispatch, pipeline, shader, shader_source};
-use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::LossParams;
 
@@ -125,45 +123,34 @@ pub fn loss_features(
     check_len("loss_features target", target.len(), n * c)?;
     let pixels = pixel_count(n)?;
     let kernel = LossFeatures::new(gpu);
-    let reduce = ReduceSum::new(gpu);
-    let history = LossHistory::new(gpu);
-    let mut arena = UniformArena::new(gpu, 2);
     let padded = n * c.div_ceil(4) * 4;
     let bufs = [
         upload(gpu, "features_from_pixel", &pad(features, c, 5.0)),
         upload(gpu, "target_features_from_pixel", &pad(target, c, 7.0)),
         upload(gpu, "feature_valid_from_pixel", valid),
         upload(gpu, "v_features_from_pixel", &vec![f32::NAN; padded]),
-        storage(
-            gpu,
-            "loss_partial_from_workgroup",
-            u64::from(partial_count(pixels)) * 4,
-        ),
     ];
-    let loss_slot = arena.push(&loss_params(weights, pixels, channels));
-    let reduce_slot = arena.push(&reduce_params(partial_count(pixels), 0, false));
-    let bg = kernel.bind(
+    let loss = loss_once(
         gpu,
-        LossFeaturesBindings {
-            params: arena.binding(loss_slot),
-            features_from_pixel: &bufs[0],
-            target_features_from_pixel: &bufs[1],
-            feature_valid_from_pixel: &bufs[2],
-            v_features_from_pixel: &bufs[3],
-            loss_partial_from_workgroup: &bufs[4],
+        &loss_params(weights, pixels, channels),
+        pixels,
+        |params, partials| {
+            kernel.bind(
+                gpu,
+                LossFeaturesBindings {
+                    params,
+                    features_from_pixel: &bufs[0],
+                    target_features_from_pixel: &bufs[1],
+                    feature_valid_from_pixel: &bufs[2],
+                    v_features_from_pixel: &bufs[3],
+                    loss_partial_from_workgroup: partials,
+                },
+            )
         },
-    );
-    let reduce_bg = reduce.bind(gpu, arena.binding(reduce_slot), &bufs[4], &history);
-    arena.upload(gpu);
-    let mut enc = gpu.device.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        kernel.dispatch(&mut pass, &bg, pixels);
-        reduce.dispatch(&mut pass, &reduce_bg);
-    }
-    gpu.submit([enc.finish()]);
+        |pass, bg| kernel.dispatch(pass, bg, pixels),
+    )?;
     Ok(LossFeaturesResult {
-        loss: history.read(gpu)?[0],
+        loss,
         v_features: gpu.read::<f32>(&bufs[3], padded)?,
     })
 }

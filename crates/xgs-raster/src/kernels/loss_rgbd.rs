@@ -4,9 +4,8 @@
 //! the loss history. Deterministic: fixed-order sums, no float atomics.
 
 use super::prefix_sum::storage;
-use super::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
+use super::reduce_sum::{loss_once, partial_count};
 use super::{bind, dispatch, pipeline, shader, shader_source};
-use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::LossParams;
 
@@ -174,48 +173,37 @@ pub fn loss_rgbd(
     }
     let pixels = pixel_count(n)?;
     let kernel = LossRgbd::new(gpu);
-    let reduce = ReduceSum::new(gpu);
-    let history = LossHistory::new(gpu);
-    let mut arena = UniformArena::new(gpu, 2);
     let bufs = [
         upload(gpu, "rgbd_from_pixel", rgbd),
         upload(gpu, "t_from_pixel", t),
         upload(gpu, "target_rgbd_from_pixel", target),
         upload(gpu, "v_rgbd_from_pixel", &vec![[f32::NAN; 4]; n]),
         upload(gpu, "v_alpha_from_pixel", &vec![f32::NAN; n]),
-        storage(
-            gpu,
-            "loss_partial_from_workgroup",
-            u64::from(partial_count(pixels)) * 4,
-        ),
     ];
     let weight_buf = weight.map(|w| upload(gpu, "weight_from_pixel", w));
-    let loss_slot = arena.push(&loss_params(cfg, pixels, weight.is_some()));
-    let reduce_slot = arena.push(&reduce_params(partial_count(pixels), 0, false));
-    let bg = kernel.bind(
+    let loss = loss_once(
         gpu,
-        LossRgbdBindings {
-            params: arena.binding(loss_slot),
-            rgbd_from_pixel: &bufs[0],
-            t_from_pixel: &bufs[1],
-            target_rgbd_from_pixel: &bufs[2],
-            weight_from_pixel: weight_buf.as_ref(),
-            v_rgbd_from_pixel: &bufs[3],
-            v_alpha_from_pixel: &bufs[4],
-            loss_partial_from_workgroup: &bufs[5],
+        &loss_params(cfg, pixels, weight.is_some()),
+        pixels,
+        |params, partials| {
+            kernel.bind(
+                gpu,
+                LossRgbdBindings {
+                    params,
+                    rgbd_from_pixel: &bufs[0],
+                    t_from_pixel: &bufs[1],
+                    target_rgbd_from_pixel: &bufs[2],
+                    weight_from_pixel: weight_buf.as_ref(),
+                    v_rgbd_from_pixel: &bufs[3],
+                    v_alpha_from_pixel: &bufs[4],
+                    loss_partial_from_workgroup: partials,
+                },
+            )
         },
-    );
-    let reduce_bg = reduce.bind(gpu, arena.binding(reduce_slot), &bufs[5], &history);
-    arena.upload(gpu);
-    let mut enc = gpu.device.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        kernel.dispatch(&mut pass, &bg, pixels);
-        reduce.dispatch(&mut pass, &reduce_bg);
-    }
-    gpu.submit([enc.finish()]);
+        |pass, bg| kernel.dispatch(pass, bg, pixels),
+    )?;
     Ok(LossRgbdResult {
-        loss: history.read(gpu)?[0],
+        loss,
         v_rgbd: gpu.read::<[f32; 4]>(&bufs[3], n)?,
         v_alpha: gpu.read::<f32>(&bufs[4], n)?,
     })

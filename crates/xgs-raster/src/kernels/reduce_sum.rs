@@ -5,8 +5,9 @@
 
 use super::prefix_sum::storage;
 use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::ReduceParams;
+use crate::kernels::layout::{LossParams, ReduceParams};
 
 /// The pipelines of `shaders/reduce_sum.wgsl`.
 pub struct ReduceSum {
@@ -89,4 +90,38 @@ impl LossHistory {
 /// Workgroups (hence partials) of a loss kernel over `pixels` pixels.
 pub fn partial_count(pixels: u32) -> u32 {
     pixels.div_ceil(WORKGROUP_SIZE).max(1)
+}
+
+/// One loss kernel over `pixels` pixels, then `reduce_sum` of its partials into a fresh
+/// [`LossHistory`], submitted and read back: the one-shot loss functions' common part.
+/// `bind_loss` makes the loss kernel's bind group from its uniform (`params`, in an arena
+/// here) and the partials buffer; `dispatch_loss` records it.
+pub(crate) fn loss_once(
+    gpu: &GpuContext,
+    params: &LossParams,
+    pixels: u32,
+    bind_loss: impl FnOnce(wgpu::BindingResource, &wgpu::Buffer) -> wgpu::BindGroup,
+    dispatch_loss: impl FnOnce(&mut wgpu::ComputePass, &wgpu::BindGroup),
+) -> Result<f32, GpuError> {
+    let reduce = ReduceSum::new(gpu);
+    let history = LossHistory::new(gpu);
+    let mut arena = UniformArena::new(gpu, 2);
+    let partials = storage(
+        gpu,
+        "loss_partial_from_workgroup",
+        u64::from(partial_count(pixels)) * 4,
+    );
+    let loss_slot = arena.push(params);
+    let reduce_slot = arena.push(&reduce_params(partial_count(pixels), 0, false));
+    let bg = bind_loss(arena.binding(loss_slot), &partials);
+    let reduce_bg = reduce.bind(gpu, arena.binding(reduce_slot), &partials, &history);
+    arena.upload(gpu);
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        dispatch_loss(&mut pass, &bg);
+        reduce.dispatch(&mut pass, &reduce_bg);
+    }
+    gpu.submit([enc.finish()]);
+    Ok(history.read(gpu)?[0])
 }
