@@ -97,26 +97,8 @@ impl PrefixSum {
             };
             slots.push((p.num_blocks, arena.push(&p)));
         }
-        let mut steps = Vec::new();
-        for (level, &(blocks, slot)) in slots.iter().enumerate() {
-            let input = if level == 0 {
-                data
-            } else {
-                &scratch.levels[level - 1].1
-            };
-            let sums = &scratch.levels[level].1;
-            let bg = bind(
-                gpu,
-                &self.scan,
-                &[
-                    arena.binding(slot),
-                    input.as_entire_binding(),
-                    sums.as_entire_binding(),
-                ],
-            );
-            steps.push((true, bg, blocks));
-        }
-        for level in (0..slots.len().saturating_sub(1)).rev() {
+        // Level l scans (or adds its block offsets back into) level l − 1's sums, `data` at 0.
+        let step = |pipeline: &wgpu::ComputePipeline, level: usize| {
             let (blocks, slot) = slots[level];
             let input = if level == 0 {
                 data
@@ -126,13 +108,22 @@ impl PrefixSum {
             let sums = &scratch.levels[level].1;
             let bg = bind(
                 gpu,
-                &self.add,
+                pipeline,
                 &[
                     arena.binding(slot),
                     input.as_entire_binding(),
                     sums.as_entire_binding(),
                 ],
             );
+            (bg, blocks)
+        };
+        let mut steps = Vec::new();
+        for level in 0..slots.len() {
+            let (bg, blocks) = step(&self.scan, level);
+            steps.push((true, bg, blocks));
+        }
+        for level in (0..slots.len().saturating_sub(1)).rev() {
+            let (bg, blocks) = step(&self.add, level);
             steps.push((false, bg, blocks));
         }
         ScanPlan {

@@ -33,6 +33,27 @@ pub struct DecodeBindings<'a> {
     pub weights_from_sample: &'a wgpu::Buffer,
 }
 
+impl DecodeBindings<'_> {
+    /// A bind group of `pipeline` (`decode` or `loss`, which both read the weights through the
+    /// codebook) with these at bindings 0–2 and `rest` after them.
+    fn bind(
+        self,
+        gpu: &GpuContext,
+        pipeline: &wgpu::ComputePipeline,
+        rest: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<(u32, wgpu::BindingResource)> = [
+            (0, self.params),
+            (1, self.codebook.as_entire_binding()),
+            (2, self.weights_from_sample.as_entire_binding()),
+        ]
+        .into_iter()
+        .chain(rest.iter().map(|&(i, b)| (i, b.as_entire_binding())))
+        .collect();
+        bind_numbered(gpu, pipeline, &entries)
+    }
+}
+
 /// Samples per `loss_backward` workgroup.
 pub const BACKWARD_FEATS: u32 = 16;
 
@@ -225,16 +246,7 @@ impl SemanticDecode {
         features_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipelines(gpu, weight_vec4s).decode.clone();
-        bind_numbered(
-            gpu,
-            &p,
-            &[
-                (0, b.params),
-                (1, b.codebook.as_entire_binding()),
-                (2, b.weights_from_sample.as_entire_binding()),
-                (5, features_from_sample.as_entire_binding()),
-            ],
-        )
+        b.bind(gpu, &p, &[(5, features_from_sample)])
     }
 
     /// A bind group of the `loss` entry point.
@@ -250,17 +262,14 @@ impl SemanticDecode {
         loss_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipelines(gpu, weight_vec4s).loss.clone();
-        bind_numbered(
+        b.bind(
             gpu,
             &p,
             &[
-                (0, b.params),
-                (1, b.codebook.as_entire_binding()),
-                (2, b.weights_from_sample.as_entire_binding()),
-                (3, target_table.as_entire_binding()),
-                (4, target_row_from_sample.as_entire_binding()),
-                (6, v_weights_from_sample.as_entire_binding()),
-                (7, loss_from_sample.as_entire_binding()),
+                (3, target_table),
+                (4, target_row_from_sample),
+                (6, v_weights_from_sample),
+                (7, loss_from_sample),
             ],
         )
     }

@@ -1,6 +1,6 @@
 //! The forward pass: two halves around the intersection count, then the blend.
 
-use super::{GpuGaussians, RenderStats, Renderer, camera_pose, render_params};
+use super::{GpuGaussians, RenderStats, Renderer, camera_pose, ping_pong, render_params};
 use crate::gpu::GpuError;
 use crate::kernels::emit_isects::EmitBindings;
 use crate::kernels::layout::SortParams;
@@ -147,11 +147,8 @@ impl Renderer {
             &mut self.arena,
             &self.prefix,
             &mut self.depth_sort,
-            [self.depth_keys[0].get(), self.depth_keys[1].get()],
-            [
-                self.gaussian_from_key[0].get(),
-                self.gaussian_from_key[1].get(),
-            ],
+            ping_pong(&self.depth_keys),
+            ping_pong(&self.gaussian_from_key),
             n,
             32,
             None,
@@ -230,11 +227,8 @@ impl Renderer {
             &mut self.arena,
             &self.prefix,
             &mut self.tile_sort,
-            [self.tile_from_isect[0].get(), self.tile_from_isect[1].get()],
-            [
-                self.gaussian_from_isect[0].get(),
-                self.gaussian_from_isect[1].get(),
-            ],
+            ping_pong(&self.tile_from_isect),
+            ping_pong(&self.gaussian_from_isect),
             m,
             tile_bits,
             dynamic,

@@ -66,6 +66,11 @@ impl Grow {
     }
 }
 
+/// Both halves of a sort's ping-pong pair, as `RadixSort::plan` takes them.
+fn ping_pong(pair: &[Grow; 2]) -> [&wgpu::Buffer; 2] {
+    [pair[0].get(), pair[1].get()]
+}
+
 /// The last render's per-pixel outputs and pixel gradients, for loss kernels that read and
 /// write them in place.
 pub(crate) struct PixelBuffers<'a> {
