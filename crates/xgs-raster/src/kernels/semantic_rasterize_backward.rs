@@ -83,6 +83,11 @@ impl SemanticRasterizeBackward {
         bg: &wgpu::BindGroup,
         out: (u32, u32),
     ) {
-        dispatch_xy(pass, self.pipeline(gpu, weight_vec4s), bg, sample_groups(out));
+        dispatch_xy(
+            pass,
+            self.pipeline(gpu, weight_vec4s),
+            bg,
+            sample_groups(out),
+        );
     }
 }
