@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use super::rasterize::{SUBGROUP_BUILTINS, Staging};
+use super::rasterize::Staging;
 use super::semantic_rasterize::each;
 use super::vq_assign::each2;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
@@ -31,6 +31,27 @@ pub struct DecodeBindings<'a> {
     pub params: wgpu::BindingResource<'a>,
     pub codebook: &'a wgpu::Buffer,
     pub weights_from_sample: &'a wgpu::Buffer,
+}
+
+impl DecodeBindings<'_> {
+    /// A bind group of `pipeline` (`decode` or `loss`, which both read the weights through the
+    /// codebook) with these at bindings 0–2 and `rest` after them.
+    fn bind(
+        self,
+        gpu: &GpuContext,
+        pipeline: &wgpu::ComputePipeline,
+        rest: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<(u32, wgpu::BindingResource)> = [
+            (0, self.params),
+            (1, self.codebook.as_entire_binding()),
+            (2, self.weights_from_sample.as_entire_binding()),
+        ]
+        .into_iter()
+        .chain(rest.iter().map(|&(i, b)| (i, b.as_entire_binding())))
+        .collect();
+        bind_numbered(gpu, pipeline, &entries)
+    }
 }
 
 /// Samples per `loss_backward` workgroup.
@@ -141,7 +162,8 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             ))
         )
     });
-    shader_source!("semantic_decode")
+    staging
+        .fill(shader_source!("semantic_decode"))
         .replace("{{BWD_LOOP}}", &bwd_loop)
         .replace("{{BWD_DECL}}", &bwd_decl)
         .replace("{{BWD_STORE}}", &bwd_store)
@@ -150,20 +172,6 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
         .replace("{{DECODE_LOOP}}", &decode_loop)
         .replace("{{DECL_F}}", &decl)
         .replace("{{STORE_F}}", &store)
-        .replace(
-            "{{SUBGROUP_ARGS}}",
-            match staging {
-                Staging::SharedMemory => "",
-                Staging::SubgroupShuffle => SUBGROUP_BUILTINS,
-            },
-        )
-        .replace(
-            "{{STAGING}}",
-            match staging {
-                Staging::SharedMemory => "here: workgroup memory",
-                Staging::SubgroupShuffle => "here: subgroup shuffles",
-            },
-        )
         .replace("{{DECODE_PIX}}", &pix.to_string())
         .replace("{{DECODE_CPT}}", &cpt.to_string())
         .replace("{{DECODE_THREADS}}", &threads.to_string())
@@ -238,16 +246,7 @@ impl SemanticDecode {
         features_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipelines(gpu, weight_vec4s).decode.clone();
-        bind_numbered(
-            gpu,
-            &p,
-            &[
-                (0, b.params),
-                (1, b.codebook.as_entire_binding()),
-                (2, b.weights_from_sample.as_entire_binding()),
-                (5, features_from_sample.as_entire_binding()),
-            ],
-        )
+        b.bind(gpu, &p, &[(5, features_from_sample)])
     }
 
     /// A bind group of the `loss` entry point.
@@ -263,17 +262,14 @@ impl SemanticDecode {
         loss_from_sample: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipelines(gpu, weight_vec4s).loss.clone();
-        bind_numbered(
+        b.bind(
             gpu,
             &p,
             &[
-                (0, b.params),
-                (1, b.codebook.as_entire_binding()),
-                (2, b.weights_from_sample.as_entire_binding()),
-                (3, target_table.as_entire_binding()),
-                (4, target_row_from_sample.as_entire_binding()),
-                (6, v_weights_from_sample.as_entire_binding()),
-                (7, loss_from_sample.as_entire_binding()),
+                (3, target_table),
+                (4, target_row_from_sample),
+                (6, v_weights_from_sample),
+                (7, loss_from_sample),
             ],
         )
     }
