@@ -7,7 +7,8 @@
 // pixel's last contributor with the rasterizer's own alpha rule, so it blends exactly the
 // Gaussians the rasterizer would, and the cost is proportional to the samples (1/s² of the
 // image) instead of to the Gaussians. Samples outside the image (rigid H_s × W_s shape) are 0.
-// `WEIGHT_VEC4S` is substituted by the host; accumulators are named registers.
+// `WEIGHT_VEC4S` is substituted by the host; accumulators are named registers. `WALK` is
+// the walk this kernel shares with its backward (shaders/include/semantic_walk.wgsl).
 // Reference: crates/xgs-raster/src/reference/semantic_rasterize.rs.
 
 const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
@@ -32,23 +33,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let v = params.offset_x + n * params.stride;
 {{DECL}}
     if (u < params.height && v < params.width) {
-        let tile = (v / params.tile_size) + (u / params.tile_size) * params.tiles_x;
-        let start = isect_range_from_tile[tile].x;
-        let last = last_isect_from_pixel[u * params.width + v];
-        let px = vec2<f32>(f32(v) + 0.5, f32(u) + 0.5);
-        var t = 1.0;
-        for (var i = start; i < last; i++) {
-            let g = gaussian_from_isect[i];
-            let s = splats[g];
-            let alpha = splat_alpha(s.conic.xyz, s.xy_depth_opacity.xy, s.xy_depth_opacity.w, px);
-            if (alpha == 0.0) {
-                continue;
-            }
-            let w = alpha * t;
-            let base = g * WEIGHT_VEC4S;
-{{ACCUM}}
-            t = t * (1.0 - alpha);
-        }
+{{WALK}}
     }
 {{STORE}}
 }

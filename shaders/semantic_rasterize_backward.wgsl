@@ -4,7 +4,8 @@
 // forward (front to back, T recomputed exactly as there) and adds into
 // v_weights_from_gaussian with float atomics (or a compare-exchange loop on the u32 bits
 // where the adapter lacks them); masked samples (dL/dw(x) = 0) return at once.
-// `WEIGHT_VEC4S` is substituted by the host. Reference:
+// `WEIGHT_VEC4S` is substituted by the host; `WALK` is the forward's walk
+// (shaders/include/semantic_walk.wgsl). Reference:
 // crates/xgs-raster/src/reference/semantic_rasterize.rs (`semantic_rasterize_backward`).
 {{ENABLE}}
 const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
@@ -45,21 +46,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (!any_nonzero) {
         return;
     }
-    let tile = (v / params.tile_size) + (u / params.tile_size) * params.tiles_x;
-    let start = isect_range_from_tile[tile].x;
-    let last = last_isect_from_pixel[u * params.width + v];
-    let px = vec2<f32>(f32(v) + 0.5, f32(u) + 0.5);
-    var t = 1.0;
-    for (var i = start; i < last; i++) {
-        let g = gaussian_from_isect[i];
-        let s = splats[g];
-        let alpha = splat_alpha(s.conic.xyz, s.xy_depth_opacity.xy, s.xy_depth_opacity.w, px);
-        if (alpha == 0.0) {
-            continue;
-        }
-        let w = alpha * t;
-        let base = g * WEIGHT_VEC4S * 4u;
-{{SCATTER}}
-        t = t * (1.0 - alpha);
-    }
+{{WALK}}
 }

@@ -1,6 +1,8 @@
 //! Every shader in shaders/ parses and validates with naga, behind the shared preamble and
 //! prelude (and, for the templated kernels — rasterizer, semantic rasterizer and decode — at
-//! several widths). `prelude.wgsl` itself is no kernel: it validates as part of each.
+//! several widths). `prelude.wgsl` itself is no kernel: it validates as part of each; nor are
+//! the parts in `shaders/include/` (not read here), which validate inside the kernels that splice
+//! them in.
 
 fn validate(name: &str, source: &str) {
     let full = xgs_raster::kernels::compose(source);

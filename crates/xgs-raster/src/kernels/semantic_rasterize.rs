@@ -1,13 +1,40 @@
 //! Host side of `shaders/semantic_rasterize.wgsl`: blends per-Gaussian weights at grid
-//! samples of a frozen view; one pipeline per weight width.
+//! samples of a frozen view; one pipeline per weight width. [`SampleKernel`], the host of a
+//! kernel over a frozen view's samples, and the walk both kernels splice in
+//! (`shaders/include/semantic_walk.wgsl`) serve its backward too.
 
 use super::{SAMPLE_TILE, Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
-/// The pipelines of `shaders/semantic_rasterize.wgsl`.
-pub struct SemanticRasterize {
+/// The host of a kernel over the samples of a frozen view (`semantic_rasterize` or its
+/// backward, which `S` names): one pipeline per weight width, each compiled on first use,
+/// bound as the [`FrozenBindings`] then what the kernel reads and writes, dispatched one
+/// thread per sample.
+pub struct SampleKernel<S> {
+    shader: S,
     pipelines: Variants<u32>,
 }
+
+/// The WGSL a [`SampleKernel`] compiles.
+pub trait SampleShader {
+    /// The kernel's name (its shader module's label).
+    const NAME: &'static str;
+    /// The shader text for `weight_vec4s` vec4s of weights per Gaussian.
+    fn source(&self, weight_vec4s: u32) -> String;
+}
+
+/// The shader of [`SemanticRasterize`]: `shaders/semantic_rasterize.wgsl`.
+pub struct Blend;
+
+impl SampleShader for Blend {
+    const NAME: &'static str = "semantic_rasterize";
+    fn source(&self, weight_vec4s: u32) -> String {
+        source(weight_vec4s)
+    }
+}
+
+/// The pipelines of `shaders/semantic_rasterize.wgsl`.
+pub type SemanticRasterize = SampleKernel<Blend>;
 
 /// The buffers this kernel binds, named and ordered as the bindings of `shaders/semantic_rasterize.wgsl`
 /// (whose comments say what each holds).
@@ -60,8 +87,22 @@ pub(crate) fn each(n: u32, f: impl Fn(u32) -> String) -> String {
     (0..n).map(f).collect::<Vec<_>>().join("\n")
 }
 
+/// The walk of `shaders/include/semantic_walk.wgsl` with `body` (the kernel's use of `g`'s
+/// blend weight `w`) in it: the splat loop both semantic kernels splice in at `{{WALK}}`.
+pub(crate) fn walk(body: &str) -> String {
+    shader_source!("include/semantic_walk")
+        .trim_end()
+        .replace("{{BODY}}", body)
+}
+
 /// The shader text for `weight_vec4s` vec4s of weights per Gaussian.
 pub fn source(weight_vec4s: u32) -> String {
+    let accum = format!(
+        "        let base = g * WEIGHT_VEC4S;\n{}",
+        each(weight_vec4s, |k| {
+            format!("        acc{k} += w * weights[base + {k}u];")
+        })
+    );
     shader_source!("semantic_rasterize")
         .replace(
             "{{DECL}}",
@@ -69,12 +110,7 @@ pub fn source(weight_vec4s: u32) -> String {
                 format!("    var acc{k} = vec4<f32>(0.0);")
             }),
         )
-        .replace(
-            "{{ACCUM}}",
-            &each(weight_vec4s, |k| {
-                format!("            acc{k} += w * weights[base + {k}u];")
-            }),
-        )
+        .replace("{{WALK}}", &walk(&accum))
         .replace(
             "{{STORE}}",
             &each(weight_vec4s, |k| {
@@ -84,33 +120,38 @@ pub fn source(weight_vec4s: u32) -> String {
         .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
 }
 
-impl SemanticRasterize {
+impl<S: SampleShader> SampleKernel<S> {
     /// No pipelines yet: each width is compiled on first use.
-    pub fn new() -> Self {
-        SemanticRasterize {
-            pipelines: Variants::new("semantic_rasterize"),
+    pub(crate) fn with_shader(shader: S) -> Self {
+        SampleKernel {
+            shader,
+            pipelines: Variants::new(S::NAME),
         }
     }
 
     fn pipeline(&mut self, gpu: &GpuContext, weight_vec4s: u32) -> &wgpu::ComputePipeline {
+        let shader = &self.shader;
         self.pipelines
-            .get(gpu, weight_vec4s, || source(weight_vec4s))
+            .get(gpu, weight_vec4s, || shader.source(weight_vec4s))
     }
 
-    /// A bind group of these buffers for the kernel.
+    /// A bind group of the kernel: the frozen view `f`, then `input` (per Gaussian forward:
+    /// `weights`; per sample backward: `v_weights_from_sample`) and `output`
+    /// (`weights_from_sample`; `v_weights_from_gaussian`).
     pub fn bind(
         &mut self,
         gpu: &GpuContext,
         weight_vec4s: u32,
         f: FrozenBindings,
-        weights: &wgpu::Buffer,
-        weights_from_sample: &wgpu::Buffer,
+        input: &wgpu::Buffer,
+        output: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
         let p = self.pipeline(gpu, weight_vec4s).clone();
-        f.bind(gpu, &p, weights, weights_from_sample)
+        f.bind(gpu, &p, input, output)
     }
 
-    /// One thread per sample, 8×8 per workgroup.
+    /// One thread per sample of the `out` = (width, height) grid, [`SAMPLE_TILE`]² per
+    /// workgroup.
     pub fn dispatch(
         &mut self,
         gpu: &GpuContext,
@@ -125,6 +166,13 @@ impl SemanticRasterize {
             bg,
             sample_groups(out),
         );
+    }
+}
+
+impl SemanticRasterize {
+    /// No pipelines yet: each width is compiled on first use.
+    pub fn new() -> Self {
+        Self::with_shader(Blend)
     }
 }
 
