@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 
 use super::rasterize::Staging;
-use super::semantic_rasterize::each;
+use super::semantic_rasterize::{each, per_vec4};
 use super::vq_assign::each2;
 use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
@@ -162,7 +162,7 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             ))
         )
     });
-    staging
+    let src = staging
         .fill(shader_source!("semantic_decode"))
         .replace("{{BWD_LOOP}}", &bwd_loop)
         .replace("{{BWD_DECL}}", &bwd_decl)
@@ -174,36 +174,25 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
         .replace("{{STORE_F}}", &store)
         .replace("{{DECODE_PIX}}", &pix.to_string())
         .replace("{{DECODE_CPT}}", &cpt.to_string())
-        .replace("{{DECODE_THREADS}}", &threads.to_string())
-        .replace(
-            "{{LOAD_W}}",
-            &each(weight_vec4s, |k| {
-                format!("    let w{k} = weights_from_sample[p * WEIGHT_VEC4S + {k}u];")
-            }),
-        )
-        .replace(
-            "{{DOT_F}}",
-            &each(weight_vec4s, |k| {
-                format!("        f += dot(w{k}, codeword4({k}u, d));")
-            }),
-        )
-        .replace(
-            "{{DECL_V}}",
-            &each(weight_vec4s, |k| format!("    var v{k} = vec4<f32>(0.0);")),
-        )
-        .replace(
-            "{{ACC_V}}",
-            &each(weight_vec4s, |k| {
-                format!("        v{k} += g * codeword4({k}u, d);")
-            }),
-        )
-        .replace(
-            "{{STORE_V}}",
-            &each(weight_vec4s, |k| {
-                format!("    v_weights_from_sample[p * WEIGHT_VEC4S + {k}u] = v{k};")
-            }),
-        )
-        .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
+        .replace("{{DECODE_THREADS}}", &threads.to_string());
+    per_vec4(
+        src,
+        weight_vec4s,
+        &[
+            (
+                "{{LOAD_W}}",
+                "    let w{k} = weights_from_sample[p * WEIGHT_VEC4S + {k}u];",
+            ),
+            ("{{DOT_F}}", "        f += dot(w{k}, codeword4({k}u, d));"),
+            ("{{DECL_V}}", "    var v{k} = vec4<f32>(0.0);"),
+            ("{{ACC_V}}", "        v{k} += g * codeword4({k}u, d);"),
+            (
+                "{{STORE_V}}",
+                "    v_weights_from_sample[p * WEIGHT_VEC4S + {k}u] = v{k};",
+            ),
+        ],
+    )
+    .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
 }
 
 impl SemanticDecode {

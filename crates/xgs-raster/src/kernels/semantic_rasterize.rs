@@ -87,6 +87,17 @@ pub(crate) fn each(n: u32, f: impl Fn(u32) -> String) -> String {
     (0..n).map(f).collect::<Vec<_>>().join("\n")
 }
 
+/// `source` with each `(slot, line)`'s slot replaced by `line` once per weight vec4
+/// `k` = 0 … `weight_vec4s`−1, its `{k}` written as `k` (one named register per vec4).
+pub(crate) fn per_vec4(source: String, weight_vec4s: u32, slots: &[(&str, &str)]) -> String {
+    slots.iter().fold(source, |src, (slot, line)| {
+        src.replace(
+            slot,
+            &each(weight_vec4s, |k| line.replace("{k}", &k.to_string())),
+        )
+    })
+}
+
 /// The walk of `shaders/include/semantic_walk.wgsl` with `body` (the kernel's use of `g`'s
 /// blend weight `w`) in it: the splat loop both semantic kernels splice in at `{{WALK}}`.
 pub(crate) fn walk(body: &str) -> String {
@@ -103,21 +114,18 @@ pub fn source(weight_vec4s: u32) -> String {
             format!("        acc{k} += w * weights[base + {k}u];")
         })
     );
-    shader_source!("semantic_rasterize")
-        .replace(
-            "{{DECL}}",
-            &each(weight_vec4s, |k| {
-                format!("    var acc{k} = vec4<f32>(0.0);")
-            }),
-        )
-        .replace("{{WALK}}", &walk(&accum))
-        .replace(
-            "{{STORE}}",
-            &each(weight_vec4s, |k| {
-                format!("    weights_from_sample[sample * WEIGHT_VEC4S + {k}u] = acc{k};")
-            }),
-        )
-        .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
+    per_vec4(
+        shader_source!("semantic_rasterize").replace("{{WALK}}", &walk(&accum)),
+        weight_vec4s,
+        &[
+            ("{{DECL}}", "    var acc{k} = vec4<f32>(0.0);"),
+            (
+                "{{STORE}}",
+                "    weights_from_sample[sample * WEIGHT_VEC4S + {k}u] = acc{k};",
+            ),
+        ],
+    )
+    .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
 }
 
 impl<S: SampleShader> SampleKernel<S> {
