@@ -4,24 +4,21 @@
 
 use super::layout::{DensifyStatsParams, Splat};
 use super::loss_rgbd::{check_len, upload};
-use super::{WORKGROUP_SIZE, encode_with_uniform, pipeline, shader, shader_source};
-use crate::arena::UniformArena;
+use super::{UniformKernel, WORKGROUP_SIZE, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 
 /// The pipeline of `shaders/densify_stats.wgsl`.
 pub struct DensifyStats {
-    pipeline: wgpu::ComputePipeline,
-    /// The uniform of [`DensifyStats::encode`]'s one dispatch, re-filled each call.
-    arena: UniformArena,
+    /// Its pipeline and the uniform of [`DensifyStats::encode`]'s one dispatch, re-filled each
+    /// call.
+    kernel: UniformKernel,
 }
 
 impl DensifyStats {
     /// Compiles the kernel's pipeline.
     pub fn new(gpu: &GpuContext) -> Self {
-        let module = shader(gpu, "densify_stats", shader_source!("densify_stats"));
         DensifyStats {
-            pipeline: pipeline(gpu, &module, "main"),
-            arena: UniformArena::new(gpu, 1),
+            kernel: UniformKernel::new(gpu, "densify_stats", shader_source!("densify_stats")),
         }
     }
 
@@ -62,11 +59,9 @@ impl DensifyStats {
             half_height: height as f32 / 2.0,
             _pad0: 0,
         };
-        encode_with_uniform(
+        self.kernel.encode(
             gpu,
             enc,
-            &self.pipeline,
-            &mut self.arena,
             &params,
             &[splats, v_splat_from_gaussian, stats_from_gaussian],
             count.div_ceil(WORKGROUP_SIZE),

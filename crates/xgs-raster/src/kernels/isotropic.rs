@@ -5,25 +5,22 @@
 //! [`crate::GpuGradients`] hold them); the padding lane of the gradient is left untouched.
 
 use super::loss_rgbd::{check_len, upload};
-use super::{WORKGROUP_SIZE, bind, dispatch, encode_with_uniform, pipeline, shader, shader_source};
-use crate::arena::UniformArena;
+use super::{UniformKernel, WORKGROUP_SIZE, bind, dispatch, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::IsotropicParams;
 
 /// The pipelines of `shaders/isotropic.wgsl`.
 pub struct Isotropic {
-    pipeline: wgpu::ComputePipeline,
-    /// The uniform of [`Isotropic::encode`]'s one dispatch, re-filled each call.
-    arena: UniformArena,
+    /// Its pipeline and the uniform of [`Isotropic::encode`]'s one dispatch, re-filled each
+    /// call.
+    kernel: UniformKernel,
 }
 
 impl Isotropic {
     /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
-        let module = shader(gpu, "isotropic", shader_source!("isotropic"));
         Isotropic {
-            pipeline: pipeline(gpu, &module, "main"),
-            arena: UniformArena::new(gpu, 1),
+            kernel: UniformKernel::new(gpu, "isotropic", shader_source!("isotropic")),
         }
     }
 
@@ -37,7 +34,7 @@ impl Isotropic {
     ) -> wgpu::BindGroup {
         bind(
             gpu,
-            &self.pipeline,
+            self.kernel.pipeline(),
             &[
                 params,
                 log_scales.as_entire_binding(),
@@ -48,7 +45,12 @@ impl Isotropic {
 
     /// Records the kernel's dispatch into `pass`.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass, bg: &wgpu::BindGroup, count: u32) {
-        dispatch(pass, &self.pipeline, bg, count.div_ceil(WORKGROUP_SIZE));
+        dispatch(
+            pass,
+            self.kernel.pipeline(),
+            bg,
+            count.div_ceil(WORKGROUP_SIZE),
+        );
     }
 
     /// Records one dispatch adding `weight`'s regulariser gradient over the first `count`
@@ -86,11 +88,9 @@ impl Isotropic {
             _pad0: 0,
             _pad1: 0,
         };
-        encode_with_uniform(
+        self.kernel.encode(
             gpu,
             enc,
-            &self.pipeline,
-            &mut self.arena,
             &params,
             &[log_scales, v_log_scales],
             count.div_ceil(WORKGROUP_SIZE),

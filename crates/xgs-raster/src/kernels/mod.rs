@@ -175,22 +175,42 @@ pub(crate) fn bind_with_uniform<T: bytemuck::Pod>(
     bind(gpu, pipeline, &resources)
 }
 
-/// The encode of a kernel that is one dispatch with its own uniform: [`bind_with_uniform`],
-/// queues the uniform and records `groups` workgroups in a new pass of `enc`. The next call
-/// refills the same slot, so `enc` must be submitted first.
-pub(crate) fn encode_with_uniform<T: bytemuck::Pod>(
-    gpu: &GpuContext,
-    enc: &mut wgpu::CommandEncoder,
-    pipeline: &wgpu::ComputePipeline,
-    arena: &mut UniformArena,
-    params: &T,
-    buffers: &[&wgpu::Buffer],
-    groups: u32,
-) {
-    let bg = bind_with_uniform(gpu, pipeline, arena, params, buffers);
-    arena.upload(gpu);
-    let mut pass = enc.begin_compute_pass(&Default::default());
-    dispatch(&mut pass, pipeline, &bg, groups);
+/// A kernel that is one `main` dispatch with its own uniform (densify_stats, isotropic,
+/// relevance): its pipeline and the one-slot arena the uniform lives in.
+pub(crate) struct UniformKernel {
+    pipeline: wgpu::ComputePipeline,
+    arena: UniformArena,
+}
+
+impl UniformKernel {
+    /// Compiles `source`'s `main`; `name` is the kernel's (the shader module's label).
+    pub(crate) fn new(gpu: &GpuContext, name: &str, source: &str) -> Self {
+        UniformKernel {
+            pipeline: pipeline(gpu, &shader(gpu, name, source), "main"),
+            arena: UniformArena::new(gpu, 1),
+        }
+    }
+
+    /// The kernel's pipeline (for hosts that also bind it to a caller's uniform).
+    pub(crate) fn pipeline(&self) -> &wgpu::ComputePipeline {
+        &self.pipeline
+    }
+
+    /// [`bind_with_uniform`], queues the uniform and records `groups` workgroups in a new pass
+    /// of `enc`. The next call refills the same slot, so `enc` must be submitted first.
+    pub(crate) fn encode<T: bytemuck::Pod>(
+        &mut self,
+        gpu: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        params: &T,
+        buffers: &[&wgpu::Buffer],
+        groups: u32,
+    ) {
+        let bg = bind_with_uniform(gpu, &self.pipeline, &mut self.arena, params, buffers);
+        self.arena.upload(gpu);
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        dispatch(&mut pass, &self.pipeline, &bg, groups);
+    }
 }
 
 /// The pipelines of one kernel's variants (a host-substituted width, tile side, strategy), each

@@ -6,8 +6,7 @@
 
 use super::loss_rgbd::{check_len, upload};
 use super::prefix_sum::storage;
-use super::{RELEVANCE_WORKGROUP_SIZE, encode_with_uniform, pipeline, shader, shader_source};
-use crate::arena::UniformArena;
+use super::{RELEVANCE_WORKGROUP_SIZE, UniformKernel, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::RelevanceParams;
 
@@ -68,17 +67,16 @@ pub fn tables(
 
 /// The pipelines of `shaders/relevance.wgsl`.
 pub struct Relevance {
-    pipeline: wgpu::ComputePipeline,
-    arena: UniformArena,
+    /// Its pipeline and the uniform of [`Relevance::encode`]'s one dispatch, re-filled each
+    /// call.
+    kernel: UniformKernel,
 }
 
 impl Relevance {
     /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
-        let module = shader(gpu, "relevance", shader_source!("relevance"));
         Relevance {
-            pipeline: pipeline(gpu, &module, "main"),
-            arena: UniformArena::new(gpu, 1),
+            kernel: UniformKernel::new(gpu, "relevance", shader_source!("relevance")),
         }
     }
 
@@ -123,11 +121,9 @@ impl Relevance {
         if n == 0 {
             return Ok(());
         }
-        encode_with_uniform(
+        self.kernel.encode(
             gpu,
             enc,
-            &self.pipeline,
-            &mut self.arena,
             &params,
             &[rows, tables, relevance],
             params.count.div_ceil(RELEVANCE_WORKGROUP_SIZE),
