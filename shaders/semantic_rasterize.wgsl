@@ -7,8 +7,9 @@
 // pixel's last contributor with the rasterizer's own alpha rule, so it blends exactly the
 // Gaussians the rasterizer would, and the cost is proportional to the samples (1/s² of the
 // image) instead of to the Gaussians. Samples outside the image (rigid H_s × W_s shape) are 0.
-// `WEIGHT_VEC4S` is substituted by the host; accumulators are named registers. `WALK` is
-// the walk this kernel shares with its backward (shaders/include/semantic_walk.wgsl).
+// `WEIGHT_VEC4S` is substituted by the host; accumulators are named registers. `SAMPLE` and
+// `WALK` are the thread's sample and the splat walk this kernel shares with its backward
+// (shaders/include/semantic_sample.wgsl, semantic_walk.wgsl).
 // Reference: crates/xgs-raster/src/reference/semantic_rasterize.rs.
 
 const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
@@ -23,14 +24,7 @@ const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
 
 @compute @workgroup_size(SAMPLE_TILE, SAMPLE_TILE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let n = gid.x;
-    let m = gid.y;
-    if (n >= params.out_width || m >= params.out_height) {
-        return;
-    }
-    let sample = m * params.out_width + n;
-    let u = params.offset_y + m * params.stride;
-    let v = params.offset_x + n * params.stride;
+{{SAMPLE}}
 {{DECL}}
     if (u < params.height && v < params.width) {
 {{WALK}}

@@ -4,8 +4,8 @@
 // forward (front to back, T recomputed exactly as there) and adds into
 // v_weights_from_gaussian with float atomics (or a compare-exchange loop on the u32 bits
 // where the adapter lacks them); masked samples (dL/dw(x) = 0) return at once.
-// `WEIGHT_VEC4S` is substituted by the host; `WALK` is the forward's walk
-// (shaders/include/semantic_walk.wgsl). Reference:
+// `WEIGHT_VEC4S` is substituted by the host; `SAMPLE` and `WALK` are the forward's sample and
+// walk (shaders/include/semantic_sample.wgsl, semantic_walk.wgsl). Reference:
 // crates/xgs-raster/src/reference/semantic_rasterize.rs (`semantic_rasterize_backward`).
 {{ENABLE}}
 const WEIGHT_VEC4S: u32 = {{WEIGHT_VEC4S}}u;
@@ -31,14 +31,7 @@ fn add4(i: u32, v: vec4<f32>) {
 
 @compute @workgroup_size(SAMPLE_TILE, SAMPLE_TILE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let n = gid.x;
-    let m = gid.y;
-    if (n >= params.out_width || m >= params.out_height) {
-        return;
-    }
-    let sample = m * params.out_width + n;
-    let u = params.offset_y + m * params.stride;
-    let v = params.offset_x + n * params.stride;
+{{SAMPLE}}
     if (u >= params.height || v >= params.width) {
         return;
     }

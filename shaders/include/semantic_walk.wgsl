@@ -1,5 +1,5 @@
 // No kernel: the text that semantic_rasterize.wgsl and semantic_rasterize_backward.wgsl splice
-// in at `WALK` (crates/xgs-raster/src/kernels/semantic_rasterize.rs, `walk`). Sample
+// in at `WALK` (crates/xgs-raster/src/kernels/semantic_rasterize.rs, `frozen_view`). Sample
 // (u, v) walks its tile's depth-ordered list up to the pixel's last contributor with the
 // rasterizer's alpha rule; `BODY` is each kernel's use of Gaussian `g`'s blend weight
 // `w` = α·T, before T is updated. It reads the kernels' bindings (params, isect_range_from_tile,

@@ -1,7 +1,7 @@
 //! Host side of `shaders/semantic_rasterize.wgsl`: blends per-Gaussian weights at grid
 //! samples of a frozen view; one pipeline per weight width. [`SampleKernel`], the host of a
-//! kernel over a frozen view's samples, and the walk both kernels splice in
-//! (`shaders/include/semantic_walk.wgsl`) serve its backward too.
+//! kernel over a frozen view's samples, and the parts both kernels splice in
+//! (`shaders/include/`: the thread's sample, the splat walk) serve its backward too.
 
 use super::{SAMPLE_TILE, Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
@@ -98,12 +98,18 @@ pub(crate) fn per_vec4(source: String, weight_vec4s: u32, slots: &[(&str, &str)]
     })
 }
 
-/// The walk of `shaders/include/semantic_walk.wgsl` with `body` (the kernel's use of `g`'s
-/// blend weight `w`) in it: the splat loop both semantic kernels splice in at `{{WALK}}`.
-pub(crate) fn walk(body: &str) -> String {
-    shader_source!("include/semantic_walk")
-        .trim_end()
-        .replace("{{BODY}}", body)
+/// `kernel` (semantic_rasterize or its backward) with the parts both splice in: the thread's
+/// sample (`shaders/include/semantic_sample.wgsl`) at `{{SAMPLE}}`, and the splat walk
+/// (`shaders/include/semantic_walk.wgsl`) at `{{WALK}}`, with `body` (the kernel's use of `g`'s
+/// blend weight `w`) in it.
+pub(crate) fn frozen_view(kernel: &str, body: &str) -> String {
+    let walk = shader_source!("include/semantic_walk").trim_end();
+    kernel
+        .replace(
+            "{{SAMPLE}}",
+            shader_source!("include/semantic_sample").trim_end(),
+        )
+        .replace("{{WALK}}", &walk.replace("{{BODY}}", body))
 }
 
 /// The shader text for `weight_vec4s` vec4s of weights per Gaussian.
@@ -115,7 +121,7 @@ pub fn source(weight_vec4s: u32) -> String {
         })
     );
     per_vec4(
-        shader_source!("semantic_rasterize").replace("{{WALK}}", &walk(&accum)),
+        frozen_view(shader_source!("semantic_rasterize"), &accum),
         weight_vec4s,
         &[
             ("{{DECL}}", "    var acc{k} = vec4<f32>(0.0);"),

@@ -3,7 +3,7 @@
 //! dispatched as the forward is ([`SampleKernel`]).
 
 use super::rasterize_backward::{atomic_add_fn, atomic_f32};
-use super::semantic_rasterize::{SampleKernel, SampleShader, each, walk};
+use super::semantic_rasterize::{SampleKernel, SampleShader, each, frozen_view};
 use super::shader_source;
 use crate::gpu::GpuContext;
 
@@ -41,7 +41,7 @@ pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
             format!("        add4(base + {}u, w * vw{k});", k * 4)
         })
     );
-    shader_source!("semantic_rasterize_backward")
+    frozen_view(shader_source!("semantic_rasterize_backward"), &scatter)
         .replace("{{ENABLE}}", "")
         .replace("{{ATOMIC}}", atomic_f32(float_atomics))
         .replace(
@@ -49,7 +49,6 @@ pub fn source(weight_vec4s: u32, float_atomics: bool) -> String {
             &atomic_add_fn("add", "v_weights_from_gaussian", float_atomics),
         )
         .replace("{{LOAD}}", &load)
-        .replace("{{WALK}}", &walk(&scatter))
         .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
 }
 
