@@ -11,6 +11,8 @@
 @group(0) @binding(1) var<storage, read> system_partial_from_workgroup: array<f32>;
 @group(0) @binding(2) var<storage, read_write> state: OdometryState;
 
+{{SYSTEM_SUM}}
+
 // Residuals below this many leave the 6-DoF system underdetermined in practice.
 const MIN_RESIDUALS: f32 = 12.0;
 const LAMBDA_MIN: f32 = 1e-7;

@@ -18,6 +18,8 @@
 @group(0) @binding(4) var<storage, read> state: OdometryState;
 @group(0) @binding(5) var<storage, read_write> system_partial_from_workgroup: array<f32>;
 
+{{SYSTEM_SUM}}
+
 // Depth jumps above this fraction between neighbours are edges: no normal there.
 const NORMAL_MAX_JUMP: f32 = 0.05;
 

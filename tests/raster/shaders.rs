@@ -91,6 +91,10 @@ fn all_shaders_validate() {
                     );
                 }
             }
+        } else if name == "odometry_system" {
+            validate(&name, &xgs_raster::kernels::odometry_system::source());
+        } else if name == "odometry_solve" {
+            validate(&name, &xgs_raster::kernels::odometry_solve::source());
         } else {
             validate(&name, &std::fs::read_to_string(&path).unwrap());
         }

@@ -87,7 +87,10 @@ fn no_function_is_longer_than_80_lines() {
         let lines: Vec<&str> = code.lines().collect();
         for (start, line) in lines.iter().enumerate() {
             let t = line.trim_start();
-            let t = t.strip_prefix("pub(crate) ").or(t.strip_prefix("pub ")).unwrap_or(t);
+            let t = t
+                .strip_prefix("pub(crate) ")
+                .or(t.strip_prefix("pub "))
+                .unwrap_or(t);
             if !t.starts_with("fn ") {
                 continue;
             }
@@ -116,13 +119,17 @@ fn no_function_is_longer_than_80_lines() {
             }
         }
     }
-    assert!(long.is_empty(), "functions over {MAX_FN_LINES} lines: {long:?}");
+    assert!(
+        long.is_empty(),
+        "functions over {MAX_FN_LINES} lines: {long:?}"
+    );
 }
 
 /// The checks above see what they should: a parent import and a long function are caught.
 #[test]
 fn the_checks_catch_what_they_look_for() {
-    let code = code_only("let s = \"super::X {\"; // super::Y {\nuse super::Perceiver;\nlet c = '{';");
+    let code =
+        code_only("let s = \"super::X {\"; // super::Y {\nuse super::Perceiver;\nlet c = '{';");
     assert!(!code.contains("super::X") && !code.contains("super::Y"));
     assert!(code.contains("use super::Perceiver;"));
     assert_eq!(code.matches('{').count(), 0, "{code}");

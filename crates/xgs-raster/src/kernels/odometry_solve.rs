@@ -5,6 +5,11 @@
 use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
+/// The kernel's source, before [`super::compose`].
+pub fn source() -> String {
+    super::odometry_system::with_system_sum(shader_source!("odometry_solve"))
+}
+
 /// The pipelines of `shaders/odometry_solve.wgsl`.
 pub struct OdometrySolve {
     pipeline: wgpu::ComputePipeline,
@@ -13,7 +18,7 @@ pub struct OdometrySolve {
 impl OdometrySolve {
     /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
-        let module = shader(gpu, "odometry_solve", shader_source!("odometry_solve"));
+        let module = shader(gpu, "odometry_solve", &source());
         OdometrySolve {
             pipeline: pipeline(gpu, &module, "main"),
         }

@@ -35,6 +35,20 @@ pub fn system_groups(pixels: u32) -> u32 {
         .clamp(1, MAX_SYSTEM_GROUPS)
 }
 
+/// `kernel` (a shader's text) with the workgroup system sum spliced in at `{{SYSTEM_SUM}}`:
+/// this kernel's partials and the solver's sum of them add in one order.
+pub(crate) fn with_system_sum(kernel: &str) -> String {
+    kernel.replace(
+        "{{SYSTEM_SUM}}",
+        shader_source!("include/odometry_system_sum").trim_end(),
+    )
+}
+
+/// The kernel's source, before [`super::compose`].
+pub fn source() -> String {
+    with_system_sum(shader_source!("odometry_system"))
+}
+
 /// Bytes of the partials buffer.
 pub fn partials_bytes() -> u64 {
     u64::from(MAX_SYSTEM_GROUPS * ODOMETRY_SYSTEM_LEN) * 4
@@ -43,7 +57,7 @@ pub fn partials_bytes() -> u64 {
 impl OdometrySystem {
     /// Compiles the kernel's pipelines.
     pub fn new(gpu: &GpuContext) -> Self {
-        let module = shader(gpu, "odometry_system", shader_source!("odometry_system"));
+        let module = shader(gpu, "odometry_system", &source());
         OdometrySystem {
             pipeline: pipeline(gpu, &module, "main"),
         }
