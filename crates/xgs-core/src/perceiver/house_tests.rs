@@ -54,7 +54,63 @@ fn code_only(text: &str) -> String {
     out
 }
 
-/// Every `super::name` outside a glob names a sibling room.
+/// The `super::` names in `code` (already [`code_only`]) that are no sibling: (line, name).
+fn parent_imports(code: &str, siblings: &[String]) -> Vec<(usize, String)> {
+    let mut bad = Vec::new();
+    for (i, line) in code.lines().enumerate() {
+        for part in line.split("super::").skip(1) {
+            let name: String = part
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == '{' || *c == '*')
+                .collect();
+            // `use super::*` in a test module is the file's own module.
+            if name != "*" && !siblings.contains(&name) {
+                bad.push((i + 1, name));
+            }
+        }
+    }
+    bad
+}
+
+/// The functions in `code` (already [`code_only`]) longer than `max` lines: (first line, lines).
+fn long_functions(code: &str, max: usize) -> Vec<(usize, usize)> {
+    let lines: Vec<&str> = code.lines().collect();
+    let mut long = Vec::new();
+    for (start, line) in lines.iter().enumerate() {
+        let t = line.trim_start();
+        let t = t
+            .strip_prefix("pub(crate) ")
+            .or(t.strip_prefix("pub "))
+            .unwrap_or(t);
+        if !t.starts_with("fn ") {
+            continue;
+        }
+        let (mut depth, mut opened) = (0i64, false);
+        for (end, l) in lines.iter().enumerate().skip(start) {
+            for c in l.chars() {
+                match c {
+                    '{' => {
+                        depth += 1;
+                        opened = true;
+                    }
+                    '}' => depth -= 1,
+                    _ => {}
+                }
+            }
+            if !opened && l.trim_end().ends_with(';') {
+                break;
+            }
+            if opened && depth <= 0 {
+                if end - start + 1 > max {
+                    long.push((start + 1, end - start + 1));
+                }
+                break;
+            }
+        }
+    }
+    long
+}
+
 #[test]
 fn rooms_import_siblings_not_the_front_door() {
     let files = rooms();
@@ -62,18 +118,8 @@ fn rooms_import_siblings_not_the_front_door() {
     let mut bad = Vec::new();
     for p in files.iter().filter(|p| stem(p) != "mod") {
         let code = code_only(&std::fs::read_to_string(p).unwrap());
-        for (i, line) in code.lines().enumerate() {
-            for part in line.split("super::").skip(1) {
-                let name: String = part
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == '{' || *c == '*')
-                    .collect();
-                // `use super::*` in a test module is the file's own module.
-                if name == "*" || siblings.contains(&name) {
-                    continue;
-                }
-                bad.push(format!("{}:{}: super::{name}", stem(p), i + 1));
-            }
+        for (line, name) in parent_imports(&code, &siblings) {
+            bad.push(format!("{}:{line}: super::{name}", stem(p)));
         }
     }
     assert!(bad.is_empty(), "imports from perceiver/mod.rs: {bad:?}");
@@ -84,39 +130,8 @@ fn no_function_is_longer_than_80_lines() {
     let mut long = Vec::new();
     for p in rooms() {
         let code = code_only(&std::fs::read_to_string(&p).unwrap());
-        let lines: Vec<&str> = code.lines().collect();
-        for (start, line) in lines.iter().enumerate() {
-            let t = line.trim_start();
-            let t = t
-                .strip_prefix("pub(crate) ")
-                .or(t.strip_prefix("pub "))
-                .unwrap_or(t);
-            if !t.starts_with("fn ") {
-                continue;
-            }
-            let (mut depth, mut opened) = (0i64, false);
-            for (end, l) in lines.iter().enumerate().skip(start) {
-                for c in l.chars() {
-                    match c {
-                        '{' => {
-                            depth += 1;
-                            opened = true;
-                        }
-                        '}' => depth -= 1,
-                        _ => {}
-                    }
-                }
-                if !opened && l.trim_end().ends_with(';') {
-                    break;
-                }
-                if opened && depth <= 0 {
-                    let n = end - start + 1;
-                    if n > MAX_FN_LINES {
-                        long.push(format!("{}:{}: {n} lines", stem(&p), start + 1));
-                    }
-                    break;
-                }
-            }
+        for (line, n) in long_functions(&code, MAX_FN_LINES) {
+            long.push(format!("{}:{line}: {n} lines", stem(&p)));
         }
     }
     assert!(
@@ -125,12 +140,24 @@ fn no_function_is_longer_than_80_lines() {
     );
 }
 
-/// The checks above see what they should: a parent import and a long function are caught.
+/// The checks see what they should: literals and comments hide nothing, a parent import and
+/// a long function are caught, a sibling import and a short function pass.
 #[test]
 fn the_checks_catch_what_they_look_for() {
     let code =
         code_only("let s = \"super::X {\"; // super::Y {\nuse super::Perceiver;\nlet c = '{';");
     assert!(!code.contains("super::X") && !code.contains("super::Y"));
-    assert!(code.contains("use super::Perceiver;"));
     assert_eq!(code.matches('{').count(), 0, "{code}");
+    let siblings = vec!["mapper".to_string()];
+    let found = parent_imports(&code, &siblings);
+    assert_eq!(found, vec![(2, "Perceiver".to_string())]);
+    assert!(parent_imports("use super::mapper::Mapper;\nuse super::*;", &siblings).is_empty());
+    assert_eq!(
+        parent_imports("use super::{Mapper, x};", &siblings).len(),
+        1
+    );
+    let body = |n: usize| format!("pub fn f() {{\n{}}}\n", "    let a = 1;\n".repeat(n - 2));
+    assert_eq!(long_functions(&body(81), 80), vec![(1, 81)]);
+    assert!(long_functions(&body(80), 80).is_empty());
+    assert!(long_functions("fn g();\nfn h() {}\n", 80).is_empty());
 }
