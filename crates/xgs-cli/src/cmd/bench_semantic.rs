@@ -4,7 +4,7 @@
 //! blend + decode/loss) and backward (frozen-view logit backward + softmax backward), the
 //! frozen view's one-off capture, the semantic render rate (L weights + decode to D at full
 //! resolution) and, as its yardstick, an ordinary 64-channel feature render of the same map and
-//! view with the ratio of the two (issue 26's bound: ≤ 3). The VQ line gives its GPU time per
+//! view with the ratio of the two (the target: ≤ 3). The VQ line gives its GPU time per
 //! kernel where the adapter has timestamps. `scripts/bench-semantic.sh NEW BASE` runs two
 //! builds alternately and prints every figure with the ratio.
 
@@ -309,7 +309,7 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         1e3 / feat
     );
     println!(
-        "semantic render / feature render: ×{:.2} (issue 26's bound: ≤ ×3)",
+        "semantic render / feature render: ×{:.2} (target: ≤ ×3)",
         sem / feat
     );
     Ok(())
