@@ -275,3 +275,31 @@ fn timeline_has_a_lane_per_thread_and_a_bar_per_event() {
     assert!(svg.contains("frame &lt;2&gt;"));
     assert!(svg.contains(">tracking<") && svg.contains(">mapping<"));
 }
+
+/// Metrics read back equal the metrics written, to the last bit (serde_json's default float
+/// parser is not correctly rounded: 0.0038659271302812197 came back one ulp off).
+#[test]
+fn metrics_round_trip_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("metrics.json");
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    for v in [0.0038659271302812197, 0.1 + 0.2, 1e-300, 22.099840371308836]
+        .into_iter()
+        .chain((0..200).map(|_| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64 * 0.05
+        }))
+    {
+        let m = Metrics {
+            ate_rmse_m: Some(v),
+            psnr: Some(v * 1000.0),
+            ..Default::default()
+        };
+        std::fs::write(&path, serde_json::to_string(&m).unwrap()).unwrap();
+        let back = read_metrics(&path).unwrap();
+        assert_eq!(back.ate_rmse_m, Some(v));
+        assert_eq!(back.psnr, Some(v * 1000.0));
+    }
+}
