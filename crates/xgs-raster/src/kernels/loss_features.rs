@@ -1,6 +1,6 @@
 //! Host side of `shaders/loss_features.wgsl`: masked `(1 − cosine)` + L1 feature loss of a
 //! compact render, its gradient into `v_features_from_pixel` (overwritten, padding lanes 0) and
-//! its per-workgroup partial sums for [`ReduceSum`].
+//! its per-workgroup partial sums for [`ReduceSum`](super::reduce_sum::ReduceSum).
 //! Deterministic: fixed-order sums, no float atomics.
 
 use super::loss_rgbd::{check_len, pixel_count, upload};

@@ -1,6 +1,6 @@
 //! Host side of `shaders/loss_rgbd.wgsl`: the RGB-D L1 loss of a compact render, its gradient
 //! into `v_rgbd_from_pixel` / `v_alpha_from_pixel` (overwritten, no clear needed) and its
-//! per-workgroup partial sums, which [`ReduceSum`] adds into
+//! per-workgroup partial sums, which [`ReduceSum`](super::reduce_sum::ReduceSum) adds into
 //! the loss history. Deterministic: fixed-order sums, no float atomics.
 
 use super::prefix_sum::storage;
