@@ -14,7 +14,7 @@ use super::mapper::{Mapper, StoredKeyframe};
 use super::prepared_frame::PreparedFrame;
 use super::scheduler::{Scheduler, Taken};
 use super::shared::MapSnapshot;
-use super::tracker::{Tracked, Tracker};
+use super::tracker::{Tracked, Tracker, pose_finite};
 use crate::camera::Intrinsics;
 use crate::error::Source;
 use crate::io::Frame;
@@ -464,6 +464,13 @@ impl Perceiver {
         self.book.follow(&taken);
         let waited_ms = t0.elapsed().as_secs_f64() * 1e3;
         let init = self.initial_pose(f.prior_pose.as_ref(), f.gt_pose.as_ref());
+        if let Some(why) = f.unusable.clone() {
+            // Nothing of it is tracked, mapped or evaluated; the pose is the guess.
+            let mut result = self.record(index, &f, None, &init, false);
+            self.lost.push(index);
+            (result.lost, result.lost_reason) = (true, why);
+            return Ok(result);
+        }
         let tracked = self.track(index, &f, &init, waited_ms)?;
         let keyframe = self.is_keyframe(index, tracked.as_ref());
         let result = self.record(index, &f, tracked.as_ref(), &init, keyframe);
@@ -472,7 +479,10 @@ impl Perceiver {
     }
 
     /// The initial pose of the next frame: the prior's relative motion when this and the
-    /// previous frame have prior poses, else constant velocity (the first frame: below).
+    /// previous frame have prior poses, else constant velocity between the last two tracked
+    /// frames (the first frame: below). After a lost frame the guess restarts from the last
+    /// tracked pose: extrapolating from a lost frame's guess compounds the motion frame after
+    /// frame, until the pose is not finite.
     fn initial_pose(&self, prior: Option<&Pose>, gt: Option<&Pose>) -> Pose {
         let poses = &self.book.trajectory.poses;
         let Some(last) = poses.last() else {
@@ -480,13 +490,28 @@ impl Perceiver {
             // is one (so the trajectory plots over it unaligned), else at the origin.
             return gt.copied().unwrap_or_else(Pose::identity);
         };
+        let good = self.last_tracked();
         if let (Some(p), Some(Some(prev_p))) = (prior, self.prior_poses.last()) {
-            return last * (prev_p.inverse() * p);
+            let guess = last * (prev_p.inverse() * p);
+            if pose_finite(&guess) {
+                return guess;
+            }
         }
-        match poses.len() {
-            1 => *last,
-            n => last * (poses[n - 2].inverse() * last),
+        let n = poses.len();
+        let Some(good) = good.filter(|&g| g + 1 == n) else {
+            return good.map_or(*last, |g| poses[g]);
+        };
+        if good == 0 || self.lost.last() == Some(&(good - 1)) {
+            return *last;
         }
+        let guess = last * (poses[good - 1].inverse() * last);
+        if pose_finite(&guess) { guess } else { *last }
+    }
+
+    /// The newest frame tracking held (or the first frame, which anchors the map).
+    fn last_tracked(&self) -> Option<usize> {
+        let n = self.book.trajectory.poses.len();
+        (0..n).rev().find(|i| self.lost.binary_search(i).is_err())
     }
 
     /// Tracks the frame against the newest snapshot (none before the first keyframe is
@@ -504,8 +529,11 @@ impl Perceiver {
             self.clock.timings.add_time("tracking", 0.0);
             return Ok(None);
         };
-        let last = self.book.trajectory.poses.last();
-        let t = self.tracker.track(&map, f, init, last, self.exposure)?;
+        // A lost frame's pose is only a guess: retries start from the last tracked one.
+        let last = self.last_tracked().map(|i| self.book.trajectory.poses[i]);
+        let t = self
+            .tracker
+            .track(&map, f, init, last.as_ref(), self.exposure)?;
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
         let work = self.gpu.thread_counters() - c0;
         self.clock.gpu_work(&map, work, t.iterations);

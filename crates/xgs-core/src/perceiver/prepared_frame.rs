@@ -49,20 +49,30 @@ pub struct PreparedFrame {
     pub semantic: Option<crate::io::frame::SemanticInput>,
     /// Pixels that hold an observation ([`Frame::observed`]); `None`: all of them.
     pub observed: Option<Arc<[bool]>>,
+    /// Why the frame cannot be tracked (bad depth values, set to 0 here), if it cannot.
+    pub unusable: Option<String>,
 }
 
 impl PreparedFrame {
     /// Checks the frame against the sequence's size and picks the depth for `mode`.
     pub fn new(frame: Frame, width: u32, height: u32, mode: Mode) -> Result<PreparedFrame> {
         check_sizes(&frame, width, height)?;
-        let depth = mode_depth(&frame, mode)?;
-        if let Some(d) = &depth
-            && d.data.iter().any(|z| z.is_nan() || *z < 0.0)
+        let mut depth = mode_depth(&frame, mode)?;
+        // A sensor glitch in one frame should not end a run: the frame is not tracked or
+        // mapped (the Perceiver marks it lost, naming why), and nothing non-finite goes on.
+        let mut unusable = None;
+        if let Some(d) = &mut depth
+            && d.data.iter().any(|z| !z.is_finite() || *z < 0.0)
         {
-            return Err(Error::invalid(
-                &frame.source,
-                "depth has NaN or negative values",
+            unusable = Some(format!(
+                "{}: depth has NaN, infinite or negative values",
+                frame.source.display()
             ));
+            d.data.iter_mut().for_each(|z| {
+                if !(z.is_finite() && *z > 0.0) {
+                    *z = 0.0;
+                }
+            });
         }
         let colour = unit_rgb(&frame.rgb);
         Ok(PreparedFrame {
@@ -75,6 +85,7 @@ impl PreparedFrame {
             semantic: frame.semantic,
             rgb: frame.rgb,
             observed: frame.observed,
+            unusable,
         })
     }
 

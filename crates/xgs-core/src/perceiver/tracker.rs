@@ -591,7 +591,7 @@ fn refine_pass(cfg: &OdometryConfig) -> OdometryConfig {
     }
 }
 
-fn pose_finite(p: &Pose) -> bool {
+pub(super) fn pose_finite(p: &Pose) -> bool {
     p.translation.vector.iter().all(|v| v.is_finite())
         && p.rotation.coords.iter().all(|v| v.is_finite())
 }
