@@ -101,6 +101,17 @@ pub enum Error {
     /// stopped with, if any, was returned or printed before this one.
     #[error("the {0} stopped unexpectedly")]
     Thread(String),
+    /// A run stopped by an error at `frame` after writing a checkpoint and the outputs of the
+    /// frames before it (`metrics.json` says `"partial": true`); `--resume` continues there.
+    #[error("frame {frame}: {cause}\na checkpoint and the outputs of the {frame} frames before it (metrics.json says \"partial\": true) are in {}", out.display())]
+    Stopped {
+        /// The frame (0-based, in stream order) whose processing failed.
+        frame: usize,
+        /// The run's output folder.
+        out: PathBuf,
+        /// The error.
+        cause: Box<Error>,
+    },
     /// The GPU failed (no adapter, a device loss, a readback).
     #[error("GPU: {0}")]
     Gpu(#[from] xgs_raster::GpuError),
@@ -169,6 +180,7 @@ impl Error {
             | Error::Mismatch { at, .. }
             | Error::Invalid { at, .. } => Some(at.clone()),
             Error::Io { path, .. } | Error::Serde { path, .. } => Some(Source::File(path.clone())),
+            Error::Stopped { cause, .. } => cause.at(),
             Error::Config(_) | Error::Invariant(_) | Error::Thread(_) | Error::Gpu(_) => None,
         }
     }
@@ -183,6 +195,7 @@ impl Error {
                 Source::Frame(_) => None,
             },
             Error::Io { path, .. } | Error::Serde { path, .. } => Some(path),
+            Error::Stopped { cause, .. } => cause.path(),
             Error::Config(_) | Error::Invariant(_) | Error::Thread(_) | Error::Gpu(_) => None,
         }
     }

@@ -356,7 +356,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if let Some(l) = live {
         l.finish(&args.out);
     }
-    let metrics = result?;
+    let metrics = match result {
+        Err(e @ xgs_core::Error::Stopped { .. }) => {
+            anyhow::bail!("{e}\ncontinue with:\n  {}", resume_command())
+        }
+        r => r?,
+    };
     let opt = |v: Option<f64>, scale: f64, unit: &str| {
         v.map_or("n/a".to_string(), |x| format!("{:.3}{unit}", x * scale))
     };

@@ -106,15 +106,51 @@ pub fn run(
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let ck = open_checkpoint(out, cfg, &source, opts.resume)?;
     let mut state = RunLoop::new(gpu, cfg, opts, intrinsics, source, ck);
+    let mut failure = None;
     for frame in seq.by_ref() {
-        match state.frame(frame?, &mut clock, progress)? {
-            Next::Frame => {}
-            Next::Interrupted => break,
+        match frame.and_then(|f| state.frame(f, &mut clock, progress)) {
+            Ok(Next::Frame) => {}
+            Ok(Next::Interrupted) => break,
             // A deliberate stop (tests of resume): a checkpoint, no outputs.
-            Next::StoppedAfter => return Ok(Metrics::default()),
+            Ok(Next::StoppedAfter) => return Ok(Metrics::default()),
+            Err(e) => {
+                // The frames done stay done: a checkpoint and their outputs, then the error.
+                match state.salvage() {
+                    Some(at) => failure = Some((at, e)),
+                    None => return Err(e),
+                }
+                break;
+            }
         }
     }
     let loop_s = state.t_start.elapsed().as_secs_f64();
+    let written = finish_run(&mut state, loop_s, run_info, &mut clock);
+    if let Some((frame, cause)) = failure {
+        // Outputs that could not be written leave the first error the one to report.
+        return Err(match written {
+            Ok(_) => Error::Stopped {
+                frame,
+                out: out.clone(),
+                cause: Box::new(cause),
+            },
+            Err(_) => cause,
+        });
+    }
+    let written = written?;
+    let ck_dir = out.join(CHECKPOINT_DIR);
+    if !state.interrupted && ck_dir.exists() {
+        std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
+    }
+    Ok(written)
+}
+
+/// Finishes the Perceiver (refinement unless the run stopped early) and writes the outputs.
+fn finish_run(
+    state: &mut RunLoop<'_>,
+    loop_s: f64,
+    run_info: RunInfo,
+    clock: &mut PhaseClock,
+) -> Result<Metrics> {
     let p = state.last_perceiver(loop_s)?;
     let mut finished = if state.interrupted {
         p.finish_unrefined()?
@@ -124,14 +160,15 @@ pub fn run(
     };
     clock.enter(Phase::WritingOutputs);
     let metrics = state.loop_metrics(&finished, loop_s, run_info);
+    let opts = state.opts;
     let classes = opts.semantic_classes.as_deref().filter(|p| p.is_file());
     let written = write_finished(
         &mut finished,
-        cfg,
+        state.cfg,
         metrics,
-        &mut clock,
+        clock,
         &FinishedOutputs {
-            out,
+            out: &opts.out,
             intrinsics: &state.intrinsics,
             ground_truth: (!state.gt.poses.is_empty()).then_some(state.gt.clone()),
             semantic_eval: &state.semantic_eval,
@@ -140,10 +177,6 @@ pub fn run(
         },
     )?;
     clock.enter(Phase::Done);
-    let ck_dir = out.join(CHECKPOINT_DIR);
-    if !state.interrupted && ck_dir.exists() {
-        std::fs::remove_dir_all(&ck_dir).map_err(|e| Error::io(&ck_dir, e))?;
-    }
     Ok(written)
 }
 
@@ -215,6 +248,8 @@ struct RunLoop<'a> {
     /// Until a frame is tracked, the map is being started from the first keyframe.
     tracked_once: bool,
     interrupted: bool,
+    /// Stopped by an error rather than by the user.
+    failed: bool,
     simulated: Option<(SimPriorConfig, StdRng)>,
     semantic_eval: Vec<(usize, crate::io::frame::SemanticInput)>,
 }
@@ -249,6 +284,7 @@ impl<'a> RunLoop<'a> {
             index: 0,
             tracked_once: ck.is_some(),
             interrupted: false,
+            failed: false,
             simulated: opts
                 .simulate_prior
                 .as_ref()
@@ -383,6 +419,23 @@ impl<'a> RunLoop<'a> {
         Ok(Next::Frame)
     }
 
+    /// After an error: a checkpoint that resumes at the first frame the Perceiver has not
+    /// booked, and the run marked interrupted so the outputs of the frames before it are
+    /// written; that frame. None when nothing was tracked or the checkpoint itself fails
+    /// (the GPU is gone): the caller reports the error alone.
+    fn salvage(&mut self) -> Option<usize> {
+        let next = self.perceiver.as_ref()?.frames();
+        if self.processed == 0 {
+            return None;
+        }
+        let fps = self.processed as f64 / self.t_start.elapsed().as_secs_f64().max(1e-9);
+        self.checkpoint(next, fps).ok()?;
+        (self.index, self.checkpointed_at) = (next, next);
+        self.interrupted = true;
+        self.failed = true;
+        Some(next)
+    }
+
     /// Settles mapping and writes a checkpoint that resumes at `next_frame`.
     fn checkpoint(&mut self, next_frame: usize, fps: f64) -> Result<()> {
         let p = self
@@ -447,7 +500,8 @@ impl<'a> RunLoop<'a> {
         };
         if self.interrupted {
             metrics.notes.push(format!(
-                "PARTIAL: stopped by the user after frame {}{}; no color refinement; checkpoint/ kept for --resume",
+                "PARTIAL: stopped {} after frame {}{}; no color refinement; checkpoint/ kept for --resume",
+                if self.failed { "by an error" } else { "by the user" },
                 self.index,
                 self.source.frames.map_or(String::new(), |n| format!(" of {n}"))
             ));
