@@ -849,6 +849,13 @@ impl Mapper {
         for (&f, var) in &self.ba.poses {
             let (r, t) = var.read(&self.gpu)?;
             let pose = crate::se3::from_gpu_extrinsics(&r, &t);
+            if !super::tracker::pose_finite(&pose) {
+                // Caught here, where it is made: no render may ever see it.
+                return Err(Error::invalid(
+                    Source::Frame(f),
+                    "window bundle adjustment made this keyframe's pose non-finite",
+                ));
+            }
             if let Some(kf) = self.keyframes.get_mut(&f) {
                 kf.pose = pose;
             }
