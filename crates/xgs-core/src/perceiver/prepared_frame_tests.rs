@@ -90,8 +90,17 @@ fn prepared_frame_checks_size_and_the_modes_depth() {
         .unwrap()
         .to_string();
     assert!(e.contains("4×2") && e.contains("8×2"), "{e}");
-    let nan = frame(4, 2, Some(vec![f32::NAN; 8]));
-    assert!(PreparedFrame::new(nan, 4, 2, Mode::Rgbd).is_err());
+    // Bad depth values make the frame unusable (the Perceiver marks it lost), not an error,
+    // and none of them is left for the GPU.
+    let mut d = vec![1.0; 8];
+    (d[1], d[2], d[3]) = (f32::NAN, f32::INFINITY, -1.0);
+    let p = PreparedFrame::new(frame(4, 2, Some(d)), 4, 2, Mode::Rgbd).unwrap();
+    let why = p.unusable.as_deref().expect("unusable");
+    assert!(why.contains("f.png") && why.contains("NaN"), "{why}");
+    let kept = &p.depth.as_ref().unwrap().data;
+    assert_eq!(kept, &[1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]);
+    let ok = PreparedFrame::new(frame(4, 2, Some(vec![1.0; 8])), 4, 2, Mode::Rgbd).unwrap();
+    assert!(ok.unusable.is_none());
     let e = PreparedFrame::new(frame(4, 2, None), 4, 2, Mode::RgbPrior)
         .err()
         .unwrap()
