@@ -66,7 +66,9 @@ fn tracking_hot_path_counters() {
     let tmp = tempfile::tempdir().unwrap();
     let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
     let out = tmp.path().join("out");
-    let cfg = fast_config(Mode::Rgbd);
+    let mut cfg = fast_config(Mode::Rgbd);
+    // Gauss–Newton's own path: Adam's refinement adds a submission per iteration.
+    cfg.tracking.refine_iterations = 0;
     let m = run_seq(&gpu, &seq, &open_opts(12), &cfg, &run_opts(&out)).unwrap();
     let written = read_metrics(&out.join("metrics.json")).unwrap();
     let w = written
