@@ -103,7 +103,7 @@ pub enum Error {
     Thread(String),
     /// A run stopped by an error at `frame` after writing a checkpoint and the outputs of the
     /// frames before it (`metrics.json` says `"partial": true`); `--resume` continues there.
-    #[error("frame {frame}: {cause}\na checkpoint and the outputs of the {frame} frames before it (metrics.json says \"partial\": true) are in {}", out.display())]
+    #[error("frame {frame}: {cause}; a checkpoint and the outputs of the {frame} frames before it (metrics.json says \"partial\": true) are in {}", out.display())]
     Stopped {
         /// The frame (0-based, in stream order) whose processing failed.
         frame: usize,

@@ -13,9 +13,18 @@ create_exception!(
     "An xgs operation failed (corrupt file, GPU error, …); the message says what and where."
 );
 
+/// The error that decides the exception's class: a run stopped by an error (which kept its
+/// checkpoint and outputs, as the message says) is the class of its cause.
+fn kind(e: &xgs_core::Error) -> &xgs_core::Error {
+    match e {
+        xgs_core::Error::Stopped { cause, .. } => kind(cause),
+        other => other,
+    }
+}
+
 pub fn core(e: xgs_core::Error) -> PyErr {
     let msg = e.to_string();
-    match e {
+    match kind(&e) {
         xgs_core::Error::Missing { .. } => PyFileNotFoundError::new_err(msg),
         xgs_core::Error::Config(_) => PyValueError::new_err(msg),
         _ => XgsError::new_err(msg),
@@ -36,10 +45,10 @@ pub fn value(msg: impl Into<String>) -> PyErr {
 /// An error about the caller's input (a frame's arrays, a sequence's files read for a run):
 /// `ValueError` for a bad value or size, else as [`core`].
 pub fn input(e: xgs_core::Error) -> PyErr {
-    match e {
+    match kind(&e) {
         xgs_core::Error::Mismatch { .. } | xgs_core::Error::Invalid { .. } => {
             PyValueError::new_err(e.to_string())
         }
-        other => core(other),
+        _ => core(e),
     }
 }
