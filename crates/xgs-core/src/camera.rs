@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::depth::DepthImage;
 use crate::error::Source;
-use crate::se3::Pose;
+use crate::se3::{Pose, to_gpu_extrinsics};
 use crate::{Error, Result};
 
 /// Camera-to-world pose looking from `eye` at `target`, OpenCV axes, world z up.
@@ -25,6 +25,31 @@ pub fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Pose {
     let m = Matrix3::from_columns(&[r, d, f]);
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
     Pose::from_parts(eye.coords.into(), rot)
+}
+
+/// A GPU camera looking from `camera_to_world` with pinhole `intrinsics` (distortion is ignored:
+/// frames reach the GPU already undistorted). The principal point moves by +0.5 px: here pixel
+/// centres are at integers (OpenCV), in the rasterizer at `n + 0.5`, so pixel `(u, v)` of an
+/// image and of a render look along the same ray.
+pub fn to_gpu_camera(
+    camera_to_world: &Pose,
+    intrinsics: &Intrinsics,
+    near: f32,
+    far: f32,
+) -> xgs_raster::Camera {
+    let (rotation, translation) = to_gpu_extrinsics(camera_to_world);
+    xgs_raster::Camera {
+        rotation,
+        translation,
+        fx: intrinsics.fx as f32,
+        fy: intrinsics.fy as f32,
+        cx: (intrinsics.cx + 0.5) as f32,
+        cy: (intrinsics.cy + 0.5) as f32,
+        width: intrinsics.width,
+        height: intrinsics.height,
+        near,
+        far,
+    }
 }
 
 /// A pinhole camera (OpenCV conventions: integer pixel centres, x right, y down), with optional radial-tangential distortion.

@@ -278,3 +278,24 @@ fn downscale_must_divide_the_images() {
     let e = k.downscaled(7, Path::new("seq")).unwrap_err();
     assert!(e.to_string().contains("downscale = 7") && e.to_string().contains("seq"));
 }
+
+#[test]
+fn gpu_camera_moves_the_principal_point_half_a_pixel() {
+    let k = Intrinsics {
+        fx: 500.0,
+        fy: 501.0,
+        cx: 320.0,
+        cy: 240.0,
+        width: 640,
+        height: 480,
+        distortion: None,
+    };
+    let cam = to_gpu_camera(&Pose::identity(), &k, 0.01, 100.0);
+    assert_eq!(
+        cam.rotation,
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    );
+    assert_eq!((cam.fy, cam.width, cam.far), (501.0, 640, 100.0));
+    // Integer pixel centres (OpenCV) become the rasterizer's n + 0.5.
+    assert_eq!((cam.cx, cam.cy), (320.5, 240.5));
+}

@@ -200,31 +200,6 @@ pub fn from_gpu_extrinsics(rotation: &[[f32; 3]; 3], translation: &[f32; 3]) -> 
     Pose::from_parts(Translation3::from(t), q).inverse()
 }
 
-/// A GPU camera looking from `camera_to_world` with pinhole `intrinsics` (distortion is ignored:
-/// frames reach the GPU already undistorted). The principal point moves by +0.5 px: here pixel
-/// centres are at integers (OpenCV), in the rasterizer at `n + 0.5`, so pixel `(u, v)` of an
-/// image and of a render look along the same ray.
-pub fn to_gpu_camera(
-    camera_to_world: &Pose,
-    intrinsics: &crate::camera::Intrinsics,
-    near: f32,
-    far: f32,
-) -> xgs_raster::Camera {
-    let (rotation, translation) = to_gpu_extrinsics(camera_to_world);
-    xgs_raster::Camera {
-        rotation,
-        translation,
-        fx: intrinsics.fx as f32,
-        fy: intrinsics.fy as f32,
-        cx: (intrinsics.cx + 0.5) as f32,
-        cy: (intrinsics.cy + 0.5) as f32,
-        width: intrinsics.width,
-        height: intrinsics.height,
-        near,
-        far,
-    }
-}
-
 #[cfg(test)]
 #[path = "se3_tests.rs"]
 mod tests;

@@ -201,21 +201,4 @@ fn gpu_extrinsics_map_world_points_into_camera() {
         let back = from_gpu_extrinsics(&r, &t);
         assert!(pose_dist(&back, &c2w) < 1e-5);
     }
-    let k = crate::camera::Intrinsics {
-        fx: 500.0,
-        fy: 501.0,
-        cx: 320.0,
-        cy: 240.0,
-        width: 640,
-        height: 480,
-        distortion: None,
-    };
-    let cam = to_gpu_camera(&Pose::identity(), &k, 0.01, 100.0);
-    assert_eq!(
-        cam.rotation,
-        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-    );
-    assert_eq!((cam.fy, cam.width, cam.far), (501.0, 640, 100.0));
-    // Integer pixel centres (OpenCV) become the rasterizer's n + 0.5.
-    assert_eq!((cam.cx, cam.cy), (320.5, 240.5));
 }

@@ -6,16 +6,17 @@
 //! phrases' embeddings of the map's encoder), and `map.json`, which says what the others are.
 //! The manifest is written last, so a folder with a manifest is complete.
 
+mod data;
 pub mod ply;
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use xgs_raster::Gaussians;
 
 use crate::io::write_atomic;
 use crate::{Error, Result};
 
+pub use data::{MapData, Semantic};
 pub use ply::{PlyOptions, read_ply, read_ply_from_bytes, write_ply, write_ply_with};
 
 /// The manifest version this build writes and reads.
@@ -39,32 +40,6 @@ pub const SUPERVISION_NAME: &str = "supervision.npy";
 pub const NEGATIVES_NAME: &str = "negatives.npy";
 /// The convention `map.json` states for the map and the run's trajectories.
 pub const COORDINATES: &str = "world frame of the run's first camera pose (the ground truth's when the sequence has it); poses camera-to-world; camera axes OpenCV (x right, y down, z forward); metres";
-
-/// The semantic side of a map: per-Gaussian codebook logits live in `Gaussians::features`
-/// (`channels` = L); this is the codebook that turns them into D-dimensional embeddings.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Semantic {
-    /// Embedding dimension D.
-    pub dim: usize,
-    /// Name of the encoder the embeddings come from (e.g. "clip-vit-b16").
-    pub encoder: String,
-    /// `L × D`, row-major.
-    pub codebook: Vec<f32>,
-    /// Per Gaussian, how many keyframe phases supervised its logits (0: never; its logits are
-    /// the untrained zeros). `None`: unknown (every Gaussian counts as supervised).
-    pub supervision: Option<Vec<f32>>,
-    /// `K × D` embeddings of the negative phrases, from the map's encoder.
-    pub negatives: Option<Vec<f32>>,
-}
-
-/// A map in memory.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct MapData {
-    /// The Gaussians (with semantic logits as features when `semantic` is set).
-    pub gaussians: Gaussians,
-    /// `None` for a colour-only map (the PLY alone never carries it).
-    pub semantic: Option<Semantic>,
-}
 
 /// `map.json`'s `semantic` section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

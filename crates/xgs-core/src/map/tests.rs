@@ -2,6 +2,7 @@
 
 use super::*;
 use std::path::PathBuf;
+use xgs_raster::Gaussians;
 
 fn gaussians(n: usize, degree: u32, channels: u32) -> Gaussians {
     let k = xgs_raster::sh_coeffs(degree);

@@ -48,8 +48,6 @@ pub mod status;
 pub mod tracker;
 
 #[cfg(test)]
-mod house_tests;
-#[cfg(test)]
 mod prepared_frame_tests;
 
 pub use crate::slam::exposure::Exposure;

@@ -5,7 +5,8 @@ use xgs_raster::{Camera, GpuGaussians};
 
 use super::semantic::SemanticState;
 use crate::camera::Intrinsics;
-use crate::se3::{Pose, to_gpu_camera};
+use crate::camera::to_gpu_camera;
+use crate::se3::Pose;
 use crate::slam::keyframes::{Keyframe, KeyframeWindow};
 
 /// Near clip plane of every render (metres).

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{KeyframeConfig, SlamConfig};
 use super::keyframes::{Keyframe, KeyframeWindow};
 use super::metrics::Metrics;
-use super::outputs::{KeyframeRecord, keyframes_to_string, read_keyframes};
+use super::run_files::{KeyframeRecord, keyframes_to_string, read_keyframes};
 use crate::io::trajectory::Trajectory;
 use crate::io::write_atomic;
 use crate::map::{MapData, read_map, write_map};

@@ -27,6 +27,7 @@ pub mod profile;
 pub mod renders;
 #[doc(hidden)]
 pub mod report;
+pub mod run_files;
 pub mod semantic_config;
 pub mod view_source;
 

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, read_map, read_npy_f32, read_ply};
-use crate::slam::outputs::{KEYFRAMES_NAME, METRICS_NAME, TRAJECTORY_NAME, read_keyframes};
+use crate::slam::run_files::{KEYFRAMES_NAME, METRICS_NAME, TRAJECTORY_NAME, read_keyframes};
 use crate::view::{CameraMeta, SceneParts, ViewScene, build_scene, report_cap};
 use crate::{Error, Result};
 
@@ -101,7 +101,7 @@ fn read_class_names(path: &Path) -> Vec<String> {
 /// The ground truth and class names of a run's sequence, when its folder is still where
 /// `metrics.json` says and holds them (a TUM-style `groundtruth.txt`, `semantic/classes.json`).
 fn sequence_extras(run: &Path) -> (Option<Trajectory>, Vec<String>, Option<CameraMeta>) {
-    let Ok(m) = crate::slam::outputs::read_metrics(&run.join(METRICS_NAME)) else {
+    let Ok(m) = crate::slam::run_files::read_metrics(&run.join(METRICS_NAME)) else {
         return (None, Vec::new(), None);
     };
     let camera = m.camera.as_ref().map(CameraMeta::from);

@@ -7,7 +7,7 @@
 //! World frame: z up, floor at z = 0. Camera frame: OpenCV (x right, y down, z forward); the
 //! ray of pixel (row m, column n) goes through `((n − cx)/fx, (m − cy)/fy, 1)`: integer pixel
 //! centres, the convention of [`crate::camera::Intrinsics`] and of real datasets' calibrations
-//! (`se3::to_gpu_camera` shifts it by half a pixel for the rasterizer).
+//! (`camera::to_gpu_camera` shifts it by half a pixel for the rasterizer).
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;

@@ -25,9 +25,9 @@ use xgs_raster::GpuContext;
 use super::gpu::Thinker;
 use super::prompt::Prompt;
 use crate::camera::Intrinsics;
+use crate::camera::to_gpu_camera;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, read_npy_f32};
-use crate::se3::to_gpu_camera;
 use crate::synth::NO_INSTANCE;
 use crate::{Error, Result};
 

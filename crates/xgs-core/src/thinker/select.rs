@@ -5,8 +5,8 @@ use serde::Serialize;
 use xgs_raster::{Camera, Gaussians};
 
 use super::gpu::RelevanceImage;
+use crate::camera::to_gpu_camera;
 use crate::map::MapData;
-use crate::se3::to_gpu_camera;
 
 /// The Gaussians whose relevance exceeds δ.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]

@@ -65,7 +65,7 @@ pub struct KeyframeMeta {
 
 /// The pinhole the viewer uses at a keyframe (the run's, after `downscale`), in the
 /// rasterizer's convention: pixel `n`'s centre at `n + 0.5`, so the principal point is the
-/// OpenCV one plus half a pixel (as [`crate::se3::to_gpu_camera`] moves it).
+/// OpenCV one plus half a pixel (as [`crate::camera::to_gpu_camera`] moves it).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CameraMeta {
     /// Image width (pixels).

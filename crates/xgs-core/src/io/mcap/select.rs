@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::McapOptions;
 use super::index::{Kind, TopicIndex, Track};
+use super::options::McapOptions;
 use super::pixels::ImageRole;
 use crate::{Error, Result};
 

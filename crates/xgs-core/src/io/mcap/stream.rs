@@ -235,7 +235,7 @@ impl Worker {
 
     /// Attaches the prior and semantic input of the frame's stem, remapped like its depth.
     fn with_side_inputs(&self, mut f: Frame, remap: Option<&Undistorter>) -> Result<Frame> {
-        let stem = super::frame_stem(f.timestamp);
+        let stem = super::options::frame_stem(f.timestamp);
         let size = (self.intrinsics.width, self.intrinsics.height);
         if let Some(p) = &self.prior {
             f.prior = p.load(&stem, f.timestamp, size, remap)?;
