@@ -53,32 +53,6 @@ fn workgroup_tree_sum(lid: u32, value: f32) -> f32 {
     return tree_sum_scratch[0];
 }
 
-// Exponent of a splat's screen-space Gaussian at offset `d` from its mean, `conic` the inverse
-// 2D covariance (A, B, C): −½(A·dx² + C·dy²) − B·dx·dy. Every rasterizer kernel and backward
-// evaluates it in this one operation order, so they agree bit for bit on which splats blend.
-fn splat_power(conic: vec3<f32>, d: vec2<f32>) -> f32 {
-    return -0.5 * (conic.x * d.x * d.x + conic.z * d.y * d.y) - conic.y * d.x * d.y;
-}
-
-// The blend alpha min(ALPHA_MAX, raw_alpha) of a splat whose Gaussian has exponent `power`
-// and whose opacity·exp(power) is `raw_alpha`, or 0 where the rasterizer skips it (power > 0:
-// a degenerate conic; or alpha < ALPHA_MIN, 3DGS's 1/255 cut). A backward that needs exp(power)
-// itself computes it once and calls this, instead of `splat_alpha`.
-fn blend_alpha(power: f32, raw_alpha: f32) -> f32 {
-    let alpha = min(ALPHA_MAX, raw_alpha);
-    return select(alpha, 0.0, power > 0.0 || alpha < ALPHA_MIN);
-}
-
-// `blend_alpha` of the splat with mean `xy`, inverse covariance `conic` and `opacity` at pixel
-// centre `px` (0: skipped); a splat above its peak (power > 0) costs no exp.
-fn splat_alpha(conic: vec3<f32>, xy: vec2<f32>, opacity: f32, px: vec2<f32>) -> f32 {
-    let power = splat_power(conic, px - xy);
-    if (power > 0.0) {
-        return 0.0;
-    }
-    return blend_alpha(power, opacity * exp(power));
-}
-
 // The two vec4s a tile's batch stages per Gaussian `g` in workgroup memory (rasterize and its
 // backward): (x, y, opacity, depth) and (conic A, B, C, g's bits).
 fn staged_xy_opacity_depth(s: Splat) -> vec4<f32> {

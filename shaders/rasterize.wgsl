@@ -83,7 +83,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         }
         workgroupBarrier();
 {{ENTRY_LOOP_OPEN}}
-            let alpha = splat_alpha(cg.xyz, xo.xy, xo.z, px);
+{{SPLAT_ALPHA}}
             if (alpha == 0.0) {
                 continue;
             }

@@ -100,11 +100,7 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         // Back to front; every thread walks every entry so subgroup sums stay in uniform flow.
 {{ENTRY_LOOP_OPEN}}
             let g = bitcast<u32>(cg.w);
-            let d = px - xo.xy;
-            let power = splat_power(cg.xyz, d);
-            let gauss = exp(power);
-            let raw_alpha = xo.z * gauss;
-            let alpha = blend_alpha(power, raw_alpha);
+{{SPLAT_ALPHA}}
             let contributes = inside && (batch_start + j) < last && alpha != 0.0;
             var v_xy = vec2<f32>(0.0);
             var v_conic = vec3<f32>(0.0);

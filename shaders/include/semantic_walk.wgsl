@@ -12,7 +12,7 @@
     for (var i = start; i < last; i++) {
         let g = gaussian_from_isect[i];
         let s = splats[g];
-        let alpha = splat_alpha(s.conic.xyz, s.xy_depth_opacity.xy, s.xy_depth_opacity.w, px);
+{{SPLAT_ALPHA}}
         if (alpha == 0.0) {
             continue;
         }

@@ -112,6 +112,20 @@ impl Staging {
 pub(crate) const SUBGROUP_BUILTINS: &str =
     ", @builtin(subgroup_invocation_id) sg_lane: u32, @builtin(subgroup_size) sg_size: u32";
 
+/// The splat rule (`shaders/include/splat_alpha.wgsl`, its header comment dropped) for the
+/// splat whose inverse covariance, mean and opacity are the WGSL expressions `conic`, `xy` and
+/// `opacity`: what the forward, its backward and the semantic walk splice into their loops.
+pub(crate) fn splat_alpha(conic: &str, xy: &str, opacity: &str) -> String {
+    let rule: Vec<&str> = shader_source!("include/splat_alpha")
+        .lines()
+        .skip_while(|l| l.starts_with("//"))
+        .collect();
+    rule.join("\n")
+        .replace("{{CONIC}}", conic)
+        .replace("{{XY}}", xy)
+        .replace("{{OPACITY}}", opacity)
+}
+
 /// The pipelines of `shaders/rasterize.wgsl`.
 pub struct Rasterize {
     staging: Staging,
@@ -158,6 +172,7 @@ pub fn source(feature_vec4s: u32, tile: u32, staging: Staging) -> String {
     };
     staging
         .fill(shader_source!("rasterize"))
+        .replace("{{SPLAT_ALPHA}}", &splat_alpha("cg.xyz", "xo.xy", "xo.z"))
         .replace("{{ENTRY_LOOP_OPEN}}", &open)
         .replace("{{ENTRY_LOOP_CLOSE}}", &close)
         .replace("{{STOP}}", stop)

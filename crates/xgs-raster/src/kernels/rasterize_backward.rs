@@ -1,7 +1,7 @@
 //! Host side of `shaders/rasterize_backward.wgsl`; one pipeline per feature width, with the
 //! subgroup pre-reduction and float atomics chosen from the adapter's features.
 
-use super::rasterize::{SUBGROUP_BUILTINS, Staging};
+use super::rasterize::{SUBGROUP_BUILTINS, Staging, splat_alpha};
 use super::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
@@ -90,6 +90,7 @@ pub fn source(feature_vec4s: u32, tile: u32, acc: Accumulation, staging: Staging
         feat_grads
     };
     shader_source!("rasterize_backward")
+        .replace("{{SPLAT_ALPHA}}", &splat_alpha("cg.xyz", "xo.xy", "xo.z"))
         .replace("{{ENTRY_LOOP_OPEN}}", &open)
         .replace("{{ENTRY_LOOP_CLOSE}}", &close)
         .replace("{{ENTRY_RGB}}", staging.entry_rgb())

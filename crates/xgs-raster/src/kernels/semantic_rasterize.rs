@@ -3,6 +3,7 @@
 //! kernel over a frozen view's samples, and the parts both kernels splice in
 //! (`shaders/include/`: the thread's sample, the splat walk) serve its backward too.
 
+use super::rasterize::splat_alpha;
 use super::{SAMPLE_TILE, Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
@@ -100,10 +101,17 @@ pub(crate) fn per_vec4(source: String, weight_vec4s: u32, slots: &[(&str, &str)]
 
 /// `kernel` (semantic_rasterize or its backward) with the parts both splice in: the thread's
 /// sample (`shaders/include/semantic_sample.wgsl`) at `{{SAMPLE}}`, and the splat walk
-/// (`shaders/include/semantic_walk.wgsl`) at `{{WALK}}`, with `body` (the kernel's use of `g`'s
-/// blend weight `w`) in it.
+/// (`shaders/include/semantic_walk.wgsl`) at `{{WALK}}`, with the splat rule and `body` (the
+/// kernel's use of `g`'s blend weight `w`) in it.
 pub(crate) fn frozen_view(kernel: &str, body: &str) -> String {
-    let walk = shader_source!("include/semantic_walk").trim_end();
+    let rule = splat_alpha(
+        "s.conic.xyz",
+        "s.xy_depth_opacity.xy",
+        "s.xy_depth_opacity.w",
+    );
+    let walk = shader_source!("include/semantic_walk")
+        .trim_end()
+        .replace("{{SPLAT_ALPHA}}", &rule);
     kernel
         .replace(
             "{{SAMPLE}}",
