@@ -120,6 +120,40 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let adapter = a.gpu.adapter();
     let gpu = GpuContext::new(adapter)?;
     let cam = camera_at(a.image.0, a.image.1);
+    print_header(&gpu, &cam, a)?;
+    let mut r = Renderer::new(&gpu);
+    let mut iterations: Vec<(usize, (f64, f64))> = Vec::new();
+    for (i, &n) in a.sizes.iter().enumerate() {
+        for &ch in &a.channels {
+            let host = random_gaussians(n, ch, a.log_scale, &cam, 7 + n as u64);
+            if i == 0
+                && ch == a.channels[0]
+                && let Some(path) = &a.save_scene
+            {
+                crate::cmd::save_scene(path, &host, &cam)?;
+                crate::outln!("saved scene: {} (+ .json camera)", path.display())?;
+            }
+            let g = GpuGaussians::upload(&gpu, &host)?;
+            let grads = time_scene(&gpu, &mut r, &g, &cam, a, n, ch)?;
+            if ch == 0 {
+                iterations.push((n, optimiser_iterations(&gpu, &g, &cam, a)?));
+            }
+            if ch == a.channels[0] && !a.tiles.is_empty() {
+                tile_sides(&gpu, &g, &cam, a, &grads)?;
+            }
+        }
+    }
+    crate::outln!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):")?;
+    for (n, (track, map)) in iterations {
+        crate::outln!(
+            "{n:>9}  tracking iteration {track:.3} ms   mapping iteration (all groups) {map:.3} ms"
+        )?;
+    }
+    Ok(())
+}
+
+/// The adapter, the settings, what the columns measure and the table's header.
+fn print_header(gpu: &GpuContext, cam: &xgs_raster::Camera, a: &RasterArgs) -> anyhow::Result<()> {
     crate::outln!("xgs bench raster — adapter: {}", gpu.describe())?;
     crate::outln!(
         "image {}x{}, log-scale {}, median of {} renders after {} warm-ups",
@@ -134,7 +168,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             "(no timestamp queries on this adapter: GPU column empty, wall time includes submission and sync)"
         )?;
     }
-    let mut r = Renderer::new(&gpu);
     crate::outln!(
         "Renders are GPU-driven (no readback; capacity = 1.25 × the intersections of a first exact render)."
     )?;
@@ -152,87 +185,89 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         "pose bwd g",
         "isects"
     )?;
-    let mut iterations: Vec<(usize, (f64, f64))> = Vec::new();
-    for (i, &n) in a.sizes.iter().enumerate() {
-        for &ch in &a.channels {
-            let host = random_gaussians(n, ch, a.log_scale, &cam, 7 + n as u64);
-            if i == 0
-                && ch == a.channels[0]
-                && let Some(path) = &a.save_scene
-            {
-                crate::cmd::save_scene(path, &host, &cam)?;
-                crate::outln!("saved scene: {} (+ .json camera)", path.display())?;
-            }
-            let g = GpuGaussians::upload(&gpu, &host)?;
-            r.set_gpu_driven(None);
-            let isects = r
-                .render_gpu(&g, &cam, &RenderOptions::default())?
-                .intersections;
-            r.set_gpu_driven(Some(isects + isects / 4 + 1024));
-            let full = RenderOptions::default();
-            let (fg, fw) = time(&gpu, a.warmup, a.reps, || {
-                r.render_gpu(&g, &cam, &full)?;
-                Ok(r.last_gpu_ms()?)
-            })?;
-            // Backward: random dL/d(outputs), uploaded once.
-            r.render_gpu(&g, &cam, &full)?;
-            let px = (cam.width * cam.height) as usize;
-            let grads = random_output_grads(px, ch as usize);
-            r.upload_output_grads(&g, &grads)?;
-            let out = GpuGradients::new(&gpu, &g);
-            let (bg, bw) = time(&gpu, a.warmup, a.reps, || {
-                r.render_gpu(&g, &cam, &full)?;
-                r.backward_gpu(&g, &out, false)?;
-                Ok(r.last_gpu_ms()?
-                    .zip(r.last_backward_gpu_ms()?)
-                    .map(|(f, b)| f + b))
-            })?;
-            let (pg, _) = time(&gpu, a.warmup, a.reps, || {
-                r.render_gpu(&g, &cam, &full)?;
-                r.backward_gpu(&g, &out, true)?;
-                Ok(r.last_backward_gpu_ms()?)
-            })?;
-            let base = fg.unwrap_or(fw);
-            let mut grid = String::new();
-            for &s in &a.strides {
-                let opts = RenderOptions::grid(s, s / 2, s / 3);
-                let (sg, sw) = time(&gpu, a.warmup, a.reps, || {
-                    r.render_gpu(&g, &cam, &opts)?;
-                    Ok(r.last_gpu_ms()?)
-                })?;
-                let t = sg.unwrap_or(sw);
-                grid.push_str(&format!(
-                    " s={s}: {t:.3} ×{:.1} ({:.0}%)",
-                    base / t,
-                    100.0 * base / t / (s * s) as f64
-                ));
-            }
-            crate::outln!(
-                "{:>9} {:>3} {:>9} {:>9.3} {:>10} {:>10.3} {:>10} {:>9} {grid}",
-                n,
-                ch,
-                fmt(fg),
-                fw,
-                fmt(bg),
-                bw,
-                fmt(pg),
-                isects
-            )?;
-            if ch == 0 {
-                iterations.push((n, optimiser_iterations(&gpu, &g, &cam, a)?));
-            }
-            if ch == a.channels[0] && !a.tiles.is_empty() {
-                tile_sides(&gpu, &g, &cam, a, &grads)?;
-            }
-        }
-    }
-    crate::outln!("optimiser iterations (wall ms, no readback inside; RGB-D loss, channels 0):")?;
-    for (n, (track, map)) in iterations {
-        crate::outln!(
-            "{n:>9}  tracking iteration {track:.3} ms   mapping iteration (all groups) {map:.3} ms"
-        )?;
-    }
     Ok(())
+}
+
+/// Times the scene `g` of `n` Gaussians with `ch` channels (forward, forward + backward,
+/// pose-only backward, the grid-sampled forward) and prints its row; returns the output
+/// gradients its backward used.
+fn time_scene(
+    gpu: &GpuContext,
+    r: &mut Renderer,
+    g: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    a: &RasterArgs,
+    n: usize,
+    ch: u32,
+) -> anyhow::Result<OutputGrads> {
+    r.set_gpu_driven(None);
+    let isects = r
+        .render_gpu(g, cam, &RenderOptions::default())?
+        .intersections;
+    r.set_gpu_driven(Some(isects + isects / 4 + 1024));
+    let full = RenderOptions::default();
+    let (fg, fw) = time(gpu, a.warmup, a.reps, || {
+        r.render_gpu(g, cam, &full)?;
+        Ok(r.last_gpu_ms()?)
+    })?;
+    // Backward: random dL/d(outputs), uploaded once.
+    r.render_gpu(g, cam, &full)?;
+    let px = (cam.width * cam.height) as usize;
+    let grads = random_output_grads(px, ch as usize);
+    r.upload_output_grads(g, &grads)?;
+    let out = GpuGradients::new(gpu, g);
+    let (bg, bw) = time(gpu, a.warmup, a.reps, || {
+        r.render_gpu(g, cam, &full)?;
+        r.backward_gpu(g, &out, false)?;
+        Ok(r.last_gpu_ms()?
+            .zip(r.last_backward_gpu_ms()?)
+            .map(|(f, b)| f + b))
+    })?;
+    let (pg, _) = time(gpu, a.warmup, a.reps, || {
+        r.render_gpu(g, cam, &full)?;
+        r.backward_gpu(g, &out, true)?;
+        Ok(r.last_backward_gpu_ms()?)
+    })?;
+    let grid = grid_strides(gpu, r, g, cam, a, fg.unwrap_or(fw))?;
+    crate::outln!(
+        "{:>9} {:>3} {:>9} {:>9.3} {:>10} {:>10.3} {:>10} {:>9} {grid}",
+        n,
+        ch,
+        fmt(fg),
+        fw,
+        fmt(bg),
+        bw,
+        fmt(pg),
+        isects
+    )?;
+    Ok(grads)
+}
+
+/// The grid-sampled forward at each of `a.strides` against the full render's `base` ms: the
+/// row's last column.
+fn grid_strides(
+    gpu: &GpuContext,
+    r: &mut Renderer,
+    g: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    a: &RasterArgs,
+    base: f64,
+) -> anyhow::Result<String> {
+    let mut grid = String::new();
+    for &s in &a.strides {
+        let opts = RenderOptions::grid(s, s / 2, s / 3);
+        let (sg, sw) = time(gpu, a.warmup, a.reps, || {
+            r.render_gpu(g, cam, &opts)?;
+            Ok(r.last_gpu_ms()?)
+        })?;
+        let t = sg.unwrap_or(sw);
+        grid.push_str(&format!(
+            " s={s}: {t:.3} ×{:.1} ({:.0}%)",
+            base / t,
+            100.0 * base / t / (s * s) as f64
+        ));
+    }
+    Ok(grid)
 }
 
 /// Forward + backward wall time at each of `a.tiles`, as a ratio to the adapter's own side.
