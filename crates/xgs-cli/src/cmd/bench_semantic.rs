@@ -10,6 +10,7 @@
 
 use std::time::Instant;
 
+use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use xgs_core::camera::Intrinsics;
 use xgs_core::perceiver::semantic::TargetSource;
@@ -58,18 +59,42 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
+    let (wf, hf) = check_args(a)?;
+    let gpu = GpuContext::new(adapter)?;
+    let cam = bench_view(a)?;
+    let host = map_geometry(a, &cam)?;
+    let g = GpuGaussians::upload(&gpu, &host)?;
+    print_header(a, &gpu, &g, wf, hf);
+    let timestamps = gpu.has_timestamps();
+    if !timestamps {
+        println!("(no timestamp queries: times are wall clock, submit to idle)");
+    }
+    let view = capture_frozen_view(&gpu, &g, &cam, a)?;
+    let mut rng = StdRng::seed_from_u64(3);
+    let cells = (wf * hf) as usize;
+    let vq = time_vq_update(&gpu, a, cells, &mut rng)?;
+    let mut scene = SemanticScene::new(&gpu, a, view, vq, &g, (wf, hf), &mut rng)?;
+    scene.time_strides(&gpu, a, timestamps, &mut rng)?;
+    let sem = scene.time_render(a, timestamps)?;
+    compare_with_feature_render(&gpu, &host, &cam, a, sem)
+}
+
+/// The dense target size W_f×H_f, once the other arguments are checked.
+fn check_args(a: &SemanticBenchArgs) -> anyhow::Result<(u32, u32)> {
     anyhow::ensure!(a.reps > 0, "--reps must be at least 1");
     anyhow::ensure!(
         a.strides.iter().all(|&s| (1..=64).contains(&s)),
         "--strides must be in 1..=64"
     );
-    let (wf, hf) = a
-        .cells
+    a.cells
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
         .filter(|&(w, h)| w > 0 && h > 0)
-        .ok_or_else(|| anyhow::anyhow!("--cells must look like 80x60"))?;
-    let gpu = GpuContext::new(adapter)?;
+        .ok_or_else(|| anyhow::anyhow!("--cells must look like 80x60"))
+}
+
+/// The bench camera scaled to --width×--height, at the first keyframe's pose of --keyframes.
+fn bench_view(a: &SemanticBenchArgs) -> anyhow::Result<xgs_raster::Camera> {
     let base = bench_camera();
     let k = Intrinsics {
         fx: base.fx as f64 * a.width as f64 / 640.0,
@@ -87,15 +112,25 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             .ok_or_else(|| anyhow::anyhow!("{}: no keyframes", p.display()))?,
         None => xgs_core::se3::Pose::identity(),
     };
-    let cam = xgs_core::perceiver::gpu_camera(&pose, &k);
+    Ok(xgs_core::perceiver::gpu_camera(&pose, &k))
+}
+
+/// The Gaussians of --ply, or random ones in front of `cam`, without features.
+fn map_geometry(
+    a: &SemanticBenchArgs,
+    cam: &xgs_raster::Camera,
+) -> anyhow::Result<xgs_raster::Gaussians> {
     let mut host = match &a.ply {
         Some(p) => xgs_core::map::read_ply(p)?.gaussians,
-        None => random_gaussians(a.gaussians, 0, -4.5, &cam, 7),
+        None => random_gaussians(a.gaussians, 0, -4.5, cam, 7),
     };
     // Geometry only: the logits live in the semantic field.
     host.channels = 0;
     host.features.clear();
-    let g = GpuGaussians::upload(&gpu, &host)?;
+    Ok(host)
+}
+
+fn print_header(a: &SemanticBenchArgs, gpu: &GpuContext, g: &GpuGaussians, wf: u32, hf: u32) {
     let (l, d) = (a.codewords, a.dim);
     println!("xgs bench semantic — adapter: {}", gpu.describe());
     println!(
@@ -109,18 +144,21 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         a.reps,
         a.warmup
     );
-    let timestamps = gpu.has_timestamps();
-    if !timestamps {
-        println!("(no timestamp queries: times are wall clock, submit to idle)");
-    }
+}
 
-    // Frozen view: one ordinary render + copies, once per view and keyframe.
-    let mut renderer = Renderer::new(&gpu);
+/// Frozen view: one ordinary render + copies, once per view and keyframe.
+fn capture_frozen_view(
+    gpu: &GpuContext,
+    g: &GpuGaussians,
+    cam: &xgs_raster::Camera,
+    a: &SemanticBenchArgs,
+) -> anyhow::Result<FrozenView> {
+    let mut renderer = Renderer::new(gpu);
     let mut cap = Vec::new();
     let mut view = None;
     for _ in 0..a.warmup + a.reps {
         let t0 = Instant::now();
-        view = Some(FrozenView::capture(&mut renderer, &g, &cam)?);
+        view = Some(FrozenView::capture(&mut renderer, g, cam)?);
         gpu.wait();
         cap.push(t0.elapsed().as_secs_f64() * 1e3);
     }
@@ -131,16 +169,24 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
         view.intersections,
         view.bytes() as f64 / 1e6
     );
+    Ok(view)
+}
 
-    // VQ update of one keyframe's dense features.
-    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-    let cells = (wf * hf) as usize;
+/// VQ update of one keyframe's dense features (`cells` of them); returns the VQ, whose
+/// codebook the semantic step decodes with.
+fn time_vq_update(
+    gpu: &GpuContext,
+    a: &SemanticBenchArgs,
+    cells: usize,
+    rng: &mut StdRng,
+) -> anyhow::Result<GpuVq> {
+    let (l, d) = (a.codewords, a.dim);
     let feats: Vec<f32> = (0..cells * d as usize)
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     let init = feats[..(l * d) as usize].to_vec();
     let mut vq = GpuVq::new(
-        &gpu,
+        gpu,
         VqConfig {
             codewords: l,
             ..VqConfig::paper(d)
@@ -164,7 +210,19 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             }
         }
     }
-    let gpu_part = match vq_gpu
+    let gpu_part = vq_gpu_part(&mut vq_gpu, cells, l, d);
+    println!(
+        "VQ update ({} features of D = {d}, L = {l}; upload + assign + accumulate + EMA): {:.3} ms wall{gpu_part}",
+        cells,
+        median(&mut vq_ms),
+    );
+    Ok(vq)
+}
+
+/// The VQ line's GPU times per kernel and in all (`vq_gpu`: assign, accumulate, EMA, sum),
+/// empty where the adapter has no timestamps.
+fn vq_gpu_part(vq_gpu: &mut [Vec<f64>; 4], cells: usize, l: u32, d: u32) -> String {
+    match vq_gpu
         .iter_mut()
         .map(|v| (!v.is_empty()).then(|| median(v)))
         .collect::<Option<Vec<f64>>>()
@@ -178,49 +236,118 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
             (cells as u64 * u64::from(l * d)) as f64 / 1e6
         ),
         None => String::new(),
-    };
-    println!(
-        "VQ update ({} features of D = {d}, L = {l}; upload + assign + accumulate + EMA): {:.3} ms wall{gpu_part}",
-        cells,
-        median(&mut vq_ms),
-    );
+    }
+}
 
-    // Dense target map D×H_f×W_f, as a feature source would give it.
-    let dense: Vec<f32> = (0..cells * d as usize)
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    let source = TargetSource::dense(a.width, a.height, wf, hf, d as usize, &dense);
-    let table = TargetTable::upload(&gpu, source.table(), d)?;
-    let mut field = SemanticField::new(&gpu, g.len, l)?;
-    let logits: Vec<f32> = (0..g.len as usize * l as usize)
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    field.set_logits(&logits)?;
-    println!(
-        "{:>3} {:>9} {:>11} {:>11} {:>11} {:>9} {:>9}  (ms; speed-up vs s=1 and % of s²)",
-        "s", "samples", "targets", "fwd", "bwd", "fwd+bwd", "adam"
-    );
-    let mut base_iter = None;
-    for &s in &a.strides {
-        let mut t_targets = Vec::new();
-        let mut t_fwd = Vec::new();
-        let mut t_bwd = Vec::new();
-        let mut t_adam = Vec::new();
-        let mut t_wall = Vec::new();
-        let mut samples = 0;
+/// What the semantic step works on: the frozen view, the codebook, the dense targets and the
+/// field being trained.
+struct SemanticScene {
+    view: FrozenView,
+    vq: GpuVq,
+    source: TargetSource,
+    table: TargetTable,
+    field: SemanticField,
+}
+
+/// The semantic step's times at one stride, one entry per timed iteration.
+#[derive(Default)]
+struct StrideTimes {
+    samples: usize,
+    targets: Vec<f64>,
+    fwd: Vec<f64>,
+    bwd: Vec<f64>,
+    adam: Vec<f64>,
+    wall: Vec<f64>,
+}
+
+impl SemanticScene {
+    /// A dense target map D×H_f×W_f, as a feature source would give it, and a field of random
+    /// logits over `g`.
+    fn new(
+        gpu: &GpuContext,
+        a: &SemanticBenchArgs,
+        view: FrozenView,
+        vq: GpuVq,
+        g: &GpuGaussians,
+        (wf, hf): (u32, u32),
+        rng: &mut StdRng,
+    ) -> anyhow::Result<SemanticScene> {
+        let (l, d) = (a.codewords, a.dim);
+        let cells = (wf * hf) as usize;
+        let dense: Vec<f32> = (0..cells * d as usize)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let source = TargetSource::dense(a.width, a.height, wf, hf, d as usize, &dense);
+        let table = TargetTable::upload(gpu, source.table(), d)?;
+        let mut field = SemanticField::new(gpu, g.len, l)?;
+        let logits: Vec<f32> = (0..g.len as usize * l as usize)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        field.set_logits(&logits)?;
+        Ok(SemanticScene {
+            view,
+            vq,
+            source,
+            table,
+            field,
+        })
+    }
+
+    /// The table of the semantic step (targets, forward, backward, Adam) per stride.
+    fn time_strides(
+        &mut self,
+        gpu: &GpuContext,
+        a: &SemanticBenchArgs,
+        timestamps: bool,
+        rng: &mut StdRng,
+    ) -> anyhow::Result<()> {
+        println!(
+            "{:>3} {:>9} {:>11} {:>11} {:>11} {:>9} {:>9}  (ms; speed-up vs s=1 and % of s²)",
+            "s", "samples", "targets", "fwd", "bwd", "fwd+bwd", "adam"
+        );
+        let mut base_iter = None;
+        for &s in &a.strides {
+            let mut t = self.time_stride(gpu, a, s, rng)?;
+            let samples = t.samples;
+            let (f, b, ad) = if timestamps {
+                (median(&mut t.fwd), median(&mut t.bwd), median(&mut t.adam))
+            } else {
+                (median(&mut t.wall), 0.0, 0.0)
+            };
+            let iter = f + b;
+            let b0 = *base_iter.get_or_insert(iter);
+            println!(
+                "{s:>3} {samples:>9} {:>11.3} {f:>11.3} {b:>11.3} {iter:>9.3} {ad:>9.3}  ×{:.2} ({:.0}% of s²)",
+                median(&mut t.targets),
+                b0 / iter,
+                100.0 * b0 / iter / (s * s) as f64
+            );
+        }
+        Ok(())
+    }
+
+    /// Semantic steps on stride-`s` grids at random offsets.
+    fn time_stride(
+        &mut self,
+        gpu: &GpuContext,
+        a: &SemanticBenchArgs,
+        s: u32,
+        rng: &mut StdRng,
+    ) -> anyhow::Result<StrideTimes> {
+        let mut t = StrideTimes::default();
         for i in 0..a.warmup + a.reps {
             let grid = SampleGrid {
                 stride: s,
                 offset: [rng.random_range(0..s), rng.random_range(0..s)],
             };
             let t0 = Instant::now();
-            let target_rows = source.rows(grid);
+            let target_rows = self.source.rows(grid);
             let tt = t0.elapsed().as_secs_f64() * 1e3;
-            samples = target_rows.len();
+            t.samples = target_rows.len();
             let step = SemanticStep {
-                view: &view,
-                codebook: &vq.codebook,
-                table: &table,
+                view: &self.view,
+                codebook: &self.vq.codebook,
+                table: &self.table,
                 rows: &target_rows,
                 grid,
                 loss: SemanticLoss {
@@ -230,77 +357,79 @@ pub fn run(a: &SemanticBenchArgs, adapter: Option<&str>) -> anyhow::Result<()> {
                 lr: 0.01,
             };
             let t1 = Instant::now();
-            field.step(&step)?;
+            self.field.step(&step)?;
             gpu.wait();
             let wall = t1.elapsed().as_secs_f64() * 1e3;
             if i >= a.warmup {
-                t_targets.push(tt);
-                t_wall.push(wall);
-                if let Some((f, b, ad)) = field.last_gpu_times()? {
-                    t_fwd.push(f);
-                    t_bwd.push(b);
-                    t_adam.push(ad);
+                t.targets.push(tt);
+                t.wall.push(wall);
+                if let Some((f, b, ad)) = self.field.last_gpu_times()? {
+                    t.fwd.push(f);
+                    t.bwd.push(b);
+                    t.adam.push(ad);
                 }
             }
         }
-        let (f, b, ad) = if timestamps {
-            (median(&mut t_fwd), median(&mut t_bwd), median(&mut t_adam))
-        } else {
-            (median(&mut t_wall), 0.0, 0.0)
-        };
-        let iter = f + b;
-        let b0 = *base_iter.get_or_insert(iter);
-        println!(
-            "{s:>3} {samples:>9} {:>11.3} {f:>11.3} {b:>11.3} {iter:>9.3} {ad:>9.3}  ×{:.2} ({:.0}% of s²)",
-            median(&mut t_targets),
-            b0 / iter,
-            100.0 * b0 / iter / (s * s) as f64
-        );
+        Ok(t)
     }
 
-    // Semantic render: L weights + decode to D at full resolution.
-    let full = SampleGrid {
-        stride: 1,
-        offset: [0, 0],
-    };
-    let mut r_ms = Vec::new();
-    let mut r_gpu = Vec::new();
-    for i in 0..a.warmup + a.reps {
-        let t0 = Instant::now();
-        field.render(&view, full, Some((&vq.codebook, d)))?;
-        if i >= a.warmup {
-            r_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-            if let Some((f, _, _)) = field.last_gpu_times()? {
-                r_gpu.push(f);
+    /// Semantic render: L weights + decode to D at full resolution; returns its ms, GPU where
+    /// timed, else wall.
+    fn time_render(&mut self, a: &SemanticBenchArgs, timestamps: bool) -> anyhow::Result<f64> {
+        let (l, d) = (a.codewords, a.dim);
+        let full = SampleGrid {
+            stride: 1,
+            offset: [0, 0],
+        };
+        let mut r_ms = Vec::new();
+        let mut r_gpu = Vec::new();
+        for i in 0..a.warmup + a.reps {
+            let t0 = Instant::now();
+            self.field
+                .render(&self.view, full, Some((&self.vq.codebook, d)))?;
+            if i >= a.warmup {
+                r_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                if let Some((f, _, _)) = self.field.last_gpu_times()? {
+                    r_gpu.push(f);
+                }
             }
         }
-    }
-    let wall = median(&mut r_ms);
-    let sem_gpu = (!r_gpu.is_empty()).then(|| median(&mut r_gpu));
-    match timestamps {
-        true => {
-            let t = median(&mut r_gpu);
-            println!(
-                "semantic render {}×{} (softmax + blend {l} weights + decode to {d}): {t:.3} ms GPU = {:.0} FPS (wall incl. readback of {:.0} MB: {wall:.3} ms)",
+        let wall = median(&mut r_ms);
+        let sem_gpu = (!r_gpu.is_empty()).then(|| median(&mut r_gpu));
+        match timestamps {
+            true => {
+                let t = median(&mut r_gpu);
+                println!(
+                    "semantic render {}×{} (softmax + blend {l} weights + decode to {d}): {t:.3} ms GPU = {:.0} FPS (wall incl. readback of {:.0} MB: {wall:.3} ms)",
+                    a.width,
+                    a.height,
+                    1e3 / t,
+                    (a.width * a.height * d * 4) as f64 / 1e6
+                );
+            }
+            false => println!(
+                "semantic render {}×{}: {wall:.3} ms wall incl. readback = {:.0} FPS",
                 a.width,
                 a.height,
-                1e3 / t,
-                (a.width * a.height * d * 4) as f64 / 1e6
-            );
+                1e3 / wall
+            ),
         }
-        false => println!(
-            "semantic render {}×{}: {wall:.3} ms wall incl. readback = {:.0} FPS",
-            a.width,
-            a.height,
-            1e3 / wall
-        ),
+        Ok(sem_gpu.unwrap_or(wall))
     }
+}
 
-    // The yardstick: an ordinary 64-channel feature render of the same map and view (the
-    // whole pipeline: projection, sort, blend), as `xgs bench raster` times it.
-    let (feat_gpu, feat_wall) = feature_render(&gpu, &host, &cam, a)?;
+/// The yardstick: an ordinary 64-channel feature render of the same map and view (the
+/// whole pipeline: projection, sort, blend), as `xgs bench raster` times it, against the
+/// semantic render's `sem` ms.
+fn compare_with_feature_render(
+    gpu: &GpuContext,
+    host: &xgs_raster::Gaussians,
+    cam: &xgs_raster::Camera,
+    a: &SemanticBenchArgs,
+    sem: f64,
+) -> anyhow::Result<()> {
+    let (feat_gpu, feat_wall) = feature_render(gpu, host, cam, a)?;
     let feat = feat_gpu.unwrap_or(feat_wall);
-    let sem = sem_gpu.unwrap_or(wall);
     println!(
         "feature render {}×{} of the same map (64 channels, project + sort + blend): {feat:.3} ms {} = {:.0} FPS",
         a.width,
