@@ -3,21 +3,23 @@
 //! default configuration as commented TOML.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
 use xgs_core::perceiver::run::{Progress, run as run_perceiver};
 use xgs_core::perceiver::status::{Phase, RunStatus};
 use xgs_core::runs::outdir::Spelling;
 use xgs_core::runs::{ConfigOverrides, RunRequest};
+use xgs_core::slam::metrics::Metrics;
 use xgs_core::slam::profile::{cpu_profile, is_cpu_adapter, profile_changes};
 use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_raster::GpuContext;
 
+mod progress_line;
+
 use super::progress::{fmt_duration, fmt_fps};
+use progress_line::ProgressLine;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -225,14 +227,6 @@ fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
 
-/// What the per-frame callback shares with the ticker that draws the progress line.
-#[derive(Default)]
-struct Shown {
-    keyframes: usize,
-    gaussians: usize,
-    lost: bool,
-}
-
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Everything that can be checked without work is checked first, the GPU opened last.
     let req = request(args);
@@ -242,27 +236,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let k = *seq.intrinsics();
     let f = cfg.downscale.max(1);
     let gpu = GpuContext::new(args.gpu.adapter())?;
-    let cpu = wants_cpu_profile(args, &gpu.info);
-    let profile_note = if cpu {
-        let with = config_with_profile(args, true)?;
-        let changes = profile_changes(&cfg, &with);
-        cfg = with;
-        Some(if changes.is_empty() {
-            "CPU profile: the configuration already asks for no more than it".to_string()
-        } else {
-            format!(
-                "{} adapter: CPU profile ({}; --profile gpu keeps the configuration's counts)",
-                if is_cpu_adapter(&gpu.info) {
-                    "CPU"
-                } else {
-                    "GPU"
-                },
-                changes.join(", ")
-            )
-        })
-    } else {
-        None
-    };
+    let profile_note = apply_profile(args, &gpu, &mut cfg)?;
     if !args.quiet {
         eprintln!(
             "xgs run: {} ({}, {}×{}), mode {}, on {}",
@@ -277,82 +251,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if let Some(note) = &profile_note {
         crate::outln!("{note}")?;
     }
-    let mut live = if args.view {
-        let l = super::view_live::LiveView::start(&args.serve, &args.out, &gpu)?;
-        crate::outln!("xgs run: live viewer at {}", l.url())?;
-        crate::out::flush()?;
-        if args.view_wait {
-            eprintln!("xgs run: waiting for a page to open {}", l.url());
-            l.wait_for_viewer();
-        }
-        Some(l)
-    } else {
-        None
-    };
-    let total = seq.len_hint();
+    let mut live = start_live_view(args, &gpu)?;
     let status = Arc::new(RunStatus::default());
     install_ctrlc(&status);
-    let done = Arc::new(AtomicUsize::new(0));
-    let shown = Arc::new(Mutex::new(Shown::default()));
-    let started = Instant::now();
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        match total {
-            Some(n) => ProgressBar::new(n as u64),
-            None => ProgressBar::new_spinner(),
-        }
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:<22} {elapsed:>4} {bar:16} {pos}/{len} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let ticker = spawn_ticker(
-        bar.clone(),
-        status.clone(),
-        done.clone(),
-        shown.clone(),
-        total,
-        started,
-        args.quiet,
-    );
-    let verbose = args.verbose;
+    let progress = ProgressLine::start(seq.len_hint(), &status, args.quiet, args.verbose);
     let mut on_frame = |p: &Progress| {
-        let f = p.frame;
-        if verbose {
-            bar.suspend(|| {
-                eprintln!(
-                    "frame {:5}  {:3} iterations{}{}{}  {} Gaussians",
-                    f.index,
-                    f.iterations,
-                    if f.converged { " (converged)" } else { "" },
-                    if f.keyframe { "  keyframe" } else { "" },
-                    if f.lost {
-                        format!("  LOST: {}", f.lost_reason)
-                    } else {
-                        String::new()
-                    },
-                    f.gaussians
-                )
-            });
-        }
+        progress.print_frame(p.frame);
         if let Some(l) = live.as_mut() {
             l.on_frame(p);
         }
-        done.store(f.index + 1, Ordering::Relaxed);
-        if let Ok(mut s) = shown.lock() {
-            *s = Shown {
-                keyframes: f.keyframes,
-                gaussians: f.gaussians,
-                lost: f.lost,
-            };
-        }
+        progress.record_frame(p.frame);
     };
     let opts = req.run_options(&seq_path, &cfg, status.clone());
     let result = run_perceiver(&gpu, seq, &cfg, &opts, &mut on_frame);
-    status.set_phase(Phase::Done);
-    let _ = ticker.join();
-    bar.finish_and_clear();
+    let started = progress.started;
+    progress.finish();
     if let Some(l) = live {
         l.finish(&args.out);
     }
@@ -362,6 +275,64 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         r => r?,
     };
+    print_summary(args, &metrics, started)?;
+    if metrics.partial {
+        return Err(Interrupted {
+            out: args.out.clone(),
+            resume_command: resume_command(),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// Switches `cfg` to the CPU profile when `--profile` picks it; returns the line that says so.
+fn apply_profile(
+    args: &RunArgs,
+    gpu: &GpuContext,
+    cfg: &mut SlamConfig,
+) -> anyhow::Result<Option<String>> {
+    if !wants_cpu_profile(args, &gpu.info) {
+        return Ok(None);
+    }
+    let with = config_with_profile(args, true)?;
+    let changes = profile_changes(cfg, &with);
+    *cfg = with;
+    Ok(Some(if changes.is_empty() {
+        "CPU profile: the configuration already asks for no more than it".to_string()
+    } else {
+        format!(
+            "{} adapter: CPU profile ({}; --profile gpu keeps the configuration's counts)",
+            if is_cpu_adapter(&gpu.info) {
+                "CPU"
+            } else {
+                "GPU"
+            },
+            changes.join(", ")
+        )
+    }))
+}
+
+/// With --view, the live viewer, serving (and with --view-wait, opened) before the run starts.
+fn start_live_view(
+    args: &RunArgs,
+    gpu: &GpuContext,
+) -> anyhow::Result<Option<super::view_live::LiveView>> {
+    if !args.view {
+        return Ok(None);
+    }
+    let l = super::view_live::LiveView::start(&args.serve, &args.out, gpu)?;
+    crate::outln!("xgs run: live viewer at {}", l.url())?;
+    crate::out::flush()?;
+    if args.view_wait {
+        eprintln!("xgs run: waiting for a page to open {}", l.url());
+        l.wait_for_viewer();
+    }
+    Ok(Some(l))
+}
+
+/// The final summary: the metrics, the wall time per phase and where the outputs are.
+fn print_summary(args: &RunArgs, metrics: &Metrics, started: Instant) -> anyhow::Result<()> {
     let opt = |v: Option<f64>, scale: f64, unit: &str| {
         v.map_or("n/a".to_string(), |x| format!("{:.3}{unit}", x * scale))
     };
@@ -393,13 +364,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         args.out.display(),
         args.out.join("report.html").display()
     )?;
-    if metrics.partial {
-        return Err(Interrupted {
-            out: args.out.clone(),
-            resume_command: resume_command(),
-        }
-        .into());
-    }
     Ok(())
 }
 
@@ -425,84 +389,6 @@ fn install_ctrlc(status: &Arc<RunStatus>) {
     if let Err(e) = r {
         eprintln!("xgs: warning: Ctrl-C will not stop the run cleanly: {e}");
     }
-}
-
-/// Longest gap between progress lines in a log (the ticker wakes every 200 ms).
-const LOG_EVERY: Duration = Duration::from_secs(9);
-
-/// Redraws the progress line a few times a second, so phase, elapsed time and ETA move even
-/// while one long step (the first keyframe, the refinement) runs. Without a terminal, prints
-/// one line per phase and one at least every 10 s instead.
-fn spawn_ticker(
-    bar: ProgressBar,
-    status: Arc<RunStatus>,
-    done: Arc<AtomicUsize>,
-    shown: Arc<Mutex<Shown>>,
-    total: Option<usize>,
-    started: Instant,
-    quiet: bool,
-) -> std::thread::JoinHandle<()> {
-    std::thread::spawn(move || {
-        let mut last_phase = None;
-        let mut last_line = Instant::now();
-        let mut tracking_start: Option<(Instant, usize)> = None;
-        loop {
-            let phase = status.phase();
-            let n = done.load(Ordering::Relaxed);
-            let elapsed = started.elapsed().as_secs_f64();
-            if phase == Phase::Tracking && tracking_start.is_none() {
-                tracking_start = Some((Instant::now(), n));
-            }
-            // Frames per wall second over the whole run so far.
-            let fps = n as f64 / elapsed.max(1e-9);
-            // ETA from the tracking rate alone: the first keyframe is a one-off cost.
-            let eta = match (total, tracking_start, phase) {
-                (Some(t), Some((t0, n0)), Phase::Tracking) if n > n0 => {
-                    let rate = (n - n0) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-                    Some(format!(
-                        ", ETA {}",
-                        fmt_duration((t - n.min(t)) as f64 / rate)
-                    ))
-                }
-                _ => None,
-            };
-            let (kf, g, lost) = shown
-                .lock()
-                .map(|s| (s.keyframes, s.gaussians, s.lost))
-                .unwrap_or_default();
-            bar.set_prefix(phase.label());
-            bar.set_position(n as u64);
-            bar.set_message(format!(
-                "{} FPS{}, {kf} keyframes, {g} Gaussians{}",
-                fmt_fps(fps),
-                eta.unwrap_or_default(),
-                if lost { ", LOST" } else { "" }
-            ));
-            // A log has no redrawn line: one line per phase and one every LOG_EVERY, so a
-            // reader (or a watchdog) sees the run alive through minutes-long phases.
-            let due = last_line.elapsed() >= LOG_EVERY;
-            if !quiet
-                && bar.is_hidden()
-                && (last_phase != Some(phase) || due)
-                && phase != Phase::Done
-            {
-                eprintln!(
-                    "[{}] {}: {n}{} frames, {}",
-                    fmt_duration(elapsed),
-                    phase.label(),
-                    total.map_or(String::new(), |t| format!("/{t}")),
-                    bar.message()
-                );
-                last_line = Instant::now();
-            }
-            last_phase = Some(phase);
-            if phase == Phase::Done {
-                break;
-            }
-            bar.tick();
-            std::thread::sleep(Duration::from_millis(200));
-        }
-    })
 }
 
 #[derive(clap::Args, Debug)]
