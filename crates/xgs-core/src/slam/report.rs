@@ -56,114 +56,176 @@ fn tick_step(span: f64) -> f64 {
 /// drawn first, wide and pale, so it stays visible under the estimate; the legend sits right of
 /// the plot, never on a curve; the plot box takes the data's aspect, so no empty band is left.
 pub fn trajectory_svg(estimate: &Trajectory, gt: Option<&Trajectory>) -> String {
-    let xz = |t: &Trajectory| -> Vec<(f64, f64)> {
-        t.poses
-            .iter()
-            .map(|p| (p.translation.vector.x, p.translation.vector.z))
-            .filter(|(x, z)| x.is_finite() && z.is_finite())
-            .collect()
-    };
-    let est = xz(estimate);
-    let reference = gt.map(xz);
-    let all = est.iter().chain(reference.iter().flatten());
-    let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, z) in all {
-        (x0, x1, z0, z1) = (x0.min(x), x1.max(x), z0.min(z), z1.max(z));
-    }
-    if x0 > x1 {
-        (x0, x1, z0, z1) = (-1.0, 1.0, -1.0, 1.0);
-    }
-    // Pad so a static or straight-line trajectory still gets a readable box: neither side
-    // shorter than a third of the other.
-    let span = (x1 - x0).max(z1 - z0).max(0.01);
-    let (spx, spz) = ((x1 - x0).max(span / 3.0), (z1 - z0).max(span / 3.0));
-    let (cx, cz) = (0.5 * (x0 + x1), 0.5 * (z0 + z1));
-    let (iw_max, ih_max) = (PLOT_W - 2.0 * MARGIN, PLOT_H - 2.0 * MARGIN);
-    let scale = (iw_max / spx).min(ih_max / spz) / 1.1;
-    let (iw, ih) = (1.1 * spx * scale, 1.1 * spz * scale);
-    let (width, height) = (iw + 2.0 * MARGIN + LEGEND_W, ih + TOP + MARGIN);
-    let (hx, hz) = (0.5 * iw / scale, 0.5 * ih / scale);
-    let (x0, x1, z0, z1) = (cx - hx, cx + hx, cz - hz, cz + hz);
-    let sx = |x: f64| MARGIN + (x - x0) * scale;
-    let sy = |z: f64| height - MARGIN - (z - z0) * scale;
-
+    let est = top_down_points(estimate);
+    let reference = gt.map(top_down_points);
+    let plot = PlotBox::fit(est.iter().chain(reference.iter().flatten()));
+    let (width, height) = (plot.width, plot.height);
     let mut s = String::new();
     let _ = write!(
         s,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif" font-size="12">"#
     );
-    let _ = write!(
-        s,
-        r##"<rect x="{MARGIN}" y="{TOP}" width="{iw:.1}" height="{ih:.1}" fill="#fafafa" stroke="#888"/>"##
-    );
-    let step = tick_step(2.0 * hx.max(hz));
-    let mut t = (x0 / step).ceil() * step;
-    while t <= x1 + 1e-12 {
-        let px = sx(t);
+    plot.write_axes(&mut s);
+    let gt_style = format!(r#"stroke="{GT_COLOUR}" stroke-opacity="0.45" stroke-width="5""#);
+    let est_style = format!(r#"stroke="{EST_COLOUR}" stroke-width="1.5""#);
+    let mut legend = Vec::new();
+    if let Some(r) = &reference {
+        plot.write_polyline(&mut s, r, &gt_style, "ground-truth");
+        legend.push(("ground truth", gt_style.as_str()));
+    }
+    plot.write_polyline(&mut s, &est, &est_style, "estimate");
+    legend.push(("estimate", est_style.as_str()));
+    plot.write_legend(&mut s, &legend);
+    s.push_str("</svg>");
+    s
+}
+
+/// The finite (x, z) positions of a trajectory's poses.
+fn top_down_points(t: &Trajectory) -> Vec<(f64, f64)> {
+    t.poses
+        .iter()
+        .map(|p| (p.translation.vector.x, p.translation.vector.z))
+        .filter(|(x, z)| x.is_finite() && z.is_finite())
+        .collect()
+}
+
+/// Where the trajectory plot's data lands in the SVG: the window of (x, z) it shows and the
+/// pixels per metre, the same on both axes.
+struct PlotBox {
+    /// Left, right, bottom and top of the window, metres.
+    x0: f64,
+    x1: f64,
+    z0: f64,
+    z1: f64,
+    /// Half the window's width and height, metres.
+    half_x: f64,
+    half_z: f64,
+    /// Pixels per metre.
+    scale: f64,
+    /// The plot box, pixels.
+    iw: f64,
+    ih: f64,
+    /// The whole SVG, pixels.
+    width: f64,
+    height: f64,
+}
+
+impl PlotBox {
+    /// The window that shows all of `points` with a 10 % border (a 2 m square about the origin
+    /// without any).
+    fn fit<'a>(points: impl Iterator<Item = &'a (f64, f64)>) -> PlotBox {
+        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(x, z) in points {
+            (x0, x1, z0, z1) = (x0.min(x), x1.max(x), z0.min(z), z1.max(z));
+        }
+        if x0 > x1 {
+            (x0, x1, z0, z1) = (-1.0, 1.0, -1.0, 1.0);
+        }
+        // Pad so a static or straight-line trajectory still gets a readable box: neither side
+        // shorter than a third of the other.
+        let span = (x1 - x0).max(z1 - z0).max(0.01);
+        let (spx, spz) = ((x1 - x0).max(span / 3.0), (z1 - z0).max(span / 3.0));
+        let (cx, cz) = (0.5 * (x0 + x1), 0.5 * (z0 + z1));
+        let (iw_max, ih_max) = (PLOT_W - 2.0 * MARGIN, PLOT_H - 2.0 * MARGIN);
+        let scale = (iw_max / spx).min(ih_max / spz) / 1.1;
+        let (iw, ih) = (1.1 * spx * scale, 1.1 * spz * scale);
+        let (width, height) = (iw + 2.0 * MARGIN + LEGEND_W, ih + TOP + MARGIN);
+        let (half_x, half_z) = (0.5 * iw / scale, 0.5 * ih / scale);
+        PlotBox {
+            x0: cx - half_x,
+            x1: cx + half_x,
+            z0: cz - half_z,
+            z1: cz + half_z,
+            half_x,
+            half_z,
+            scale,
+            iw,
+            ih,
+            width,
+            height,
+        }
+    }
+
+    /// SVG x of world x.
+    fn sx(&self, x: f64) -> f64 {
+        MARGIN + (x - self.x0) * self.scale
+    }
+
+    /// SVG y of world z (SVG y grows downwards).
+    fn sy(&self, z: f64) -> f64 {
+        self.height - MARGIN - (z - self.z0) * self.scale
+    }
+
+    /// The plot box, its grid lines with tick labels on both axes, and the axis titles.
+    fn write_axes(&self, s: &mut String) {
+        let (iw, ih, height) = (self.iw, self.ih, self.height);
         let _ = write!(
             s,
-            r##"<line x1="{px:.1}" y1="{:.1}" x2="{px:.1}" y2="{:.1}" stroke="#ddd"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
-            TOP,
-            height - MARGIN,
-            height - MARGIN + 16.0,
-            fmt_tick(t, step)
+            r##"<rect x="{MARGIN}" y="{TOP}" width="{iw:.1}" height="{ih:.1}" fill="#fafafa" stroke="#888"/>"##
         );
-        t += step;
-    }
-    let mut t = (z0 / step).ceil() * step;
-    while t <= z1 + 1e-12 {
-        let py = sy(t);
+        let step = tick_step(2.0 * self.half_x.max(self.half_z));
+        let mut t = (self.x0 / step).ceil() * step;
+        while t <= self.x1 + 1e-12 {
+            let px = self.sx(t);
+            let _ = write!(
+                s,
+                r##"<line x1="{px:.1}" y1="{:.1}" x2="{px:.1}" y2="{:.1}" stroke="#ddd"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
+                TOP,
+                height - MARGIN,
+                height - MARGIN + 16.0,
+                fmt_tick(t, step)
+            );
+            t += step;
+        }
+        let mut t = (self.z0 / step).ceil() * step;
+        while t <= self.z1 + 1e-12 {
+            let py = self.sy(t);
+            let _ = write!(
+                s,
+                r##"<line x1="{MARGIN}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
+                MARGIN + iw,
+                MARGIN - 6.0,
+                py + 4.0,
+                fmt_tick(t, step)
+            );
+            t += step;
+        }
         let _ = write!(
             s,
-            r##"<line x1="{MARGIN}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
-            MARGIN + iw,
-            MARGIN - 6.0,
-            py + 4.0,
-            fmt_tick(t, step)
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">x (m)</text><text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">z (m)</text>"#,
+            MARGIN + iw / 2.0,
+            height - 12.0,
+            TOP + ih / 2.0,
+            TOP + ih / 2.0
         );
-        t += step;
     }
-    let _ = write!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">x (m)</text><text x="14" y="{:.1}" transform="rotate(-90 14 {:.1})" text-anchor="middle">z (m)</text>"#,
-        MARGIN + iw / 2.0,
-        height - 12.0,
-        TOP + ih / 2.0,
-        TOP + ih / 2.0
-    );
-    let polyline = |s: &mut String, pts: &[(f64, f64)], style: &str, class: &str| {
+
+    fn write_polyline(&self, s: &mut String, pts: &[(f64, f64)], style: &str, class: &str) {
         let mut p = String::new();
         for &(x, z) in pts {
-            let _ = write!(p, "{:.2},{:.2} ", sx(x), sy(z));
+            let _ = write!(p, "{:.2},{:.2} ", self.sx(x), self.sy(z));
         }
         let _ = write!(
             s,
             r#"<polyline class="{class}" fill="none" {style} stroke-linejoin="round" stroke-linecap="round" points="{}"/>"#,
             p.trim_end()
         );
-    };
-    let gt_style = format!(r#"stroke="{GT_COLOUR}" stroke-opacity="0.45" stroke-width="5""#);
-    let est_style = format!(r#"stroke="{EST_COLOUR}" stroke-width="1.5""#);
-    let mut legend = Vec::new();
-    if let Some(r) = &reference {
-        polyline(&mut s, r, &gt_style, "ground-truth");
-        legend.push(("ground truth", gt_style.as_str()));
     }
-    polyline(&mut s, &est, &est_style, "estimate");
-    legend.push(("estimate", est_style.as_str()));
-    for (i, (name, style)) in legend.iter().enumerate() {
-        let y = TOP + 10.0 + 20.0 * i as f64;
-        let x = MARGIN + iw + 16.0;
-        let _ = write!(
-            s,
-            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" {style}/><text x="{:.1}" y="{:.1}">{name}</text>"#,
-            x + 24.0,
-            x + 30.0,
-            y + 4.0
-        );
+
+    /// One line sample and name per `(name, style)`, right of the plot box.
+    fn write_legend(&self, s: &mut String, legend: &[(&str, &str)]) {
+        for (i, (name, style)) in legend.iter().enumerate() {
+            let y = TOP + 10.0 + 20.0 * i as f64;
+            let x = MARGIN + self.iw + 16.0;
+            let _ = write!(
+                s,
+                r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" {style}/><text x="{:.1}" y="{:.1}">{name}</text>"#,
+                x + 24.0,
+                x + 30.0,
+                y + 4.0
+            );
+        }
     }
-    s.push_str("</svg>");
-    s
 }
 
 fn fmt_tick(t: f64, step: f64) -> String {
@@ -309,8 +371,34 @@ pub fn report_html_with(
     view: Option<MapView>,
     heldout: Option<&Path>,
 ) -> String {
-    let mut h = String::from(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+    let mut h = String::from(PAGE_HEAD);
+    if m.partial {
+        h.push_str("<p class=\"partial\"><b>PARTIAL RUN</b>: stopped before the end (Ctrl-C). These are the frames so far, without the final color refinement; <code>checkpoint/</code> is kept, continue with <code>xgs run … --resume</code>.</p>\n");
+    }
+    write_run_section(&mut h, m);
+    write_metrics_section(&mut h, m);
+    write_trajectory_section(&mut h, estimate, gt);
+    if let Some(view) = &view {
+        write_map_section(&mut h, view);
+    }
+    if let Some(svg) = timeline_svg(&m.timeline) {
+        let _ = writeln!(
+            h,
+            "<h2>Timeline</h2>\n<p>What the tracking and mapping threads did when (hover a bar for its frame or keyframe).</p>\n{svg}"
+        );
+    }
+    write_phases_section(&mut h, m);
+    write_components_section(&mut h, m);
+    write_renders_section(&mut h, renders);
+    if let Some(r) = heldout {
+        write_heldout_section(&mut h, m, r);
+    }
+    h.push_str("</body></html>\n");
+    h
+}
+
+/// The page up to its first heading: the offline-only policy, the title and the styles.
+const PAGE_HEAD: &str = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
 <meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src 'self' data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'; worker-src blob:\">\
 <title>xgs run report</title>\
 <style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin:1em 0}\
@@ -318,36 +406,31 @@ td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}th{background:#eee
 td.l{text-align:left}pre{background:#f6f6f6;padding:.5em;overflow-x:auto}figure{margin:1em 0;max-width:1000px}\
 .panels{display:grid;grid-template-columns:1fr 1fr 1fr;text-align:center;font-weight:bold}\
 figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}\
-.partial{background:#fee;border:2px solid #c00;padding:.5em 1em}.xgs-viewer{height:540px;max-width:1000px}</style></head><body>\n<h1>xgs run report</h1>\n",
-    );
-    if m.partial {
-        h.push_str("<p class=\"partial\"><b>PARTIAL RUN</b>: stopped before the end (Ctrl-C). These are the frames so far, without the final color refinement; <code>checkpoint/</code> is kept, continue with <code>xgs run … --resume</code>.</p>\n");
-    }
+.partial{background:#fee;border:2px solid #c00;padding:.5em 1em}.xgs-viewer{height:540px;max-width:1000px}</style></head><body>\n<h1>xgs run report</h1>\n";
+
+/// What was run, on which adapter, the output files and the configuration.
+fn write_run_section(h: &mut String, m: &Metrics) {
     h.push_str("<h2>Run</h2>\n<table>\n");
     let row = |h: &mut String, k: &str, v: &str| {
         let _ = writeln!(h, "<tr><td>{k}</td><td class=\"l\">{v}</td></tr>");
     };
     if let Some(r) = &m.run {
         row(
-            &mut h,
+            h,
             "Sequence",
             &format!("<code>{}</code>", escape(&r.sequence)),
         );
         row(
-            &mut h,
+            h,
             "Command line",
             &format!("<code>{}</code>", escape(&r.command_line)),
         );
-        row(&mut h, "Date (UTC)", &escape(&r.date_utc));
-        row(&mut h, "Version", &escape(&r.xgs_version));
+        row(h, "Date (UTC)", &escape(&r.date_utc));
+        row(h, "Version", &escape(&r.xgs_version));
     }
+    row(h, "Adapter", &escape(m.device.as_deref().unwrap_or("—")));
     row(
-        &mut h,
-        "Adapter",
-        &escape(m.device.as_deref().unwrap_or("—")),
-    );
-    row(
-        &mut h,
+        h,
         "Files",
         "<a href=\"map/map.ply\">map/map.ply</a> (3DGS PLY) · <a href=\"map/map.json\">map/map.json</a> · \
 <a href=\"trajectory.txt\">trajectory.txt</a> (TUM) · <a href=\"keyframes.txt\">keyframes.txt</a> · \
@@ -363,6 +446,10 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
             escape(&r.config_toml)
         );
     }
+}
+
+/// The accuracy and size table, then the run's notes.
+fn write_metrics_section(h: &mut String, m: &Metrics) {
     let lost = if m.lost_frames.is_empty() {
         "none".to_string()
     } else {
@@ -403,6 +490,9 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
         }
         h.push_str("</ul>\n");
     }
+}
+
+fn write_trajectory_section(h: &mut String, estimate: &Trajectory, gt: Option<&Trajectory>) {
     let _ = writeln!(
         h,
         "<h2>Trajectory (top-down, x/z)</h2>\n{}",
@@ -413,8 +503,11 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
     } else {
         h.push_str("<p>The estimate after SE(3) alignment to the ground truth (as <code>evo_ape -a</code>).</p>\n");
     }
-    match &view {
-        Some(MapView::Scene(scene)) => {
+}
+
+fn write_map_section(h: &mut String, view: &MapView) {
+    match view {
+        MapView::Scene(scene) => {
             let _ = writeln!(
                 h,
                 "<h2>Map (3D)</h2>\n<p>{} of the map's {} Gaussians{}; drag to orbit, right-drag to pan, wheel to zoom, WASD to fly; the estimated trajectory in red, ground truth in blue, keyframes as frusta.</p>",
@@ -428,37 +521,40 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
             );
             h.push_str(&crate::view::embedded_viewer_html(scene));
         }
-        Some(MapView::Unavailable(why)) => {
+        MapView::Unavailable(why) => {
             let _ = writeln!(
                 h,
                 "<h2>Map (3D)</h2>\n<p class=\"notes\">No 3D view: {}</p>",
                 escape(why)
             );
         }
-        None => {}
     }
-    if let Some(svg) = timeline_svg(&m.timeline) {
+}
+
+/// Wall seconds per phase of the run with their shares; nothing without phases.
+fn write_phases_section(h: &mut String, m: &Metrics) {
+    if m.phases_s.is_empty() {
+        return;
+    }
+    let total: f64 = m.phases_s.iter().map(|(_, s)| s).sum();
+    h.push_str("<h2>Wall time per phase</h2>\n<table><tr><th>Phase</th><th>Wall (s)</th><th>Share</th></tr>\n");
+    for (name, s) in &m.phases_s {
         let _ = writeln!(
             h,
-            "<h2>Timeline</h2>\n<p>What the tracking and mapping threads did when (hover a bar for its frame or keyframe).</p>\n{svg}"
+            "<tr><td>{}</td><td>{s:.2}</td><td>{:.1}%</td></tr>",
+            escape(name),
+            100.0 * s / total.max(1e-12)
         );
     }
-    if !m.phases_s.is_empty() {
-        let total: f64 = m.phases_s.iter().map(|(_, s)| s).sum();
-        h.push_str("<h2>Wall time per phase</h2>\n<table><tr><th>Phase</th><th>Wall (s)</th><th>Share</th></tr>\n");
-        for (name, s) in &m.phases_s {
-            let _ = writeln!(
-                h,
-                "<tr><td>{}</td><td>{s:.2}</td><td>{:.1}%</td></tr>",
-                escape(name),
-                100.0 * s / total.max(1e-12)
-            );
-        }
-        let _ = writeln!(
-            h,
-            "<tr><th>total</th><th>{total:.2}</th><th></th></tr>\n</table>"
-        );
-    }
+    let _ = writeln!(
+        h,
+        "<tr><th>total</th><th>{total:.2}</th><th></th></tr>\n</table>"
+    );
+}
+
+/// Every known component (timed or not) and then any other timed one, with GPU and wall
+/// totals.
+fn write_components_section(h: &mut String, m: &Metrics) {
     h.push_str("<h2>Time per component</h2>\n<p>GPU: kernel time from timestamp queries (0 where the adapter has none); wall: host clock around the step, including submission and waiting.</p>\n<table><tr><th>Component</th><th>Clock</th><th>Total (ms)</th><th>Calls</th><th>Mean (ms)</th><th>What</th></tr>\n");
     let known = COMPONENTS.iter().map(|c| c.to_string());
     let extra = m
@@ -495,39 +591,44 @@ figure img{width:100%;display:block;image-rendering:pixelated}.notes{color:#a40}
         "<tr><th>GPU total</th><th>GPU</th><th>{gpu_total:.1}</th><th></th><th></th><th></th></tr>\
 <tr><th>wall total (without tracking)</th><th>wall</th><th>{wall_total:.1}</th><th></th><th></th><th></th></tr>\n</table>"
     );
-    if !renders.is_empty() {
-        h.push_str("<h2>Keyframe renders</h2>\n");
-        for (i, (r, range)) in renders.iter().enumerate() {
-            // Forward slashes so the page works when the folder is opened on any system.
-            let src = r.to_string_lossy().replace('\\', "/");
-            let _ = writeln!(
-                h,
-                "<figure><div class=\"panels\"><span>ground truth</span><span>render</span><span>depth</span></div>\
-<img src=\"{0}\" alt=\"{0}: ground truth | render | depth\"><figcaption>{0}{1}</figcaption></figure>",
-                escape(&src),
-                range.map_or(String::new(), |(lo, hi)| format!(
-                    "<br>{}",
-                    depth_scale_svg(lo, hi, i)
-                ))
-            );
-        }
+}
+
+/// One figure per keyframe image, with its depth colour scale when it has one.
+fn write_renders_section(h: &mut String, renders: &[(PathBuf, Option<(f32, f32)>)]) {
+    if renders.is_empty() {
+        return;
     }
-    if let Some(r) = heldout {
+    h.push_str("<h2>Keyframe renders</h2>\n");
+    for (i, (r, range)) in renders.iter().enumerate() {
+        // Forward slashes so the page works when the folder is opened on any system.
         let src = r.to_string_lossy().replace('\\', "/");
-        let psnr = m.nonkeyframe_psnr.map_or(String::new(), |p| {
-            format!(" (the run's non-keyframes: {p:.2} dB mean)")
-        });
         let _ = writeln!(
             h,
-            "<h2>Held-out frame</h2>\n<p>A frame mapping never fitted, rendered at its tracked \
+            "<figure><div class=\"panels\"><span>ground truth</span><span>render</span><span>depth</span></div>\
+<img src=\"{0}\" alt=\"{0}: ground truth | render | depth\"><figcaption>{0}{1}</figcaption></figure>",
+            escape(&src),
+            range.map_or(String::new(), |(lo, hi)| format!(
+                "<br>{}",
+                depth_scale_svg(lo, hi, i)
+            ))
+        );
+    }
+}
+
+/// The held-out frame's image `r` (a relative path).
+fn write_heldout_section(h: &mut String, m: &Metrics, r: &Path) {
+    let src = r.to_string_lossy().replace('\\', "/");
+    let psnr = m.nonkeyframe_psnr.map_or(String::new(), |p| {
+        format!(" (the run's non-keyframes: {p:.2} dB mean)")
+    });
+    let _ = writeln!(
+        h,
+        "<h2>Held-out frame</h2>\n<p>A frame mapping never fitted, rendered at its tracked \
 pose: the one with the median PSNR{psnr}. Error: mean absolute colour difference, ×{gain} (turbo); \
 black where the image observes nothing.</p>\n<figure><div class=\"panels\"><span>ground truth</span>\
 <span>render</span><span>error</span></div><img src=\"{0}\" alt=\"{0}: ground truth | render | error\">\
 <figcaption>{0}</figcaption></figure>",
-            escape(&src),
-            gain = super::renders::ERROR_GAIN,
-        );
-    }
-    h.push_str("</body></html>\n");
-    h
+        escape(&src),
+        gain = super::renders::ERROR_GAIN,
+    );
 }
