@@ -411,10 +411,28 @@ impl SlamConfig {
 
     /// Range checks; the error names the offending key.
     pub fn validate(&self) -> Result<()> {
-        let t = &self.tracking;
-        let k = &self.keyframes;
-        let m = &self.mapping;
         // Ranges as `xgs config` states them (config_doc.rs); the table test covers each.
+        self.tracking.validate()?;
+        self.keyframes.validate()?;
+        self.mapping.validate()?;
+        self.schedule.validate()?;
+        within("output.renders", self.output.renders, 0, 1000)?;
+        within("downscale", self.downscale as usize, 1, 16)?;
+        self.semantic.validate()?;
+        if self.semantic.enabled && self.mapping.semantic_iterations == 0 {
+            // The map would get a codebook whose logits nothing trained.
+            return Err(Error::Config(
+                "mapping.semantic_iterations = 0 with semantic.enabled = true would write untrained semantics: set semantic.enabled = false (or --no-semantics) to turn them off".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl TrackingConfig {
+    /// [`SlamConfig::validate`]'s checks of `[tracking]`.
+    fn validate(&self) -> Result<()> {
+        let t = self;
         up_to("tracking.lr_rotation", t.lr_rotation, 1.0)?;
         up_to("tracking.lr_translation", t.lr_translation, 1.0)?;
         up_to("tracking.convergence", t.convergence, 1.0)?;
@@ -447,6 +465,14 @@ impl SlamConfig {
                 t.stride
             )));
         }
+        Ok(())
+    }
+}
+
+impl KeyframeConfig {
+    /// [`SlamConfig::validate`]'s checks of `[keyframes]`.
+    fn validate(&self) -> Result<()> {
+        let k = self;
         within("keyframes.window", k.window, 1, 64)?;
         unit("keyframes.overlap", k.overlap)?;
         unit("keyframes.cutoff", k.cutoff)?;
@@ -465,6 +491,14 @@ impl SlamConfig {
                 k.protected, k.window
             )));
         }
+        Ok(())
+    }
+}
+
+impl MappingConfig {
+    /// [`SlamConfig::validate`]'s checks of `[mapping]` (it checks `[semantic]` against it).
+    fn validate(&self) -> Result<()> {
+        let m = self;
         within("mapping.iterations", m.iterations as usize, 1, 100_000)?;
         within(
             "mapping.initial_iterations",
@@ -520,7 +554,14 @@ impl SlamConfig {
                 m.isotropic_weight
             )));
         }
-        let sc = &self.schedule;
+        Ok(())
+    }
+}
+
+impl ScheduleConfig {
+    /// [`SlamConfig::validate`]'s checks of `[schedule]`.
+    fn validate(&self) -> Result<()> {
+        let sc = self;
         within("schedule.max_lag", sc.max_lag as usize, 0, 100_000)?;
         if !(sc.target_fps.is_finite() && (0.0..=10_000.0).contains(&sc.target_fps)) {
             return Err(Error::Config(format!(
@@ -534,15 +575,6 @@ impl SlamConfig {
             1,
             100_000,
         )?;
-        within("output.renders", self.output.renders, 0, 1000)?;
-        within("downscale", self.downscale as usize, 1, 16)?;
-        self.semantic.validate()?;
-        if self.semantic.enabled && m.semantic_iterations == 0 {
-            // The map would get a codebook whose logits nothing trained.
-            return Err(Error::Config(
-                "mapping.semantic_iterations = 0 with semantic.enabled = true would write untrained semantics: set semantic.enabled = false (or --no-semantics) to turn them off".into(),
-            ));
-        }
         Ok(())
     }
 }
