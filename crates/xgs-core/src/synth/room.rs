@@ -236,118 +236,23 @@ impl Room {
     /// A room laid out from `seed`: floor, four walls, an optional ceiling and seven objects
     /// (boxes, spheres, cylinders) placed near the middle, clear of the camera path.
     pub fn generate(seed: u64, ceiling: bool) -> Room {
-        let mut rng = StdRng::seed_from_u64(seed);
         let (hx, hy, h) = (2.5, 3.0, 2.6);
-        let mut objects = Vec::new();
-        let colour = |rng: &mut StdRng| -> [f64; 3] {
-            std::array::from_fn(|_| rng.random_range(0.15..0.95))
+        // The steps share one generator: their order, and the order of the draws in each, is
+        // what makes a seed's room, so scenes stay the same across versions.
+        let mut room = RoomBuilder {
+            rng: StdRng::seed_from_u64(seed),
+            objects: Vec::new(),
         };
-        let push = |objects: &mut Vec<Object>, shape, texture, class: &str| {
-            let instance = objects.len() as u16;
-            objects.push(Object {
-                shape,
-                texture,
-                class: class.into(),
-                instance,
-            });
-        };
-        let plane = |n: [f64; 3], off: f64| Shape::Plane {
-            normal: Vector3::from(n),
-            offset: off,
-        };
-        let c1 = colour(&mut rng);
-        push(
-            &mut objects,
-            plane([0.0, 0.0, 1.0], 0.0),
-            Texture::Checker {
-                cell: 0.5,
-                a: c1,
-                b: [0.9, 0.9, 0.85],
-            },
-            "floor",
-        );
-        let walls = [
-            ([1.0, 0.0, 0.0], -hx),
-            ([-1.0, 0.0, 0.0], -hx),
-            ([0.0, 1.0, 0.0], -hy),
-            ([0.0, -1.0, 0.0], -hy),
-        ];
-        for (i, (n, off)) in walls.into_iter().enumerate() {
-            let tex = Texture::Stripes {
-                period: 0.4 + 0.1 * i as f64,
-                axis: if i < 2 { 1 } else { 0 },
-                a: colour(&mut rng),
-                b: colour(&mut rng),
-            };
-            push(&mut objects, plane(n, off), tex, "wall");
-        }
+        room.floor();
+        room.walls(hx, hy);
         if ceiling {
-            push(
-                &mut objects,
-                plane([0.0, 0.0, -1.0], -h),
-                Texture::Noise {
-                    scale: 0.6,
-                    base: [0.85, 0.85, 0.8],
-                    seed: 7,
-                },
-                "ceiling",
-            );
+            room.ceiling(h);
         }
-        let jitter = |rng: &mut StdRng, v: f64| v + rng.random_range(-0.12..0.12);
-        let boxes = [
-            ("table", [-0.9, 0.8], [0.5, 0.35, 0.7]),
-            ("cabinet", [1.1, 1.6], [0.3, 0.45, 0.9]),
-            ("crate", [0.2, 0.2], [0.22, 0.22, 0.3]),
-        ];
-        for (class, [x, y], [sx, sy, sz]) in boxes {
-            let (x, y) = (jitter(&mut rng, x), jitter(&mut rng, y));
-            let shape = Shape::Cuboid {
-                min: Point3::new(x - sx, y - sy, 0.0),
-                max: Point3::new(x + sx, y + sy, sz),
-            };
-            let tex = Texture::Checker {
-                cell: rng.random_range(0.08..0.16),
-                a: colour(&mut rng),
-                b: colour(&mut rng),
-            };
-            push(&mut objects, shape, tex, class);
-        }
-        let spheres = [
-            ("ball", [-0.3, -0.2, 0.25], 0.25),
-            ("globe", [-0.9, 0.8, 0.95], 0.25),
-        ];
-        for (class, [x, y, z], r) in spheres {
-            let shape = Shape::Sphere {
-                center: Point3::new(jitter(&mut rng, x), jitter(&mut rng, y), z),
-                radius: r,
-            };
-            let tex = Texture::Noise {
-                scale: 0.12,
-                base: colour(&mut rng),
-                seed: rng.random(),
-            };
-            push(&mut objects, shape, tex, class);
-        }
-        let cylinders = [
-            ("bin", [0.9, 0.3], 0.18, 0.55),
-            ("column", [-1.6, 2.2], 0.2, h),
-        ];
-        for (class, [x, y], r, height) in cylinders {
-            let shape = Shape::Cylinder {
-                base: Point3::new(jitter(&mut rng, x), jitter(&mut rng, y), 0.0),
-                radius: r,
-                height,
-            };
-            let tex = Texture::Stripes {
-                period: 0.12,
-                axis: 2,
-                a: colour(&mut rng),
-                b: colour(&mut rng),
-            };
-            push(&mut objects, shape, tex, class);
-        }
+        room.boxes();
+        room.spheres();
+        room.cylinders(h);
         Room {
-            objects,
+            objects: room.objects,
             half_x: hx,
             half_y: hy,
             height: h,
@@ -388,6 +293,145 @@ impl Room {
         let lambert = hit.normal.dot(&light).max(0.0);
         let albedo = self.objects[hit.object].texture.albedo(&hit.point);
         albedo.map(|a| (a * (AMBIENT + (1.0 - AMBIENT) * lambert)).clamp(0.0, 1.0))
+    }
+}
+
+/// A room being laid out: the objects so far (instance id = index) and the generator that
+/// places and colours them.
+struct RoomBuilder {
+    rng: StdRng,
+    objects: Vec<Object>,
+}
+
+/// Points with `normal · p = offset`.
+fn plane(normal: [f64; 3], offset: f64) -> Shape {
+    Shape::Plane {
+        normal: Vector3::from(normal),
+        offset,
+    }
+}
+
+impl RoomBuilder {
+    fn colour(&mut self) -> [f64; 3] {
+        std::array::from_fn(|_| self.rng.random_range(0.15..0.95))
+    }
+
+    /// `v` moved by up to 12 cm.
+    fn jitter(&mut self, v: f64) -> f64 {
+        v + self.rng.random_range(-0.12..0.12)
+    }
+
+    fn push(&mut self, shape: Shape, texture: Texture, class: &str) {
+        let instance = self.objects.len() as u16;
+        self.objects.push(Object {
+            shape,
+            texture,
+            class: class.into(),
+            instance,
+        });
+    }
+
+    fn floor(&mut self) {
+        let a = self.colour();
+        let tex = Texture::Checker {
+            cell: 0.5,
+            a,
+            b: [0.9, 0.9, 0.85],
+        };
+        self.push(plane([0.0, 0.0, 1.0], 0.0), tex, "floor");
+    }
+
+    /// The walls at x = ±`hx` and y = ±`hy`, striped along the wall.
+    fn walls(&mut self, hx: f64, hy: f64) {
+        let walls = [
+            ([1.0, 0.0, 0.0], -hx),
+            ([-1.0, 0.0, 0.0], -hx),
+            ([0.0, 1.0, 0.0], -hy),
+            ([0.0, -1.0, 0.0], -hy),
+        ];
+        for (i, (n, off)) in walls.into_iter().enumerate() {
+            let tex = Texture::Stripes {
+                period: 0.4 + 0.1 * i as f64,
+                axis: if i < 2 { 1 } else { 0 },
+                a: self.colour(),
+                b: self.colour(),
+            };
+            self.push(plane(n, off), tex, "wall");
+        }
+    }
+
+    /// The ceiling at height `h` (draws nothing from the generator).
+    fn ceiling(&mut self, h: f64) {
+        let tex = Texture::Noise {
+            scale: 0.6,
+            base: [0.85, 0.85, 0.8],
+            seed: 7,
+        };
+        self.push(plane([0.0, 0.0, -1.0], -h), tex, "ceiling");
+    }
+
+    /// Table, cabinet and crate standing on the floor, checkered.
+    fn boxes(&mut self) {
+        let boxes = [
+            ("table", [-0.9, 0.8], [0.5, 0.35, 0.7]),
+            ("cabinet", [1.1, 1.6], [0.3, 0.45, 0.9]),
+            ("crate", [0.2, 0.2], [0.22, 0.22, 0.3]),
+        ];
+        for (class, [x, y], [sx, sy, sz]) in boxes {
+            let (x, y) = (self.jitter(x), self.jitter(y));
+            let shape = Shape::Cuboid {
+                min: Point3::new(x - sx, y - sy, 0.0),
+                max: Point3::new(x + sx, y + sy, sz),
+            };
+            let tex = Texture::Checker {
+                cell: self.rng.random_range(0.08..0.16),
+                a: self.colour(),
+                b: self.colour(),
+            };
+            self.push(shape, tex, class);
+        }
+    }
+
+    /// A ball on the floor and a globe on the table, with noise textures.
+    fn spheres(&mut self) {
+        let spheres = [
+            ("ball", [-0.3, -0.2, 0.25], 0.25),
+            ("globe", [-0.9, 0.8, 0.95], 0.25),
+        ];
+        for (class, [x, y, z], r) in spheres {
+            let shape = Shape::Sphere {
+                center: Point3::new(self.jitter(x), self.jitter(y), z),
+                radius: r,
+            };
+            let tex = Texture::Noise {
+                scale: 0.12,
+                base: self.colour(),
+                seed: self.rng.random(),
+            };
+            self.push(shape, tex, class);
+        }
+    }
+
+    /// A bin and a column as tall as the room (`h`), striped horizontally.
+    fn cylinders(&mut self, h: f64) {
+        let cylinders = [
+            ("bin", [0.9, 0.3], 0.18, 0.55),
+            ("column", [-1.6, 2.2], 0.2, h),
+        ];
+        for (class, [x, y], r, height) in cylinders {
+            let shape = Shape::Cylinder {
+                base: Point3::new(self.jitter(x), self.jitter(y), 0.0),
+                radius: r,
+                height,
+            };
+            let tex = Texture::Stripes {
+                period: 0.12,
+                axis: 2,
+                a: self.colour(),
+                b: self.colour(),
+            };
+            self.push(shape, tex, class);
+        }
     }
 }
 
