@@ -249,7 +249,6 @@ fn write_folder(
     layout: Layout,
     sem: &Semantics,
 ) -> Result<Trajectory> {
-    let (w, h) = (cfg.width, cfg.height);
     let subs: &[&str] = match layout {
         Layout::Replica => &["results"],
         Layout::ScanNet => &["color", "depth", "pose", "intrinsic"],
@@ -271,8 +270,46 @@ fn write_folder(
     for i in 0..cfg.frames {
         let pose = camera_pose(cfg, i);
         let view = render(room, cfg, &pose);
-        let tum_t = tum_stamp(cfg, i);
-        let (stem, rgb, depth, scale, t) = match layout {
+        let frame = FolderFrame::new(cfg, layout, i, int_digits);
+        frame.write_images(dir, cfg, &view)?;
+        sem.write_frame(dir, &frame.stem, &view, cfg)?;
+        match layout {
+            Layout::Replica => {
+                replica_traj.push_str(&matrix_rows(&pose).join(" "));
+                replica_traj.push('\n');
+            }
+            Layout::ScanNet => {
+                let text = matrix_rows(&pose).join("\n") + "\n";
+                write_atomic(&dir.join(format!("pose/{i}.txt")), text.as_bytes())?;
+            }
+            _ => {}
+        }
+        traj.stamps.push(frame.t);
+        traj.poses.push(pose);
+    }
+    sem.write_classes(dir)?;
+    write_folder_camera(dir, cfg, layout, &traj, &replica_traj)?;
+    Ok(traj)
+}
+
+/// Where a folder layout puts one frame and when it says the frame was taken.
+struct FolderFrame {
+    /// The RGB file's stem, which keys the frame's semantic inputs.
+    stem: String,
+    /// The colour PNG, relative to the folder.
+    rgb: String,
+    /// The depth PNG, relative to the folder.
+    depth: String,
+    /// Depth units per metre.
+    depth_scale: f64,
+    /// Timestamp on the layout's clock.
+    t: f64,
+}
+
+impl FolderFrame {
+    /// Frame `i` in `layout`; generic stems get `int_digits` digits before the point.
+    fn new(cfg: &SynthConfig, layout: Layout, i: usize, int_digits: usize) -> FolderFrame {
+        let (stem, rgb, depth, depth_scale, t) = match layout {
             Layout::Replica => {
                 let n = format!("{i:06}");
                 let (rgb, depth) = (
@@ -298,32 +335,46 @@ fn write_folder(
                 )
             }
             _ => {
+                let tum_t = tum_stamp(cfg, i);
                 let stem = format!("{:0width$.6}", tum_t, width = int_digits + 7);
                 let (rgb, depth) = (format!("rgb/{stem}.png"), format!("depth/{stem}.png"));
                 (stem, rgb, depth, GENERIC_DEPTH_SCALE, tum_t)
             }
         };
-        let p = dir.join(&rgb);
-        write_atomic(&p, &png_rgb(&view, w, h, &p)?)?;
-        let p = dir.join(&depth);
-        let units: Vec<u16> = view.depth.iter().map(|&z| depth_units(z, scale)).collect();
-        write_atomic(&p, &png_u16(units, w, h, &p)?)?;
-        sem.write_frame(dir, &stem, &view, cfg)?;
-        match layout {
-            Layout::Replica => {
-                replica_traj.push_str(&matrix_rows(&pose).join(" "));
-                replica_traj.push('\n');
-            }
-            Layout::ScanNet => {
-                let text = matrix_rows(&pose).join("\n") + "\n";
-                write_atomic(&dir.join(format!("pose/{i}.txt")), text.as_bytes())?;
-            }
-            _ => {}
+        FolderFrame {
+            stem,
+            rgb,
+            depth,
+            depth_scale,
+            t,
         }
-        traj.stamps.push(t);
-        traj.poses.push(pose);
     }
-    sem.write_classes(dir)?;
+
+    fn write_images(&self, dir: &Path, cfg: &SynthConfig, view: &View) -> Result<()> {
+        let (w, h) = (cfg.width, cfg.height);
+        let p = dir.join(&self.rgb);
+        write_atomic(&p, &png_rgb(view, w, h, &p)?)?;
+        let p = dir.join(&self.depth);
+        let units: Vec<u16> = view
+            .depth
+            .iter()
+            .map(|&z| depth_units(z, self.depth_scale))
+            .collect();
+        write_atomic(&p, &png_u16(units, w, h, &p)?)
+    }
+}
+
+/// The layout's files written once all frames are: Replica's `traj.txt` (`replica_traj`) and
+/// `cam_params.json`, ScanNet's intrinsics, generic's `groundtruth.txt` (`traj`) and
+/// `camera.toml`.
+fn write_folder_camera(
+    dir: &Path,
+    cfg: &SynthConfig,
+    layout: Layout,
+    traj: &Trajectory,
+    replica_traj: &str,
+) -> Result<()> {
+    let (w, h) = (cfg.width, cfg.height);
     match layout {
         Layout::Replica => {
             write_atomic(&dir.join("traj.txt"), replica_traj.as_bytes())?;
@@ -353,7 +404,7 @@ fn write_folder(
             write_atomic(&dir.join("camera.toml"), toml.as_bytes())?;
         }
     }
-    Ok(traj)
+    Ok(())
 }
 
 /// `t` as a ROS header stamp and back, so the trajectory holds exactly what the reader decodes.
