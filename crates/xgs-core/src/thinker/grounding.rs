@@ -220,84 +220,20 @@ pub fn evaluate(
     delta: f32,
     protocol: Protocol,
 ) -> Result<GroundingReport> {
-    if frames.is_empty() {
-        return Err(Error::Config(
-            "grounding: no frames to evaluate (all are keyframes?)".into(),
-        ));
-    }
-    if let Some(&f) = frames.iter().find(|&&f| f >= scene.stems.len()) {
-        return Err(Error::Config(format!(
-            "grounding: frame {f} is past the scene's {} frames",
-            scene.stems.len()
-        )));
-    }
+    check_frames(scene, frames)?;
     let mut thinker = Thinker::new(gpu, map)?;
-    let cams: Vec<_> = frames
-        .iter()
-        .map(|&f| to_gpu_camera(&scene.trajectory.poses[f], &scene.intrinsics, 0.01, 100.0))
-        .collect();
-    let masks: Vec<Vec<u16>> = frames
-        .iter()
-        .map(|&f| scene.instance_mask(f))
-        .collect::<Result<_>>()?;
-    let labels = gaussian_classes(map, scene, frames, &masks)?;
-    let class_of = |id: u16| -> Option<&str> {
-        (id != NO_INSTANCE)
-            .then(|| scene.instance_classes.get(id as usize).map(String::as_str))
-            .flatten()
-    };
+    let truth = GroundTruth::read(map, scene, frames)?;
     let mut classes = Vec::new();
     let mut n_negatives = 0;
     for (class, emb) in &scene.embeddings {
-        let seen: u64 = masks
-            .iter()
-            .flatten()
-            .filter(|&&id| class_of(id) == Some(class))
-            .count() as u64;
+        let seen = truth.pixels_of(class);
         if seen == 0 {
             continue;
         }
-        let mut negs = negatives.to_vec();
-        if protocol == Protocol::Classes {
-            for (other, e) in &scene.embeddings {
-                if other != class {
-                    negs.extend_from_slice(e);
-                }
-            }
-        }
+        let negs = prompt_negatives(scene, class, negatives, protocol);
         let prompt = Prompt::new(emb, &negs)?;
         n_negatives = prompt.num_negatives();
-        let (mut inter, mut union) = (0u64, 0u64);
-        for (cam, mask) in cams.iter().zip(&masks) {
-            let img = thinker.relevance_image(&prompt, cam)?;
-            for (r, &id) in img.relevance.iter().zip(mask) {
-                let (p, g) = (*r > delta, class_of(id) == Some(class));
-                inter += (p && g) as u64;
-                union += (p || g) as u64;
-            }
-        }
-        let rel = thinker.relevance(&prompt)?;
-        let (mut tp, mut sel, mut gt) = (0usize, 0usize, 0usize);
-        for (r, l) in rel.iter().zip(&labels) {
-            let Some(l) = l else { continue };
-            let (p, g) = (*r > delta, l == class);
-            tp += (p && g) as usize;
-            sel += p as usize;
-            gt += g as usize;
-        }
-        classes.push(ClassResult {
-            class: class.clone(),
-            iou: if union > 0 {
-                inter as f64 / union as f64
-            } else {
-                0.0
-            },
-            precision: if sel > 0 { tp as f64 / sel as f64 } else { 0.0 },
-            recall: if gt > 0 { tp as f64 / gt as f64 } else { 0.0 },
-            gt_pixels: seen,
-            gt_gaussians: gt,
-            selected_gaussians: sel,
-        });
+        classes.push(truth.score(&mut thinker, &prompt, class, seen, delta)?);
     }
     let mean = |f: fn(&ClassResult) -> f64| {
         if classes.is_empty() {
@@ -316,6 +252,131 @@ pub fn evaluate(
         mean_recall: mean(|c| c.recall),
         classes,
     })
+}
+
+/// Some frames, all in the scene.
+fn check_frames(scene: &Scene, frames: &[usize]) -> Result<()> {
+    if frames.is_empty() {
+        return Err(Error::Config(
+            "grounding: no frames to evaluate (all are keyframes?)".into(),
+        ));
+    }
+    if let Some(&f) = frames.iter().find(|&&f| f >= scene.stems.len()) {
+        return Err(Error::Config(format!(
+            "grounding: frame {f} is past the scene's {} frames",
+            scene.stems.len()
+        )));
+    }
+    Ok(())
+}
+
+/// `class`'s negatives under `protocol`: the canonical `negatives`, then (for
+/// [`Protocol::Classes`]) every other class's embedding.
+fn prompt_negatives(scene: &Scene, class: &str, negatives: &[f32], protocol: Protocol) -> Vec<f32> {
+    let mut negs = negatives.to_vec();
+    if protocol == Protocol::Classes {
+        for (other, e) in &scene.embeddings {
+            if other != class {
+                negs.extend_from_slice(e);
+            }
+        }
+    }
+    negs
+}
+
+/// What the evaluated frames are scored against.
+struct GroundTruth<'a> {
+    scene: &'a Scene,
+    /// The frames' cameras, for the relevance images.
+    cams: Vec<xgs_raster::Camera>,
+    /// The frames' instance masks.
+    masks: Vec<Vec<u16>>,
+    /// Each Gaussian's class, by [`gaussian_classes`].
+    labels: Vec<Option<String>>,
+}
+
+impl<'a> GroundTruth<'a> {
+    fn read(map: &MapData, scene: &'a Scene, frames: &[usize]) -> Result<GroundTruth<'a>> {
+        let cams = frames
+            .iter()
+            .map(|&f| to_gpu_camera(&scene.trajectory.poses[f], &scene.intrinsics, 0.01, 100.0))
+            .collect();
+        let masks: Vec<Vec<u16>> = frames
+            .iter()
+            .map(|&f| scene.instance_mask(f))
+            .collect::<Result<_>>()?;
+        let labels = gaussian_classes(map, scene, frames, &masks)?;
+        Ok(GroundTruth {
+            scene,
+            cams,
+            masks,
+            labels,
+        })
+    }
+
+    /// The class of instance `id` (`None` for the background and unknown ids).
+    fn class_of(&self, id: u16) -> Option<&str> {
+        (id != NO_INSTANCE)
+            .then(|| {
+                self.scene
+                    .instance_classes
+                    .get(id as usize)
+                    .map(String::as_str)
+            })
+            .flatten()
+    }
+
+    /// Pixels of `class` over all frames.
+    fn pixels_of(&self, class: &str) -> u64 {
+        self.masks
+            .iter()
+            .flatten()
+            .filter(|&&id| self.class_of(id) == Some(class))
+            .count() as u64
+    }
+
+    /// `prompt` (for `class`, seen in `seen` pixels) against the masks and the Gaussians'
+    /// classes.
+    fn score(
+        &self,
+        thinker: &mut Thinker,
+        prompt: &Prompt,
+        class: &str,
+        seen: u64,
+        delta: f32,
+    ) -> Result<ClassResult> {
+        let (mut inter, mut union) = (0u64, 0u64);
+        for (cam, mask) in self.cams.iter().zip(&self.masks) {
+            let img = thinker.relevance_image(prompt, cam)?;
+            for (r, &id) in img.relevance.iter().zip(mask) {
+                let (p, g) = (*r > delta, self.class_of(id) == Some(class));
+                inter += (p && g) as u64;
+                union += (p || g) as u64;
+            }
+        }
+        let rel = thinker.relevance(prompt)?;
+        let (mut tp, mut sel, mut gt) = (0usize, 0usize, 0usize);
+        for (r, l) in rel.iter().zip(&self.labels) {
+            let Some(l) = l else { continue };
+            let (p, g) = (*r > delta, l == class);
+            tp += (p && g) as usize;
+            sel += p as usize;
+            gt += g as usize;
+        }
+        Ok(ClassResult {
+            class: class.to_string(),
+            iou: if union > 0 {
+                inter as f64 / union as f64
+            } else {
+                0.0
+            },
+            precision: if sel > 0 { tp as f64 / sel as f64 } else { 0.0 },
+            recall: if gt > 0 { tp as f64 / gt as f64 } else { 0.0 },
+            gt_pixels: seen,
+            gt_gaussians: gt,
+            selected_gaussians: sel,
+        })
+    }
 }
 
 /// Each Gaussian's ground-truth class by majority vote over the frames (module docs).
