@@ -12,6 +12,7 @@
 
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
+use crate::kernels::buffers::storage;
 use crate::kernels::layout::{
     ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_SYSTEM_LEN, ODOMETRY_SYSTEM_VEC4S, OdometryParams,
     OdometryState,
@@ -23,7 +24,6 @@ use crate::kernels::odometry_solve::OdometrySolve;
 use crate::kernels::odometry_system::{
     OdometrySystem, OdometrySystemBindings, partials_bytes, system_groups,
 };
-use crate::kernels::prefix_sum::storage;
 use crate::renderer::Renderer;
 use crate::scene::Camera;
 

@@ -13,15 +13,16 @@ use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::AdamConfig;
 use crate::kernels::adam::{Adam, AdamState, ParamGroup};
+use crate::kernels::buffers::storage;
 use crate::kernels::densify_stats::DensifyStats;
 use crate::kernels::isotropic::Isotropic;
 use crate::kernels::layout::CameraPose;
 use crate::kernels::loss_rgbd::LossRgbdConfig;
 use crate::kernels::loss_rgbd::{LossRgbd, LossRgbdBindings, loss_params};
+use crate::kernels::params::camera_pose;
 use crate::kernels::pose_update::PoseUpdate;
-use crate::kernels::prefix_sum::storage;
 use crate::kernels::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
-use crate::renderer::{GpuGaussians, GpuGradients, Renderer, camera_pose};
+use crate::renderer::{GpuGaussians, GpuGradients, Renderer};
 use crate::scene::{Camera, RenderOptions, sh_coeffs};
 
 /// A target image on the GPU: RGB and depth (metres, ≤ 0 = invalid) per output pixel.
@@ -146,7 +147,7 @@ impl PoseVariable {
     /// A variable starting at `cam`'s pose, moments zeroed.
     pub fn new(gpu: &GpuContext, cam: &Camera, lr: f32, rotation_scale: f32) -> PoseVariable {
         PoseVariable {
-            pose: crate::renderer::pose_buffer(gpu, cam),
+            pose: crate::kernels::params::pose_buffer(gpu, cam),
             state: AdamState::new(gpu, 6),
             steps: 0,
             lr,
@@ -575,7 +576,7 @@ impl Optimizer {
         let gpu = &self.renderer.gpu;
         let b = self
             .pose
-            .get_or_insert_with(|| crate::renderer::pose_buffer(gpu, cam));
+            .get_or_insert_with(|| crate::kernels::params::pose_buffer(gpu, cam));
         gpu.queue
             .write_buffer(b, 0, bytemuck::bytes_of(&camera_pose(cam)));
         b.clone()

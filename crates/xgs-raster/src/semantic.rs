@@ -13,21 +13,18 @@
 //! image. Targets are a table of D-dimensional rows on the GPU (a region table, or a dense
 //! map's cells) and one row index per sample, built on the host (`NO_TARGET` = masked).
 
+pub use crate::kernels::layout::MAX_CODEWORDS;
+
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::{Adam, AdamConfig, AdamState, ParamGroup};
+use crate::kernels::buffers::storage;
 use crate::kernels::layout::{SemanticParams, Splat};
-use crate::kernels::prefix_sum::storage;
 use crate::kernels::semantic_decode::{DecodeBindings, SemanticDecode};
 use crate::kernels::semantic_rasterize::{FrozenBindings, SemanticRasterize};
 use crate::kernels::semantic_rasterize_backward::SemanticRasterizeBackward;
 use crate::kernels::semantic_softmax::SemanticSoftmax;
 use crate::renderer::{GpuGaussians, Renderer};
 use crate::scene::{Camera, RenderOptions};
-
-/// Most codewords L any semantic kernel takes — distillation and the Thinker alike (the
-/// relevance kernel keeps a row in 32 private vec4s); `semantic.codewords` is checked
-/// against it. Defined once here: [`crate::kernels::relevance::MAX_CODEWORDS`] is this.
-pub const MAX_CODEWORDS: usize = 128;
 
 /// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,
 /// `⌈H/s⌉ × ⌈W/s⌉`, with samples past the image edge masked.

@@ -5,8 +5,8 @@
 //! codes restart from (it owns the random state); everything per feature stays on the GPU.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::VqParams;
-use crate::kernels::prefix_sum::storage;
+use crate::kernels::buffers::storage;
+use crate::kernels::layout::{MAX_CODEWORDS, VqParams};
 use crate::kernels::vq_accumulate::{VqAccumulate, VqAccumulateBindings, chunking};
 use crate::kernels::vq_assign::{VqAssign, VqAssignBindings};
 use crate::kernels::vq_update::{VqUpdate, VqUpdateBindings};
@@ -108,10 +108,10 @@ impl GpuVq {
                 initial.len()
             )));
         }
-        if l > crate::semantic::MAX_CODEWORDS {
+        if l > MAX_CODEWORDS {
             return Err(GpuError::Input(format!(
                 "{l} codewords: at most {}",
-                crate::semantic::MAX_CODEWORDS
+                MAX_CODEWORDS
             )));
         }
         if initial.iter().any(|v| !v.is_finite()) {

@@ -6,12 +6,11 @@
 //! f64 ([`bias_corrections`]). A frozen group is simply not dispatched: its values and moments
 //! stay as they are, as in the reference.
 
-use super::loss_rgbd::{check_len, upload};
-use super::prefix_sum::storage;
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::buffers::{check_len, storage, upload};
+use super::layout::{AdamParams, WORKGROUP_SIZE};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::AdamParams;
 
 /// Adam's constants.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -2,9 +2,9 @@
 //! render did not cull adds its screen-space mean-gradient norm (NDC units) and one view into
 //! a `(sum, views)` pair per Gaussian, which the mapper reads to decide where to densify.
 
-use super::layout::{DensifyStatsParams, Splat};
-use super::loss_rgbd::{check_len, upload};
-use super::{UniformKernel, WORKGROUP_SIZE, shader_source};
+use super::buffers::{check_len, upload};
+use super::layout::{DensifyStatsParams, Splat, WORKGROUP_SIZE};
+use super::pipeline::{UniformKernel, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 
 /// The pipeline of `shaders/densify_stats.wgsl`.

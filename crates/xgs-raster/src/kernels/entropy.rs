@@ -2,14 +2,14 @@
 //! rows ordered by descending entropy (the kernel's keys, then the stable radix sort), so the
 //! top M are the first M of the order.
 
-use super::loss_rgbd::upload;
-use super::prefix_sum::{PrefixSum, storage};
+use super::buffers::{storage, upload};
+use super::layout::{EntropyParams, MAX_CODEWORDS, WORKGROUP_SIZE};
+use super::pipeline::{bind_with_uniform, dispatch, pipeline, shader, shader_source};
+use super::prefix_sum::PrefixSum;
 use super::radix_sort::{RadixSort, SortScratch};
-use super::relevance::{MAX_CODEWORDS, pad_rows};
-use super::{WORKGROUP_SIZE, bind_with_uniform, dispatch, pipeline, shader, shader_source};
+use super::relevance::pad_rows;
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::EntropyParams;
 
 /// The pipelines of `shaders/entropy.wgsl`.
 pub struct Entropy {

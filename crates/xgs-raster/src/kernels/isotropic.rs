@@ -4,10 +4,10 @@
 //! Both buffers are vec4-padded (`4·N` floats, as [`crate::GpuGaussians`] and
 //! [`crate::GpuGradients`] hold them); the padding lane of the gradient is left untouched.
 
-use super::loss_rgbd::{check_len, upload};
-use super::{UniformKernel, WORKGROUP_SIZE, bind, dispatch, shader_source};
+use super::buffers::{check_len, upload};
+use super::layout::{IsotropicParams, WORKGROUP_SIZE};
+use super::pipeline::{UniformKernel, bind, dispatch, shader_source};
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::IsotropicParams;
 
 /// The pipelines of `shaders/isotropic.wgsl`.
 pub struct Isotropic {

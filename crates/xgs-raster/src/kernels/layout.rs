@@ -469,6 +469,13 @@ pub const ROW_WORKGROUP_SIZE: u32 = 64;
 /// Threads per workgroup of `relevance` (`RELEVANCE_WORKGROUP_SIZE` in WGSL).
 pub const RELEVANCE_WORKGROUP_SIZE: u32 = 128;
 
+/// Most codewords L any semantic kernel takes — distillation and the Thinker alike (the
+/// relevance kernel keeps a row in 32 private vec4s); `semantic.codewords` is checked
+/// against it. Defined once here (the shaders read it as `MAX_CODEWORDS`):
+/// [`crate::semantic::MAX_CODEWORDS`] and [`crate::kernels::relevance::MAX_CODEWORDS`] are
+/// this.
+pub const MAX_CODEWORDS: usize = 128;
+
 /// Side of the square workgroups of the semantic rasterizers, one thread per grid sample
 /// (`SAMPLE_TILE` in WGSL).
 pub const SAMPLE_TILE: u32 = 8;
@@ -526,7 +533,7 @@ pub fn wgsl_preamble() -> String {
         ("ROW_WORKGROUP_SIZE", ROW_WORKGROUP_SIZE),
         ("RELEVANCE_WORKGROUP_SIZE", RELEVANCE_WORKGROUP_SIZE),
         ("SAMPLE_TILE", SAMPLE_TILE),
-        ("MAX_CODEWORDS", crate::semantic::MAX_CODEWORDS as u32),
+        ("MAX_CODEWORDS", MAX_CODEWORDS as u32),
         ("ODOMETRY_WORKGROUP_SIZE", ODOMETRY_WORKGROUP_SIZE),
         ("ODOMETRY_SYSTEM_LEN", ODOMETRY_SYSTEM_LEN),
         (

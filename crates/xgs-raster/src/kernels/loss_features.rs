@@ -3,9 +3,9 @@
 //! its per-workgroup partial sums for [`ReduceSum`](super::reduce_sum::ReduceSum).
 //! Deterministic: fixed-order sums, no float atomics.
 
-use super::loss_rgbd::{check_len, pixel_count, upload};
+use super::buffers::{check_len, pixel_count, upload};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use super::reduce_sum::{loss_once, partial_count};
-use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::LossParams;
 

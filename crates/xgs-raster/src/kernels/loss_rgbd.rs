@@ -3,9 +3,9 @@
 //! per-workgroup partial sums, which [`ReduceSum`](super::reduce_sum::ReduceSum) adds into
 //! the loss history. Deterministic: fixed-order sums, no float atomics.
 
-use super::prefix_sum::storage;
+use super::buffers::{check_len, pixel_count, storage, upload};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use super::reduce_sum::{loss_once, partial_count};
-use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::layout::LossParams;
 
@@ -130,28 +130,6 @@ pub struct LossRgbdResult {
     pub v_rgbd: Vec<[f32; 4]>,
     /// dL/d(alpha) per pixel (0: the loss does not differentiate its mask).
     pub v_alpha: Vec<f32>,
-}
-
-pub(crate) fn upload<T: bytemuck::Pod>(gpu: &GpuContext, label: &str, data: &[T]) -> wgpu::Buffer {
-    let buf = storage(gpu, label, std::mem::size_of_val(data) as u64);
-    if !data.is_empty() {
-        gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(data));
-    }
-    buf
-}
-
-pub(crate) fn pixel_count(n: usize) -> Result<u32, GpuError> {
-    u32::try_from(n).map_err(|_| GpuError::Input(format!("{n} pixels: too many")))
-}
-
-pub(crate) fn check_len(what: &str, got: usize, want: usize) -> Result<(), GpuError> {
-    if got == want {
-        Ok(())
-    } else {
-        Err(GpuError::Input(format!(
-            "{what}: {got} entries, expected {want}"
-        )))
-    }
 }
 
 /// Uploads a render and its targets, runs `loss_rgbd` and `reduce_sum` on the GPU and reads

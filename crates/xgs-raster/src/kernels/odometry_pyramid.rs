@@ -2,7 +2,8 @@
 //! pyramids of dense odometry — level 0 from a render and a frame, each coarser level a 2×2
 //! merge, and the observed levels' intensity gradients.
 
-use super::{WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::layout::WORKGROUP_SIZE;
+use super::pipeline::{bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/odometry_pyramid.wgsl`.

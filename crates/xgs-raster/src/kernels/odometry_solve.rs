@@ -2,7 +2,7 @@
 //! Levenberg–Marquardt step on the [`OdometryState`](crate::kernels::layout::OdometryState)
 //! buffer, on the GPU, so a frame's steps need no readback.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The kernel's source, before [`super::compose`].

@@ -2,7 +2,7 @@
 //! odometry at one pyramid level, as per-workgroup partial systems
 //! ([`ODOMETRY_SYSTEM_LEN`] floats each) that `odometry_solve` sums.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 use crate::kernels::layout::{ODOMETRY_SYSTEM_LEN, ODOMETRY_WORKGROUP_SIZE};
 

@@ -4,7 +4,7 @@
 //! `k` in `[6]` (kept; 0 or negative means 1) and, written by the kernel, the applied step's
 //! norm `‖(ρ, k·θ)‖` in `[7]` (see [`crate::reference::pose_update::pose_update_scaled`]).
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/pose_update.wgsl`.

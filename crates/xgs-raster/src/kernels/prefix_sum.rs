@@ -1,7 +1,8 @@
 //! Host side of `shaders/prefix_sum.wgsl`: an exclusive scan of any length, as a recursion of
 //! 1024-value block scans.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::buffers::storage;
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
 use crate::kernels::layout::SortParams;
@@ -42,17 +43,6 @@ impl ScanScratch {
             level += 1;
         }
     }
-}
-
-pub(crate) fn storage(gpu: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
-    gpu.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: size.max(16),
-        usage: wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    })
 }
 
 /// One recorded scan: bind groups per level, ready to dispatch.

@@ -1,6 +1,7 @@
 //! Host side of `shaders/project_backward.wgsl` (entry points `main` and `reduce_pose`).
 
-use super::{WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::layout::WORKGROUP_SIZE;
+use super::pipeline::{bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/project_backward.wgsl`.

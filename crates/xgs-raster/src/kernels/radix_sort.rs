@@ -1,8 +1,9 @@
 //! Host side of `shaders/radix_sort.wgsl`: a stable LSD sort of (key, value) pairs over the low
 //! `bits` of the key, 4 bits per pass, ping-ponging between two buffer pairs.
 
-use super::prefix_sum::{PrefixSum, ScanPlan, ScanScratch, storage};
-use super::{bind, bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::buffers::storage;
+use super::pipeline::{bind, bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::prefix_sum::{PrefixSum, ScanPlan, ScanScratch};
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
 use crate::kernels::layout::SortParams;

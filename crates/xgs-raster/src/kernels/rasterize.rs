@@ -1,7 +1,7 @@
 //! Host side of `shaders/rasterize.wgsl`; one pipeline per feature width (the accumulator
 //! array's size is a compile-time constant of the shader).
 
-use super::{Variants, bind, dispatch_xy, shader_source};
+use super::pipeline::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// How the threads of a tile read the Gaussians staged in workgroup memory (rasterize and its

@@ -1,8 +1,8 @@
 //! Host side of `shaders/rasterize_backward.wgsl`; one pipeline per feature width, with the
 //! subgroup pre-reduction and float atomics chosen from the adapter's features.
 
+use super::pipeline::{Variants, bind, dispatch_xy, shader_source};
 use super::rasterize::{SUBGROUP_BUILTINS, Staging};
-use super::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// How per-pixel gradient contributions reach the per-Gaussian sums.

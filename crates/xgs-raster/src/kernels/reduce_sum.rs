@@ -3,11 +3,11 @@
 //! optimiser reads it back only every few iterations. No float atomics anywhere: the same input
 //! gives a bit-identical loss on one device.
 
-use super::prefix_sum::storage;
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::buffers::storage;
+use super::layout::{LossParams, ReduceParams, WORKGROUP_SIZE};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::arena::UniformArena;
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::{LossParams, ReduceParams};
 
 /// The pipelines of `shaders/reduce_sum.wgsl`.
 pub struct ReduceSum {

@@ -4,15 +4,14 @@
 //! The codebook and the prompt are folded once on the host, in f64, into [`tables`]; each
 //! dispatch then costs O(L²) per row whatever the embedding dimension D.
 
-use super::loss_rgbd::{check_len, upload};
-use super::prefix_sum::storage;
-use super::{RELEVANCE_WORKGROUP_SIZE, UniformKernel, shader_source};
+use super::buffers::{check_len, storage, upload};
+use super::layout::{RELEVANCE_WORKGROUP_SIZE, RelevanceParams};
+use super::pipeline::{UniformKernel, shader_source};
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::RelevanceParams;
 
 /// Most codewords a row may have (the kernel keeps a row in 32 private vec4s): the one bound
 /// of every semantic kernel, [`crate::semantic::MAX_CODEWORDS`].
-pub use crate::semantic::MAX_CODEWORDS;
+pub use super::layout::MAX_CODEWORDS;
 
 /// `[s⁺ | s⁻₀ … s⁻_{K−1} | G₀ … G_{L−1}]`, each `⌈L/4⌉` vec4s: `s⁺ = E t⁺`, `s⁻ₙ = E t⁻ₙ`,
 /// `G = E Eᵀ`, from the `L×D` codebook, the positive `D`-vector and `K×D` negatives (taken as

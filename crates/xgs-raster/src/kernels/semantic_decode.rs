@@ -4,10 +4,11 @@
 
 use std::collections::HashMap;
 
+use super::layout::ROW_WORKGROUP_SIZE;
+use super::pipeline::{bind_numbered, dispatch, pipeline, shader, shader_source};
 use super::rasterize::Staging;
 use super::semantic_rasterize::{each, per_vec4};
 use super::vq_assign::each2;
-use super::{ROW_WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_decode.wgsl`.

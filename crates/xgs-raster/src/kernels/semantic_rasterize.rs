@@ -3,7 +3,8 @@
 //! kernel over a frozen view's samples, and the parts both kernels splice in
 //! (`shaders/include/`: the thread's sample, the splat walk) serve its backward too.
 
-use super::{SAMPLE_TILE, Variants, bind, dispatch_xy, shader_source};
+use super::layout::SAMPLE_TILE;
+use super::pipeline::{Variants, bind, dispatch_xy, shader_source};
 use crate::gpu::GpuContext;
 
 /// The host of a kernel over the samples of a frozen view (`semantic_rasterize` or its

@@ -2,9 +2,9 @@
 //! per-Gaussian weights; one pipeline per weight width, float atomics or a CAS loop. Bound and
 //! dispatched as the forward is ([`SampleKernel`]).
 
+use super::pipeline::shader_source;
 use super::rasterize_backward::{atomic_add_fn, atomic_f32};
 use super::semantic_rasterize::{SampleKernel, SampleShader, each, frozen_view};
-use super::shader_source;
 use crate::gpu::GpuContext;
 
 /// The shader of [`SemanticRasterizeBackward`]: `shaders/semantic_rasterize_backward.wgsl`,

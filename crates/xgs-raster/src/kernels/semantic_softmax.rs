@@ -1,7 +1,8 @@
 //! Host side of `shaders/semantic_softmax.wgsl`: per-Gaussian softmax of the codebook logits
 //! (`forward`) and its backward (`backward`).
 
-use super::{WORKGROUP_SIZE, bind_numbered, dispatch, pipeline, shader, shader_source};
+use super::layout::WORKGROUP_SIZE;
+use super::pipeline::{bind_numbered, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/semantic_softmax.wgsl`.

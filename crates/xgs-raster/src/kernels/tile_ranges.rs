@@ -1,6 +1,7 @@
 //! Host side of `shaders/tile_ranges.wgsl`.
 
-use super::{WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::layout::WORKGROUP_SIZE;
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/tile_ranges.wgsl`.

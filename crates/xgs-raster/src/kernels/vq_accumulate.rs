@@ -1,7 +1,7 @@
 //! Host side of `shaders/vq_accumulate.wgsl`: per-codeword counts and sums as one reduction
 //! over the assignments, in partials per chunk of features, in a fixed order.
 
-use super::{bind, dispatch, pipeline, shader, shader_source};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// Components of D per workgroup (its threads).

@@ -1,9 +1,9 @@
 //! Host side of `shaders/vq_assign.wgsl`: nearest codeword and confidence per feature, tiled
 //! like a matrix product (one workgroup per few features, a few codewords per thread: [`tile`]).
 
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use super::rasterize::Staging;
 use super::semantic_rasterize::each;
-use super::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// Assignment of a masked (low-confidence) feature.

@@ -1,7 +1,8 @@
 //! Host side of `shaders/vq_update.wgsl`: the EMA update with dead-code restarts (two entry
 //! points, dispatched in order in one pass).
 
-use super::{ROW_WORKGROUP_SIZE, WORKGROUP_SIZE, bind, dispatch, pipeline, shader, shader_source};
+use super::layout::{ROW_WORKGROUP_SIZE, WORKGROUP_SIZE};
+use super::pipeline::{bind, dispatch, pipeline, shader, shader_source};
 use crate::gpu::GpuContext;
 
 /// The pipelines of `shaders/vq_update.wgsl`.
@@ -64,7 +65,7 @@ impl VqUpdate {
             .collect();
         (
             bind(gpu, &self.codewords, &all),
-            super::bind_numbered(gpu, &self.counts, &counts),
+            super::pipeline::bind_numbered(gpu, &self.counts, &counts),
         )
     }
 

@@ -122,7 +122,7 @@ impl Renderer {
             .ensure(&gpu, px * fv.max(1) as u64);
         self.v_splat_from_gaussian.ensure(&gpu, n as u64);
         self.v_rgb_from_gaussian.ensure(&gpu, n as u64);
-        let (gx, gy) = crate::kernels::grid(ProjectBackward::workgroups(n));
+        let (gx, gy) = crate::kernels::pipeline::grid(ProjectBackward::workgroups(n));
         let partials = gx * gy;
         self.v_pose_from_workgroup.ensure(&gpu, partials as u64);
         // After the forward's slots: the render may still be unsubmitted in the same encoder.

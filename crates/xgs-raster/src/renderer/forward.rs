@@ -1,9 +1,10 @@
 //! The forward pass: two halves around the intersection count, then the blend.
 
-use super::{GpuGaussians, RenderStats, Renderer, camera_pose, ping_pong, render_params};
+use super::{GpuGaussians, RenderStats, Renderer, ping_pong};
 use crate::gpu::GpuError;
 use crate::kernels::emit_isects::EmitBindings;
 use crate::kernels::layout::SortParams;
+use crate::kernels::params::{camera_pose, render_params};
 use crate::kernels::project::ProjectBindings;
 use crate::kernels::rasterize::RasterizeBindings;
 use crate::scene::{Camera, RenderOptions, RenderOutput};

@@ -7,25 +7,24 @@
 //! mode ([`Renderer::set_gpu_driven`]) skips even that: buffers are sized for a capacity and
 //! the kernels read the count on the GPU. Everything per Gaussian stays on the GPU.
 //!
-//! The files: `gaussians` (what is uploaded and its gradients), `params` (camera and options as
-//! the kernels' uniforms), `forward`, `backward`, `readback` (what the last render left).
+//! The files: `gaussians` (what is uploaded and its gradients), `forward`, `backward`,
+//! `readback` (what the last render left). The camera and options as the kernels' uniforms are
+//! `kernels::params`'s.
 
 mod backward;
 mod forward;
 mod gaussians;
-mod params;
 mod readback;
 
 pub use gaussians::{GpuGaussians, GpuGradients};
-pub use params::{
-    CPU_TILE, GPU_TILE, camera_pose, full_tile_size, pose_buffer, render_params, tile_size,
-};
 
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;
+use crate::kernels::buffers::storage;
 use crate::kernels::emit_isects::EmitIsects;
 use crate::kernels::layout::{CameraPose, RenderParams, Splat};
-use crate::kernels::prefix_sum::{PrefixSum, storage};
+use crate::kernels::params::full_tile_size;
+use crate::kernels::prefix_sum::PrefixSum;
 use crate::kernels::project::Project;
 use crate::kernels::project_backward::ProjectBackward;
 use crate::kernels::radix_sort::{RadixSort, SortScratch};

@@ -1,9 +1,9 @@
 //! The camera and render options as the kernels read them, checked on the way.
 
-use super::GpuGaussians;
+use super::buffers::storage;
+use super::layout::{CameraPose, RenderParams};
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::layout::{CameraPose, RenderParams};
-use crate::kernels::prefix_sum::storage;
+use crate::renderer::GpuGaussians;
 use crate::scene::{Camera, RenderOptions};
 
 /// Output tile side of a full render on a GPU (gsplat's 16×16).
