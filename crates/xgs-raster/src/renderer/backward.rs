@@ -1,11 +1,19 @@
 //! The backward pass: pixel gradients in, Gaussian and pose gradients out.
 
 use super::{GpuGaussians, GpuGradients, Renderer};
+use crate::arena::Slot;
 use crate::gpu::GpuError;
 use crate::kernels::layout::{RenderParams, SortParams};
 use crate::kernels::project_backward::{ProjectBackward, ProjectBackwardBindings};
 use crate::kernels::rasterize_backward::RasterizeBackwardBindings;
 use crate::scene::{Camera, Gradients, OutputGrads, RenderOptions};
+
+/// The backward's bind groups: rasterize backward, project backward and its pose reduction.
+struct BackwardBindGroups {
+    raster: wgpu::BindGroup,
+    project: wgpu::BindGroup,
+    reduce: wgpu::BindGroup,
+}
 
 impl Renderer {
     /// Uploads dL/d(outputs) of the last render's grid into the pixel-gradient buffers.
@@ -103,28 +111,12 @@ impl Renderer {
         grads: &GpuGradients,
         pose_only: bool,
     ) -> Result<(), GpuError> {
-        let gpu = self.gpu.clone();
         if g.len != self.last_params.num_gaussians || grads.len != g.len {
             return Err(GpuError::Input(
                 "backward: Gaussians differ from the last render".into(),
             ));
         }
-        let n = g.len;
-        let px = (self.last.out_width * self.last.out_height) as u64;
-        let fv = g.feature_vec4s();
-        let pose = self
-            .last_pose
-            .clone()
-            .unwrap_or_else(|| self.own_pose.clone());
-        self.v_rgbd_from_pixel.ensure(&gpu, px);
-        self.v_alpha_from_pixel.ensure(&gpu, px);
-        self.v_features_from_pixel
-            .ensure(&gpu, px * fv.max(1) as u64);
-        self.v_splat_from_gaussian.ensure(&gpu, n as u64);
-        self.v_rgb_from_gaussian.ensure(&gpu, n as u64);
-        let (gx, gy) = crate::kernels::pipeline::grid(ProjectBackward::workgroups(n));
-        let partials = gx * gy;
-        self.v_pose_from_workgroup.ensure(&gpu, partials as u64);
+        let partials = self.ensure_backward_buffers(g);
         // After the forward's slots: the render may still be unsubmitted in the same encoder.
         self.arena.truncate(self.forward_mark);
         let params = RenderParams {
@@ -138,9 +130,48 @@ impl Renderer {
             num_blocks: 0,
             dynamic: 0,
         });
-        let raster_bg = self.raster_backward.bind(
-            &gpu,
-            fv,
+        let bind_groups = self.bind_backward(g, grads, &params, params_slot, reduce_slot);
+        self.write_timestamp(enc, 4);
+        self.encode_backward_passes(enc, &bind_groups, g, grads, &params);
+        self.write_timestamp(enc, 5);
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.resolve_query_set(qs, 4..6, resolve, 256);
+            enc.copy_buffer_to_buffer(resolve, 256, host, 32, 16);
+        }
+        Ok(())
+    }
+
+    /// Grows the pixel and Gaussian gradient buffers to the last render's sizes; returns the
+    /// number of per-workgroup pose partials the project backward writes.
+    fn ensure_backward_buffers(&mut self, g: &GpuGaussians) -> u32 {
+        let gpu = &self.gpu;
+        let n = g.len;
+        let px = (self.last.out_width * self.last.out_height) as u64;
+        self.v_rgbd_from_pixel.ensure(gpu, px);
+        self.v_alpha_from_pixel.ensure(gpu, px);
+        self.v_features_from_pixel
+            .ensure(gpu, px * g.feature_vec4s().max(1) as u64);
+        self.v_splat_from_gaussian.ensure(gpu, n as u64);
+        self.v_rgb_from_gaussian.ensure(gpu, n as u64);
+        let (gx, gy) = crate::kernels::pipeline::grid(ProjectBackward::workgroups(n));
+        let partials = gx * gy;
+        self.v_pose_from_workgroup.ensure(gpu, partials as u64);
+        partials
+    }
+
+    fn bind_backward(
+        &mut self,
+        g: &GpuGaussians,
+        grads: &GpuGradients,
+        params: &RenderParams,
+        params_slot: Slot,
+        reduce_slot: Slot,
+    ) -> BackwardBindGroups {
+        let gpu = &self.gpu;
+        let pose = self.last_pose.as_ref().unwrap_or(&self.own_pose);
+        let raster = self.raster_backward.bind(
+            gpu,
+            g.feature_vec4s(),
             params.tile_size,
             RasterizeBackwardBindings {
                 params: self.arena.binding(params_slot),
@@ -159,14 +190,14 @@ impl Renderer {
                 v_features_from_gaussian: &grads.features,
             },
         );
-        let project_bg = self.project_backward.bind(
-            &gpu,
+        let project = self.project_backward.bind(
+            gpu,
             ProjectBackwardBindings {
                 params: self.arena.binding(params_slot),
                 means: &g.means,
                 quats: &g.quats,
                 log_scales: &g.log_scales,
-                camera: &pose,
+                camera: pose,
                 sh: &g.sh,
                 splats: self.splats.get(),
                 v_splat_from_gaussian: self.v_splat_from_gaussian.get(),
@@ -179,35 +210,42 @@ impl Renderer {
                 v_pose_from_workgroup: self.v_pose_from_workgroup.get(),
             },
         );
-        let reduce_bg = self.project_backward.bind_reduce(
-            &gpu,
+        let reduce = self.project_backward.bind_reduce(
+            gpu,
             self.arena.binding(reduce_slot),
             self.v_pose_from_workgroup.get(),
             &grads.pose,
         );
-        self.write_timestamp(enc, 4);
+        BackwardBindGroups {
+            raster,
+            project,
+            reduce,
+        }
+    }
+
+    fn encode_backward_passes(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        bind_groups: &BackwardBindGroups,
+        g: &GpuGaussians,
+        grads: &GpuGradients,
+        params: &RenderParams,
+    ) {
+        let n = g.len;
         enc.clear_buffer(self.v_splat_from_gaussian.get(), 0, Some(n as u64 * 32));
         enc.clear_buffer(self.v_rgb_from_gaussian.get(), 0, Some(n as u64 * 16));
         enc.clear_buffer(&grads.features, 0, None);
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.raster_backward.dispatch(
-                &gpu,
-                &mut pass,
-                fv,
-                params.tile_size,
-                &raster_bg,
-                (params.tiles_x, params.tiles_y),
-            );
-            self.project_backward
-                .dispatch(&mut pass, &project_bg, &reduce_bg, n);
-        }
-        self.write_timestamp(enc, 5);
-        if let Some((qs, resolve, host)) = &self.timestamps {
-            enc.resolve_query_set(qs, 4..6, resolve, 256);
-            enc.copy_buffer_to_buffer(resolve, 256, host, 32, 16);
-        }
-        Ok(())
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        self.raster_backward.dispatch(
+            &self.gpu,
+            &mut pass,
+            g.feature_vec4s(),
+            params.tile_size,
+            &bind_groups.raster,
+            (params.tiles_x, params.tiles_y),
+        );
+        self.project_backward
+            .dispatch(&mut pass, &bind_groups.project, &bind_groups.reduce, n);
     }
 
     /// Renders, back-propagates `grads` and reads every gradient back (tests, one-off use).

@@ -1,13 +1,33 @@
 //! The forward pass: two halves around the intersection count, then the blend.
 
 use super::{GpuGaussians, RenderStats, Renderer, ping_pong};
+use crate::arena::Slot;
 use crate::gpu::GpuError;
 use crate::kernels::emit_isects::EmitBindings;
-use crate::kernels::layout::SortParams;
+use crate::kernels::layout::{RenderParams, SortParams};
 use crate::kernels::params::{camera_pose, render_params};
+use crate::kernels::prefix_sum::ScanPlan;
 use crate::kernels::project::ProjectBindings;
+use crate::kernels::radix_sort::SortPlan;
 use crate::kernels::rasterize::RasterizeBindings;
 use crate::scene::{Camera, RenderOptions, RenderOutput};
+
+/// The first half's bind groups and plans: project, sort by depth, count intersections.
+struct FirstHalf {
+    project_bg: wgpu::BindGroup,
+    depth_plan: SortPlan,
+    scan_plan: ScanPlan,
+    /// Where the scan leaves the intersection count.
+    total: wgpu::Buffer,
+}
+
+/// The second half's: emit intersections, sort them by tile, find each tile's run, blend.
+struct SecondHalf {
+    emit_bg: wgpu::BindGroup,
+    tile_plan: SortPlan,
+    ranges_bg: wgpu::BindGroup,
+    raster_bg: wgpu::BindGroup,
+}
 
 impl Renderer {
     /// Renders and reads every output back.
@@ -99,35 +119,78 @@ impl Renderer {
         self.last_pose = Some(pose.clone());
         let mut params = render_params(cam, opts, g, self.full_tile)?;
         params.isect_capacity = capacity.unwrap_or(u32::MAX);
-        let gpu = self.gpu.clone();
-        // Past the device's buffer limits wgpu would panic while allocating; and pixel counts
-        // are u32 everywhere downstream.
-        let out_px = u64::from(params.out_width) * u64::from(params.out_height);
-        let px_bytes = out_px * 16 * u64::from(g.feature_vec4s().max(1));
-        if out_px > u64::from(u32::MAX) || px_bytes > gpu.limits.max_storage_buffer_binding_size {
-            return Err(GpuError::Input(format!(
-                "a {}×{} output needs {px_bytes} bytes per pixel buffer, the device binds at most {}",
-                params.out_width, params.out_height, gpu.limits.max_storage_buffer_binding_size
-            )));
-        }
-        let n = g.len;
-        let pixels = (params.out_width * params.out_height) as u64;
-        let tiles = (params.tiles_x * params.tiles_y) as u64;
-        let fv = g.feature_vec4s();
+        self.check_output_fits(&params, g)?;
 
-        // First half: project, sort by depth, count intersections.
         self.arena.reset();
         let params_slot = self.arena.push(&params);
-        self.splats.ensure(&gpu, n as u64);
-        self.rgb_from_gaussian.ensure(&gpu, n as u64);
-        for k in 0..2 {
-            self.depth_keys[k].ensure(&gpu, n as u64);
-            self.gaussian_from_key[k].ensure(&gpu, n as u64);
+        let first = self.plan_first_half(g, pose, params_slot);
+        self.write_timestamp(enc, 0);
+        // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
+        // 4-byte readback of the count between the halves.
+        let first_size = capacity.unwrap_or(1) as u64;
+        self.tile_from_isect[0].ensure(&self.gpu, first_size);
+        self.gaussian_from_isect[0].ensure(&self.gpu, first_size);
+        self.encode_first_half(enc, &first, params_slot, g.len);
+        self.write_timestamp(enc, 1);
+        let m = match capacity {
+            Some(capacity) => capacity,
+            None => self.submit_first_half(enc, &first.total)?,
+        };
+        self.write_timestamp(enc, 2);
+
+        let dynamic = capacity.is_some().then_some(&first.total);
+        let second = self.plan_second_half(g, &params, params_slot, m, dynamic);
+        self.forward_mark = self.arena.mark();
+        self.encode_second_half(enc, &second, g, &params, opts.count_touched, m);
+        self.write_timestamp(enc, 3);
+        if let Some((qs, resolve, host)) = &self.timestamps {
+            enc.resolve_query_set(qs, 0..4, resolve, 0);
+            enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
-        self.isect_offset_from_sorted.ensure(&gpu, n as u64);
-        self.touched_from_gaussian.ensure(&gpu, n as u64);
+        self.last = RenderStats {
+            intersections: m,
+            out_width: params.out_width,
+            out_height: params.out_height,
+        };
+        self.last_params = params;
+        Ok(self.last)
+    }
+
+    /// Past the device's buffer limits wgpu would panic while allocating; and pixel counts
+    /// are u32 everywhere downstream.
+    fn check_output_fits(&self, params: &RenderParams, g: &GpuGaussians) -> Result<(), GpuError> {
+        let max_binding = self.gpu.limits.max_storage_buffer_binding_size;
+        let out_px = u64::from(params.out_width) * u64::from(params.out_height);
+        let px_bytes = out_px * 16 * u64::from(g.feature_vec4s().max(1));
+        if out_px > u64::from(u32::MAX) || px_bytes > max_binding {
+            return Err(GpuError::Input(format!(
+                "a {}×{} output needs {px_bytes} bytes per pixel buffer, the device binds at most {}",
+                params.out_width, params.out_height, max_binding
+            )));
+        }
+        Ok(())
+    }
+
+    /// Sizes the first half's buffers and makes its bind groups and plans: project, sort by
+    /// depth, count intersections and scan the counts into offsets.
+    fn plan_first_half(
+        &mut self,
+        g: &GpuGaussians,
+        pose: &wgpu::Buffer,
+        params_slot: Slot,
+    ) -> FirstHalf {
+        let gpu = &self.gpu;
+        let n = g.len;
+        self.splats.ensure(gpu, n as u64);
+        self.rgb_from_gaussian.ensure(gpu, n as u64);
+        for k in 0..2 {
+            self.depth_keys[k].ensure(gpu, n as u64);
+            self.gaussian_from_key[k].ensure(gpu, n as u64);
+        }
+        self.isect_offset_from_sorted.ensure(gpu, n as u64);
+        self.touched_from_gaussian.ensure(gpu, n as u64);
         let project_bg = self.project.bind(
-            &gpu,
+            gpu,
             ProjectBindings {
                 params: self.arena.binding(params_slot),
                 means: &g.means,
@@ -144,7 +207,7 @@ impl Renderer {
             },
         );
         let depth_plan = self.sort.plan(
-            &gpu,
+            gpu,
             &mut self.arena,
             &self.prefix,
             &mut self.depth_sort,
@@ -154,10 +217,9 @@ impl Renderer {
             32,
             None,
         );
-        let sorted = depth_plan.result;
-        self.gaussian_from_sorted_idx = sorted;
+        self.gaussian_from_sorted_idx = depth_plan.result;
         let scan_plan = self.prefix.plan(
-            &gpu,
+            gpu,
             &mut self.arena,
             &mut self.depth_sort.scan,
             self.isect_offset_from_sorted.get(),
@@ -165,54 +227,75 @@ impl Renderer {
         );
         let total = self.prefix.total(&self.depth_sort.scan, &scan_plan).clone();
         self.isect_total = Some(total.clone());
-
-        self.write_timestamp(enc, 0);
-        // GPU-driven: buffers sized for capacity and the count stays on the GPU. Exact: one
-        // 4-byte readback of the count between the halves.
-        let first_size = capacity.unwrap_or(1) as u64;
-        self.tile_from_isect[0].ensure(&gpu, first_size);
-        self.gaussian_from_isect[0].ensure(&gpu, first_size);
-        self.encode_first_half(
-            enc,
-            &project_bg,
-            &depth_plan,
-            &scan_plan,
-            params_slot,
-            &total,
-            n,
-        );
-        self.write_timestamp(enc, 1);
-        let m = match capacity {
-            Some(capacity) => capacity,
-            None => {
-                enc.copy_buffer_to_buffer(&total, 0, &self.count_readback, 0, 4);
-                self.arena.upload(&gpu);
-                let fresh = gpu.device.create_command_encoder(&Default::default());
-                gpu.submit([std::mem::replace(enc, fresh).finish()]);
-                self.read_count()?
-            }
-        };
-        self.write_timestamp(enc, 2);
-        let dynamic = capacity.is_some().then_some(&total);
-
-        // Second half: emit intersections, sort them by tile, find each tile's run, blend.
-        for k in 0..2 {
-            self.tile_from_isect[k].ensure(&gpu, m as u64);
-            self.gaussian_from_isect[k].ensure(&gpu, m as u64);
+        FirstHalf {
+            project_bg,
+            depth_plan,
+            scan_plan,
+            total,
         }
-        self.isect_range_from_tile.ensure(&gpu, tiles);
-        self.rgbd_from_pixel.ensure(&gpu, pixels);
-        self.t_from_pixel.ensure(&gpu, pixels);
-        self.last_isect_from_pixel.ensure(&gpu, pixels);
-        self.count_from_pixel.ensure(&gpu, pixels);
-        self.features_from_pixel
-            .ensure(&gpu, pixels * fv.max(1) as u64);
-        self.v_rgbd_from_pixel.ensure(&gpu, pixels);
-        self.v_alpha_from_pixel.ensure(&gpu, pixels);
-        self.v_features_from_pixel
-            .ensure(&gpu, pixels * fv.max(1) as u64);
+    }
+
+    fn encode_first_half(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        first: &FirstHalf,
+        params_slot: Slot,
+        n: u32,
+    ) {
+        let sorted = first.depth_plan.result;
+        let (count_bg, _) = self.emit.bind(
+            &self.gpu,
+            EmitBindings {
+                params: self.arena.binding(params_slot),
+                splats: self.splats.get(),
+                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
+                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
+                tile_from_isect: self.tile_from_isect[0].get(),
+                gaussian_from_isect: self.gaussian_from_isect[0].get(),
+            },
+        );
+        if n > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.project.dispatch(&mut pass, &first.project_bg, n);
+            self.sort
+                .dispatch(&mut pass, &self.prefix, &first.depth_plan);
+            self.emit.dispatch_count(&mut pass, &count_bg, n);
+            self.prefix.dispatch(&mut pass, &first.scan_plan);
+        } else {
+            enc.clear_buffer(&first.total, 0, None);
+        }
+    }
+
+    /// Exact mode: submits the first half recorded in `enc` (replacing it with a fresh
+    /// encoder) and reads back the intersection count the scan left in `total`.
+    fn submit_first_half(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        total: &wgpu::Buffer,
+    ) -> Result<u32, GpuError> {
+        enc.copy_buffer_to_buffer(total, 0, &self.count_readback, 0, 4);
+        self.arena.upload(&self.gpu);
+        let fresh = self.gpu.device.create_command_encoder(&Default::default());
+        self.gpu.submit([std::mem::replace(enc, fresh).finish()]);
+        self.read_count()
+    }
+
+    /// Sizes the second half's buffers for `m` intersections and makes its bind groups and
+    /// plans: emit intersections, sort them by tile, find each tile's run, blend.
+    fn plan_second_half(
+        &mut self,
+        g: &GpuGaussians,
+        params: &RenderParams,
+        params_slot: Slot,
+        m: u32,
+        dynamic: Option<&wgpu::Buffer>,
+    ) -> SecondHalf {
+        let tiles = (params.tiles_x * params.tiles_y) as u64;
+        self.ensure_second_half_buffers(g, params, m);
+        let gpu = &self.gpu;
+        let sorted = self.gaussian_from_sorted_idx;
         let (_, emit_bg) = self.emit.bind(
-            &gpu,
+            gpu,
             EmitBindings {
                 params: self.arena.binding(params_slot),
                 splats: self.splats.get(),
@@ -224,7 +307,7 @@ impl Renderer {
         );
         let tile_bits = 32 - (tiles.max(1) as u32 - 1).leading_zeros();
         let tile_plan = self.sort.plan(
-            &gpu,
+            gpu,
             &mut self.arena,
             &self.prefix,
             &mut self.tile_sort,
@@ -243,15 +326,15 @@ impl Renderer {
             dynamic: dynamic.is_some() as u32,
         });
         let ranges_bg = self.ranges.bind(
-            &gpu,
+            gpu,
             self.arena.binding(ranges_slot),
             self.tile_from_isect[isect].get(),
             self.isect_range_from_tile.get(),
             dynamic,
         );
         let raster_bg = self.raster.bind(
-            &gpu,
-            fv,
+            gpu,
+            g.feature_vec4s(),
             params.tile_size,
             RasterizeBindings {
                 params: self.arena.binding(params_slot),
@@ -268,78 +351,72 @@ impl Renderer {
                 touched_from_gaussian: self.touched_from_gaussian.get(),
             },
         );
-        self.forward_mark = self.arena.mark();
+        SecondHalf {
+            emit_bg,
+            tile_plan,
+            ranges_bg,
+            raster_bg,
+        }
+    }
 
+    /// Grows the intersection, tile and per-pixel buffers (the pixel gradients too, which a
+    /// loss kernel or the backward writes next) to this render's sizes.
+    fn ensure_second_half_buffers(&mut self, g: &GpuGaussians, params: &RenderParams, m: u32) {
+        let gpu = &self.gpu;
+        let pixels = (params.out_width * params.out_height) as u64;
+        let tiles = (params.tiles_x * params.tiles_y) as u64;
+        let fv = g.feature_vec4s();
+        for k in 0..2 {
+            self.tile_from_isect[k].ensure(gpu, m as u64);
+            self.gaussian_from_isect[k].ensure(gpu, m as u64);
+        }
+        self.isect_range_from_tile.ensure(gpu, tiles);
+        self.rgbd_from_pixel.ensure(gpu, pixels);
+        self.t_from_pixel.ensure(gpu, pixels);
+        self.last_isect_from_pixel.ensure(gpu, pixels);
+        self.count_from_pixel.ensure(gpu, pixels);
+        self.features_from_pixel
+            .ensure(gpu, pixels * fv.max(1) as u64);
+        self.v_rgbd_from_pixel.ensure(gpu, pixels);
+        self.v_alpha_from_pixel.ensure(gpu, pixels);
+        self.v_features_from_pixel
+            .ensure(gpu, pixels * fv.max(1) as u64);
+    }
+
+    fn encode_second_half(
+        &mut self,
+        enc: &mut wgpu::CommandEncoder,
+        second: &SecondHalf,
+        g: &GpuGaussians,
+        params: &RenderParams,
+        count_touched: bool,
+        m: u32,
+    ) {
+        let n = g.len;
+        let tiles = (params.tiles_x * params.tiles_y) as u64;
         enc.clear_buffer(self.isect_range_from_tile.get(), 0, Some(tiles * 8));
-        if opts.count_touched {
+        if count_touched {
             enc.clear_buffer(
                 self.touched_from_gaussian.get(),
                 0,
                 Some((n as u64 * 4).max(4)),
             );
         }
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            if m > 0 {
-                self.emit.dispatch_emit(&mut pass, &emit_bg, n);
-                self.sort.dispatch(&mut pass, &self.prefix, &tile_plan);
-                self.ranges.dispatch(&mut pass, &ranges_bg, m);
-            }
-            self.raster.dispatch(
-                &gpu,
-                &mut pass,
-                fv,
-                params.tile_size,
-                &raster_bg,
-                (params.tiles_x, params.tiles_y),
-            );
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        if m > 0 {
+            self.emit.dispatch_emit(&mut pass, &second.emit_bg, n);
+            self.sort
+                .dispatch(&mut pass, &self.prefix, &second.tile_plan);
+            self.ranges.dispatch(&mut pass, &second.ranges_bg, m);
         }
-        self.write_timestamp(enc, 3);
-        if let Some((qs, resolve, host)) = &self.timestamps {
-            enc.resolve_query_set(qs, 0..4, resolve, 0);
-            enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
-        }
-        self.last = RenderStats {
-            intersections: m,
-            out_width: params.out_width,
-            out_height: params.out_height,
-        };
-        self.last_params = params;
-        Ok(self.last)
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn encode_first_half(
-        &mut self,
-        enc: &mut wgpu::CommandEncoder,
-        project_bg: &wgpu::BindGroup,
-        depth_plan: &crate::kernels::radix_sort::SortPlan,
-        scan_plan: &crate::kernels::prefix_sum::ScanPlan,
-        params_slot: crate::arena::Slot,
-        total: &wgpu::Buffer,
-        n: u32,
-    ) {
-        let sorted = depth_plan.result;
-        let (count_bg, _) = self.emit.bind(
+        self.raster.dispatch(
             &self.gpu,
-            EmitBindings {
-                params: self.arena.binding(params_slot),
-                splats: self.splats.get(),
-                gaussian_from_sorted: self.gaussian_from_key[sorted].get(),
-                isect_offset_from_sorted: self.isect_offset_from_sorted.get(),
-                tile_from_isect: self.tile_from_isect[0].get(),
-                gaussian_from_isect: self.gaussian_from_isect[0].get(),
-            },
+            &mut pass,
+            g.feature_vec4s(),
+            params.tile_size,
+            &second.raster_bg,
+            (params.tiles_x, params.tiles_y),
         );
-        if n > 0 {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            self.project.dispatch(&mut pass, project_bg, n);
-            self.sort.dispatch(&mut pass, &self.prefix, depth_plan);
-            self.emit.dispatch_count(&mut pass, &count_bg, n);
-            self.prefix.dispatch(&mut pass, scan_plan);
-        } else {
-            enc.clear_buffer(total, 0, None);
-        }
     }
 
     fn read_count(&self) -> Result<u32, GpuError> {
