@@ -10,7 +10,7 @@
 //! to copy along, e.g. the render's touched counts). After the first call at a size, nothing
 //! is allocated: buffers, uniform slots and bind groups are reused.
 
-use crate::arena::UniformArena;
+use crate::arena::{Slot, UniformArena};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::buffers::storage;
 use crate::kernels::layout::{
@@ -273,104 +273,10 @@ impl Odometry {
         cfg: &OdometryConfig,
         extra: &[(&wgpu::Buffer, u64)],
     ) -> Result<OdometryResult, GpuError> {
-        let (w, h) = self.size();
-        let stats = renderer.last_stats();
-        if (cam.width, cam.height) != (w, h) || (stats.out_width, stats.out_height) != (w, h) {
-            return Err(GpuError::Input(format!(
-                "odometry at {w}×{h}: the camera is {}×{} and the last render {}×{}",
-                cam.width, cam.height, stats.out_width, stats.out_height
-            )));
-        }
-        if cfg.iterations.is_empty() || cfg.iterations.iter().all(|&i| i == 0) {
-            return Err(GpuError::Input("odometry: no iterations".into()));
-        }
-        let schedule = self.schedule(cfg);
-        let (rgbd, t) = renderer.output_buffers();
-
-        // Uniform slots in a fixed order, so the bind groups `GpuContext::bind_group` cached on
-        // the first call match again (nothing is created per frame).
-        self.arena.reset();
-        let level_slots: Vec<_> = (0..self.levels.len())
-            .map(|l| self.arena.push(&self.params(cam, l, cfg)))
-            .collect();
-        let mut step_slots = Vec::new();
-        for (l, &steps) in schedule
-            .iter()
-            .enumerate()
-            .map(|(i, s)| (schedule.len() - 1 - i, s))
-        {
-            for step in 0..steps {
-                let p = OdometryParams {
-                    step,
-                    ..self.params(cam, l, cfg)
-                };
-                step_slots.push((l, self.arena.push(&p)));
-            }
-        }
-        let (pyramid, system, solve) = {
-            let gpu = &self.gpu;
-            let pyramid: Vec<OdometryPyramidGroups> = level_slots
-                .iter()
-                .map(|&s| {
-                    self.pyramid.bind(
-                        gpu,
-                        self.arena.binding(s),
-                        &OdometryPyramidBindings {
-                            rgbd_from_pixel: rgbd,
-                            t_from_pixel: t,
-                            observed_rgbd_from_pixel: &self.observed_rgbd_from_pixel,
-                            reference_from_pixel: &self.reference_from_pixel,
-                            observed_from_pixel: &self.observed_from_pixel,
-                            observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
-                        },
-                    )
-                })
-                .collect();
-            let system: Vec<wgpu::BindGroup> = step_slots
-                .iter()
-                .map(|&(_, s)| {
-                    self.system.bind(
-                        gpu,
-                        OdometrySystemBindings {
-                            params: self.arena.binding(s),
-                            reference_from_pixel: &self.reference_from_pixel,
-                            observed_from_pixel: &self.observed_from_pixel,
-                            observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
-                            state: &self.state,
-                            system_partial_from_workgroup: &self.system_partial_from_workgroup,
-                        },
-                    )
-                })
-                .collect();
-            let solve: Vec<wgpu::BindGroup> = step_slots
-                .iter()
-                .map(|&(_, s)| {
-                    self.solve.bind(
-                        gpu,
-                        self.arena.binding(s),
-                        &self.system_partial_from_workgroup,
-                        &self.state,
-                    )
-                })
-                .collect();
-            (pyramid, system, solve)
-        };
-        let coarse = *self.levels.last().expect("at least one level");
-        let coarse_bytes = u64::from(coarse.width * coarse.height) * 8;
-        let extra_at: Vec<u64> = extra
-            .iter()
-            .scan(STATE_BYTES + coarse_bytes, |at, (_, b)| {
-                let here = *at;
-                *at += b.next_multiple_of(4);
-                Some(here)
-            })
-            .collect();
-        let extra_bytes: u64 = extra.iter().map(|(_, b)| b.next_multiple_of(4)).sum();
-        let need = STATE_BYTES + coarse_bytes + extra_bytes;
-        if self.readback_size < need {
-            self.readback = Self::readback_buffer(&self.gpu, need);
-            self.readback_size = need;
-        }
+        self.check_align(renderer, cam, cfg)?;
+        let slots = self.push_uniforms(cam, cfg);
+        let bind_groups = self.bind_groups(renderer, &slots);
+        let layout = self.readback_layout(extra);
 
         let init_gpu = column_major(init);
         let state = OdometryState {
@@ -383,62 +289,249 @@ impl Odometry {
             .write_buffer(&self.state, 0, bytemuck::bytes_of(&state));
         self.arena.upload(gpu);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.encode_steps(&mut enc, &bind_groups, &slots);
+        self.encode_readback(&mut enc, &layout, extra);
+        let index = gpu.submit([enc.finish()]);
+        let bytes = read_mapped(gpu, &self.readback, layout.size, index)?;
+        Ok(parse_readback(&bytes, &layout, extra))
+    }
+
+    fn check_align(
+        &self,
+        renderer: &Renderer,
+        cam: &Camera,
+        cfg: &OdometryConfig,
+    ) -> Result<(), GpuError> {
+        let (w, h) = self.size();
+        let stats = renderer.last_stats();
+        if (cam.width, cam.height) != (w, h) || (stats.out_width, stats.out_height) != (w, h) {
+            return Err(GpuError::Input(format!(
+                "odometry at {w}×{h}: the camera is {}×{} and the last render {}×{}",
+                cam.width, cam.height, stats.out_width, stats.out_height
+            )));
+        }
+        if cfg.iterations.is_empty() || cfg.iterations.iter().all(|&i| i == 0) {
+            return Err(GpuError::Input("odometry: no iterations".into()));
+        }
+        Ok(())
+    }
+
+    /// Uniform slots in a fixed order, so the bind groups `GpuContext::bind_group` cached on
+    /// the first call match again (nothing is created per frame).
+    fn push_uniforms(&mut self, cam: &Camera, cfg: &OdometryConfig) -> AlignSlots {
+        let schedule = self.schedule(cfg);
+        self.arena.reset();
+        let levels: Vec<_> = (0..self.levels.len())
+            .map(|l| self.arena.push(&self.params(cam, l, cfg)))
+            .collect();
+        let mut steps = Vec::new();
+        for (l, &level_steps) in schedule
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (schedule.len() - 1 - i, s))
         {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            let px = |l: usize| self.levels[l].width * self.levels[l].height;
-            self.pyramid.dispatch_base(&mut pass, &pyramid[0], px(0));
-            self.pyramid
-                .dispatch_gradients(&mut pass, &pyramid[0], px(0));
-            for (l, groups) in pyramid.iter().enumerate().skip(1) {
-                self.pyramid.dispatch_downsample(&mut pass, groups, px(l));
-                self.pyramid.dispatch_gradients(&mut pass, groups, px(l));
-            }
-            for (i, &(l, _)) in step_slots.iter().enumerate() {
-                self.system
-                    .dispatch(&mut pass, &system[i], system_groups(px(l)));
-                self.solve.dispatch(&mut pass, &solve[i]);
+            for step in 0..level_steps {
+                let p = OdometryParams {
+                    step,
+                    ..self.params(cam, l, cfg)
+                };
+                steps.push((l, self.arena.push(&p)));
             }
         }
+        AlignSlots { levels, steps }
+    }
+
+    /// The bind groups of every level's pyramid passes and every step's system and solve.
+    fn bind_groups(&self, renderer: &Renderer, slots: &AlignSlots) -> AlignBindGroups {
+        let gpu = &self.gpu;
+        let (rgbd, t) = renderer.output_buffers();
+        let pyramid: Vec<OdometryPyramidGroups> = slots
+            .levels
+            .iter()
+            .map(|&s| {
+                self.pyramid.bind(
+                    gpu,
+                    self.arena.binding(s),
+                    &OdometryPyramidBindings {
+                        rgbd_from_pixel: rgbd,
+                        t_from_pixel: t,
+                        observed_rgbd_from_pixel: &self.observed_rgbd_from_pixel,
+                        reference_from_pixel: &self.reference_from_pixel,
+                        observed_from_pixel: &self.observed_from_pixel,
+                        observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
+                    },
+                )
+            })
+            .collect();
+        let system: Vec<wgpu::BindGroup> = slots
+            .steps
+            .iter()
+            .map(|&(_, s)| {
+                self.system.bind(
+                    gpu,
+                    OdometrySystemBindings {
+                        params: self.arena.binding(s),
+                        reference_from_pixel: &self.reference_from_pixel,
+                        observed_from_pixel: &self.observed_from_pixel,
+                        observed_gradient_from_pixel: &self.observed_gradient_from_pixel,
+                        state: &self.state,
+                        system_partial_from_workgroup: &self.system_partial_from_workgroup,
+                    },
+                )
+            })
+            .collect();
+        let solve: Vec<wgpu::BindGroup> = slots
+            .steps
+            .iter()
+            .map(|&(_, s)| {
+                self.solve.bind(
+                    gpu,
+                    self.arena.binding(s),
+                    &self.system_partial_from_workgroup,
+                    &self.state,
+                )
+            })
+            .collect();
+        AlignBindGroups {
+            pyramid,
+            system,
+            solve,
+        }
+    }
+
+    /// Where the readback holds what [`Odometry::align`] returns; grows the readback buffer
+    /// to hold it.
+    fn readback_layout(&mut self, extra: &[(&wgpu::Buffer, u64)]) -> ReadbackLayout {
+        let coarse = *self.levels.last().expect("at least one level");
+        let coarse_bytes = u64::from(coarse.width * coarse.height) * 8;
+        let extra_at: Vec<u64> = extra
+            .iter()
+            .scan(STATE_BYTES + coarse_bytes, |at, (_, b)| {
+                let here = *at;
+                *at += b.next_multiple_of(4);
+                Some(here)
+            })
+            .collect();
+        let extra_bytes: u64 = extra.iter().map(|(_, b)| b.next_multiple_of(4)).sum();
+        let size = STATE_BYTES + coarse_bytes + extra_bytes;
+        if self.readback_size < size {
+            self.readback = Self::readback_buffer(&self.gpu, size);
+            self.readback_size = size;
+        }
+        ReadbackLayout {
+            coarse,
+            coarse_bytes,
+            extra_at,
+            size,
+        }
+    }
+
+    /// The pyramids, then every level's Gauss–Newton / LM steps, coarsest first: one pass.
+    fn encode_steps(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        bind_groups: &AlignBindGroups,
+        slots: &AlignSlots,
+    ) {
+        let AlignBindGroups {
+            pyramid,
+            system,
+            solve,
+        } = bind_groups;
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        let px = |l: usize| self.levels[l].width * self.levels[l].height;
+        self.pyramid.dispatch_base(&mut pass, &pyramid[0], px(0));
+        self.pyramid
+            .dispatch_gradients(&mut pass, &pyramid[0], px(0));
+        for (l, groups) in pyramid.iter().enumerate().skip(1) {
+            self.pyramid.dispatch_downsample(&mut pass, groups, px(l));
+            self.pyramid.dispatch_gradients(&mut pass, groups, px(l));
+        }
+        for (i, &(l, _)) in slots.steps.iter().enumerate() {
+            self.system
+                .dispatch(&mut pass, &system[i], system_groups(px(l)));
+            self.solve.dispatch(&mut pass, &solve[i]);
+        }
+    }
+
+    /// Copies the state, the coarsest reference level and the `extra` buffers into the
+    /// readback, where `layout` says.
+    fn encode_readback(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        layout: &ReadbackLayout,
+        extra: &[(&wgpu::Buffer, u64)],
+    ) {
         enc.copy_buffer_to_buffer(&self.state, 0, &self.readback, 0, STATE_BYTES);
         enc.copy_buffer_to_buffer(
             &self.reference_from_pixel,
-            u64::from(coarse.offset) * 8,
+            u64::from(layout.coarse.offset) * 8,
             &self.readback,
             STATE_BYTES,
-            coarse_bytes,
+            layout.coarse_bytes,
         );
-        for ((buf, bytes), &at) in extra.iter().zip(&extra_at) {
+        for ((buf, bytes), &at) in extra.iter().zip(&layout.extra_at) {
             if *bytes > 0 {
                 enc.copy_buffer_to_buffer(buf, 0, &self.readback, at, *bytes);
             }
         }
-        let index = gpu.submit([enc.finish()]);
-        let bytes = read_mapped(gpu, &self.readback, need, index)?;
-        let state: OdometryState = bytemuck::pod_read_unaligned(&bytes[..STATE_BYTES as usize]);
-        let coarse_reference = bytemuck::pod_collect_to_vec(
-            &bytes[STATE_BYTES as usize..(STATE_BYTES + coarse_bytes) as usize],
-        );
-        let extra = extra
-            .iter()
-            .zip(&extra_at)
-            .map(|((_, b), &at)| bytes[at as usize..(at + b) as usize].to_vec())
-            .collect();
-        let sys = flatten(&state.accepted_system);
-        let last = flatten(&state.system);
-        let e = ODOMETRY_EXPOSURE as usize;
-        Ok(OdometryResult {
-            current_from_reference: row_major(&state.accepted),
-            mean_cost: state.lm[1],
-            residuals: sys[ODOMETRY_COUNT as usize] as u32,
-            steps: state.counters[0],
-            rejected: state.counters[2],
-            failed: state.counters[3],
-            converged: state.counters[1] != 0,
-            exposure_sums: [0, 1, 2, 3, 4].map(|k| f64::from(last[e + k])),
-            coarse_reference,
-            coarse_size: (coarse.width, coarse.height),
-            extra,
-        })
+    }
+}
+
+/// The uniform slots of one alignment: one per pyramid level, then one per step with the
+/// level it runs at.
+struct AlignSlots {
+    levels: Vec<Slot>,
+    steps: Vec<(usize, Slot)>,
+}
+
+/// The bind groups of one alignment, in [`AlignSlots`]' order.
+struct AlignBindGroups {
+    pyramid: Vec<OdometryPyramidGroups>,
+    system: Vec<wgpu::BindGroup>,
+    solve: Vec<wgpu::BindGroup>,
+}
+
+/// The readback: the final state, then the coarsest reference level, then each extra buffer
+/// at its 4-byte-aligned offset.
+struct ReadbackLayout {
+    coarse: Level,
+    coarse_bytes: u64,
+    extra_at: Vec<u64>,
+    size: u64,
+}
+
+/// [`Odometry::align`]'s result from its readback.
+fn parse_readback(
+    bytes: &[u8],
+    layout: &ReadbackLayout,
+    extra: &[(&wgpu::Buffer, u64)],
+) -> OdometryResult {
+    let coarse = layout.coarse;
+    let state: OdometryState = bytemuck::pod_read_unaligned(&bytes[..STATE_BYTES as usize]);
+    let coarse_reference = bytemuck::pod_collect_to_vec(
+        &bytes[STATE_BYTES as usize..(STATE_BYTES + layout.coarse_bytes) as usize],
+    );
+    let extra = extra
+        .iter()
+        .zip(&layout.extra_at)
+        .map(|((_, b), &at)| bytes[at as usize..(at + b) as usize].to_vec())
+        .collect();
+    let sys = flatten(&state.accepted_system);
+    let last = flatten(&state.system);
+    let e = ODOMETRY_EXPOSURE as usize;
+    OdometryResult {
+        current_from_reference: row_major(&state.accepted),
+        mean_cost: state.lm[1],
+        residuals: sys[ODOMETRY_COUNT as usize] as u32,
+        steps: state.counters[0],
+        rejected: state.counters[2],
+        failed: state.counters[3],
+        converged: state.counters[1] != 0,
+        exposure_sums: [0, 1, 2, 3, 4].map(|k| f64::from(last[e + k])),
+        coarse_reference,
+        coarse_size: (coarse.width, coarse.height),
+        extra,
     }
 }
 
