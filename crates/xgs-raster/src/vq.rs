@@ -91,6 +91,23 @@ pub struct GpuVq {
     timestamps: Option<(wgpu::QuerySet, wgpu::Buffer, wgpu::Buffer)>,
 }
 
+/// The per-batch buffers of one update, once [`GpuVq::ensure_batch_buffers`] made them.
+struct BatchBuffers<'a> {
+    features: &'a wgpu::Buffer,
+    codeword_from_feature: &'a wgpu::Buffer,
+    confidence_from_feature: &'a wgpu::Buffer,
+    reservoir: &'a wgpu::Buffer,
+    partial_count: &'a wgpu::Buffer,
+    partial_sum: &'a wgpu::Buffer,
+}
+
+/// The bind groups of one update's three kernels (`vq_update` has two entry points).
+struct BatchBindGroups {
+    assign: wgpu::BindGroup,
+    accumulate: wgpu::BindGroup,
+    update: (wgpu::BindGroup, wgpu::BindGroup),
+}
+
 fn ensure(gpu: &GpuContext, b: &mut Option<wgpu::Buffer>, label: &str, bytes: u64) {
     if b.as_ref().is_none_or(|b| b.size() < bytes) {
         *b = Some(storage(gpu, label, bytes.max(16)));
@@ -198,6 +215,45 @@ impl GpuVq {
         row_from_codeword: &[u32],
         decay: f32,
     ) -> Result<(), GpuError> {
+        let n = self.check_batch(features, reservoir, row_from_codeword)?;
+        let rows = (reservoir.len() / self.cfg.dim as usize) as u32;
+        let (_, chunks) = chunking(n);
+        self.ensure_batch_buffers(features.len(), reservoir.len(), n, chunks);
+        let batch = self.batch_buffers()?;
+        if !features.is_empty() {
+            self.gpu
+                .queue
+                .write_buffer(batch.features, 0, bytemuck::cast_slice(features));
+        }
+        if !reservoir.is_empty() {
+            self.gpu
+                .queue
+                .write_buffer(batch.reservoir, 0, bytemuck::cast_slice(reservoir));
+        }
+        self.gpu.queue.write_buffer(
+            &self.row_from_codeword,
+            0,
+            bytemuck::cast_slice(row_from_codeword),
+        );
+        let params = self.cfg.params(n, rows, decay);
+        self.gpu
+            .queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        let bind_groups = self.bind_batch(&batch);
+        let commands = self.encode_batch(&bind_groups, n, chunks);
+        self.gpu.submit([commands]);
+        self.last_count = n;
+        self.last_chunks = chunks;
+        Ok(())
+    }
+
+    /// The batch's feature count N, once its sizes are checked against D and L.
+    fn check_batch(
+        &self,
+        features: &[f32],
+        reservoir: &[f32],
+        row_from_codeword: &[u32],
+    ) -> Result<u32, GpuError> {
         let d = self.cfg.dim as usize;
         let l = self.cfg.codewords as usize;
         if !features.len().is_multiple_of(d) || !reservoir.len().is_multiple_of(d) {
@@ -213,48 +269,61 @@ impl GpuVq {
                 row_from_codeword.len()
             )));
         }
-        let n = u32::try_from(features.len() / d)
-            .map_err(|_| GpuError::Input("VQ batch too large".into()))?;
-        let rows = (reservoir.len() / d) as u32;
-        let gpu = self.gpu.clone();
+        u32::try_from(features.len() / d).map_err(|_| GpuError::Input("VQ batch too large".into()))
+    }
+
+    /// Grows the per-batch buffers to `n` features (`feature_values` floats), `chunks`
+    /// accumulation chunks and `reservoir_values` reservoir floats.
+    fn ensure_batch_buffers(
+        &mut self,
+        feature_values: usize,
+        reservoir_values: usize,
+        n: u32,
+        chunks: u32,
+    ) {
+        let gpu = &self.gpu;
+        let l = self.cfg.codewords as u64;
+        let d = self.cfg.dim as u64;
         ensure(
-            &gpu,
+            gpu,
             &mut self.features,
             "vq features",
-            (features.len() * 4) as u64,
+            (feature_values * 4) as u64,
         );
         ensure(
-            &gpu,
+            gpu,
             &mut self.codeword_from_feature,
             "vq codeword_from_feature",
             n as u64 * 4,
         );
         ensure(
-            &gpu,
+            gpu,
             &mut self.confidence_from_feature,
             "vq confidence_from_feature",
             n as u64 * 4,
         );
-        let (_, chunks) = chunking(n);
         ensure(
-            &gpu,
+            gpu,
             &mut self.partial_count,
             "vq partial_count",
-            u64::from(chunks) * l as u64 * 4,
+            u64::from(chunks) * l * 4,
         );
         ensure(
-            &gpu,
+            gpu,
             &mut self.partial_sum,
             "vq partial_sum",
-            u64::from(chunks) * (l * d) as u64 * 4,
+            u64::from(chunks) * (l * d) * 4,
         );
         ensure(
-            &gpu,
+            gpu,
             &mut self.reservoir,
             "vq reservoir",
-            (reservoir.len() * 4) as u64,
+            (reservoir_values * 4) as u64,
         );
-        let (Some(fb), Some(cw), Some(conf), Some(res), Some(pc), Some(ps)) = (
+    }
+
+    fn batch_buffers(&self) -> Result<BatchBuffers<'_>, GpuError> {
+        let (Some(features), Some(cw), Some(conf), Some(reservoir), Some(pc), Some(ps)) = (
             &self.features,
             &self.codeword_from_feature,
             &self.confidence_from_feature,
@@ -264,50 +333,46 @@ impl GpuVq {
         ) else {
             return Err(GpuError::Input("VQ buffers missing".into()));
         };
-        if !features.is_empty() {
-            gpu.queue
-                .write_buffer(fb, 0, bytemuck::cast_slice(features));
-        }
-        if !reservoir.is_empty() {
-            gpu.queue
-                .write_buffer(res, 0, bytemuck::cast_slice(reservoir));
-        }
-        gpu.queue.write_buffer(
-            &self.row_from_codeword,
-            0,
-            bytemuck::cast_slice(row_from_codeword),
-        );
-        let params = self.cfg.params(n, rows, decay);
-        gpu.queue
-            .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        Ok(BatchBuffers {
+            features,
+            codeword_from_feature: cw,
+            confidence_from_feature: conf,
+            reservoir,
+            partial_count: pc,
+            partial_sum: ps,
+        })
+    }
+
+    fn bind_batch(&self, batch: &BatchBuffers) -> BatchBindGroups {
+        let gpu = &self.gpu;
         let ub = || self.params.as_entire_binding();
-        let assign_bg = self.assign.bind(
-            &gpu,
+        let assign = self.assign.bind(
+            gpu,
             VqAssignBindings {
                 params: ub(),
-                features: fb,
+                features: batch.features,
                 codebook_t: &self.codebook_t,
-                codeword_from_feature: cw,
-                confidence_from_feature: conf,
+                codeword_from_feature: batch.codeword_from_feature,
+                confidence_from_feature: batch.confidence_from_feature,
             },
         );
-        let acc_bg = self.accumulate.bind(
-            &gpu,
+        let accumulate = self.accumulate.bind(
+            gpu,
             VqAccumulateBindings {
                 params: ub(),
-                features: fb,
-                codeword_from_feature: cw,
-                partial_count: pc,
-                partial_sum: ps,
+                features: batch.features,
+                codeword_from_feature: batch.codeword_from_feature,
+                partial_count: batch.partial_count,
+                partial_sum: batch.partial_sum,
             },
         );
-        let update_bgs = self.update.bind(
-            &gpu,
+        let update = self.update.bind(
+            gpu,
             VqUpdateBindings {
                 params: ub(),
-                partial_count: pc,
-                partial_sum: ps,
-                reservoir: res,
+                partial_count: batch.partial_count,
+                partial_sum: batch.partial_sum,
+                reservoir: batch.reservoir,
                 reservoir_row_from_codeword: &self.row_from_codeword,
                 ema_count: &self.ema_count,
                 ema_sum: &self.ema_sum,
@@ -315,14 +380,28 @@ impl GpuVq {
                 codebook_t: &self.codebook_t,
             },
         );
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        BatchBindGroups {
+            assign,
+            accumulate,
+            update,
+        }
+    }
+
+    /// Assign, accumulate, EMA update over `n` features in `chunks` chunks.
+    fn encode_batch(
+        &self,
+        bind_groups: &BatchBindGroups,
+        n: u32,
+        chunks: u32,
+    ) -> wgpu::CommandBuffer {
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         if let Some((qs, _, _)) = &self.timestamps {
             enc.write_timestamp(qs, 0);
         }
         // Three passes so that each kernel can be timed.
         if n > 0 {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.assign.dispatch(&mut pass, &assign_bg, n);
+            self.assign.dispatch(&mut pass, &bind_groups.assign, n);
         }
         if let Some((qs, _, _)) = &self.timestamps {
             enc.write_timestamp(qs, 1);
@@ -330,25 +409,26 @@ impl GpuVq {
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.accumulate
-                .dispatch(&mut pass, &acc_bg, chunks, self.cfg.dim);
+                .dispatch(&mut pass, &bind_groups.accumulate, chunks, self.cfg.dim);
         }
         if let Some((qs, _, _)) = &self.timestamps {
             enc.write_timestamp(qs, 2);
         }
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.update
-                .dispatch(&mut pass, &update_bgs, self.cfg.codewords, self.cfg.dim);
+            self.update.dispatch(
+                &mut pass,
+                &bind_groups.update,
+                self.cfg.codewords,
+                self.cfg.dim,
+            );
         }
         if let Some((qs, resolve, host)) = &self.timestamps {
             enc.write_timestamp(qs, 3);
             enc.resolve_query_set(qs, 0..4, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
-        gpu.submit([enc.finish()]);
-        self.last_count = n;
-        self.last_chunks = chunks;
-        Ok(())
+        enc.finish()
     }
 
     /// The codebook (L×D), read back.
