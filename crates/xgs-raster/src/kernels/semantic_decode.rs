@@ -82,7 +82,44 @@ pub fn decode_tile(staging: Staging) -> (u32, u32, u32) {
 /// The shader text for `weight_vec4s` vec4s per sample and a staging strategy for `decode`.
 pub fn source(weight_vec4s: u32, staging: Staging) -> String {
     let (pix, cpt, threads) = decode_tile(staging);
-    let decode_loop = match staging {
+    let (_, bcpt, bthreads) = backward_tile(staging);
+    let src = staging
+        .fill(shader_source!("semantic_decode"))
+        .replace("{{BWD_LOOP}}", &backward_loop(staging))
+        .replace("{{BWD_DECL}}", &backward_decl(staging))
+        .replace("{{BWD_STORE}}", &backward_store(staging))
+        .replace("{{BWD_CPT}}", &bcpt.to_string())
+        .replace("{{BWD_THREADS}}", &bthreads.to_string())
+        .replace("{{DECODE_LOOP}}", &decode_loop(staging))
+        .replace("{{DECL_F}}", &decode_decl(staging))
+        .replace("{{STORE_F}}", &decode_store(staging))
+        .replace("{{DECODE_PIX}}", &pix.to_string())
+        .replace("{{DECODE_CPT}}", &cpt.to_string())
+        .replace("{{DECODE_THREADS}}", &threads.to_string());
+    per_vec4(
+        src,
+        weight_vec4s,
+        &[
+            (
+                "{{LOAD_W}}",
+                "    let w{k} = weights_from_sample[p * WEIGHT_VEC4S + {k}u];",
+            ),
+            ("{{DOT_F}}", "        f += dot(w{k}, codeword4({k}u, d));"),
+            ("{{DECL_V}}", "    var v{k} = vec4<f32>(0.0);"),
+            ("{{ACC_V}}", "        v{k} += g * codeword4({k}u, d);"),
+            (
+                "{{STORE_V}}",
+                "    v_weights_from_sample[p * WEIGHT_VEC4S + {k}u] = v{k};",
+            ),
+        ],
+    )
+    .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
+}
+
+/// `decode`'s product loop (`{{DECODE_LOOP}}`): each thread's samples × components of F.
+fn decode_loop(staging: Staging) -> String {
+    let (pix, cpt, _) = decode_tile(staging);
+    match staging {
         // The workgroup's DECODE_PIX weight rows in workgroup memory, read by every thread.
         Staging::SharedMemory => format!(
             "    for (var i = lid; i < DECODE_PIX * WEIGHT_VEC4S; i += DECODE_THREADS) {{\n        let p = p0 + i / WEIGHT_VEC4S;\n        w_sh[i] = select(vec4<f32>(0.0), weights_from_sample[min(p, samples() - 1u) * WEIGHT_VEC4S + i % WEIGHT_VEC4S], p < samples());\n    }}\n    workgroupBarrier();\n    for (var k = 0u; k < WEIGHT_VEC4S; k++) {{\n{}\n{}\n{}\n    }}",
@@ -110,21 +147,34 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
                 "            f{p}_{c} += ws{p} * e{c};"
             )),
         ),
-    };
-    let decl = each(cpt, |c| {
+    }
+}
+
+/// `decode`'s thread components and accumulators (`{{DECL_F}}`).
+fn decode_decl(staging: Staging) -> String {
+    let (pix, cpt, _) = decode_tile(staging);
+    each(cpt, |c| {
         format!(
             "    let dd{c} = dbase + {c}u * DECODE_THREADS;\n    let dc{c} = min(dd{c}, dim - 1u);"
         )
     }) + "\n"
-        + &each2(pix, cpt, |p, c| format!("    var f{p}_{c} = 0.0;"));
-    let store = each2(pix, cpt, |p, c| {
+        + &each2(pix, cpt, |p, c| format!("    var f{p}_{c} = 0.0;"))
+}
+
+/// `decode`'s stores of F (`{{STORE_F}}`).
+fn decode_store(staging: Staging) -> String {
+    let (pix, cpt, _) = decode_tile(staging);
+    each2(pix, cpt, |p, c| {
         format!(
             "    if (dd{c} < dim && p0 + {p}u < samples()) {{ features_from_sample[(p0 + {p}u) * dim + dd{c}] = f{p}_{c}; }}"
         )
-    });
-    // loss_backward: v[p][l] = Σ_d E[l][d]·g[p][d], BACKWARD_FEATS samples × CPT codewords
-    // per thread.
-    let (bf, bcpt, bthreads) = backward_tile(staging);
+    })
+}
+
+/// `loss_backward`'s product loop (`{{BWD_LOOP}}`): v[p][l] = Σ_d E[l][d]·g[p][d],
+/// BACKWARD_FEATS samples × CPT codewords per thread.
+fn backward_loop(staging: Staging) -> String {
+    let (bf, bcpt, _) = backward_tile(staging);
     let bwd_codewords = each(bcpt, |c| {
         format!("                let e{c} = codebook[l{c} * dim + d0 + j];")
     });
@@ -133,7 +183,7 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             format!("                v{p}_{c} += {} * e{c};", g(p))
         })
     };
-    let bwd_loop = match staging {
+    match staging {
         Staging::SharedMemory => format!(
             "        for (var d0 = 0u; d0 < dim; d0 += BACKWARD_DCHUNK) {{\n            workgroupBarrier();\n            for (var i = lid; i < BACKWARD_FEATS * BACKWARD_DCHUNK; i += BACKWARD_THREADS) {{\n                g_sh[i] = grad_at(p0 + i / BACKWARD_DCHUNK, d0 + i % BACKWARD_DCHUNK);\n            }}\n            workgroupBarrier();\n            let cnt = min(BACKWARD_DCHUNK, dim - d0);\n            for (var j = 0u; j < cnt; j++) {{\n{bwd_codewords}\n{}\n            }}\n        }}",
             bwd_acc(&|p| format!("g_sh[{p}u * BACKWARD_DCHUNK + j]"))
@@ -148,52 +198,31 @@ pub fn source(weight_vec4s: u32, staging: Staging) -> String {
             )),
             bwd_acc(&|p| format!("gs{p}"))
         ),
-    };
-    let bwd_decl = each(bcpt, |c| {
+    }
+}
+
+/// `loss_backward`'s thread codewords and accumulators (`{{BWD_DECL}}`).
+fn backward_decl(staging: Staging) -> String {
+    let (bf, bcpt, _) = backward_tile(staging);
+    each(bcpt, |c| {
         format!(
             "        let l{c} = min(b0 + {c}u * BACKWARD_THREADS + lid, params.codewords - 1u);"
         )
     }) + "\n"
-        + &each2(bf, bcpt, |p, c| format!("        var v{p}_{c} = 0.0;"));
-    let bwd_store = each(bcpt, |c| {
+        + &each2(bf, bcpt, |p, c| format!("        var v{p}_{c} = 0.0;"))
+}
+
+/// `loss_backward`'s stores of dL/dw (`{{BWD_STORE}}`).
+fn backward_store(staging: Staging) -> String {
+    let (bf, bcpt, _) = backward_tile(staging);
+    each(bcpt, |c| {
         format!(
             "        let lane{c} = b0 + {c}u * BACKWARD_THREADS + lid;\n        if (lane{c} < lanes) {{\n{}\n        }}",
             each(bf, |p| format!(
                 "            if (p0 + {p}u < samples()) {{ v_weights_from_sample[(p0 + {p}u) * WEIGHT_VEC4S + lane{c} / 4u][lane{c} % 4u] = select(0.0, v{p}_{c}, lane{c} < params.codewords); }}"
             ))
         )
-    });
-    let src = staging
-        .fill(shader_source!("semantic_decode"))
-        .replace("{{BWD_LOOP}}", &bwd_loop)
-        .replace("{{BWD_DECL}}", &bwd_decl)
-        .replace("{{BWD_STORE}}", &bwd_store)
-        .replace("{{BWD_CPT}}", &bcpt.to_string())
-        .replace("{{BWD_THREADS}}", &bthreads.to_string())
-        .replace("{{DECODE_LOOP}}", &decode_loop)
-        .replace("{{DECL_F}}", &decl)
-        .replace("{{STORE_F}}", &store)
-        .replace("{{DECODE_PIX}}", &pix.to_string())
-        .replace("{{DECODE_CPT}}", &cpt.to_string())
-        .replace("{{DECODE_THREADS}}", &threads.to_string());
-    per_vec4(
-        src,
-        weight_vec4s,
-        &[
-            (
-                "{{LOAD_W}}",
-                "    let w{k} = weights_from_sample[p * WEIGHT_VEC4S + {k}u];",
-            ),
-            ("{{DOT_F}}", "        f += dot(w{k}, codeword4({k}u, d));"),
-            ("{{DECL_V}}", "    var v{k} = vec4<f32>(0.0);"),
-            ("{{ACC_V}}", "        v{k} += g * codeword4({k}u, d);"),
-            (
-                "{{STORE_V}}",
-                "    v_weights_from_sample[p * WEIGHT_VEC4S + {k}u] = v{k};",
-            ),
-        ],
-    )
-    .replace("{{WEIGHT_VEC4S}}", &weight_vec4s.to_string())
+    })
 }
 
 impl SemanticDecode {
