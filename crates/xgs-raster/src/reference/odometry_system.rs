@@ -119,114 +119,168 @@ pub fn odometry_residuals(
     wt: &OdometryWeights,
     pose: &[[f64; 4]; 4],
 ) -> Vec<Residual> {
-    let (w, h) = (l.width, l.height);
     let mut out = Vec::new();
-    for p in 0..w * h {
-        let (x, y) = (p % w, p / w);
-        let [ir, zr] = l.reference[p as usize];
-        if !(zr > wt.min_depth) {
+    for p in 0..l.width * l.height {
+        let Some(px) = warp(l, wt, pose, p) else {
             continue;
-        }
-        let pr = l.backproject(f64::from(x) + 0.5, f64::from(y) + 0.5, zr);
-        let pc = transform(pose, pr, 1.0);
-        if !(pc[2] > wt.min_depth) {
-            continue;
-        }
-        let inv_z = 1.0 / pc[2];
-        let uc = [l.fx * pc[0] * inv_z + l.cx, l.fy * pc[1] * inv_z + l.cy];
+        };
         if wt.photometric_weight > 0.0 {
-            let s = [uc[0] - 0.5, uc[1] - 0.5];
-            let i0 = [s[0].floor(), s[1].floor()];
-            if i0[0] >= 0.0
-                && i0[1] >= 0.0
-                && i0[0] + 1.0 < f64::from(w)
-                && i0[1] + 1.0 < f64::from(h)
-            {
-                let f = [s[0] - i0[0], s[1] - i0[1]];
-                let q = (i0[1] as u32 * w + i0[0] as u32) as usize;
-                let wu = w as usize;
-                let k = [
-                    (1.0 - f[0]) * (1.0 - f[1]),
-                    f[0] * (1.0 - f[1]),
-                    (1.0 - f[0]) * f[1],
-                    f[0] * f[1],
-                ];
-                let idx = [q, q + 1, q + wu, q + wu + 1];
-                let i_obs: f64 = (0..4).map(|m| k[m] * l.observed[idx[m]][0]).sum();
-                let g = [0, 1].map(|c| (0..4).map(|m| k[m] * l.gradient[idx[m]][c]).sum::<f64>());
-                let r = i_obs - ir;
-                let gi = [
-                    g[0] * l.fx * inv_z,
-                    g[1] * l.fy * inv_z,
-                    -(g[0] * l.fx * pc[0] + g[1] * l.fy * pc[1]) * inv_z * inv_z,
-                ];
-                let jr = cross(pc, gi);
-                let (hw, c) = huber(r, wt.photometric_sigma, wt.huber_k);
-                out.push(Residual {
-                    pixel: p,
-                    geometric: false,
-                    r,
-                    jacobian: [gi[0], gi[1], gi[2], jr[0], jr[1], jr[2]],
-                    weight: wt.photometric_weight * hw,
-                    cost: wt.photometric_weight * c,
-                    intensities: [ir, i_obs],
-                });
-            }
+            out.extend(photometric_residual(l, wt, &px));
         }
-        if wt.geometric_weight > 0.0 && x > 0 && y > 0 && x + 1 < w && y + 1 < h {
-            let zl = l.reference_depth(x - 1, y);
-            let zx = l.reference_depth(x + 1, y);
-            let zu = l.reference_depth(x, y - 1);
-            let zd = l.reference_depth(x, y + 1);
-            let jump = NORMAL_MAX_JUMP * zr;
-            let smooth = [zl, zx, zu, zd]
-                .iter()
-                .all(|&z| z > 0.0 && (z - zr).abs() < jump);
-            let ix = [uc[0].floor(), uc[1].floor()];
-            if smooth
-                && ix[0] >= 0.0
-                && ix[1] >= 0.0
-                && ix[0] < f64::from(w)
-                && ix[1] < f64::from(h)
-            {
-                let (xf, yf) = (f64::from(x) + 0.5, f64::from(y) + 0.5);
-                let dx = sub(
-                    l.backproject(xf + 1.0, yf, zx),
-                    l.backproject(xf - 1.0, yf, zl),
-                );
-                let dy = sub(
-                    l.backproject(xf, yf + 1.0, zd),
-                    l.backproject(xf, yf - 1.0, zu),
-                );
-                let c = cross(dx, dy);
-                let mut n = c.map(|v| v / norm(c));
-                if dot(n, pr) > 0.0 {
-                    n = n.map(|v| -v);
-                }
-                let nc = transform(pose, n, 0.0);
-                let zo = l.observed[(ix[1] as u32 * w + ix[0] as u32) as usize][1];
-                if zo > wt.min_depth {
-                    let vc = l.backproject(ix[0] + 0.5, ix[1] + 0.5, zo);
-                    let d = sub(vc, pc);
-                    if norm(d) < wt.max_point_distance {
-                        let r = dot(nc, d);
-                        let jr = cross(nc, vc);
-                        let (hw, c) = huber(r, wt.geometric_sigma, wt.huber_k);
-                        out.push(Residual {
-                            pixel: p,
-                            geometric: true,
-                            r,
-                            jacobian: [-nc[0], -nc[1], -nc[2], jr[0], jr[1], jr[2]],
-                            weight: wt.geometric_weight * hw,
-                            cost: wt.geometric_weight * c,
-                            intensities: [0.0; 2],
-                        });
-                    }
-                }
-            }
+        if wt.geometric_weight > 0.0 {
+            out.extend(geometric_residual(l, wt, pose, &px));
         }
     }
     out
+}
+
+/// A reference pixel with its depth, warped into the current camera.
+struct Warped {
+    p: u32,
+    x: u32,
+    y: u32,
+    /// Reference intensity and depth.
+    ir: f64,
+    zr: f64,
+    /// The point in the reference and the current camera.
+    pr: V3,
+    pc: V3,
+    inv_z: f64,
+    /// Its projection in the current image.
+    uc: [f64; 2],
+}
+
+/// Pixel `p` warped by `pose`, or `None` where the reference or the warped depth is too near.
+fn warp(l: &OdometryLevel, wt: &OdometryWeights, pose: &[[f64; 4]; 4], p: u32) -> Option<Warped> {
+    let w = l.width;
+    let (x, y) = (p % w, p / w);
+    let [ir, zr] = l.reference[p as usize];
+    if !(zr > wt.min_depth) {
+        return None;
+    }
+    let pr = l.backproject(f64::from(x) + 0.5, f64::from(y) + 0.5, zr);
+    let pc = transform(pose, pr, 1.0);
+    if !(pc[2] > wt.min_depth) {
+        return None;
+    }
+    let inv_z = 1.0 / pc[2];
+    let uc = [l.fx * pc[0] * inv_z + l.cx, l.fy * pc[1] * inv_z + l.cy];
+    Some(Warped {
+        p,
+        x,
+        y,
+        ir,
+        zr,
+        pr,
+        pc,
+        inv_z,
+        uc,
+    })
+}
+
+/// The photometric residual of a warped pixel, bilinear between the observed pixel centres;
+/// `None` outside the image.
+fn photometric_residual(l: &OdometryLevel, wt: &OdometryWeights, px: &Warped) -> Option<Residual> {
+    let (w, h) = (l.width, l.height);
+    let (uc, pc, inv_z) = (px.uc, px.pc, px.inv_z);
+    let s = [uc[0] - 0.5, uc[1] - 0.5];
+    let i0 = [s[0].floor(), s[1].floor()];
+    if !(i0[0] >= 0.0 && i0[1] >= 0.0 && i0[0] + 1.0 < f64::from(w) && i0[1] + 1.0 < f64::from(h)) {
+        return None;
+    }
+    let f = [s[0] - i0[0], s[1] - i0[1]];
+    let q = (i0[1] as u32 * w + i0[0] as u32) as usize;
+    let wu = w as usize;
+    let k = [
+        (1.0 - f[0]) * (1.0 - f[1]),
+        f[0] * (1.0 - f[1]),
+        (1.0 - f[0]) * f[1],
+        f[0] * f[1],
+    ];
+    let idx = [q, q + 1, q + wu, q + wu + 1];
+    let i_obs: f64 = (0..4).map(|m| k[m] * l.observed[idx[m]][0]).sum();
+    let g = [0, 1].map(|c| (0..4).map(|m| k[m] * l.gradient[idx[m]][c]).sum::<f64>());
+    let r = i_obs - px.ir;
+    let gi = [
+        g[0] * l.fx * inv_z,
+        g[1] * l.fy * inv_z,
+        -(g[0] * l.fx * pc[0] + g[1] * l.fy * pc[1]) * inv_z * inv_z,
+    ];
+    let jr = cross(pc, gi);
+    let (hw, c) = huber(r, wt.photometric_sigma, wt.huber_k);
+    Some(Residual {
+        pixel: px.p,
+        geometric: false,
+        r,
+        jacobian: [gi[0], gi[1], gi[2], jr[0], jr[1], jr[2]],
+        weight: wt.photometric_weight * hw,
+        cost: wt.photometric_weight * c,
+        intensities: [px.ir, i_obs],
+    })
+}
+
+/// The point-to-plane residual of a warped pixel against the observed depth, along the
+/// reference normal; `None` at the border, at depth edges, outside the image or where the
+/// observed point is missing or too far.
+fn geometric_residual(
+    l: &OdometryLevel,
+    wt: &OdometryWeights,
+    pose: &[[f64; 4]; 4],
+    px: &Warped,
+) -> Option<Residual> {
+    let (w, h) = (l.width, l.height);
+    let (x, y, zr, uc) = (px.x, px.y, px.zr, px.uc);
+    if !(x > 0 && y > 0 && x + 1 < w && y + 1 < h) {
+        return None;
+    }
+    let zl = l.reference_depth(x - 1, y);
+    let zx = l.reference_depth(x + 1, y);
+    let zu = l.reference_depth(x, y - 1);
+    let zd = l.reference_depth(x, y + 1);
+    let jump = NORMAL_MAX_JUMP * zr;
+    let smooth = [zl, zx, zu, zd]
+        .iter()
+        .all(|&z| z > 0.0 && (z - zr).abs() < jump);
+    let ix = [uc[0].floor(), uc[1].floor()];
+    if !(smooth && ix[0] >= 0.0 && ix[1] >= 0.0 && ix[0] < f64::from(w) && ix[1] < f64::from(h)) {
+        return None;
+    }
+    let (xf, yf) = (f64::from(x) + 0.5, f64::from(y) + 0.5);
+    let dx = sub(
+        l.backproject(xf + 1.0, yf, zx),
+        l.backproject(xf - 1.0, yf, zl),
+    );
+    let dy = sub(
+        l.backproject(xf, yf + 1.0, zd),
+        l.backproject(xf, yf - 1.0, zu),
+    );
+    let c = cross(dx, dy);
+    let mut n = c.map(|v| v / norm(c));
+    if dot(n, px.pr) > 0.0 {
+        n = n.map(|v| -v);
+    }
+    let nc = transform(pose, n, 0.0);
+    let zo = l.observed[(ix[1] as u32 * w + ix[0] as u32) as usize][1];
+    if !(zo > wt.min_depth) {
+        return None;
+    }
+    let vc = l.backproject(ix[0] + 0.5, ix[1] + 0.5, zo);
+    let d = sub(vc, px.pc);
+    if !(norm(d) < wt.max_point_distance) {
+        return None;
+    }
+    let r = dot(nc, d);
+    let jr = cross(nc, vc);
+    let (hw, c) = huber(r, wt.geometric_sigma, wt.huber_k);
+    Some(Residual {
+        pixel: px.p,
+        geometric: true,
+        r,
+        jacobian: [-nc[0], -nc[1], -nc[2], jr[0], jr[1], jr[2]],
+        weight: wt.geometric_weight * hw,
+        cost: wt.geometric_weight * c,
+        intensities: [0.0; 2],
+    })
 }
 
 /// The normal-equation system of [`odometry_residuals`], laid out as the kernel's

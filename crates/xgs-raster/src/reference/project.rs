@@ -141,18 +141,108 @@ pub fn project_one(g: &Gaussians64, i: usize, cam: &Camera64) -> Option<ProjectI
     if !(cam.near <= z && z <= cam.far) {
         return None;
     }
-    let qr = g.quats[i];
-    let q_norm = qr.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let cov3 = camera_covariance(g.quats[i], g.log_scales[i], cam)?;
+    let cov2 = screen_covariance(cam, p_c, &cov3.sigma_c)?;
+    let [a, b, c] = cov2.abc;
+    let det = cov2.det;
+    let conic = [c / det, -b / det, a / det];
+    let mean2d = [cam.fx * p_c[0] / z + cam.cx, cam.fy * p_c[1] / z + cam.cy];
+
+    let opacity = sigmoid(g.opacity_logits[i]);
+    if opacity < ALPHA_MIN {
+        return None;
+    }
+    let k = (2.0 * (255.0 * opacity).ln()).sqrt();
+    let extent = [k * a.sqrt(), k * c.sqrt()];
+    if !(mean2d
+        .iter()
+        .chain(&extent)
+        .chain(&conic)
+        .all(|v| v.is_finite()))
+    {
+        return None;
+    }
+
+    let colour = view_colour(g, i, cam);
+    let out = Projected {
+        mean2d,
+        depth: z,
+        conic,
+        opacity,
+        rgb: colour.rgb_raw.map(|v| v.max(0.0)),
+        extent,
+        visible: true,
+    };
+    Some(ProjectInter {
+        p_c,
+        q_norm: cov3.q_norm,
+        q: cov3.q,
+        r_q: cov3.r_q,
+        scale: cov3.scale,
+        m: cov3.m,
+        sigma_c: cov3.sigma_c,
+        jac: cov2.jac,
+        clamped: cov2.clamped,
+        cov2d: cov2.abc,
+        det,
+        view: colour.view,
+        view_len: colour.view_len,
+        dir: colour.dir,
+        rgb_raw: colour.rgb_raw,
+        out,
+    })
+}
+
+/// The 3D covariance's intermediates (see [`ProjectInter`]).
+struct CameraCovariance {
+    q_norm: f64,
+    q: [f64; 4],
+    r_q: Mat3,
+    scale: [f64; 3],
+    m: Mat3,
+    sigma_c: Mat3,
+}
+
+/// `Σ = M Mᵀ` with `M = R(q)·diag(s)`, in the camera frame `Σ_c = W Σ Wᵀ`; `None` for a zero
+/// quaternion.
+fn camera_covariance(
+    quat: [f64; 4],
+    log_scale: [f64; 3],
+    cam: &Camera64,
+) -> Option<CameraCovariance> {
+    let q_norm = quat.iter().map(|v| v * v).sum::<f64>().sqrt();
     if q_norm == 0.0 {
         return None;
     }
-    let q = qr.map(|v| v / q_norm);
+    let q = quat.map(|v| v / q_norm);
     let r_q = quat_to_mat(q);
-    let scale = g.log_scales[i].map(f64::exp);
+    let scale = log_scale.map(f64::exp);
     let m: Mat3 = std::array::from_fn(|r| std::array::from_fn(|c| r_q[r][c] * scale[c]));
     let sigma = mat_mul(&m, &transpose(&m));
     let sigma_c = mat_mul(&mat_mul(&cam.rotation, &sigma), &transpose(&cam.rotation));
+    Some(CameraCovariance {
+        q_norm,
+        q,
+        r_q,
+        scale,
+        m,
+        sigma_c,
+    })
+}
 
+/// The 2D covariance's intermediates (see [`ProjectInter`]).
+struct ScreenCovariance {
+    jac: [[f64; 3]; 2],
+    clamped: [Option<f64>; 2],
+    /// `(a, b, c)`, dilated.
+    abc: [f64; 3],
+    det: f64,
+}
+
+/// `Σ_c` through the projection Jacobian (with the view-frustum clamp of 3DGS / gsplat) at
+/// the camera-frame mean `p_c`, dilated; `None` where its determinant is not positive.
+fn screen_covariance(cam: &Camera64, p_c: [f64; 3], sigma_c: &Mat3) -> Option<ScreenCovariance> {
+    let z = p_c[2];
     let mut clamped = [None, None];
     let mut t = [0.0; 2];
     for axis in 0..2 {
@@ -178,24 +268,24 @@ pub fn project_one(g: &Gaussians64, i: usize, cam: &Camera64) -> Option<ProjectI
     if !det.is_finite() || det <= 0.0 {
         return None;
     }
-    let conic = [c / det, -b / det, a / det];
-    let mean2d = [fx * p_c[0] / z + cam.cx, fy * p_c[1] / z + cam.cy];
+    Some(ScreenCovariance {
+        jac,
+        clamped,
+        abc: [a, b, c],
+        det,
+    })
+}
 
-    let opacity = sigmoid(g.opacity_logits[i]);
-    if opacity < ALPHA_MIN {
-        return None;
-    }
-    let k = (2.0 * (255.0 * opacity).ln()).sqrt();
-    let extent = [k * a.sqrt(), k * c.sqrt()];
-    if !(mean2d
-        .iter()
-        .chain(&extent)
-        .chain(&conic)
-        .all(|v| v.is_finite()))
-    {
-        return None;
-    }
+/// The view direction's intermediates and the SH colour + 0.5 (see [`ProjectInter`]).
+struct ViewColour {
+    view: [f64; 3],
+    view_len: f64,
+    dir: [f64; 3],
+    rgb_raw: [f64; 3],
+}
 
+fn view_colour(g: &Gaussians64, i: usize, cam: &Camera64) -> ViewColour {
+    let mean = g.means[i];
     let center = cam.center();
     let view = [0, 1, 2].map(|k| mean[k] - center[k]);
     let view_len = view.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -206,36 +296,12 @@ pub fn project_one(g: &Gaussians64, i: usize, cam: &Camera64) -> Option<ProjectI
     };
     let kc = g.sh_coeffs();
     let sum = sh::eval(g.sh_degree, &g.sh[i * kc..(i + 1) * kc], dir);
-    let rgb_raw = sum.map(|s| s + 0.5);
-    let rgb = rgb_raw.map(|v| v.max(0.0));
-
-    let out = Projected {
-        mean2d,
-        depth: z,
-        conic,
-        opacity,
-        rgb,
-        extent,
-        visible: true,
-    };
-    Some(ProjectInter {
-        p_c,
-        q_norm,
-        q,
-        r_q,
-        scale,
-        m,
-        sigma_c,
-        jac,
-        clamped,
-        cov2d: [a, b, c],
-        det,
+    ViewColour {
         view,
         view_len,
         dir,
-        rgb_raw,
-        out,
-    })
+        rgb_raw: sum.map(|s| s + 0.5),
+    }
 }
 
 /// Projects every Gaussian; culled ones come back with `visible = false`.

@@ -67,6 +67,35 @@ pub fn project_backward_one(
     pg: &ProjectedGrad,
     out: &mut Gradients64,
 ) {
+    let (g_pc, g_sc) = screen_backward(cam, pi, pg);
+    let rot = &cam.rotation;
+    let g_sigma = mat_mul(&mat_mul(&transpose(rot), &g_sc), rot);
+    let mut g_rho = g_pc;
+    let g_theta = rotation_grad(pi, &g_pc, &g_sc);
+    let mut g_mean = mat_vec(&transpose(rot), &g_pc);
+    covariance_backward(i, pi, &g_sigma, out);
+
+    let o = pi.out.opacity;
+    out.opacity_logits[i] += pg.opacity * o * (1.0 - o);
+
+    if let Some(g_view) = colour_backward(g, i, pi, pg, out) {
+        // view = mean − centre, centre moves by −Rᵀρ.
+        let r_gv = mat_vec(rot, &g_view);
+        for k in 0..3 {
+            g_mean[k] += g_view[k];
+            g_rho[k] += r_gv[k];
+        }
+    }
+    for k in 0..3 {
+        out.means[i][k] += g_mean[k];
+        out.pose[k] += g_rho[k];
+        out.pose[3 + k] += g_theta[k];
+    }
+}
+
+/// dL/dp_c and dL/dΣc from the gradients of the depth, the 2D mean and the conic, through the
+/// (clamped) projection Jacobian.
+fn screen_backward(cam: &Camera64, pi: &ProjectInter, pg: &ProjectedGrad) -> ([f64; 3], Mat3) {
     let (fx, fy) = (cam.fx, cam.fy);
     let [x, y, z] = pi.p_c;
     let (z2, z3) = (z * z, z * z * z);
@@ -107,9 +136,12 @@ pub fn project_backward_one(
             Some(limit) => g_pc[2] += gj * f * limit / z2,
         }
     }
+    (g_pc, g_sc)
+}
 
-    let rot = &cam.rotation;
-    let g_sigma = mat_mul(&mat_mul(&transpose(rot), &g_sc), rot);
+/// dL/dθ of the pose's rotation: through `p_c ← p_c + θ×p_c` and
+/// `Σ_c ← Σ_c + [θ]×Σ_c − Σ_c[θ]×`.
+fn rotation_grad(pi: &ProjectInter, g_pc: &[f64; 3], g_sc: &Mat3) -> [f64; 3] {
     let s = &pi.sigma_c;
     let k: Mat3 = std::array::from_fn(|r| {
         std::array::from_fn(|c| {
@@ -118,14 +150,16 @@ pub fn project_backward_one(
                 .sum()
         })
     });
-    let mut g_rho = g_pc;
-    let g_theta_pc = cross(&pi.p_c, &g_pc);
+    let g_theta_pc = cross(&pi.p_c, g_pc);
     let mut g_theta = [k[1][2] - k[2][1], k[2][0] - k[0][2], k[0][1] - k[1][0]];
     for (t, v) in g_theta.iter_mut().zip(g_theta_pc) {
         *t += v;
     }
-    let mut g_mean = mat_vec(&transpose(rot), &g_pc);
+    g_theta
+}
 
+/// Adds dL/d(log-scale) and dL/d(quaternion) of Gaussian `i` from dL/dΣ (world frame).
+fn covariance_backward(i: usize, pi: &ProjectInter, g_sigma: &Mat3, out: &mut Gradients64) {
     // Σ = M Mᵀ, M = R_q diag(s).
     let g_m: Mat3 = std::array::from_fn(|r| {
         std::array::from_fn(|c| 2.0 * (0..3).map(|k| g_sigma[r][k] * pi.m[k][c]).sum::<f64>())
@@ -141,10 +175,17 @@ pub fn project_backward_one(
     for k in 0..4 {
         out.quats[i][k] += (g_qn[k] - pi.q[k] * along) / pi.q_norm;
     }
+}
 
-    let o = pi.out.opacity;
-    out.opacity_logits[i] += pg.opacity * o * (1.0 - o);
-
+/// Adds Gaussian `i`'s SH gradients; returns dL/d(view vector) where the view has a
+/// direction (`None` at the camera centre).
+fn colour_backward(
+    g: &Gaussians64,
+    i: usize,
+    pi: &ProjectInter,
+    pg: &ProjectedGrad,
+    out: &mut Gradients64,
+) -> Option<[f64; 3]> {
     // rgb = max(sum + 0.5, 0): a clamped channel passes nothing.
     let g_sum = [0, 1, 2].map(|c| if pi.rgb_raw[c] >= 0.0 { pg.rgb[c] } else { 0.0 });
     let kc = g.sh_coeffs();
@@ -156,21 +197,10 @@ pub fn project_backward_one(
         g_sum,
         &mut out.sh[i * kc..(i + 1) * kc],
     );
-    if pi.view_len > 0.0 {
+    (pi.view_len > 0.0).then(|| {
         let along: f64 = (0..3).map(|k| pi.dir[k] * g_dir[k]).sum();
-        let g_view = [0, 1, 2].map(|k| (g_dir[k] - pi.dir[k] * along) / pi.view_len);
-        // view = mean − centre, centre moves by −Rᵀρ.
-        let r_gv = mat_vec(rot, &g_view);
-        for k in 0..3 {
-            g_mean[k] += g_view[k];
-            g_rho[k] += r_gv[k];
-        }
-    }
-    for k in 0..3 {
-        out.means[i][k] += g_mean[k];
-        out.pose[k] += g_rho[k];
-        out.pose[3 + k] += g_theta[k];
-    }
+        [0, 1, 2].map(|k| (g_dir[k] - pi.dir[k] * along) / pi.view_len)
+    })
 }
 
 /// The projection's backward over all Gaussians (reference of the GPU project-backward
