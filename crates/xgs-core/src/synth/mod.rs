@@ -7,23 +7,24 @@
 
 pub mod embed;
 pub mod export;
+mod files;
 pub mod prior_sim;
 // The ray-cast room behind `write_scene`; public for xgs-cli, not an API.
 #[doc(hidden)]
 pub mod room;
+mod semantics;
+mod tum;
 
-use std::io::Cursor;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::camera::Intrinsics;
 use crate::io::trajectory::Trajectory;
-use crate::io::write_atomic;
-use crate::map::write_npy_f32;
 use crate::{Error, Result};
 
 pub use embed::ClassEmbeddings;
 pub use export::{write_scene_as, write_scene_as_with};
 pub use room::{NO_INSTANCE, Room, View};
+pub use tum::write_scene;
 
 /// Depth PNG units per metre (TUM's convention).
 pub const DEPTH_SCALE: f64 = 5000.0;
@@ -182,39 +183,6 @@ pub struct SceneInfo {
     pub feature_dim: usize,
 }
 
-fn png_rgb(view: &View, w: u32, h: u32, path: &Path) -> Result<Vec<u8>> {
-    let raw: Vec<u8> = view
-        .rgb
-        .iter()
-        .flat_map(|p| p.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8))
-        .collect();
-    let img =
-        image::RgbImage::from_raw(w, h, raw).ok_or_else(|| Error::invalid(path, "image size"))?;
-    encode(img, path)
-}
-
-fn png_u16(data: Vec<u16>, w: u32, h: u32, path: &Path) -> Result<Vec<u8>> {
-    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, data)
-        .ok_or_else(|| Error::invalid(path, "image size"))?;
-    encode(img, path)
-}
-
-fn encode<P, C>(img: image::ImageBuffer<P, C>, path: &Path) -> Result<Vec<u8>>
-where
-    P: image::PixelWithColorType,
-    [P::Subpixel]: image::EncodableLayout,
-    C: std::ops::Deref<Target = [P::Subpixel]>,
-{
-    let mut buf = Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png)
-        .map_err(|e| Error::invalid(path, format!("PNG encoding: {e}")))?;
-    Ok(buf.into_inner())
-}
-
-fn mkdir(p: &Path) -> Result<()> {
-    std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))
-}
-
 /// Depth in metres → TUM 16-bit units (0 stays 0 = invalid; beyond 13.1 m saturates).
 pub fn depth_to_u16(z: f64) -> u16 {
     if z > 0.0 {
@@ -222,94 +190,6 @@ pub fn depth_to_u16(z: f64) -> u16 {
     } else {
         0
     }
-}
-
-/// Renders the scene and writes it to `dir` (created if needed) in the TUM layout plus the
-/// semantic inputs. With `embeddings`, every scene class must be in the table.
-pub fn write_scene(
-    dir: &Path,
-    cfg: &SynthConfig,
-    embeddings: Option<&ClassEmbeddings>,
-) -> Result<SceneInfo> {
-    cfg.validate()?;
-    let room = Room::generate(cfg.seed, cfg.ceiling);
-    let sem = export::Semantics::new(&room, cfg, embeddings)?;
-    let export::Semantics {
-        instance_classes,
-        classes,
-        dim,
-        table,
-        ..
-    } = &sem;
-    let (instance_classes, classes, dim, table) =
-        (instance_classes.clone(), classes.clone(), *dim, table);
-    for sub in [
-        "rgb",
-        "depth",
-        "instance",
-        "semantic/regions",
-        "semantic/features",
-    ] {
-        mkdir(&dir.join(sub))?;
-    }
-    let (w, h) = (cfg.width, cfg.height);
-    let mut traj = Trajectory::default();
-    let mut rgb_list = String::from("# color images\n# file: 'xgs synth'\n# timestamp filename\n");
-    let mut depth_list = String::from("# depth maps\n# file: 'xgs synth'\n# timestamp filename\n");
-    for i in 0..cfg.frames {
-        let stamp = cfg.stamp(i);
-        let pose = room::camera_pose(cfg, i);
-        let view = room::render(&room, cfg, &pose);
-        let p = dir.join(format!("rgb/{stamp}.png"));
-        write_atomic(&p, &png_rgb(&view, w, h, &p)?)?;
-        let p = dir.join(format!("depth/{stamp}.png"));
-        let depth: Vec<u16> = view.depth.iter().map(|&z| depth_to_u16(z)).collect();
-        write_atomic(&p, &png_u16(depth, w, h, &p)?)?;
-        for sub in ["instance", "semantic/regions"] {
-            let p = dir.join(format!("{sub}/{stamp}.png"));
-            write_atomic(&p, &png_u16(view.instance.clone(), w, h, &p)?)?;
-        }
-        write_npy_f32(
-            &dir.join(format!("semantic/features/{stamp}.npy")),
-            table,
-            instance_classes.len(),
-            dim,
-        )?;
-        rgb_list.push_str(&format!("{stamp} rgb/{stamp}.png\n"));
-        depth_list.push_str(&format!("{stamp} depth/{stamp}.png\n"));
-        // Parse back the printed stamp so the trajectory carries exactly the written time.
-        traj.stamps
-            .push(stamp.parse().unwrap_or(1.0 + i as f64 * cfg.frame_interval));
-        traj.poses.push(pose);
-    }
-    write_atomic(&dir.join("rgb.txt"), rgb_list.as_bytes())?;
-    write_atomic(&dir.join("depth.txt"), depth_list.as_bytes())?;
-    traj.write_tum(&dir.join("groundtruth.txt"))?;
-    let toml = format!(
-        "fx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\nwidth = {}\nheight = {}\ndepth_scale = {:?}\n",
-        cfg.fx, cfg.fy, cfg.cx, cfg.cy, w, h, DEPTH_SCALE
-    );
-    write_atomic(&dir.join("camera.toml"), toml.as_bytes())?;
-    let json = serde_json::json!({
-        // Index = instance id = region id.
-        "instances": instance_classes,
-        "classes": classes,
-        "background": NO_INSTANCE,
-        "feature_dim": dim,
-    });
-    let path = dir.join("semantic/classes.json");
-    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::serde(&path, e))?;
-    write_atomic(&path, text.as_bytes())?;
-    sem.write_meta(dir)?;
-    Ok(SceneInfo {
-        dir: dir.to_path_buf(),
-        intrinsics: cfg.intrinsics(),
-        frames: cfg.frames,
-        trajectory: traj,
-        instance_classes,
-        classes,
-        feature_dim: dim,
-    })
 }
 
 #[cfg(test)]
