@@ -7,17 +7,29 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 step() { echo "check-crates: $*"; }
-# Scratch space, builds of the packaged and outside crates included (they share no artifacts
-# with the workspace's target: other profiles and features), removed at the end.
+# Scratch space, removed at the end. The packaged and outside crates build into the
+# workspace's target folder with the workspace's dev profile (a crate built on its own does
+# not read the workspace's `[profile]`, so it is passed here): they reuse the dependencies the
+# tests compiled instead of compiling wgpu and naga again.
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+profile=(
+  --config 'profile.dev.opt-level=1'
+  --config 'profile.dev.debug="line-tables-only"'
+  --config 'profile.dev.package."*".opt-level=2'
+  --config 'profile.dev.package."*".debug=false'
+)
+timed() {
+  local start=$SECONDS
+  "$@"
+  echo "check-crates: ($((SECONDS - start)) s)"
+}
 
 step "cargo doc (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps -p xgs-raster -p xgs-core
+RUSTDOCFLAGS="-D warnings" timed cargo doc --locked --no-deps -p xgs-raster -p xgs-core
 
 step "cargo package (verified: each crate builds from its .crate file alone)"
-CARGO_TARGET_DIR="$work/package-target" cargo package --locked --allow-dirty -p xgs-raster -p xgs-core
-rm -rf "$work/package-target"
+timed cargo package --locked --allow-dirty -p xgs-raster -p xgs-core "${profile[@]}"
 for c in xgs-raster xgs-core; do
   # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
   list=$(cargo package --locked --allow-dirty --list -p "$c")
@@ -28,7 +40,7 @@ done
 step "examples"
 # `cargo test --workspace` builds the examples and the xgs binary with the workspace's unified
 # features; `cargo run -p …` would resolve another feature set and rebuild wgpu and naga.
-cargo test --workspace --locked --no-run -q
+timed cargo test --workspace --locked --no-run -q
 bin="${CARGO_TARGET_DIR:-$root/target}/debug"
 # Falls back to `cargo run` (slower, correct) should the built example not be where expected.
 example() {
@@ -58,6 +70,6 @@ example eval_trajectory \
   "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
 
 step "a crate outside the workspace (tests/consumer)"
-CARGO_TARGET_DIR="$work/consumer-target" cargo run --locked -q --manifest-path tests/consumer/Cargo.toml -- "$work/consumer.png"
+timed cargo run --locked -q --manifest-path tests/consumer/Cargo.toml "${profile[@]}" -- "$work/consumer.png"
 test -s "$work/consumer.png"
 step "all passed"
