@@ -231,7 +231,10 @@ def test_encoder_errors_surface(tiny_seq):
 
 
 CTRL_C = r"""
-import sys, numpy as np, xgs
+import signal, sys, numpy as np, xgs
+# A child of a background job inherits SIGINT ignored, and Python then installs no handler:
+# ask for the default one, which raises KeyboardInterrupt, whoever started the tests.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, sys.argv[2])
 from conftest import TINY
 seq = xgs.open(sys.argv[1])
