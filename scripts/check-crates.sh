@@ -70,6 +70,8 @@ example eval_trajectory \
   "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
 
 step "a crate outside the workspace (tests/consumer)"
-timed cargo run --locked -q --manifest-path tests/consumer/Cargo.toml "${profile[@]}" -- "$work/consumer.png"
+# Its own workspace would default to tests/consumer/target: point it at the workspace's.
+CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}" \
+  timed cargo run --locked -q --manifest-path tests/consumer/Cargo.toml "${profile[@]}" -- "$work/consumer.png"
 test -s "$work/consumer.png"
 step "all passed"
