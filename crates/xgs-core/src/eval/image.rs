@@ -102,31 +102,6 @@ fn gaussian_window() -> [f64; 2 * RADIUS + 1] {
     w.map(|v| v / s)
 }
 
-/// Separable Gaussian filter evaluated only where the window fits: output is
-/// `(w − 10) × (h − 10)`.
-fn filter_valid(img: &[f64], w: usize, h: usize, k: &[f64]) -> Vec<f64> {
-    let ow = w - 2 * RADIUS;
-    let oh = h - 2 * RADIUS;
-    let mut tmp = vec![0.0; ow * h];
-    for y in 0..h {
-        let row = &img[y * w..(y + 1) * w];
-        for x in 0..ow {
-            tmp[y * ow + x] = k.iter().zip(&row[x..x + k.len()]).map(|(a, b)| a * b).sum();
-        }
-    }
-    let mut out = vec![0.0; ow * oh];
-    for y in 0..oh {
-        for x in 0..ow {
-            out[y * ow + x] = k
-                .iter()
-                .enumerate()
-                .map(|(j, kj)| kj * tmp[(y + j) * ow + x])
-                .sum();
-        }
-    }
-    out
-}
-
 /// Mean SSIM of two RGB images in [0, 1], averaged over the three channels (see the module
 /// comment for the exact definition and border handling).
 pub fn ssim(a: &[[f32; 3]], b: &[[f32; 3]], width: u32, height: u32) -> Result<f64> {
@@ -160,39 +135,86 @@ pub fn ssim_masked(
             "ssim: no 11×11 window lies entirely in the mask".into(),
         ));
     }
-    let k = gaussian_window();
-    let mut total = 0.0;
-    for c in 0..3 {
-        let x: Vec<f64> = a.iter().map(|p| p[c] as f64).collect();
-        let y: Vec<f64> = b.iter().map(|p| p[c] as f64).collect();
-        let xx: Vec<f64> = x.iter().map(|v| v * v).collect();
-        let yy: Vec<f64> = y.iter().map(|v| v * v).collect();
-        let xy: Vec<f64> = x.iter().zip(&y).map(|(p, q)| p * q).collect();
-        let ux = filter_valid(&x, w, h, &k);
-        let uy = filter_valid(&y, w, h, &k);
-        let uxx = filter_valid(&xx, w, h, &k);
-        let uyy = filter_valid(&yy, w, h, &k);
-        let uxy = filter_valid(&xy, w, h, &k);
-        let (mut sum, mut count) = (0.0, 0usize);
-        for i in 0..ux.len() {
-            if inside.as_ref().is_some_and(|v| !v[i]) {
-                continue;
-            }
-            let vx = uxx[i] - ux[i] * ux[i];
-            let vy = uyy[i] - uy[i] * uy[i];
-            let vxy = uxy[i] - ux[i] * uy[i];
-            let num = (2.0 * ux[i] * uy[i] + C1) * (2.0 * vxy + C2);
-            let den = (ux[i] * ux[i] + uy[i] * uy[i] + C1) * (vx + vy + C2);
-            sum += num / den;
-            count += 1;
-        }
-        total += sum / count as f64;
-    }
-    let s = total / 3.0;
+    let total = fused_ssim_sums(a, b, w, h, inside.as_deref());
+    let count = inside
+        .as_ref()
+        .map_or((w - 2 * RADIUS) * (h - 2 * RADIUS), |v| {
+            v.iter().filter(|&&i| i).count()
+        });
+    let s = total / (3 * count) as f64;
     if !s.is_finite() {
         return Err(Error::Config("ssim: non-finite pixel values".into()));
     }
     Ok(s)
+}
+
+/// Moments per pixel the SSIM filters: x, y, x², y², xy for each of R, G, B.
+const MOMENTS: usize = 15;
+
+/// The sum over the valid windows (those `inside`, when given) and the three channels of the
+/// SSIM map: every moment filtered in one horizontal pass per row, then a vertical pass over
+/// a ring of the last 11 rows, never a full-size intermediate. Sums in the same order as
+/// the per-channel, per-moment definition (`ssim_reference` in the tests), so the two agree
+/// to rounding.
+fn fused_ssim_sums(
+    a: &[[f32; 3]],
+    b: &[[f32; 3]],
+    w: usize,
+    h: usize,
+    inside: Option<&[bool]>,
+) -> f64 {
+    let k = gaussian_window();
+    let d = 2 * RADIUS + 1;
+    let ow = w - 2 * RADIUS;
+    let mut moments = vec![[0.0f64; MOMENTS]; w];
+    // ring[r] holds row (y mod d)'s horizontally filtered moments.
+    let mut ring = vec![[0.0f64; MOMENTS]; ow * d];
+    let mut total = 0.0;
+    for y in 0..h {
+        let (ra, rb) = (&a[y * w..(y + 1) * w], &b[y * w..(y + 1) * w]);
+        for (m, (pa, pb)) in moments.iter_mut().zip(ra.iter().zip(rb)) {
+            for c in 0..3 {
+                let (x, v) = (f64::from(pa[c]), f64::from(pb[c]));
+                m[5 * c..5 * c + 5].copy_from_slice(&[x, v, x * x, v * v, x * v]);
+            }
+        }
+        let row = &mut ring[(y % d) * ow..(y % d + 1) * ow];
+        for (x, out) in row.iter_mut().enumerate() {
+            let mut acc = [0.0f64; MOMENTS];
+            for (kj, m) in k.iter().zip(&moments[x..x + d]) {
+                for (a, v) in acc.iter_mut().zip(m) {
+                    *a += kj * v;
+                }
+            }
+            *out = acc;
+        }
+        if y + 1 < d {
+            continue;
+        }
+        let oy = y + 1 - d;
+        for x in 0..ow {
+            if inside.is_some_and(|v| !v[oy * ow + x]) {
+                continue;
+            }
+            let mut acc = [0.0f64; MOMENTS];
+            for (j, kj) in k.iter().enumerate() {
+                let m = &ring[((oy + j) % d) * ow + x];
+                for (a, v) in acc.iter_mut().zip(m) {
+                    *a += kj * v;
+                }
+            }
+            for c in 0..3 {
+                let [ux, uy, uxx, uyy, uxy] = [0, 1, 2, 3, 4].map(|i| acc[5 * c + i]);
+                let vx = uxx - ux * ux;
+                let vy = uyy - uy * uy;
+                let vxy = uxy - ux * uy;
+                let num = (2.0 * ux * uy + C1) * (2.0 * vxy + C2);
+                let den = (ux * ux + uy * uy + C1) * (vx + vy + C2);
+                total += num / den;
+            }
+        }
+    }
+    total
 }
 
 /// For each window of `filter_valid`'s output grid: are all its 11×11 pixels in `mask`?
@@ -259,6 +281,100 @@ mod tests {
     ///     use_sample_covariance=False, data_range=1.0, channel_axis=-1)
     /// peak_signal_noise_ratio(a, b, data_range=1.0)
     /// ```
+    /// Separable Gaussian filter evaluated only where the window fits: output is
+    /// `(w − 10) × (h − 10)`.
+    fn filter_valid(img: &[f64], w: usize, h: usize, k: &[f64]) -> Vec<f64> {
+        let ow = w - 2 * RADIUS;
+        let oh = h - 2 * RADIUS;
+        let mut tmp = vec![0.0; ow * h];
+        for y in 0..h {
+            let row = &img[y * w..(y + 1) * w];
+            for x in 0..ow {
+                tmp[y * ow + x] = k.iter().zip(&row[x..x + k.len()]).map(|(a, b)| a * b).sum();
+            }
+        }
+        let mut out = vec![0.0; ow * oh];
+        for y in 0..oh {
+            for x in 0..ow {
+                out[y * ow + x] = k
+                    .iter()
+                    .enumerate()
+                    .map(|(j, kj)| kj * tmp[(y + j) * ow + x])
+                    .sum();
+            }
+        }
+        out
+    }
+
+    /// The definition, channel by channel and moment by moment through full-size filtered
+    /// images (what `fused_ssim_sums` computes in one pass): SSIM before the fused pass.
+    fn ssim_reference(
+        a: &[[f32; 3]],
+        b: &[[f32; 3]],
+        w: usize,
+        h: usize,
+        mask: Option<&[bool]>,
+    ) -> f64 {
+        let inside = mask.map(|m| windows_inside(m, w, h));
+        let k = gaussian_window();
+        let mut total = 0.0;
+        for c in 0..3 {
+            let x: Vec<f64> = a.iter().map(|p| p[c] as f64).collect();
+            let y: Vec<f64> = b.iter().map(|p| p[c] as f64).collect();
+            let xx: Vec<f64> = x.iter().map(|v| v * v).collect();
+            let yy: Vec<f64> = y.iter().map(|v| v * v).collect();
+            let xy: Vec<f64> = x.iter().zip(&y).map(|(p, q)| p * q).collect();
+            let [ux, uy, uxx, uyy, uxy] =
+                [&x, &y, &xx, &yy, &xy].map(|m| filter_valid(m, w, h, &k));
+            let (mut sum, mut count) = (0.0, 0usize);
+            for i in 0..ux.len() {
+                if inside.as_ref().is_some_and(|v| !v[i]) {
+                    continue;
+                }
+                let vx = uxx[i] - ux[i] * ux[i];
+                let vy = uyy[i] - uy[i] * uy[i];
+                let vxy = uxy[i] - ux[i] * uy[i];
+                let num = (2.0 * ux[i] * uy[i] + C1) * (2.0 * vxy + C2);
+                let den = (ux[i] * ux[i] + uy[i] * uy[i] + C1) * (vx + vy + C2);
+                sum += num / den;
+                count += 1;
+            }
+            total += sum / count as f64;
+        }
+        total / 3.0
+    }
+
+    #[test]
+    fn the_fused_pass_matches_the_definition_on_random_images() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for &(w, h) in &[(11usize, 11usize), (23, 17), (64, 48)] {
+            let img = |rng: &mut rand::rngs::StdRng| -> Vec<[f32; 3]> {
+                (0..w * h)
+                    .map(|_| std::array::from_fn(|_| rng.random::<f32>()))
+                    .collect()
+            };
+            let (a, b) = (img(&mut rng), img(&mut rng));
+            // A mask with a hole and a masked-out border column.
+            let mask: Vec<bool> = (0..w * h)
+                .map(|i| i % w != 0 && i != (h / 2) * w + w / 2)
+                .collect();
+            for m in [None, Some(&mask[..])] {
+                if w < 16 && m.is_some() {
+                    continue;
+                }
+                let fast = ssim_masked(&a, &b, w as u32, h as u32, m).unwrap();
+                let slow = ssim_reference(&a, &b, w, h, m);
+                // Both sum the same products in f64; only the order of the final sums differs.
+                assert!(
+                    (fast - slow).abs() < 1e-12,
+                    "{w}×{h} mask {}: {fast} vs {slow}",
+                    m.is_some()
+                );
+            }
+        }
+    }
+
     #[test]
     fn matches_scikit_image() {
         let (a, b) = images(40, 32);
