@@ -9,6 +9,7 @@
 
 use super::mapper::Mapper;
 use super::prepared_frame::unit_rgb;
+use super::score_pool::pipelined;
 use crate::slam::exposure::Exposure;
 use std::sync::Arc;
 
@@ -63,6 +64,33 @@ pub struct HeldOutScores {
     pub exact: usize,
 }
 
+/// One view's scores: what [`Scorer`] accumulates (computed on any thread).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewScore {
+    /// Over the observed pixels.
+    pub psnr: f64,
+    /// Over every pixel.
+    pub psnr_all_pixels: f64,
+    /// Over the windows inside the observed pixels.
+    pub ssim: f64,
+}
+
+impl ViewScore {
+    /// `rendered` (exposure applied) against `gt` over `observed`.
+    pub fn of(
+        rendered: &[[f32; 3]],
+        gt: &[[f32; 3]],
+        (w, h): (u32, u32),
+        observed: Option<&[bool]>,
+    ) -> Result<ViewScore> {
+        Ok(ViewScore {
+            psnr: psnr(rendered, gt, w, h, observed)?,
+            psnr_all_pixels: psnr(rendered, gt, w, h, None)?,
+            ssim: ssim_masked(rendered, gt, w, h, observed)?,
+        })
+    }
+}
+
 /// Accumulates [`HeldOutScores`] view by view.
 #[derive(Default)]
 pub struct Scorer {
@@ -72,20 +100,11 @@ pub struct Scorer {
 }
 
 impl Scorer {
-    /// Scores one view: `rendered` (exposure applied) against `gt` over `observed`; returns
-    /// its PSNR.
-    pub fn add(
-        &mut self,
-        rendered: &[[f32; 3]],
-        gt: &[[f32; 3]],
-        (w, h): (u32, u32),
-        observed: Option<&[bool]>,
-    ) -> Result<f64> {
-        let p = psnr(rendered, gt, w, h, observed)?;
-        self.psnrs.push(p);
-        self.psnrs_all.push(psnr(rendered, gt, w, h, None)?);
-        self.ssim_sum += ssim_masked(rendered, gt, w, h, observed)?;
-        Ok(p)
+    /// Adds one view's scores.
+    pub fn push(&mut self, v: &ViewScore) {
+        self.psnrs.push(v.psnr);
+        self.psnrs_all.push(v.psnr_all_pixels);
+        self.ssim_sum += v.ssim;
     }
 
     pub fn finish(self) -> Result<HeldOutScores> {
@@ -148,36 +167,48 @@ impl HeldOut {
         alpha_threshold: f32,
         map_from_gt: Option<&Pose>,
     ) -> Result<HeldOutEval> {
+        // Renders stay on this thread (the GPU); the scores run on the pool meanwhile.
+        let views = pipelined(
+            |send| {
+                for f in &self.frames {
+                    let pose = tracked_pose(trajectory, f)?;
+                    let Some((rendered, e)) =
+                        self.render(mapper, f, pose, None, alpha_threshold)?
+                    else {
+                        continue;
+                    };
+                    let at_gt = match (map_from_gt, &f.gt_pose) {
+                        (Some(t), Some(g)) => self
+                            .render(mapper, f, &(t * g), Some(e), alpha_threshold)?
+                            .map(|(r, _)| r),
+                        _ => None,
+                    };
+                    send((f, rendered, at_gt))?;
+                }
+                Ok(())
+            },
+            |(f, rendered, at_gt): HeldOutView| {
+                let gt = unit_rgb(&f.rgb);
+                let size = (f.rgb.width(), f.rgb.height());
+                let seen = f.observed.as_deref();
+                let tracked = ViewScore::of(&rendered, &gt, size, seen)?;
+                let at_gt = at_gt
+                    .map(|r| ViewScore::of(&r, &gt, size, seen))
+                    .transpose()?;
+                Ok((f.frame, tracked, at_gt))
+            },
+        )?;
         let (mut scores, mut at_gt) = (Scorer::default(), Scorer::default());
-        let mut per_frame = Vec::new();
-        for f in &self.frames {
-            let Some((rendered, e)) = self.render(
-                mapper,
-                f,
-                tracked_pose(trajectory, f)?,
-                None,
-                alpha_threshold,
-            )?
-            else {
-                continue;
-            };
-            let gt = unit_rgb(&f.rgb);
-            let size = (f.rgb.width(), f.rgb.height());
-            per_frame.push((
-                f.frame,
-                scores.add(&rendered, &gt, size, f.observed.as_deref())?,
-            ));
-            if let (Some(t), Some(g)) = (map_from_gt, &f.gt_pose)
-                && let Some((rendered, _)) =
-                    self.render(mapper, f, &(t * g), Some(e), alpha_threshold)?
-            {
-                at_gt.add(&rendered, &gt, size, f.observed.as_deref())?;
+        for (_, tracked, at) in &views {
+            scores.push(tracked);
+            if let Some(v) = at {
+                at_gt.push(v);
             }
         }
         Ok(HeldOutEval {
             scores: scores.finish()?,
             at_ground_truth: map_from_gt.map(|_| at_gt.finish()).transpose()?,
-            per_frame,
+            per_frame: views.iter().map(|(f, v, _)| (*f, v.psnr)).collect(),
         })
     }
 
@@ -227,6 +258,9 @@ impl HeldOut {
         Ok(Some((rendered, e)))
     }
 }
+
+/// A held-out frame's renders (tracked pose; ground-truth pose) for a scoring worker.
+type HeldOutView<'a> = (&'a HeldOutFrame, Vec<[f32; 3]>, Option<Vec<[f32; 3]>>);
 
 fn tracked_pose<'a>(trajectory: &'a Trajectory, f: &HeldOutFrame) -> Result<&'a Pose> {
     trajectory.poses.get(f.frame).ok_or_else(|| {

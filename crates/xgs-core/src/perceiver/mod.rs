@@ -25,6 +25,7 @@
 
 // The loop's parts are public for xgs-cli's benchmarks and the integration tests, not as an
 // API: `Perceiver` and `run` are the entry points.
+mod finish;
 pub mod frame_loop;
 #[doc(hidden)]
 pub mod heldout;
@@ -35,6 +36,7 @@ pub mod prepared_frame;
 pub mod run;
 #[doc(hidden)]
 pub mod scheduler;
+mod score_pool;
 #[doc(hidden)]
 pub mod semantic;
 #[doc(hidden)]
