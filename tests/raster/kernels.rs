@@ -112,3 +112,36 @@ fn densify_stats_matches_reference() {
         }
     }
 }
+
+/// One submission reads several buffers back, each exactly, whatever their sizes (an empty
+/// one, one not a multiple of the 8-byte packing).
+#[test]
+fn read_buffers_returns_each_buffer_exactly() {
+    use xgs_raster::wgpu;
+    let gpu = common::gpu();
+    let make = |words: &[u32]| {
+        let b = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read_buffers test"),
+            size: (words.len() as u64 * 4).max(4),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        gpu.queue.write_buffer(&b, 0, bytemuck::cast_slice(words));
+        b
+    };
+    let a: Vec<u32> = (0..3).collect();
+    let b: Vec<u32> = (100..1100).collect();
+    let c: Vec<u32> = vec![7];
+    let (ba, bb, bc) = (make(&a), make(&b), make(&c));
+    let got = gpu
+        .read_buffers(&[(&ba, 12), (&bb, 0), (&bb, 4000), (&bc, 4)])
+        .unwrap();
+    let words: Vec<Vec<u32>> = got
+        .iter()
+        .map(|v| bytemuck::pod_collect_to_vec(v))
+        .collect();
+    assert_eq!(words, vec![a, vec![], b, c]);
+    assert!(gpu.read_buffers(&[]).unwrap().is_empty());
+}

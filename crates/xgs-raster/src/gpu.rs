@@ -477,12 +477,33 @@ impl GpuContext {
 
     /// Copies `buffer[..size]` back to the host (blocking).
     pub fn read_buffer(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
-        if size == 0 {
-            return Ok(Vec::new());
+        Ok(self
+            .read_buffers(&[(buffer, size)])?
+            .pop()
+            .unwrap_or_default())
+    }
+
+    /// The first `size` bytes of each buffer, copied in one submission and mapped once (one
+    /// wait for the GPU, where one [`GpuContext::read_buffer`] each would wait every time).
+    /// Sizes must be multiples of 4.
+    pub fn read_buffers(&self, parts: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>, GpuError> {
+        // Copy offsets must be multiples of 4; 8 keeps any mapped sub-range valid too.
+        let mut offsets = Vec::with_capacity(parts.len());
+        let mut total = 0u64;
+        for (_, size) in parts {
+            offsets.push(total);
+            total += size.next_multiple_of(8);
         }
-        let staging = self.take_staging(size);
+        if total == 0 {
+            return Ok(parts.iter().map(|_| Vec::new()).collect());
+        }
+        let staging = self.take_staging(total);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        for ((buffer, size), &at) in parts.iter().zip(&offsets) {
+            if *size > 0 {
+                enc.copy_buffer_to_buffer(buffer, 0, &staging, at, *size);
+            }
+        }
         self.submit([enc.finish()]);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -499,7 +520,13 @@ impl GpuContext {
         let data = slice
             .get_mapped_range()
             .map_err(|e| GpuError::Readback(e.to_string()))
-            .map(|v| v[..size as usize].to_vec());
+            .map(|v| {
+                parts
+                    .iter()
+                    .zip(&offsets)
+                    .map(|((_, size), &at)| v[at as usize..(at + size) as usize].to_vec())
+                    .collect()
+            });
         staging.unmap();
         self.give_staging(staging);
         data

@@ -52,17 +52,27 @@ impl Renderer {
     ) -> Result<RenderOutput, GpuError> {
         let gpu = &self.gpu;
         let px = (s.out_width * s.out_height) as usize;
-        let rgbd = gpu.read::<[f32; 4]>(self.rgbd_from_pixel.get(), px)?;
-        let final_t = gpu.read::<f32>(self.t_from_pixel.get(), px)?;
-        let n_contrib = gpu.read::<u32>(self.count_from_pixel.get(), px)?;
         let c = g.channels as usize;
         let fv = g.feature_vec4s() as usize * 4;
-        let padded = if c > 0 {
-            gpu.read::<f32>(self.features_from_pixel.get(), px * fv)?
-        } else {
-            Vec::new()
-        };
-        let features = (0..px)
+        let feature_floats = if c > 0 { px * fv } else { 0 };
+        let touched_len = if touched { g.len as usize } else { 0 };
+        // One submission and one wait for every output.
+        let mut parts = gpu
+            .read_buffers(&[
+                (self.rgbd_from_pixel.get(), (px * 16) as u64),
+                (self.t_from_pixel.get(), (px * 4) as u64),
+                (self.count_from_pixel.get(), (px * 4) as u64),
+                (self.features_from_pixel.get(), (feature_floats * 4) as u64),
+                (self.touched_from_gaussian.get(), (touched_len * 4) as u64),
+            ])?
+            .into_iter();
+        let mut next = || parts.next().unwrap_or_default();
+        let rgbd: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&next());
+        let final_t: Vec<f32> = bytemuck::pod_collect_to_vec(&next());
+        let n_contrib: Vec<u32> = bytemuck::pod_collect_to_vec(&next());
+        let padded: Vec<f32> = bytemuck::pod_collect_to_vec(&next());
+        let touched: Vec<u32> = bytemuck::pod_collect_to_vec(&next());
+        let features = (0..if c > 0 { px } else { 0 })
             .flat_map(|p| padded[p * fv..p * fv + c].to_vec())
             .collect();
         Ok(RenderOutput {
@@ -74,11 +84,7 @@ impl Renderer {
             features,
             final_t,
             n_contrib,
-            touched: if touched {
-                gpu.read::<u32>(self.touched_from_gaussian.get(), g.len as usize)?
-            } else {
-                Vec::new()
-            },
+            touched,
         })
     }
 
