@@ -1,7 +1,8 @@
 // The EMA codebook update, per codeword l:
 //   N_l ← λN_l + (1−λ)c_l,  M_l ← λM_l + (1−λ)s_l,  E_l = M_l/(N_l + ε),
 // and a dead code (new N_l < δ) restarts from a reservoir feature: M_l ← x̃, N_l ← 1 + ε, where
-// x̃ = reservoir row `reservoir_row_from_codeword[l]` (picked by the host). λ = 0 is the warm
+// x̃ = reservoir row `reservoir_row_from_codeword[l]` (picked by the host; NO_RESTART: no row
+// is worth it, the code stays dead and keeps its plain EMA until one is). λ = 0 is the warm
 // start (N = c, M = s). c and s are the sums of vq_accumulate's per-chunk partials, added in
 // chunk order (deterministic). E is written twice: L×D (the codebook every consumer reads) and
 // transposed D×L (vq_assign's threads, one per codeword, then read neighbouring words). Two
@@ -32,8 +33,11 @@ fn new_count(l: u32) -> f32 {
     return params.decay * ema_count[l] + (1.0 - params.decay) * batch_count(l);
 }
 
-fn is_dead(n: f32) -> bool {
-    return n < params.dead_threshold && params.reservoir_rows > 0u;
+const NO_RESTART: u32 = 0xffffffffu;
+
+fn restarts(l: u32, n: f32) -> bool {
+    return n < params.dead_threshold && params.reservoir_rows > 0u
+        && reservoir_row_from_codeword[l] != NO_RESTART;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -52,7 +56,7 @@ fn codewords(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     }
     var m = params.decay * ema_sum[i] + (1.0 - params.decay) * s;
     var n_used = n;
-    if (is_dead(n)) {
+    if (restarts(l, n)) {
         let row = min(reservoir_row_from_codeword[l], params.reservoir_rows - 1u);
         m = reservoir[row * params.dim + d];
         n_used = 1.0 + params.eps;
@@ -70,5 +74,5 @@ fn counts(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let n = new_count(l);
-    ema_count[l] = select(n, 1.0 + params.eps, is_dead(n));
+    ema_count[l] = select(n, 1.0 + params.eps, restarts(l, n));
 }

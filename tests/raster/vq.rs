@@ -54,12 +54,14 @@ fn check_against_reference(n: usize, d: usize, l: usize, staging: Staging, seed:
     let mut rng = StdRng::seed_from_u64(seed);
     let features: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mut initial: Vec<f32> = (0..l * d).map(|_| rng.random_range(-0.5..0.5)).collect();
-    // Codeword 12 far away: never nearest, so it decays under δ and restarts.
-    for v in &mut initial[12 * d..] {
+    // Codewords from 11 on far away: never nearest, so they decay under δ and restart, but
+    // for 11, which has no row worth restarting from (NO_RESTART) and keeps its plain EMA.
+    for v in &mut initial[11 * d..] {
         *v = 50.0;
     }
     let reservoir: Vec<f32> = (0..20 * d).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let rows: Vec<u32> = (0..l as u32).map(|i| (i * 7) % 20).collect();
+    let mut rows: Vec<u32> = (0..l as u32).map(|i| (i * 7) % 20).collect();
+    rows[11] = xgs_raster::reference::vq_update::NO_RESTART;
     // γ at the median confidence, so about half the features are masked.
     let mut conf: Vec<f64> = vq_assign(&f64s(&features), &f64s(&initial), d, 0.7, 0.0)
         .iter()
@@ -159,6 +161,12 @@ fn check_against_reference(n: usize, d: usize, l: usize, staging: Staging, seed:
     let row = rows[12] as usize;
     assert!(dist(&book[12 * d..], &reservoir[row * d..(row + 1) * d]) < 1e-3);
     assert!((counts[12] - 1.0).abs() < 1e-4);
+    // NO_RESTART: still far, its count decayed (0.96 · 1) under δ = 0.97.
+    assert!(
+        book[11 * d] > 40.0 && (counts[11] - 0.96).abs() < 1e-4,
+        "{}",
+        counts[11]
+    );
 
     // A second batch against the updated codebook.
     let second: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();

@@ -198,7 +198,9 @@ impl GpuVq {
     }
 
     /// One EMA update from a batch of features (`N×D`). `reservoir` (`R×D`, may be empty: no
-    /// restarts) and `row_from_codeword` (L rows of it) say where dead codes restart.
+    /// restarts) and `row_from_codeword` (L rows of it, or
+    /// [`NO_RESTART`](crate::reference::vq_update::NO_RESTART): stay dead) say where dead codes
+    /// restart.
     pub fn update(
         &mut self,
         features: &[f32],

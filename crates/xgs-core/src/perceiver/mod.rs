@@ -48,6 +48,7 @@ pub mod shared;
 pub mod status;
 #[doc(hidden)]
 pub mod tracker;
+mod vq_seeding;
 
 #[cfg(test)]
 mod prepared_frame_tests;

@@ -28,6 +28,9 @@ use std::time::Instant;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use xgs_raster::semantic::SampleGrid;
+
+use super::vq_seeding::d2_picks;
+use xgs_raster::reference::vq_update::NO_RESTART;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
 use xgs_raster::vq::{GpuVq, VqConfig};
 use xgs_raster::{Camera, GpuContext, GpuGaussians, Renderer};
@@ -200,10 +203,11 @@ impl SemanticPhase {
                 reservoir[j * d..(j + 1) * d].copy_from_slice(row);
             }
         }
-        let rows = self.reservoir.len() / d;
-        let picks: Vec<u32> = (0..l)
-            .map(|_| self.rng.random_range(0..rows) as u32)
-            .collect();
+
+        let picks = match (&self.vq, self.vq_host.clone()) {
+            (Some(_), Some(h)) => self.restart_rows(&h.codebook, &h.counts, d),
+            _ => vec![NO_RESTART; l],
+        };
         match &mut self.vq {
             None => {
                 let cfg = VqConfig {
@@ -215,13 +219,14 @@ impl SemanticPhase {
                     eps: 1e-5,
                     dead_threshold: self.cfg.dead_threshold as f32,
                 };
-                // Warm start: codewords drawn from the first batch, then its statistics.
-                let init: Vec<f32> = (0..l)
-                    .flat_map(|_| {
-                        let i = self.rng.random_range(0..n_obs);
-                        obs[i * d..(i + 1) * d].to_vec()
-                    })
+                // Warm start: codewords drawn from the first batch (D²; uniform once every
+                // feature is served), then its statistics.
+                let init: Vec<f32> = d2_picks(obs, d, &[], l, &mut self.rng)
+                    .into_iter()
+                    .map(|i| i.map_or_else(|| self.rng.random_range(0..n_obs), |i| i as usize))
+                    .flat_map(|i| obs[i * d..(i + 1) * d].to_vec())
                     .collect();
+                let picks = self.restart_rows(&init, &vec![0.0; l], d);
                 let mut vq = GpuVq::new(&self.gpu, cfg, &init)?;
                 vq.warm_start(obs, &self.reservoir, &picks)?;
                 self.vq = Some(vq);
@@ -231,6 +236,22 @@ impl SemanticPhase {
         }
         self.gpu.wait();
         self.read_vq()
+    }
+
+    /// The reservoir row each codeword restarts from if the update finds it dead: D² draws
+    /// against `codebook` (where it serves the recent features worst), handed out from the
+    /// smallest EMA count up (the codewords likeliest to die); [`NO_RESTART`] once every
+    /// reservoir row is served.
+    fn restart_rows(&mut self, codebook: &[f32], counts: &[f32], d: usize) -> Vec<u32> {
+        let l = counts.len();
+        let mut order: Vec<usize> = (0..l).collect();
+        order.sort_by(|&a, &b| counts[a].total_cmp(&counts[b]));
+        let drawn = d2_picks(&self.reservoir, d, codebook, l, &mut self.rng);
+        let mut rows = vec![NO_RESTART; l];
+        for (&code, row) in order.iter().zip(drawn) {
+            rows[code] = row.unwrap_or(NO_RESTART);
+        }
+        rows
     }
 
     /// Keeps the logits (and supervision counts) of the Gaussians `keep` says survive a prune.

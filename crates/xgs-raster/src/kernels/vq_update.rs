@@ -60,7 +60,7 @@ impl VqUpdate {
             .collect();
         let counts: Vec<(u32, wgpu::BindingResource)> = numbered
             .iter()
-            .filter(|(i, _)| [0, 1, 5].contains(i))
+            .filter(|(i, _)| [0, 1, 4, 5].contains(i))
             .cloned()
             .collect();
         (

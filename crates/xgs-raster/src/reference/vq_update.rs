@@ -1,5 +1,9 @@
 //! Reference of `shaders/vq_update.wgsl`: the EMA codebook update with dead-code restarts.
 
+/// A `row_from_codeword` entry for a codeword that must not restart even when dead: no
+/// reservoir row is worth it (every one is already served).
+pub const NO_RESTART: u32 = u32::MAX;
+
 /// The EMA state of a codebook: cluster sizes `N` (L), feature sums `M` (L×dim) and the
 /// codebook `E = M/(N + ε)`.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,8 +29,9 @@ pub struct VqUpdateConfig {
     pub dead_threshold: f64,
 }
 
-/// `N ← λN + (1−λ)c`, `M ← λM + (1−λ)s`, `E = M/(N+ε)`; a dead code `l` (new `N_l < δ`, and a
-/// non-empty reservoir) gets `M_l ← reservoir[row_from_codeword[l]]`, `N_l ← 1 + ε`.
+/// `N ← λN + (1−λ)c`, `M ← λM + (1−λ)s`, `E = M/(N+ε)`; a dead code `l` (new `N_l < δ`, a
+/// non-empty reservoir and a row other than [`NO_RESTART`]) gets
+/// `M_l ← reservoir[row_from_codeword[l]]`, `N_l ← 1 + ε`.
 pub fn vq_update(
     state: &mut VqState,
     counts: &[f64],
@@ -39,8 +44,9 @@ pub fn vq_update(
     let rows = reservoir.len().checked_div(dim).unwrap_or(0);
     for l in 0..state.ema_count.len() {
         let mut n = cfg.decay * state.ema_count[l] + (1.0 - cfg.decay) * counts[l];
-        let dead = n < cfg.dead_threshold && rows > 0;
-        let row = (row_from_codeword.get(l).copied().unwrap_or(0) as usize).min(rows.max(1) - 1);
+        let picked = row_from_codeword.get(l).copied().unwrap_or(0);
+        let dead = n < cfg.dead_threshold && rows > 0 && picked != NO_RESTART;
+        let row = (picked as usize).min(rows.max(1) - 1);
         if dead {
             n = 1.0 + cfg.eps;
         }
