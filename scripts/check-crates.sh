@@ -29,6 +29,12 @@ step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" timed cargo doc --locked --no-deps -p xgs-raster -p xgs-core
 
 step "cargo package (verified: each crate builds from its .crate file alone)"
+# Verification unpacks xgs-raster from a temporary local registry into
+# $CARGO_HOME/registry/src/-<hash>/ and never unpacks a name and version it already has there:
+# on a machine that ran this before, the earlier xgs-raster 0.1.0 would be built instead of
+# this tree's. Local registries only (their folder names start with '-').
+rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-raster-* \
+  "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-core-*
 timed cargo package --locked --allow-dirty -p xgs-raster -p xgs-core "${profile[@]}"
 for c in xgs-raster xgs-core; do
   # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
