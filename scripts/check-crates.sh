@@ -35,6 +35,14 @@ step "cargo package (verified: each crate builds from its .crate file alone)"
 # this tree's. Local registries only (their folder names start with '-').
 rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-raster-* \
   "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-core-*
+# Nor does it rebuild a registry crate it has built: drop what an earlier verification built
+# from such a copy (its dep-info names the registry source), or it links the old library.
+deps="${CARGO_TARGET_DIR:-$root/target}/debug/deps"
+for d in "$deps"/xgs_raster-*.d "$deps"/xgs_core-*.d; do
+  [ -e "$d" ] && grep -q 'registry/src/-' "$d" || continue
+  unit=$(basename "$d" .d)
+  rm -rf "$deps/../.fingerprint/${unit//_/-}" "$deps"/*"$unit"*
+done
 timed cargo package --locked --allow-dirty -p xgs-raster -p xgs-core "${profile[@]}"
 for c in xgs-raster xgs-core; do
   # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
