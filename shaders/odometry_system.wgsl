@@ -2,7 +2,7 @@
 // pixel with a rendered depth is back-projected, moved by T_cr (state.pose) into the current
 // camera and projected, and contributes
 // - a photometric residual  r = I_obs(π(P_c)) − I_ref  (bilinear, with the observed image's
-//   gradient for the Jacobian: DVO), and
+//   gradient for the Jacobian: DVO; none where the footprint touches an unobserved pixel), and
 // - a point-to-plane residual  r = n_c · (V_c − P_c)  against the observed depth's point V_c at
 //   the pixel P_c lands in (projective association, KinectFusion), n_c the reference normal
 //   from the rendered depth's neighbours.
@@ -79,17 +79,21 @@ fn accumulate_pixel(acc: ptr<function, array<f32, ODOMETRY_SYSTEM_LEN>>, p: u32)
         // Bilinear between pixel centres, which sit at i + 0.5.
         let s = uc - vec2<f32>(0.5);
         let i0 = floor(s);
-        if (i0.x >= 0.0 && i0.y >= 0.0 && i0.x + 1.0 < f32(w) && i0.y + 1.0 < f32(h)) {
+        let inside = i0.x >= 0.0 && i0.y >= 0.0 && i0.x + 1.0 < f32(w) && i0.y + 1.0 < f32(h);
+        // Clamped only to keep the reads in range; outside, nothing is added.
+        let q = op.offset + u32(clamp(i0.y, 0.0, f32(h - 1u))) * w + u32(clamp(i0.x, 0.0, f32(w - 1u)));
+        var taps = vec4<f32>(-1.0);
+        if (inside) {
+            taps = vec4<f32>(observed_from_pixel[q].x, observed_from_pixel[q + 1u].x,
+                             observed_from_pixel[q + w].x, observed_from_pixel[q + w + 1u].x);
+        }
+        // A footprint that touches an unobserved pixel has nothing to compare with.
+        if (inside && all(taps >= vec4<f32>(0.0))) {
             let f = s - i0;
-            let q = op.offset + u32(i0.y) * w + u32(i0.x);
-            let k00 = (1.0 - f.x) * (1.0 - f.y);
-            let k10 = f.x * (1.0 - f.y);
-            let k01 = (1.0 - f.x) * f.y;
-            let k11 = f.x * f.y;
-            let i_obs = k00 * observed_from_pixel[q].x + k10 * observed_from_pixel[q + 1u].x
-                + k01 * observed_from_pixel[q + w].x + k11 * observed_from_pixel[q + w + 1u].x;
-            let g = k00 * observed_gradient_from_pixel[q] + k10 * observed_gradient_from_pixel[q + 1u]
-                + k01 * observed_gradient_from_pixel[q + w] + k11 * observed_gradient_from_pixel[q + w + 1u];
+            let k = vec4<f32>((1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y);
+            let i_obs = dot(k, taps);
+            let g = k.x * observed_gradient_from_pixel[q] + k.y * observed_gradient_from_pixel[q + 1u]
+                + k.z * observed_gradient_from_pixel[q + w] + k.w * observed_gradient_from_pixel[q + w + 1u];
             let r = i_obs - reference.x;
             // ∂I/∂P_c through the projection.
             let gi = vec3<f32>(g.x * op.fx * inv_z, g.y * op.fy * inv_z,

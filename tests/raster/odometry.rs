@@ -18,7 +18,9 @@
 mod common;
 
 use rand::{Rng, SeedableRng};
-use xgs_raster::kernels::layout::{ODOMETRY_SYSTEM_LEN, OdometryParams, OdometryState};
+use xgs_raster::kernels::layout::{
+    ODOMETRY_SYSTEM_LEN, ODOMETRY_UNOBSERVED, OdometryParams, OdometryState,
+};
 use xgs_raster::kernels::odometry_pyramid::{OdometryPyramid, OdometryPyramidBindings};
 use xgs_raster::kernels::odometry_solve::OdometrySolve;
 use xgs_raster::kernels::odometry_system::{
@@ -137,7 +139,9 @@ fn pyramid_matches_reference() {
                 1 => f32::NAN,
                 _ => rng.random_range(0.5..3.0),
             };
-            [rng.random(), rng.random(), rng.random(), z]
+            // Some pixels without an observation (negative colour).
+            let c: f32 = if i % 11 == 3 { -1.0 } else { rng.random() };
+            [c, rng.random(), rng.random(), z]
         })
         .collect();
     let (w1, h1) = (w / 2, h / 2);
@@ -207,8 +211,10 @@ fn pyramid_matches_reference() {
             }
         }
     }
-    // Some depth edges and holes were exercised.
+    // Some depth edges and holes were exercised, and unobserved pixels on both levels.
     assert!(want_ref.iter().any(|r| r[1] == 0.0) && want_obs.iter().any(|r| r[1] == 0.0));
+    assert!(o0.iter().any(|o| o[0] < 0.0) && o1.iter().any(|o| o[0] < 0.0));
+    assert!(o1.iter().any(|o| o[0] >= 0.0));
 }
 
 /// A smooth level: a tilted, bumpy surface seen by both cameras, with a smooth texture.
@@ -243,6 +249,12 @@ fn smooth_scene(w: u32, h: u32, linear: bool) -> Scene {
             } else {
                 depth(xf + 0.3, yf)
             };
+            // Not where the Jacobians are checked: a border and a corner without observations
+            // (an undistorted frame's), which no photometric footprint may touch.
+            if !linear && (x < 3 || (x + 6 > w && y + 5 > h)) {
+                observed.push([ODOMETRY_UNOBSERVED, 0.0]);
+                continue;
+            }
             observed.push([tex(xf, yf), z]);
         }
     }
@@ -288,6 +300,29 @@ fn system_and_solve_match_reference() {
     let s = smooth_scene(41, 33, false);
     let p = params(s.w, s.h, 0);
     let pose = small_pose();
+    // The unobserved pixels cost photometric residuals the fully observed scene has.
+    let photometric = |s: &Scene| {
+        odometry_residuals(&level(s, &p), &weights(), &pose)
+            .iter()
+            .filter(|r| !r.geometric)
+            .count()
+    };
+    let seen = smooth_scene(41, 33, true);
+    let seen = Scene {
+        observed: s
+            .observed
+            .iter()
+            .zip(&seen.observed)
+            .map(|(a, b)| if a[0] < 0.0 { [0.5, b[1]] } else { *a })
+            .collect(),
+        ..seen
+    };
+    assert!(
+        photometric(&s) + 100 < photometric(&seen),
+        "{} vs {}",
+        photometric(&s),
+        photometric(&seen)
+    );
     let b_ref = storage(&gpu, bytemuck::cast_slice(&f32s(&s.reference)));
     let b_obs = storage(&gpu, bytemuck::cast_slice(&f32s(&s.observed)));
     let b_grad = storage(&gpu, bytemuck::cast_slice(&f32s(&s.gradient)));
@@ -513,13 +548,14 @@ fn wall(n_side: usize) -> xgs_raster::Gaussians {
     g
 }
 
-/// The observed frame of a render: its colour and surface depth (alpha > 0.5).
+/// The observed frame of a render: its colour and depth where alpha > 0.5 — the rendered,
+/// alpha-weighted depth, which is what the mapping loss fits to a sensor's depth.
 fn observed_of(out: &xgs_raster::RenderOutput) -> Vec<[f32; 4]> {
     out.rgb
         .iter()
         .zip(&out.depth)
         .zip(&out.alpha)
-        .map(|((c, &d), &a)| [c[0], c[1], c[2], if a > 0.5 { d / a } else { 0.0 }])
+        .map(|((c, &d), &a)| [c[0], c[1], c[2], if a > 0.5 { d } else { 0.0 }])
         .collect()
 }
 

@@ -202,7 +202,8 @@ impl Odometry {
         (self.levels[0].width, self.levels[0].height)
     }
 
-    /// Writes the observed frame: exposure-corrected colour and depth (≤ 0: none) per pixel.
+    /// Writes the observed frame: exposure-corrected colour and depth (≤ 0: none) per pixel; a
+    /// negative red channel marks a pixel without an observation (left out of every residual).
     pub fn write_observed(&self, rgbd: &[[f32; 4]]) -> Result<(), GpuError> {
         let (w, h) = self.size();
         if rgbd.len() != (w * h) as usize {

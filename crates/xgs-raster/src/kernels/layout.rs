@@ -451,6 +451,9 @@ pub const ODOMETRY_COST: u32 = 27;
 pub const ODOMETRY_COUNT: u32 = 28;
 /// Index of the first exposure sum.
 pub const ODOMETRY_EXPOSURE: u32 = 29;
+/// The observed pyramids' intensity of a pixel without an observation (an undistorted frame's
+/// border); the odometry's observed input marks one with a negative colour.
+pub const ODOMETRY_UNOBSERVED: f64 = -1.0;
 /// Threads per workgroup of `odometry_system` and `odometry_solve`: each keeps a whole system
 /// in workgroup memory for the tree sum (64 × 36 floats = 9 KiB, inside WebGPU's 16 KiB).
 pub const ODOMETRY_WORKGROUP_SIZE: u32 = 64;
@@ -522,6 +525,7 @@ pub fn wgsl_preamble() -> String {
         ("ALPHA_MIN", ALPHA_MIN),
         ("ALPHA_MAX", ALPHA_MAX),
         ("T_MIN", T_MIN),
+        ("ODOMETRY_UNOBSERVED", ODOMETRY_UNOBSERVED),
     ] {
         s.push_str(&format!(
             "const {name}: f32 = {};\n",

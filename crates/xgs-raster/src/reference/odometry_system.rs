@@ -179,7 +179,7 @@ fn warp(l: &OdometryLevel, wt: &OdometryWeights, pose: &[[f64; 4]; 4], p: u32) -
 }
 
 /// The photometric residual of a warped pixel, bilinear between the observed pixel centres;
-/// `None` outside the image.
+/// `None` outside the image and where the footprint touches an unobserved pixel.
 fn photometric_residual(l: &OdometryLevel, wt: &OdometryWeights, px: &Warped) -> Option<Residual> {
     let (w, h) = (l.width, l.height);
     let (uc, pc, inv_z) = (px.uc, px.pc, px.inv_z);
@@ -198,6 +198,9 @@ fn photometric_residual(l: &OdometryLevel, wt: &OdometryWeights, px: &Warped) ->
         f[0] * f[1],
     ];
     let idx = [q, q + 1, q + wu, q + wu + 1];
+    if idx.iter().any(|&i| l.observed[i][0] < 0.0) {
+        return None;
+    }
     let i_obs: f64 = (0..4).map(|m| k[m] * l.observed[idx[m]][0]).sum();
     let g = [0, 1].map(|c| (0..4).map(|m| k[m] * l.gradient[idx[m]][c]).sum::<f64>());
     let r = i_obs - px.ir;
