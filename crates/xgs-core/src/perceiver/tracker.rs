@@ -163,32 +163,7 @@ impl Tracker {
                 History::Main,
             ),
             TrackingMethod::GaussNewton => {
-                let cfg = self.odometry_config();
-                let mut t = self.track_gauss_newton(map, frame, init, exposure, &cfg)?;
-                if t.lost
-                    && let Some(fb) = fallback.filter(|fb| *fb != init)
-                {
-                    let retry = self.track_gauss_newton(map, frame, fb, exposure, &retry(&cfg))?;
-                    let spent = t.iterations;
-                    if !retry.lost {
-                        t = retry;
-                    }
-                    t.iterations += spent;
-                }
-                // Each further pass renders again at the aligned pose and aligns on the finer
-                // levels: the first pass linearised around a render from the predicted pose.
-                for _ in 1..self.cfg.gn_passes {
-                    if t.lost {
-                        break;
-                    }
-                    let fine = refine_pass(&cfg);
-                    let again = self.track_gauss_newton(map, frame, &t.pose, t.exposure, &fine)?;
-                    let spent = t.iterations;
-                    if !again.lost {
-                        t = again;
-                    }
-                    t.iterations += spent;
-                }
+                let t = self.track_gauss_newton_passes(map, frame, init, fallback, exposure)?;
                 if self.cfg.refine_iterations == 0 || t.lost {
                     return Ok(t);
                 }
@@ -205,6 +180,55 @@ impl Tracker {
                 Ok(if r.lost { t } else { r })
             }
         }
+    }
+
+    /// Gauss–Newton from `init` (again from `fallback` with more coarse steps when that
+    /// fails), then `gn_passes − 1` more passes, each rendering at the pose the last one
+    /// found. The divergence test judges the frame once, on the pass it ends with: a first
+    /// pass linearised far from the truth ends on a higher cost than the frames before.
+    fn track_gauss_newton_passes(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        init: &Pose,
+        fallback: Option<&Pose>,
+        exposure: Exposure,
+    ) -> Result<Tracked> {
+        let cfg = self.odometry_config();
+        let one_pass = self.cfg.gn_passes <= 1;
+        let mut t = self.track_gauss_newton(map, frame, init, exposure, &cfg)?;
+        if one_pass {
+            t = self.judge(t, init, History::Main);
+        }
+        if t.lost
+            && let Some(fb) = fallback.filter(|fb| *fb != init)
+        {
+            let mut retry = self.track_gauss_newton(map, frame, fb, exposure, &retry(&cfg))?;
+            if one_pass {
+                retry = self.judge(retry, init, History::Main);
+            }
+            let spent = t.iterations;
+            if !retry.lost {
+                t = retry;
+            }
+            t.iterations += spent;
+        }
+        for _ in 1..self.cfg.gn_passes {
+            if t.lost {
+                break;
+            }
+            let fine = refine_pass(&cfg);
+            let again = self.track_gauss_newton(map, frame, &t.pose, t.exposure, &fine)?;
+            let spent = t.iterations;
+            if !again.lost {
+                t = again;
+            }
+            t.iterations += spent;
+        }
+        if !one_pass && !t.lost {
+            t = self.judge(t, init, History::Main);
+        }
+        Ok(t)
     }
 
     /// The odometry's weights in this mode: point-to-plane against sensor depth, against the
@@ -272,10 +296,12 @@ impl Tracker {
             exposure: fitted,
             gpu_ms: (None, None),
         };
-        Ok(self.conclude(candidate, init, map, History::Main))
+        Ok(self.conclude(candidate, init, map))
     }
 
-    /// The observed frame (exposure-corrected colour, depth) into the odometry's input.
+    /// The observed frame (exposure-corrected colour, depth) into the odometry's input; a
+    /// pixel the frame does not observe (an undistorted border) goes in with a negative colour
+    /// and no depth, which the odometry leaves out, as mapping gives it no weight.
     fn upload_observed(&mut self, frame: &PreparedFrame, exposure: Exposure) -> Result<()> {
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         let odometry = match &mut self.odometry {
@@ -284,8 +310,12 @@ impl Tracker {
         };
         self.observed.clear();
         let depth = frame.depth.as_ref().map(|d| &d.data[..]);
+        let seen = frame.observed.as_deref();
         self.observed
             .extend(frame.colour.iter().enumerate().map(|(i, &c)| {
+                if seen.is_some_and(|m| !m[i]) {
+                    return [-1.0, -1.0, -1.0, 0.0];
+                }
                 let c = exposure.correct(c);
                 [c[0], c[1], c[2], depth.map_or(0.0, |d| d[i])]
             }));
@@ -354,61 +384,64 @@ impl Tracker {
         }
     }
 
-    /// A pass's result as [`Tracked`]: lost (back to `init`, identity exposure) when
-    /// [`Tracker::lost_reason`] says so, else its loss joins `history`.
-    fn conclude(
-        &mut self,
-        c: Candidate,
-        init: &Pose,
-        map: &MapSnapshot,
-        history: History,
-    ) -> Tracked {
+    /// A pass's result as [`Tracked`]: lost (back to `init`, identity exposure) when its pose
+    /// or loss is not finite or it sees too little of the map. The divergence test is
+    /// [`Tracker::judge`]'s, once per frame.
+    fn conclude(&mut self, c: Candidate, init: &Pose, map: &MapSnapshot) -> Tracked {
         let visible = c.touched.iter().filter(|&&n| n > 0).count();
-        let lost_reason = self.lost_reason(&c.pose, c.loss, visible, map, history);
-        let lost = !lost_reason.is_empty();
-        if !lost {
-            self.remember_loss(c.loss, history);
-        }
-        Tracked {
-            pose: if lost { *init } else { c.pose },
+        let lost_reason = self.hard_lost_reason(&c.pose, c.loss, visible, map);
+        let t = Tracked {
+            pose: c.pose,
             iterations: c.iterations,
             converged: c.converged,
-            lost,
-            lost_reason,
+            lost: false,
+            lost_reason: String::new(),
             loss: c.loss,
             touched: c.touched,
             visible,
             median_depth: c.median_depth,
-            exposure: if lost {
-                Exposure::default()
-            } else {
-                c.exposure
-            },
+            exposure: c.exposure,
             fwd_ms: c.gpu_ms.0,
             bwd_ms: c.gpu_ms.1,
+        };
+        if lost_reason.is_empty() {
+            t
+        } else {
+            mark_lost(t, init, lost_reason)
         }
     }
 
-    /// Why a frame counts as lost (empty when it does not).
-    fn lost_reason(
+    /// The divergence test of a frame's final pass: lost (back to `init`) when its loss is
+    /// far above the recent frames' in `history`; else its loss joins `history`.
+    fn judge(&mut self, t: Tracked, init: &Pose, history: History) -> Tracked {
+        if t.lost {
+            return t;
+        }
+        let recent = self.history(history);
+        if let Some(m) = median(recent)
+            && recent.len() >= 4
+            && t.loss > DIVERGENCE_FACTOR * m
+        {
+            let why = format!("loss {:.4} vs recent median {m:.4}", t.loss);
+            return mark_lost(t, init, why);
+        }
+        self.remember_loss(t.loss, history);
+        t
+    }
+
+    /// Why a pass's result cannot be a pose (empty when it can).
+    fn hard_lost_reason(
         &self,
         pose: &Pose,
         last_loss: f32,
         visible: usize,
         map: &MapSnapshot,
-        history: History,
     ) -> String {
-        let recent = self.history(history);
         let kf_visible = map.newest().touched.iter().filter(|&&c| c > 0).count();
         if !pose_finite(pose) || !last_loss.is_finite() {
             "non-finite pose or loss".into()
         } else if (visible as f64) < MIN_VISIBLE_FRACTION * kf_visible as f64 {
             format!("sees {visible} Gaussians, the newest keyframe {kf_visible}")
-        } else if let Some(m) = median(recent)
-            && recent.len() >= 4
-            && last_loss > DIVERGENCE_FACTOR * m
-        {
-            format!("loss {last_loss:.4} vs recent median {m:.4}")
         } else {
             String::new()
         }
@@ -479,7 +512,8 @@ impl Tracker {
         c.converged = converged;
         c.loss = losses.last().copied().unwrap_or(f32::NAN);
         c.gpu_ms = (times.map(|t| t.0), times.map(|t| t.1));
-        Ok(self.conclude(c, init, map, history))
+        let t = self.conclude(c, init, map);
+        Ok(self.judge(t, init, history))
     }
 
     /// The frame's target on Adam's grid, rewritten in place when the size allows.
@@ -588,6 +622,17 @@ fn refine_pass(cfg: &OdometryConfig) -> OdometryConfig {
     OdometryConfig {
         iterations: cfg.iterations[n.saturating_sub(2)..].to_vec(),
         ..cfg.clone()
+    }
+}
+
+/// `t` as a lost frame: back at `init`, identity exposure, `why` its reason.
+fn mark_lost(t: Tracked, init: &Pose, why: String) -> Tracked {
+    Tracked {
+        pose: *init,
+        lost: true,
+        lost_reason: why,
+        exposure: Exposure::default(),
+        ..t
     }
 }
 
