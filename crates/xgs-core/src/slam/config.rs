@@ -69,9 +69,8 @@ pub struct TrackingConfig {
     /// Adam iterations after Gauss–Newton (0 = none); with `method = "adam"` ignored.
     /// Gauss–Newton aligns against one render linearised at the predicted pose, and its
     /// minimum sits up to a centimetre off the render-and-compare one; alone it drifts on
-    /// long sequences (12 cm ATE on 200 frames of fr1/xyz), with 15 Adam steps it holds
-    /// (1.0 cm) but a 20-frame synthetic clip loses accuracy (0.43 → 0.67 cm): 0 until the
-    /// short clips are measured too.
+    /// long sequences (35 cm ATE on 200 frames of fr1/xyz), with 15 Adam steps it holds
+    /// (1.0 cm; measurements in docs/benchmarks.md, "Whole sequences").
     pub refine_iterations: u32,
     /// Adam iterations per frame (issue: up to 100).
     pub iterations: u32,
@@ -118,7 +117,7 @@ impl Default for TrackingConfig {
             photometric_sigma: 0.03,
             geometric_sigma: 0.01,
             max_point_distance: 0.1,
-            refine_iterations: 0,
+            refine_iterations: 15,
             iterations: 100,
             lr_rotation: 0.003,
             lr_translation: 0.001,
