@@ -22,6 +22,9 @@ pub enum BenchWhat {
     Thinker(crate::cmd::bench_thinker::ThinkerArgs),
     /// Semantic phase timings per grid stride (VQ, targets, forward, backward, render FPS).
     Semantic(super::bench_semantic::SemanticBenchArgs),
+    /// Where each tracker's minimum sits against the ground truth: every frame tracked from
+    /// its true pose (or a known offset) against a map built at the true first pose.
+    Tracker(super::bench_tracker::TrackerArgs),
 }
 
 #[derive(clap::Args)]
@@ -116,6 +119,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         BenchWhat::Raster(a) => a,
         BenchWhat::Thinker(t) => return crate::cmd::bench_thinker::run(t, t.gpu.adapter()),
         BenchWhat::Semantic(s) => return super::bench_semantic::run(s, s.gpu.adapter()),
+        BenchWhat::Tracker(t) => return super::bench_tracker::run(t),
     };
     let adapter = a.gpu.adapter();
     let gpu = GpuContext::new(adapter)?;

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod bench_semantic;
 pub mod bench_thinker;
+pub mod bench_tracker;
 pub mod eval;
 pub mod eval_grounding;
 pub mod info;

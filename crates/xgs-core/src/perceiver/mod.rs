@@ -33,6 +33,7 @@ pub mod heldout;
 pub mod mapper;
 #[doc(hidden)]
 pub mod prepared_frame;
+pub mod probe;
 pub mod run;
 #[doc(hidden)]
 pub mod scheduler;
