@@ -7,7 +7,8 @@
 //   the pixel P_c lands in (projective association, KinectFusion), n_c the reference normal
 //   from the rendered depth's neighbours.
 // Jacobians are of the left perturbation T_cr ← exp(ξ)·T_cr, ξ = (ρ, θ): ∂P_c = ρ + θ × P_c.
-// Each residual gets a Huber weight on r/σ. A thread sums its pixels (grid-stride), then the
+// Each residual gets a Huber weight on r/σ. Every pixel that lands in front of the camera is a
+// candidate; one whose main-term residual is within ODOMETRY_INLIER_SIGMAS σ an inlier. A thread sums its pixels (grid-stride), then the
 // workgroup a tree of whole systems in a fixed order, one partial per workgroup, no atomics.
 // Reference: crates/xgs-raster/src/reference/odometry_system.rs.
 
@@ -74,6 +75,9 @@ fn accumulate_pixel(acc: ptr<function, array<f32, ODOMETRY_SYSTEM_LEN>>, p: u32)
     }
     let inv_z = 1.0 / pc.z;
     let uc = vec2<f32>(op.fx * pc.x * inv_z + op.cx, op.fy * pc.y * inv_z + op.cy);
+    (*acc)[ODOMETRY_CANDIDATES] += 1.0;
+    // The inlier count follows the main term: point-to-plane where there is depth.
+    let geometric = op.geometric_weight > 0.0;
 
     if (op.photometric_weight > 0.0) {
         // Bilinear between pixel centres, which sit at i + 0.5.
@@ -101,6 +105,9 @@ fn accumulate_pixel(acc: ptr<function, array<f32, ODOMETRY_SYSTEM_LEN>>, p: u32)
             let hw = huber(r, op.photometric_sigma);
             add_residual(acc, gi, cross(pc, gi), r, op.photometric_weight * hw.x,
                          op.photometric_weight * hw.y);
+            if (!geometric && abs(r) < ODOMETRY_INLIER_SIGMAS * op.photometric_sigma) {
+                (*acc)[ODOMETRY_INLIERS] += 1.0;
+            }
             (*acc)[ODOMETRY_EXPOSURE] += reference.x;
             (*acc)[ODOMETRY_EXPOSURE + 1u] += i_obs;
             (*acc)[ODOMETRY_EXPOSURE + 2u] += reference.x * reference.x;
@@ -137,6 +144,9 @@ fn accumulate_pixel(acc: ptr<function, array<f32, ODOMETRY_SYSTEM_LEN>>, p: u32)
                     let hw = huber(r, op.geometric_sigma);
                     add_residual(acc, -nc, cross(nc, vc), r, op.geometric_weight * hw.x,
                                  op.geometric_weight * hw.y);
+                    if (abs(r) < ODOMETRY_INLIER_SIGMAS * op.geometric_sigma) {
+                        (*acc)[ODOMETRY_INLIERS] += 1.0;
+                    }
                 }
             }
         }

@@ -368,11 +368,13 @@ fn system_and_solve_match_reference() {
         } else {
             std::array::from_fn(|i| g_sys[i])
         };
-        let blocks: [(&str, std::ops::Range<usize>); 4] = [
+        // The inlier count can differ by a pixel whose residual sits on the threshold.
+        let blocks: [(&str, std::ops::Range<usize>); 5] = [
             ("H", 0..21),
             ("g", 21..27),
             ("cost,count", 27..29),
             ("exposure", 29..34),
+            ("inliers,candidates", 34..36),
         ];
         for (name, r) in blocks {
             let scale = sys[r.clone()].iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -386,6 +388,12 @@ fn system_and_solve_match_reference() {
             }
         }
         assert!(sys[28] > 500.0, "too few residuals: {}", sys[28]);
+        assert!(
+            sys[34] > 100.0 && sys[34] < sys[35],
+            "inliers {} of {} candidates",
+            sys[34],
+            sys[35]
+        );
         want.pose = evaluated_at;
         odometry_solve(&mut want, &sys, step, 1e-7, 1e-3);
         let g_pose = row_major(&got.pose);

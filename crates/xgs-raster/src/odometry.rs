@@ -14,8 +14,8 @@ use crate::arena::{Slot, UniformArena};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::buffers::storage;
 use crate::kernels::layout::{
-    ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_SYSTEM_LEN, ODOMETRY_SYSTEM_VEC4S, OdometryParams,
-    OdometryState,
+    ODOMETRY_CANDIDATES, ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_INLIERS, ODOMETRY_SYSTEM_LEN,
+    ODOMETRY_SYSTEM_VEC4S, OdometryParams, OdometryState,
 };
 use crate::kernels::odometry_pyramid::{
     OdometryPyramid, OdometryPyramidBindings, OdometryPyramidGroups,
@@ -88,6 +88,11 @@ pub struct OdometryResult {
     pub mean_cost: f32,
     /// Residuals at that evaluation.
     pub residuals: u32,
+    /// At that evaluation, the reference pixels that landed in front of the camera.
+    pub candidates: u32,
+    /// The fraction of `candidates` whose main residual was an inlier
+    /// ([`ODOMETRY_INLIERS`](crate::kernels::layout::ODOMETRY_INLIERS)); 0 without candidates.
+    pub inlier_ratio: f32,
     /// System evaluations over all levels (converged levels skip theirs).
     pub steps: u32,
     /// Steps Levenberg–Marquardt rejected (cost went up).
@@ -525,6 +530,12 @@ fn parse_readback(
         current_from_reference: row_major(&state.accepted),
         mean_cost: state.lm[1],
         residuals: sys[ODOMETRY_COUNT as usize] as u32,
+        candidates: sys[ODOMETRY_CANDIDATES as usize] as u32,
+        inlier_ratio: if sys[ODOMETRY_CANDIDATES as usize] > 0.0 {
+            sys[ODOMETRY_INLIERS as usize] / sys[ODOMETRY_CANDIDATES as usize]
+        } else {
+            0.0
+        },
         steps: state.counters[0],
         rejected: state.counters[2],
         failed: state.counters[3],

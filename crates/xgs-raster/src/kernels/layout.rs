@@ -438,8 +438,9 @@ gpu_struct! {
 }
 
 /// Floats of one odometry normal-equation system: `JᵀWJ`'s upper triangle (21, row-major),
-/// `JᵀWr` (6), the robust cost, the residual count, then the exposure sums over photometric
-/// pairs (Σ rendered, Σ observed, Σ rendered², Σ rendered·observed, count) and padding.
+/// `JᵀWr` (6), the robust cost, the residual count, the exposure sums over photometric
+/// pairs (Σ rendered, Σ observed, Σ rendered², Σ rendered·observed, count), then the inlier
+/// and candidate counts (see [`ODOMETRY_INLIERS`]).
 pub const ODOMETRY_SYSTEM_LEN: u32 = 36;
 /// `ODOMETRY_SYSTEM_LEN / 4`.
 pub const ODOMETRY_SYSTEM_VEC4S: usize = 9;
@@ -451,6 +452,16 @@ pub const ODOMETRY_COST: u32 = 27;
 pub const ODOMETRY_COUNT: u32 = 28;
 /// Index of the first exposure sum.
 pub const ODOMETRY_EXPOSURE: u32 = 29;
+/// Index of the inlier count: reference pixels whose residual of the alignment's main term
+/// (point-to-plane where it has depth, else photometric) is within
+/// [`ODOMETRY_INLIER_SIGMAS`] σ. A frame of another scene, or one the alignment missed, keeps
+/// few of its candidates as inliers, whatever its robust cost over the pairs it kept.
+pub const ODOMETRY_INLIERS: u32 = 34;
+/// Index of the candidate count: reference pixels with a depth that land in front of the
+/// current camera.
+pub const ODOMETRY_CANDIDATES: u32 = 35;
+/// An inlier's residual is within this many σ of its term.
+pub const ODOMETRY_INLIER_SIGMAS: f64 = 3.0;
 /// The observed pyramids' intensity of a pixel without an observation (an undistorted frame's
 /// border); the odometry's observed input marks one with a negative colour.
 pub const ODOMETRY_UNOBSERVED: f64 = -1.0;
@@ -526,6 +537,7 @@ pub fn wgsl_preamble() -> String {
         ("ALPHA_MAX", ALPHA_MAX),
         ("T_MIN", T_MIN),
         ("ODOMETRY_UNOBSERVED", ODOMETRY_UNOBSERVED),
+        ("ODOMETRY_INLIER_SIGMAS", ODOMETRY_INLIER_SIGMAS),
     ] {
         s.push_str(&format!(
             "const {name}: f32 = {};\n",
@@ -548,6 +560,8 @@ pub fn wgsl_preamble() -> String {
         ("ODOMETRY_COST", ODOMETRY_COST),
         ("ODOMETRY_COUNT", ODOMETRY_COUNT),
         ("ODOMETRY_EXPOSURE", ODOMETRY_EXPOSURE),
+        ("ODOMETRY_INLIERS", ODOMETRY_INLIERS),
+        ("ODOMETRY_CANDIDATES", ODOMETRY_CANDIDATES),
     ] {
         s.push_str(&format!("const {name}: u32 = {value}u;\n"));
     }

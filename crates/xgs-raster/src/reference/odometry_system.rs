@@ -8,7 +8,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::kernels::layout::{
-    ODOMETRY_COST, ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_G, ODOMETRY_SYSTEM_LEN,
+    ODOMETRY_CANDIDATES, ODOMETRY_COST, ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_G,
+    ODOMETRY_INLIER_SIGMAS, ODOMETRY_INLIERS, ODOMETRY_SYSTEM_LEN,
 };
 
 /// Depth jumps above this fraction between neighbours are edges: no normal there (as WGSL).
@@ -286,14 +287,45 @@ fn geometric_residual(
     })
 }
 
+/// `(inliers, candidates)` at `pose`: the reference pixels that land in front of the current
+/// camera, and those whose main-term residual (point-to-plane when its weight is > 0, else
+/// photometric) is within [`ODOMETRY_INLIER_SIGMAS`] σ.
+pub fn odometry_inliers(
+    l: &OdometryLevel,
+    wt: &OdometryWeights,
+    pose: &[[f64; 4]; 4],
+) -> (f64, f64) {
+    let (mut inliers, mut candidates) = (0.0, 0.0);
+    for p in 0..l.width * l.height {
+        let Some(px) = warp(l, wt, pose, p) else {
+            continue;
+        };
+        candidates += 1.0;
+        let main = if wt.geometric_weight > 0.0 {
+            geometric_residual(l, wt, pose, &px).map(|r| (r, wt.geometric_sigma))
+        } else if wt.photometric_weight > 0.0 {
+            photometric_residual(l, wt, &px).map(|r| (r, wt.photometric_sigma))
+        } else {
+            None
+        };
+        if main.is_some_and(|(r, sigma)| r.r.abs() < ODOMETRY_INLIER_SIGMAS * sigma) {
+            inliers += 1.0;
+        }
+    }
+    (inliers, candidates)
+}
+
 /// The normal-equation system of [`odometry_residuals`], laid out as the kernel's
-/// (`ODOMETRY_*` indices of [`crate::kernels::layout`]).
+/// (`ODOMETRY_*` indices of [`crate::kernels::layout`]), with [`odometry_inliers`]' counts.
 pub fn odometry_system(
     l: &OdometryLevel,
     wt: &OdometryWeights,
     pose: &[[f64; 4]; 4],
 ) -> [f64; ODOMETRY_SYSTEM_LEN as usize] {
     let mut s = [0.0; ODOMETRY_SYSTEM_LEN as usize];
+    let (inliers, candidates) = odometry_inliers(l, wt, pose);
+    s[ODOMETRY_INLIERS as usize] = inliers;
+    s[ODOMETRY_CANDIDATES as usize] = candidates;
     for res in odometry_residuals(l, wt, pose) {
         let j = res.jacobian;
         let mut k = 0;
