@@ -84,6 +84,10 @@ fn run_edited(
             m.ate_rmse_m,
             m.lost_frames
         );
+        let name = out.file_name().unwrap().to_string_lossy();
+        if let Some(ate) = m.ate_rmse_m {
+            metric(&format!("{name}/ate_cm"), ate * 100.0);
+        }
     }
     r
 }
@@ -151,6 +155,74 @@ fn nan_depth_and_a_blank_frame_are_lost_and_the_run_goes_on() {
     assert!(m.lost_frames.contains(&BAD), "lost {:?}", m.lost_frames);
     check_recovered(&m, &[BAD], clean);
 }
+
+/// Frames of another place in the middle (a cut in the video: TUM fr1/xyz's desk, shrunk to
+/// the scene's size): they are lost, never mapped, and the run ends with an error within 2× of
+/// the run without them — the poses of the unrelated frames stay at the last tracked one, and
+/// tracking picks the room up again after them.
+#[test]
+fn unrelated_frames_in_the_middle_are_survived() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = scene(tmp.path());
+    let clean = clean_ate(&seq, &tmp.path().join("clean"));
+    let desk = open_sequence(&data_dir().join("tum_fr1_xyz"), &open_opts(UNRELATED.len()))
+        .unwrap()
+        .map(|f| f.unwrap());
+    let size = small_scene();
+    let mut foreign: Vec<Frame> = desk.map(|f| shrunk(f, size.width, size.height)).collect();
+    let out = tmp.path().join("unrelated");
+    let m = run_edited(&seq, &out, RunOptions::default(), move |mut f| {
+        if UNRELATED.contains(&f.index) {
+            let o = foreign.remove(0);
+            (f.rgb, f.depth, f.observed) = (o.rgb, o.depth, o.observed);
+        }
+        Some(Ok(f))
+    })
+    .unwrap();
+    assert_eq!(check_outputs(&out), FRAMES);
+    let kfs = xgs_core::slam::outputs::read_keyframes(&out.join("keyframes.txt")).unwrap();
+    assert!(
+        kfs.iter().all(|k| !UNRELATED.contains(&k.frame)),
+        "an unrelated frame was mapped: keyframes {:?}",
+        kfs.iter().map(|k| k.frame).collect::<Vec<_>>()
+    );
+    for f in &m.lost_frames {
+        assert!(
+            UNRELATED.contains(f) || UNRELATED.contains(&(f - 1)),
+            "frame {f} lost (lost {:?})",
+            m.lost_frames
+        );
+    }
+    let ate = m.ate_rmse_m.expect("ground truth");
+    metric("unrelated/ate_over_clean", ate / clean);
+    assert!(
+        ate <= 2.0 * clean,
+        "ATE {ate} m, {clean} m without the unrelated frames"
+    );
+}
+
+/// `f` resized to `w × h` (colour by area averaging, depth by nearest neighbour).
+fn shrunk(mut f: Frame, w: u32, h: u32) -> Frame {
+    f.rgb = image::imageops::resize(&f.rgb, w, h, image::imageops::FilterType::Triangle);
+    f.depth = f.depth.map(|d| {
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) * d.width / w, (i / w) * d.height / h);
+                d.data[(y * d.width + x) as usize]
+            })
+            .collect();
+        xgs_core::DepthImage {
+            width: w,
+            height: h,
+            data,
+        }
+    });
+    f.observed = None;
+    f
+}
+
+/// The frames of [`unrelated_frames_in_the_middle_are_survived`] replaced by another room's.
+const UNRELATED: std::ops::Range<usize> = 6..10;
 
 #[test]
 fn a_ten_frame_gap_is_survived() {

@@ -28,6 +28,11 @@ use crate::slam::metrics::{GpuWorkTally, Metrics, TimelineEvent};
 use crate::slam::outputs::KeyframeRecord;
 use crate::{Error, Result};
 
+/// Frames lost in a row before tracking also tries from the window's keyframes.
+const RELOCALISE_AFTER: usize = 2;
+/// Keyframes a relocalisation tries, nearest the last tracked pose first.
+const RELOCALISE_KEYFRAMES: usize = 4;
+
 /// What happened to one frame.
 #[derive(Clone, Debug)]
 pub struct FrameResult {
@@ -212,6 +217,22 @@ struct PoseBook {
 }
 
 impl PoseBook {
+    /// Once frame `i` is tracked after lost frames `j+1..i` (frame `j` the last tracked one
+    /// before them), their poses — until now the guess they were left at — become the
+    /// geodesic interpolation between frames `j` and `i`, tied to `i`'s keyframe: the camera
+    /// went from one to the other, and a lost frame's guess says nothing better.
+    fn fill_gap(&mut self, j: usize, i: usize) {
+        let (a, b) = (self.trajectory.poses[j], self.trajectory.poses[i]);
+        let (kf, rel_i) = self.reference[i];
+        let kf_pose = b * rel_i.inverse();
+        for k in j + 1..i {
+            let t = (k - j) as f64 / (i - j) as f64;
+            let pose = crate::se3::interpolate(&a, &b, t);
+            self.trajectory.poses[k] = pose;
+            self.reference[k] = (kf, kf_pose.inverse() * pose);
+        }
+    }
+
     /// Moves the trajectory with each snapshot's window, in order.
     fn follow(&mut self, taken: &Taken) {
         for snapshot in taken {
@@ -508,6 +529,40 @@ impl Perceiver {
         if pose_finite(&guess) { guess } else { *last }
     }
 
+    /// How many of the latest frames were lost, one after another.
+    fn lost_in_a_row(&self) -> usize {
+        let n = self.book.trajectory.poses.len();
+        self.last_tracked().map_or(n, |i| n - 1 - i)
+    }
+
+    /// Tracking from each window keyframe's pose, nearest the last tracked pose first (at most
+    /// [`RELOCALISE_KEYFRAMES`]): the first that holds replaces `lost`, the frame's lost
+    /// result. After frames lost in a row the camera may be anywhere the map has seen.
+    fn relocalise(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        f: &PreparedFrame,
+        last: Option<&Pose>,
+        exposure: Exposure,
+        lost: Tracked,
+    ) -> Result<Tracked> {
+        let mut starts: Vec<Pose> = map.window.poses().into_iter().map(|(_, p)| p).collect();
+        if let Some(l) = last {
+            let d = |p: &Pose| (p.translation.vector - l.translation.vector).norm();
+            starts.sort_by(|a, b| d(a).total_cmp(&d(b)));
+        }
+        let mut iterations = lost.iterations;
+        for start in starts.iter().take(RELOCALISE_KEYFRAMES) {
+            let mut t = self.tracker.track(map, f, start, None, exposure)?;
+            iterations += t.iterations;
+            if !t.lost {
+                t.iterations = iterations;
+                return Ok(t);
+            }
+        }
+        Ok(Tracked { iterations, ..lost })
+    }
+
     /// The newest frame tracking held (or the first frame, which anchors the map).
     fn last_tracked(&self) -> Option<usize> {
         let n = self.book.trajectory.poses.len();
@@ -531,9 +586,12 @@ impl Perceiver {
         };
         // A lost frame's pose is only a guess: retries start from the last tracked one.
         let last = self.last_tracked().map(|i| self.book.trajectory.poses[i]);
-        let t = self
+        let mut t = self
             .tracker
             .track(&map, f, init, last.as_ref(), self.exposure)?;
+        if t.lost && self.lost_in_a_row() >= RELOCALISE_AFTER {
+            t = self.relocalise(&map, f, last.as_ref(), self.exposure, t)?;
+        }
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
         let work = self.gpu.thread_counters() - c0;
         self.clock.gpu_work(&map, work, t.iterations);
@@ -595,10 +653,16 @@ impl Perceiver {
                 (k.frame, k.pose.inverse() * pose)
             });
         let gaussians = map.map_or(0, |m| m.gaussians.len as usize);
+        let before = self.last_tracked();
         self.book.reference.push(reference);
         self.book.trajectory.stamps.push(f.stamp);
         self.book.trajectory.poses.push(pose);
         self.prior_poses.push(f.prior_pose);
+        if tracked.is_some_and(|t| !t.lost)
+            && let Some(j) = before.filter(|&j| j + 1 < index)
+        {
+            self.book.fill_gap(j, index);
+        }
         if keyframe {
             self.book.keyframes.push(KeyframeRecord {
                 frame: index,

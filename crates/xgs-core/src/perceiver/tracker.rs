@@ -41,6 +41,14 @@ const DIVERGENCE_FACTOR: f32 = 4.0;
 const MIN_VISIBLE_FRACTION: f64 = 0.15;
 /// Frames in the divergence test's running median.
 const RECENT: usize = 16;
+/// A Gauss–Newton frame keeping fewer inliers than this fraction of the recent frames' median
+/// is lost: a robust cost judges only the pairs the alignment kept, and a frame of another
+/// place keeps few (measured at 48×36: 0.34–0.43 tracked, 0.0 for another scene's frames).
+const INLIER_DROP: f32 = 0.3;
+/// Gauss–Newton moving this far from the pose it rendered at (metres, degrees) renders
+/// again for the frame's touched counts and depth.
+const STALE_VIEW_M: f64 = 0.02;
+const STALE_VIEW_DEG: f64 = 2.0;
 
 /// The outcome of tracking one frame.
 #[derive(Clone, Debug)]
@@ -54,6 +62,9 @@ pub struct Tracked {
     pub lost_reason: String,
     /// The tracking loss of the last iteration.
     pub loss: f32,
+    /// Gauss–Newton: the fraction of the reference pixels whose residual ended an inlier
+    /// ([`OdometryResult::inlier_ratio`]); `None` for Adam.
+    pub inlier_ratio: Option<f32>,
     /// Per-Gaussian touched counts of the render at `pose` (indices of the snapshot's map).
     pub touched: Vec<u32>,
     pub visible: usize,
@@ -79,6 +90,8 @@ pub struct Tracker {
     /// scale, and comparing the two marked good frames lost).
     recent_losses: VecDeque<f32>,
     refine_losses: VecDeque<f32>,
+    /// Gauss–Newton's inlier ratios of the recent frames, for the same test.
+    recent_inliers: VecDeque<f32>,
     /// Gauss–Newton: the reference render's renderer, the odometry and the observed frame's
     /// staging (reused: no allocation per frame).
     renderer: Option<Renderer>,
@@ -105,6 +118,7 @@ impl Tracker {
             target: None,
             recent_losses: VecDeque::new(),
             refine_losses: VecDeque::new(),
+            recent_inliers: VecDeque::new(),
             renderer: None,
             odometry: None,
             observed: Vec::new(),
@@ -167,15 +181,7 @@ impl Tracker {
                 if self.cfg.refine_iterations == 0 || t.lost {
                     return Ok(t);
                 }
-                let mut r = self.track_adam(
-                    map,
-                    frame,
-                    &t.pose,
-                    t.exposure,
-                    self.cfg.refine_iterations,
-                    History::Refine,
-                )?;
-                r.iterations += t.iterations;
+                let r = self.refine(map, frame, &t)?;
                 // Refinement only refines: a refinement that fails keeps the aligned pose.
                 Ok(if r.lost { t } else { r })
             }
@@ -285,18 +291,41 @@ impl Tracker {
         } else {
             Exposure::default()
         };
-        let candidate = Candidate {
-            // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
-            pose: init * current_from_reference.inverse(),
+        // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
+        let pose = init * current_from_reference.inverse();
+        let mut candidate = Candidate {
+            pose,
             iterations: r.steps,
             converged: r.converged,
             loss: r.mean_cost,
+            inlier_ratio: Some(r.inlier_ratio),
             median_depth,
             touched,
             exposure: fitted,
             gpu_ms: (None, None),
         };
+        // The reference render saw the map from `init`: after a jump (a retry from the last
+        // good pose, frames lost before) its touched counts and depth are another view's.
+        let (dt, dr) = crate::perceiver::probe::pose_distance(init, &pose);
+        if pose_finite(&pose) && (dt > STALE_VIEW_M || dr > STALE_VIEW_DEG) {
+            (candidate.touched, candidate.median_depth) = self.view_at(map, &pose)?;
+        }
         Ok(self.conclude(candidate, init, map))
+    }
+
+    /// Touched counts and median depth of an exact render at `pose`.
+    fn view_at(&mut self, map: &MapSnapshot, pose: &Pose) -> Result<(Vec<u32>, f64)> {
+        let renderer = self.renderer.as_mut().expect("aligned first");
+        let out = renderer.render_exact(
+            &map.gaussians,
+            &gpu_camera(pose, &self.intrinsics),
+            &RenderOptions {
+                count_touched: true,
+                ..RenderOptions::default()
+            },
+        )?;
+        let median = median_depth(&out.depth, &out.alpha, 0.95).unwrap_or(f64::NAN);
+        Ok((out.touched, median))
     }
 
     /// The observed frame (exposure-corrected colour, depth) into the odometry's input; a
@@ -397,6 +426,7 @@ impl Tracker {
             lost: false,
             lost_reason: String::new(),
             loss: c.loss,
+            inlier_ratio: c.inlier_ratio,
             touched: c.touched,
             visible,
             median_depth: c.median_depth,
@@ -425,7 +455,20 @@ impl Tracker {
             let why = format!("loss {:.4} vs recent median {m:.4}", t.loss);
             return mark_lost(t, init, why);
         }
+        if let (Some(r), Some(m)) = (t.inlier_ratio, median(&self.recent_inliers))
+            && self.recent_inliers.len() >= 4
+            && r < INLIER_DROP * m
+        {
+            let why = format!("inliers {r:.3} of the pixels vs recent median {m:.3}");
+            return mark_lost(t, init, why);
+        }
         self.remember_loss(t.loss, history);
+        if let Some(r) = t.inlier_ratio {
+            self.recent_inliers.push_back(r);
+            if self.recent_inliers.len() > RECENT {
+                self.recent_inliers.pop_front();
+            }
+        }
         t
     }
 
@@ -465,7 +508,9 @@ impl Tracker {
         }
     }
 
-    /// The Adam tracker: up to `max_iterations` iterations from `init`.
+    /// The Adam tracker: up to `max_iterations` iterations from `init`, checking for
+    /// convergence every [`CHECK_EVERY`]; one exact render at the pose it ends on gives the
+    /// touched counts, median depth and exposure.
     fn track_adam(
         &mut self,
         map: &Arc<MapSnapshot>,
@@ -475,9 +520,60 @@ impl Tracker {
         max_iterations: u32,
         history: History,
     ) -> Result<Tracked> {
+        let steps = AdamSteps {
+            max: max_iterations,
+            stride: self.cfg.stride,
+            check: true,
+        };
+        let run = self.adam_steps(map, frame, init, exposure, &steps)?;
+        let mut c = self.adam_outcome(map, frame, run.pose)?;
+        c.iterations = run.iterations;
+        c.converged = run.converged;
+        c.loss = run.loss;
+        c.gpu_ms = run.gpu_ms;
+        let t = self.conclude(c, init, map);
+        Ok(self.judge(t, init, history))
+    }
+
+    /// Adam's refinement of Gauss–Newton's result `gn`: `refine_iterations` steps on every
+    /// `refine_stride`-th pixel, with nothing read back before the pose (no convergence
+    /// checks: a short, fixed run), then one exact render at the refined pose for the touched
+    /// counts, median depth and exposure (a frame after a jump sees another part of the map
+    /// than the render Gauss–Newton aligned against).
+    fn refine(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        gn: &Tracked,
+    ) -> Result<Tracked> {
+        let steps = AdamSteps {
+            max: self.cfg.refine_iterations,
+            stride: self.cfg.refine_stride,
+            check: false,
+        };
+        let run = self.adam_steps(map, frame, &gn.pose, gn.exposure, &steps)?;
+        let mut c = self.adam_outcome(map, frame, run.pose)?;
+        c.iterations = gn.iterations + run.iterations;
+        c.converged = gn.converged;
+        c.loss = run.loss;
+        c.gpu_ms = run.gpu_ms;
+        let t = self.conclude(c, &gn.pose, map);
+        Ok(self.judge(t, &gn.pose, History::Refine))
+    }
+
+    /// Adam on the pose from `init`: `steps.max` iterations (fewer when `steps.check` finds the
+    /// step below `convergence`), then the pose and the last loss read back.
+    fn adam_steps(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        init: &Pose,
+        exposure: Exposure,
+        steps: &AdamSteps,
+    ) -> Result<AdamRun> {
         let g = &map.gaussians;
         let cam = gpu_camera(init, &self.intrinsics);
-        let s = self.cfg.stride.max(1);
+        let s = steps.stride.max(1);
         // A centred grid: the same pixels every iteration, so Adam sees one loss.
         let opts = RenderOptions::grid(s, s / 2, s / 2);
         match &mut self.opt {
@@ -494,10 +590,12 @@ impl Tracker {
         opt.reset_pose_state((self.cfg.lr_rotation / self.cfg.lr_translation) as f32);
         let pose_buf = opt.pose_buffer(&cam);
         let (mut iterations, mut converged) = (0, false);
-        while iterations < max_iterations {
+        while iterations < steps.max {
             opt.step_pose(g, &cam, &opts, &pose_buf, target, &loss, lr)?;
             iterations += 1;
-            if iterations % CHECK_EVERY == 0 && opt.last_pose_step()? < self.cfg.convergence as f32
+            if steps.check
+                && iterations % CHECK_EVERY == 0
+                && opt.last_pose_step()? < self.cfg.convergence as f32
             {
                 converged = true;
                 break;
@@ -506,14 +604,13 @@ impl Tracker {
         let losses = opt.sync()?;
         let times = opt.renderer.last_gpu_times()?;
         let (r, t) = opt.read_pose(&pose_buf)?;
-        let pose = from_gpu_extrinsics(&r, &t);
-        let mut c = self.adam_outcome(map, frame, pose)?;
-        c.iterations = iterations;
-        c.converged = converged;
-        c.loss = losses.last().copied().unwrap_or(f32::NAN);
-        c.gpu_ms = (times.map(|t| t.0), times.map(|t| t.1));
-        let t = self.conclude(c, init, map);
-        Ok(self.judge(t, init, history))
+        Ok(AdamRun {
+            pose: from_gpu_extrinsics(&r, &t),
+            iterations,
+            converged,
+            loss: losses.last().copied().unwrap_or(f32::NAN),
+            gpu_ms: (times.map(|t| t.0), times.map(|t| t.1)),
+        })
     }
 
     /// The frame's target on Adam's grid, rewritten in place when the size allows.
@@ -568,6 +665,7 @@ impl Tracker {
             iterations: 0,
             converged: false,
             loss: f32::NAN,
+            inlier_ratio: None,
             median_depth: median_depth(&out.depth, &out.alpha, 0.95).unwrap_or(f64::NAN),
             touched: out.touched,
             exposure,
@@ -583,10 +681,33 @@ struct Candidate {
     converged: bool,
     /// The pass's final loss (its method's scale).
     loss: f32,
+    /// Gauss–Newton's inlier ratio.
+    inlier_ratio: Option<f32>,
     median_depth: f64,
     /// Per-Gaussian touched counts of the render at (or near) `pose`.
     touched: Vec<u32>,
     exposure: Exposure,
+    /// GPU milliseconds of the last forward and backward, when the adapter times them.
+    gpu_ms: (Option<f64>, Option<f64>),
+}
+
+/// How [`Tracker::adam_steps`] runs.
+struct AdamSteps {
+    /// Most iterations.
+    max: u32,
+    /// Every k-th pixel of every k-th row.
+    stride: u32,
+    /// Stop early when the step falls below `convergence` (a readback every few steps).
+    check: bool,
+}
+
+/// What [`Tracker::adam_steps`] ends with.
+struct AdamRun {
+    pose: Pose,
+    iterations: u32,
+    converged: bool,
+    /// The last iteration's loss.
+    loss: f32,
     /// GPU milliseconds of the last forward and backward, when the adapter times them.
     gpu_ms: (Option<f64>, Option<f64>),
 }

@@ -72,6 +72,8 @@ pub struct TrackingConfig {
     /// long sequences (35 cm ATE on 200 frames of fr1/xyz), with 15 Adam steps it holds
     /// (1.0 cm; measurements in docs/benchmarks.md, "Whole sequences").
     pub refine_iterations: u32,
+    /// The refinement's pixels: every k-th pixel of every k-th row (1 = every pixel).
+    pub refine_stride: u32,
     /// Adam iterations per frame (issue: up to 100).
     pub iterations: u32,
     /// Adam learning rate of the rotation part θ of τ (MonoGS `cam_rot_delta`).
@@ -118,6 +120,7 @@ impl Default for TrackingConfig {
             geometric_sigma: 0.01,
             max_point_distance: 0.1,
             refine_iterations: 15,
+            refine_stride: 1,
             iterations: 100,
             lr_rotation: 0.003,
             lr_translation: 0.001,
@@ -458,6 +461,12 @@ impl TrackingConfig {
             0,
             10_000,
         )?;
+        if !(1..=8).contains(&t.refine_stride) {
+            return Err(Error::Config(format!(
+                "tracking.refine_stride = {} must be in 1..=8",
+                t.refine_stride
+            )));
+        }
         if !(1..=8).contains(&t.stride) {
             return Err(Error::Config(format!(
                 "tracking.stride = {} must be in 1..=8",

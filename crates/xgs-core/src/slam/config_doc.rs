@@ -62,6 +62,10 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "gauss_newton: Adam iterations after it (0 = none), 0..=10000",
     ),
     (
+        "tracking.refine_stride",
+        "gauss_newton: the refinement on every k-th pixel of every k-th row, 1..=8",
+    ),
+    (
         "tracking.iterations",
         "adam: iterations per frame, 1..=10000",
     ),
