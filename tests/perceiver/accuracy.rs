@@ -172,6 +172,8 @@ fn bundle_adjustment_reduces_keyframe_pose_error() {
         "without refine_poses the pose stays as given"
     );
     let (t1, r1) = results[1];
+    metric("refined/translation_mm", t1 * 1e3);
+    metric("refined/rotation_deg", r1);
     assert!(t1 < 0.5 * t0, "translation error {t1:.4} m from {t0:.4} m");
     assert!(r1 < 0.5 * r0, "rotation error {r1:.3}° from {r0:.3}°");
 }

@@ -87,6 +87,27 @@ pub fn run_seq(
         ..opts.clone()
     };
     let r = run(gpu, s, cfg, &opts, &mut |_| {});
+    if let Ok(m) = &r {
+        let run = opts
+            .out
+            .file_name()
+            .map_or("run".into(), |n| n.to_string_lossy());
+        if let Some(ate) = m.ate_rmse_m {
+            metric(&format!("{run}/ate_cm"), ate * 100.0);
+        }
+        if let Some(ate) = m.ate_sim3_m {
+            metric(&format!("{run}/ate_sim3_cm"), ate * 100.0);
+        }
+        if let Some(p) = m.psnr {
+            metric(&format!("{run}/psnr_db"), p);
+        }
+        if let Some(miou) = m.semantic_miou {
+            metric(&format!("{run}/semantic_miou"), miou);
+        }
+        if m.frames > 0 {
+            metric(&format!("{run}/lost"), m.lost_frames.len() as f64);
+        }
+    }
     match &r {
         Ok(m) => eprintln!(
             "{}: {:.1} s, {} frames, {} keyframes, {} Gaussians, ATE {:?} m, PSNR {:?} dB, lost {:?}",
@@ -106,6 +127,14 @@ pub fn run_seq(
         ),
     }
     r
+}
+
+/// Prints `metric: <test>/<name> = <value>`, the line `scripts/ci-repeat.sh` collects to
+/// measure each bounded metric's run-to-run spread (libtest names a test's thread after it).
+pub fn metric(name: &str, value: f64) {
+    let thread = std::thread::current();
+    let test = thread.name().unwrap_or("main");
+    eprintln!("metric: {test}/{name} = {value}");
 }
 
 pub fn run_opts(out: &Path) -> RunOptions {

@@ -93,6 +93,8 @@ fn masking_unobserved_pixels_lifts_novel_views() {
         // The metric leaves the black borders out: over every pixel, a map that did not fit
         // them black scores lower.
         let all = m.nonkeyframe_psnr_all_pixels.expect("all-pixel PSNR");
+        metric(&format!("mask_{mask}/nonkeyframe_psnr_db"), nkf);
+        metric(&format!("mask_{mask}/all_pixels_psnr_db"), all);
         assert!(
             !mask || all < nkf,
             "all pixels {all:.2} dB, observed {nkf:.2} dB"

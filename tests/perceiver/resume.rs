@@ -82,7 +82,8 @@ fn stop_resume_and_refusals() {
     assert_eq!(&traj.stamps[..STOP], &ck.trajectory.stamps[..]);
     let ate = m.ate_rmse_m.expect("ground truth");
     // The same run without the stop: resuming loses only the optimisers' moments and the
-    // exposure estimate, so the trajectory error stays close to it (measured: 2.52 vs 2.59 cm).
+    // exposure estimate, so it may not be worse than the uninterrupted run by more than their
+    // run-to-run spread (two runs of one configuration differ: float atomics on the GPU).
     let whole = run_seq(
         &gpu,
         &seq,
@@ -93,8 +94,8 @@ fn stop_resume_and_refusals() {
     .unwrap();
     let whole_ate = whole.ate_rmse_m.expect("ground truth");
     assert!(
-        ate.is_finite() && (ate - whole_ate).abs() <= 0.005,
-        "resumed ATE {ate} m, uninterrupted {whole_ate} m"
+        ate.is_finite() && ate <= whole_ate + RESUME_ATE_MARGIN_M,
+        "resumed ATE {ate} m, uninterrupted {whole_ate} m (margin {RESUME_ATE_MARGIN_M} m)"
     );
 
     let e = run_seq(&gpu, &seq, &open, &cfg, &resume).unwrap_err();
@@ -291,8 +292,15 @@ fn parallel_resume_with_checkpoints_every_two_keyframes() {
     .unwrap();
     let (ate, whole_ate) = (m.ate_rmse_m.unwrap(), whole.ate_rmse_m.unwrap());
     eprintln!("parallel resume: ATE {ate} m, uninterrupted {whole_ate} m");
+    // One-sided, as above; the parallel schedule adds thread timing to the spread.
     assert!(
-        ate.is_finite() && (ate - whole_ate).abs() <= 0.01,
-        "resumed ATE {ate} m, uninterrupted {whole_ate} m"
+        ate.is_finite() && ate <= whole_ate + PARALLEL_RESUME_ATE_MARGIN_M,
+        "resumed ATE {ate} m, uninterrupted {whole_ate} m (margin {PARALLEL_RESUME_ATE_MARGIN_M} m)"
     );
 }
+
+// How much worse than the uninterrupted run a resumed one may end: 3× the spread of the
+// difference of two runs measured with scripts/ci-repeat.sh (docs/development.md, "Run-to-run
+// spread"), rounded up. A resume that lost the map or the trajectory ends centimetres worse.
+const RESUME_ATE_MARGIN_M: f64 = 0.0015;
+const PARALLEL_RESUME_ATE_MARGIN_M: f64 = 0.0015;

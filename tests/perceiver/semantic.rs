@@ -138,6 +138,7 @@ fn distilled_map_thinker(scene_dir: &Path, out: &Path, map: &xgs_core::map::MapD
             r.mean_recall
         );
         assert!(r.classes.len() >= 5, "{r:?}");
+        metric(&format!("grounding_{}_miou", p.name()), r.miou);
         mious.push(r.miou);
     }
     // 48×36 bounds pixel IoU (an oracle map reaches ≈ 0.65); the distilled map comes close.
@@ -165,12 +166,14 @@ fn semantic_miou_with_random_embeddings() {
     // and entropy tokens that are all supervised Gaussians.
     let out = dir.path().join("out");
     distilled_map_thinker(dir.path(), &out, &read_map(&out.join("map")).unwrap());
-    // Stopped after 12 of 24 frames and resumed: the same mIoU (within 0.02).
+    // Stopped after 12 of 24 frames and resumed: no lower than without the stop, by more than
+    // two runs' spread (one-sided: a resume may end better; one that lost the codebook or the
+    // logits ends far lower).
     let resumed = semantic_run_in(dir.path(), "resumed", true, Some(12));
     let r = resumed.semantic_miou.expect("mIoU measured after resume");
     assert!(
-        (r - miou).abs() <= 0.02,
-        "mIoU {r} after resume, {miou} without"
+        r >= miou - RESUME_MIOU_MARGIN,
+        "mIoU {r} after resume, {miou} without (margin {RESUME_MIOU_MARGIN})"
     );
     // Without semantics: the run is as before (no logits, no codebook, no semantic metrics).
     let m = semantic_run(dir.path(), false);
@@ -207,3 +210,7 @@ fn semantic_miou_with_384_dimensional_embeddings() {
     let miou = m.semantic_miou.expect("mIoU measured");
     assert!(miou >= 0.7, "mIoU {miou}");
 }
+
+// 3× the spread of the mIoU difference between two runs (scripts/ci-repeat.sh,
+// docs/development.md "Run-to-run spread"), rounded up.
+const RESUME_MIOU_MARGIN: f64 = 0.05;
