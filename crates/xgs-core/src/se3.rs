@@ -165,6 +165,12 @@ pub fn retract(pose: &Pose, delta: &Vector6<f64>) -> Pose {
     exp(delta) * pose
 }
 
+/// Translation (metres) and rotation (degrees) between two camera-to-world poses.
+pub fn distance(a: &Pose, b: &Pose) -> (f64, f64) {
+    let d = a.inverse() * b;
+    (d.translation.vector.norm(), d.rotation.angle().to_degrees())
+}
+
 /// Geodesic interpolation on SE(3): `a · exp(t · log(a⁻¹ b))`, so `t = 0` gives `a`, `t = 1`
 /// gives `b`. The translation follows the screw motion (not a straight line) — the constant
 /// body-velocity path, which is what a rigid camera moving smoothly traces.

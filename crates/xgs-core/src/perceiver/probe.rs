@@ -23,7 +23,7 @@ use super::shared::{MapSnapshot, gpu_camera};
 use super::tracker::Tracker;
 use crate::error::Source;
 use crate::io::{Frame, Sequence};
-use crate::se3::Pose;
+use crate::se3::{Pose, distance as pose_distance};
 use crate::slam::SlamConfig;
 use crate::slam::config::TrackingConfig;
 use crate::slam::exposure::Exposure;
@@ -92,12 +92,6 @@ pub struct ProbeRow {
     pub lost: bool,
     /// Wall milliseconds of the tracking call.
     pub ms: f64,
-}
-
-/// Translation (metres) and rotation (degrees) between two camera-to-world poses.
-pub fn pose_distance(a: &Pose, b: &Pose) -> (f64, f64) {
-    let d = a.inverse() * b;
-    (d.translation.vector.norm(), d.rotation.angle().to_degrees())
 }
 
 /// `cm` centimetres along (1, −1, 1)/√3 and `deg` degrees about (−1, 1, 1)/√3 (camera

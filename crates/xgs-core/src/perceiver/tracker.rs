@@ -45,10 +45,13 @@ const RECENT: usize = 16;
 /// is lost: a robust cost judges only the pairs the alignment kept, and a frame of another
 /// place keeps few (measured at 48×36: 0.34–0.43 tracked, 0.0 for another scene's frames).
 const INLIER_DROP: f32 = 0.3;
-/// Gauss–Newton moving this far from the pose it rendered at (metres, degrees) renders
-/// again for the frame's touched counts and depth.
-const STALE_VIEW_M: f64 = 0.02;
-const STALE_VIEW_DEG: f64 = 2.0;
+/// A Gauss–Newton pass moving this far from the pose it rendered at (a fraction of the median
+/// depth; degrees) is followed by another from where it ended: the view changed as much as
+/// one that makes a keyframe (`keyframes.translation_factor`, 0.08).
+const JUMP_DEPTHS: f64 = 0.1;
+const JUMP_DEG: f64 = 5.0;
+/// Most passes [`Tracker::follow_jump`] adds.
+const JUMP_PASSES: usize = 2;
 
 /// The outcome of tracking one frame.
 #[derive(Clone, Debug)]
@@ -202,14 +205,17 @@ impl Tracker {
     ) -> Result<Tracked> {
         let cfg = self.odometry_config();
         let one_pass = self.cfg.gn_passes <= 1;
-        let mut t = self.track_gauss_newton(map, frame, init, exposure, &cfg)?;
+        let t = self.track_gauss_newton(map, frame, init, exposure, &cfg)?;
+        let mut t = self.follow_jump(map, frame, t, init, &cfg)?;
         if one_pass {
             t = self.judge(t, init, History::Main);
         }
         if t.lost
             && let Some(fb) = fallback.filter(|fb| *fb != init)
         {
-            let mut retry = self.track_gauss_newton(map, frame, fb, exposure, &retry(&cfg))?;
+            let retry_cfg = retry(&cfg);
+            let r = self.track_gauss_newton(map, frame, fb, exposure, &retry_cfg)?;
+            let mut retry = self.follow_jump(map, frame, r, fb, &retry_cfg)?;
             if one_pass {
                 retry = self.judge(retry, init, History::Main);
             }
@@ -233,6 +239,35 @@ impl Tracker {
         }
         if !one_pass && !t.lost {
             t = self.judge(t, init, History::Main);
+        }
+        Ok(t)
+    }
+
+    /// A pass that moved far from the pose it rendered at (a jump: after a gap, lost frames,
+    /// a retry) linearised around another view; up to [`JUMP_PASSES`] more passes, each
+    /// rendering where the last one ended, until one moves little.
+    fn follow_jump(
+        &mut self,
+        map: &Arc<MapSnapshot>,
+        frame: &PreparedFrame,
+        mut t: Tracked,
+        start: &Pose,
+        cfg: &OdometryConfig,
+    ) -> Result<Tracked> {
+        let mut from = *start;
+        for _ in 0..JUMP_PASSES {
+            let (dt, dr) = crate::se3::distance(&from, &t.pose);
+            // A NaN median depth (an empty render) fails the comparison: no jump test.
+            if t.lost || !(dt > JUMP_DEPTHS * t.median_depth || dr > JUMP_DEG) {
+                break;
+            }
+            let again = self.track_gauss_newton(map, frame, &t.pose, t.exposure, cfg)?;
+            from = t.pose;
+            let spent = t.iterations;
+            if !again.lost {
+                t = again;
+            }
+            t.iterations += spent;
         }
         Ok(t)
     }
@@ -293,7 +328,7 @@ impl Tracker {
         };
         // Camera-to-world: T_wc = T_wr · T_rc = init · T_cr⁻¹.
         let pose = init * current_from_reference.inverse();
-        let mut candidate = Candidate {
+        let candidate = Candidate {
             pose,
             iterations: r.steps,
             converged: r.converged,
@@ -304,28 +339,7 @@ impl Tracker {
             exposure: fitted,
             gpu_ms: (None, None),
         };
-        // The reference render saw the map from `init`: after a jump (a retry from the last
-        // good pose, frames lost before) its touched counts and depth are another view's.
-        let (dt, dr) = crate::perceiver::probe::pose_distance(init, &pose);
-        if pose_finite(&pose) && (dt > STALE_VIEW_M || dr > STALE_VIEW_DEG) {
-            (candidate.touched, candidate.median_depth) = self.view_at(map, &pose)?;
-        }
         Ok(self.conclude(candidate, init, map))
-    }
-
-    /// Touched counts and median depth of an exact render at `pose`.
-    fn view_at(&mut self, map: &MapSnapshot, pose: &Pose) -> Result<(Vec<u32>, f64)> {
-        let renderer = self.renderer.as_mut().expect("aligned first");
-        let out = renderer.render_exact(
-            &map.gaussians,
-            &gpu_camera(pose, &self.intrinsics),
-            &RenderOptions {
-                count_touched: true,
-                ..RenderOptions::default()
-            },
-        )?;
-        let median = median_depth(&out.depth, &out.alpha, 0.95).unwrap_or(f64::NAN);
-        Ok((out.touched, median))
     }
 
     /// The observed frame (exposure-corrected colour, depth) into the odometry's input; a
