@@ -91,7 +91,7 @@ pub struct OdometryResult {
     /// At that evaluation, the reference pixels that landed in front of the camera.
     pub candidates: u32,
     /// The fraction of `candidates` whose main residual was an inlier
-    /// ([`ODOMETRY_INLIERS`](crate::kernels::layout::ODOMETRY_INLIERS)); 0 without candidates.
+    /// ([`ODOMETRY_INLIERS`]); 0 without candidates.
     pub inlier_ratio: f32,
     /// System evaluations over all levels (converged levels skip theirs).
     pub steps: u32,
