@@ -1,7 +1,21 @@
-import numpy as np
-import pytest
+import os
 
-import xgs
+# Two runs of the same sequence differ on multi-threaded lavapipe: its threads add the backward
+# passes' float atomics in whatever order they finish, and the tracker's Adam steps (whose step
+# length does not shrink with the gradient) carry those last bits to millimetres. One lavapipe
+# thread makes every run bit-identical, so tests that compare two runs can compare exactly. Set
+# before xgs creates its first device (lavapipe reads it then); other drivers ignore it.
+os.environ.setdefault("LP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import xgs  # noqa: E402
+
+
+def deterministic_adapter():
+    """Whether two identical runs are bit-identical here: lavapipe on one thread."""
+    return "llvmpipe" in xgs.adapter() and os.environ.get("LP_NUM_THREADS") == "1"
 
 
 def random_map(n=40, l=8, d=16, seed=0, semantic=True):

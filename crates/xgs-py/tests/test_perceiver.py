@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import xgs
-from conftest import FRAMES, TINY, TINY_TOML, frames_of
+from conftest import FRAMES, TINY, TINY_TOML, deterministic_adapter, frames_of
 
 
 def read_tum(path):
@@ -49,10 +49,19 @@ def test_python_loop_matches_xgs_run(tiny_seq, tmp_path):
     m, metrics = p.finish()
     assert len(m) > 0 and metrics["frames"] == FRAMES
     assert metrics["ate_rmse_m"] < 0.05, metrics["ate_rmse_m"]
-    assert abs(metrics["ate_rmse_m"] - cli["ate_rmse_m"]) < 1e-4, (metrics["ate_rmse_m"], cli["ate_rmse_m"])
     ours = np.array(metrics["trajectory"])[:, :3, 3]
     theirs = read_tum(out_cli / "trajectory.txt")[:, 1:4]
-    assert np.abs(ours - theirs).max() < 1e-4
+    # The same code behind two front doors: on a deterministic adapter the two runs are the same
+    # run (what is left is trajectory.txt's printed digits). Elsewhere float atomics let them
+    # drift apart: the bounds are 3x the largest difference of 20 pairs of runs on multi-threaded
+    # lavapipe (ATE 0.64 mm, positions 3.3 mm; docs/development.md, "Run-to-run spread").
+    ate_tol, pos_tol = (1e-6, 1e-6) if deterministic_adapter() else (2e-3, 1e-2)
+    ate_diff = abs(metrics["ate_rmse_m"] - cli["ate_rmse_m"])
+    pos_diff = np.abs(ours - theirs).max()
+    print(f"metric: test_python_loop_matches_xgs_run/ate_diff_m = {ate_diff}")
+    print(f"metric: test_python_loop_matches_xgs_run/position_diff_m = {pos_diff}")
+    assert ate_diff < ate_tol, (metrics["ate_rmse_m"], cli["ate_rmse_m"])
+    assert pos_diff < pos_tol, pos_diff
     np.testing.assert_allclose(np.array(results[-1].pose), np.array(metrics["trajectory"][-1]))
 
     # save() writes what `xgs run` writes.
@@ -61,8 +70,8 @@ def test_python_loop_matches_xgs_run(tiny_seq, tmp_path):
     for name in ["trajectory.txt", "keyframes.txt", "metrics.json", "report.html", "map/map.ply",
                  "map/map.json"]:
         assert (out / name).is_file(), name
-    assert abs(written["ate_rmse_m"] - cli["ate_rmse_m"]) < 1e-4
-    assert np.abs(read_tum(out / "trajectory.txt")[:, 1:4] - theirs).max() < 1e-4
+    assert abs(written["ate_rmse_m"] - cli["ate_rmse_m"]) < ate_tol
+    assert np.abs(read_tum(out / "trajectory.txt")[:, 1:4] - theirs).max() < pos_tol
     assert xgs.Map.load(out / "map").positions.shape == m.positions.shape
     with pytest.raises(ValueError, match="finished"):
         p.process(np.zeros((36, 48, 3), np.uint8), np.ones((36, 48), np.float32))
