@@ -299,8 +299,11 @@ fn parallel_resume_with_checkpoints_every_two_keyframes() {
     );
 }
 
-// How much worse than the uninterrupted run a resumed one may end: 3× the spread of the
-// difference of two runs measured with scripts/ci-repeat.sh (docs/development.md, "Run-to-run
-// spread"), rounded up. A resume that lost the map or the trajectory ends centimetres worse.
-const RESUME_ATE_MARGIN_M: f64 = 0.0015;
+// How much worse than the uninterrupted run a resumed one may end: the mean of the difference of
+// two runs plus 3× its spread, measured with scripts/ci-repeat.sh over 20 runs on lavapipe
+// (docs/development.md, "Run-to-run spread"), rounded up. A resume that lost the map or the
+// trajectory ends centimetres worse.
+// Sequential stop and resume: resumed − uninterrupted 0.00 ± 0.08 cm (max 0.23 cm).
+const RESUME_ATE_MARGIN_M: f64 = 0.004;
+// Parallel, checkpoints every two keyframes: −0.03 ± 0.04 cm (max 0.03 cm).
 const PARALLEL_RESUME_ATE_MARGIN_M: f64 = 0.0015;

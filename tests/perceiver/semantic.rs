@@ -211,6 +211,7 @@ fn semantic_miou_with_384_dimensional_embeddings() {
     assert!(miou >= 0.7, "mIoU {miou}");
 }
 
-// 3× the spread of the mIoU difference between two runs (scripts/ci-repeat.sh,
-// docs/development.md "Run-to-run spread"), rounded up.
-const RESUME_MIOU_MARGIN: f64 = 0.05;
+// How much lower a resumed run's mIoU may end: resumed − uninterrupted measured −0.000 ± 0.003
+// over 20 runs on lavapipe (scripts/ci-repeat.sh, docs/development.md "Run-to-run spread"); 0.02
+// is over 6× that spread.
+const RESUME_MIOU_MARGIN: f64 = 0.02;

@@ -93,6 +93,7 @@ fn query_writes_selection_heatmaps_and_box() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("match.json")).unwrap()).unwrap();
     let count = j["selection"]["count"].as_u64().unwrap();
+    eprintln!("metric: query_writes_selection_heatmaps_and_box/{class}/count = {count}");
     assert!(count > 100, "{class}: {j}");
     // The floor is flat: its box is thin in z.
     let (lo, hi) = (&j["selection"]["box_min"], &j["selection"]["box_max"]);
@@ -197,6 +198,13 @@ fn eval_grounding_reports_per_class_iou() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["frames"], serde_json::json!([1, 2]));
     assert_eq!(j["protocol"], "classes");
+    // The lines ci-repeat reads: the spread of the bounded values.
+    for key in ["miou", "mean_precision"] {
+        eprintln!(
+            "metric: eval_grounding_reports_per_class_iou/{key} = {}",
+            j[key]
+        );
+    }
     assert!(j["miou"].as_f64().unwrap() > 0.5, "{j}");
     assert!(j["mean_precision"].as_f64().unwrap() > 0.9, "{j}");
     // The default keyframes are the run's keyframes.txt beside the map: none here.
