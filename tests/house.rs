@@ -1,6 +1,11 @@
 //! The workspace's house rules, checked on its source:
 //! - no circle of files: within a crate, no file uses (directly or around a ring) a file that
 //!   uses it back; a `mod.rs` that only declares and re-exports is a front door, not a use;
+//! - no circle of folders: within each folder of a crate, no entry (a file, or a subfolder with
+//!   everything beneath it) uses (directly or around a ring) an entry that uses it back; a
+//!   subfolder uses another when any file in it does, a name re-exported by a front door
+//!   counting as the folder that defines it;
+//! - no file outside tests grows past 600 lines (Rust, WGSL, JavaScript, Python, shell);
 //! - no function outside tests grows past 100 lines (a longer one is a sequence of steps that
 //!   wants names), except a CPU reference that says it mirrors one WGSL kernel line by line;
 //! - the Perceiver's rooms are stricter: they import their siblings, never the folder's front
@@ -11,13 +16,14 @@ mod house {
     pub mod source;
 }
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use house::imports::{cycles, file_graph, use_leaves};
+use house::imports::{cycles, file_graph, file_uses, use_leaves};
 use house::source::{code_only, long_functions, module_tree, tokens, without_test_modules};
 
 const MAX_FN_LINES: usize = 100;
+const MAX_FILE_LINES: usize = 600;
 const MAX_PERCEIVER_FN_LINES: usize = 80;
 
 fn workspace() -> PathBuf {
@@ -65,6 +71,137 @@ fn no_file_circles() {
         }
     }
     assert!(found.is_empty(), "file circles:\n{}", found.join("\n\n"));
+}
+
+/// A crate's folder graphs, one per folder: folder → (entry → (entry used → the "file: path"
+/// uses that tie them)). A folder's entries are its files and its subfolders; a subfolder
+/// stands for every file beneath it, its front door (`x/mod.rs`, or `x.rs` beside `x/`)
+/// included.
+type FolderGraphs = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeSet<String>>>>;
+
+fn folder_graphs(root: &Path) -> FolderGraphs {
+    let src = root.parent().unwrap();
+    let tree = module_tree(root);
+    // Each module's file as folder names and a file name, `x.rs` beside `x/` as `x/mod.rs`.
+    let place = |m: &Vec<String>| -> Vec<String> {
+        let path = &tree[m].path;
+        let mut parts: Vec<String> = path
+            .strip_prefix(src)
+            .unwrap()
+            .iter()
+            .map(|c| c.to_string_lossy().into_owned())
+            .collect();
+        if path.with_extension("").is_dir() {
+            let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+            *parts.last_mut().unwrap() = stem;
+            parts.push("mod.rs".to_string());
+        }
+        parts
+    };
+    let mut graphs = FolderGraphs::new();
+    for (from, uses) in file_uses(&tree) {
+        let a = place(&from);
+        let file = a.join("/");
+        for (to, paths) in uses {
+            let b = place(&to);
+            // The deepest folder holding both files: there the two are different entries.
+            let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+            let common = common.min(a.len() - 1).min(b.len() - 1);
+            let folder = a[..common].join("/");
+            let ties = graphs
+                .entry(folder)
+                .or_default()
+                .entry(a[common].clone())
+                .or_default()
+                .entry(b[common].clone())
+                .or_default();
+            ties.extend(paths.iter().map(|p| format!("{file}: {p}")));
+        }
+    }
+    graphs
+}
+
+/// Each circle among a folder's entries, with every use inside it that ties the circle.
+fn folder_circles(graphs: &FolderGraphs) -> Vec<String> {
+    let mut out = Vec::new();
+    for (folder, graph) in graphs {
+        let edges: BTreeMap<String, BTreeSet<String>> = graph
+            .iter()
+            .map(|(a, to)| (a.clone(), to.keys().cloned().collect()))
+            .collect();
+        for circle in cycles(&edges) {
+            let name = if folder.is_empty() { "src" } else { folder };
+            let mut lines = vec![format!("folder circle in {name}/: {}", circle.join(", "))];
+            for a in &circle {
+                for (b, ties) in graph[a].iter().filter(|(b, _)| circle.contains(b)) {
+                    lines.push(format!("  {a} uses {b}:"));
+                    lines.extend(ties.iter().map(|t| format!("    {t}")));
+                }
+            }
+            out.push(lines.join("\n"));
+        }
+    }
+    out
+}
+
+#[test]
+fn no_folder_circles() {
+    let mut found = Vec::new();
+    for root in crate_roots() {
+        for circle in folder_circles(&folder_graphs(&root)) {
+            found.push(format!("{}:\n{circle}", rel(&root)));
+        }
+    }
+    assert!(found.is_empty(), "{}", found.join("\n\n"));
+}
+
+/// The source files a build ships: every Rust, WGSL, JavaScript, Python and shell file under
+/// `crates/`, `shaders/` and `scripts/`, except test files (`tests/` folders, `*_tests.rs`,
+/// `tests.rs`, `conftest.py`, `test_*.py`).
+fn shipped_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if p.is_dir() {
+            if !["tests", "target", "node_modules"].contains(&name.as_str())
+                && !name.starts_with('.')
+            {
+                shipped_files(&p, out);
+            }
+            continue;
+        }
+        let source = ["rs", "wgsl", "js", "py", "sh"]
+            .iter()
+            .any(|x| p.extension().is_some_and(|e| e == *x));
+        let test = name.ends_with("_tests.rs")
+            || name == "tests.rs"
+            || name == "conftest.py"
+            || name.starts_with("test_");
+        if source && !test {
+            out.push(p);
+        }
+    }
+}
+
+#[test]
+fn no_file_outside_tests_is_longer_than_600_lines() {
+    let mut files = Vec::new();
+    for dir in ["crates", "shaders", "scripts"] {
+        shipped_files(&workspace().join(dir), &mut files);
+    }
+    assert!(files.len() > 100, "found only {} files", files.len());
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|p| {
+            let n = std::fs::read_to_string(p).unwrap().lines().count();
+            (n > MAX_FILE_LINES).then(|| format!("{}: {n} lines", rel(p)))
+        })
+        .collect();
+    assert!(
+        long.is_empty(),
+        "files over {MAX_FILE_LINES} lines:\n{}",
+        long.join("\n")
+    );
 }
 
 /// The functions over `max` lines in `path`'s shipped code: "file:line: n lines".
@@ -123,15 +260,27 @@ fn no_function_outside_tests_is_longer_than_100_lines() {
     );
 }
 
-fn perceiver_rooms() -> BTreeMap<String, PathBuf> {
-    let dir = workspace().join("crates/xgs-core/src/perceiver");
-    let rooms: BTreeMap<String, PathBuf> = std::fs::read_dir(&dir)
-        .expect("the perceiver folder")
-        .map(|e| e.expect("a folder entry").path())
-        .filter(|p| p.extension().is_some_and(|x| x == "rs"))
-        .map(|p| (p.file_stem().unwrap().to_string_lossy().into_owned(), p))
-        .collect();
-    assert!(rooms.len() > 5, "found only {rooms:?} in {}", dir.display());
+/// Every file of the Perceiver's folder, by folder: (folder under `perceiver/`, stem) → path.
+fn perceiver_rooms() -> BTreeMap<(String, String), PathBuf> {
+    fn walk(dir: &Path, room: &str, out: &mut BTreeMap<(String, String), PathBuf>) {
+        for e in std::fs::read_dir(dir).expect("a perceiver folder") {
+            let p = e.expect("a folder entry").path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                walk(&p, &format!("{room}{name}/"), out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+                out.insert((room.to_string(), stem), p);
+            }
+        }
+    }
+    let mut rooms = BTreeMap::new();
+    walk(
+        &workspace().join("crates/xgs-core/src/perceiver"),
+        "",
+        &mut rooms,
+    );
+    assert!(rooms.len() > 5, "found only {rooms:?}");
     rooms
 }
 
@@ -156,15 +305,25 @@ fn parent_imports(code: &str, siblings: &[&String]) -> Vec<(usize, String)> {
 #[test]
 fn perceiver_rooms_import_siblings_not_the_front_door() {
     let rooms = perceiver_rooms();
-    let siblings: Vec<&String> = rooms.keys().collect();
     let mut bad = Vec::new();
-    for (stem, p) in rooms.iter().filter(|(s, _)| *s != "mod") {
+    for ((room, stem), p) in rooms.iter().filter(|((_, s), _)| s != "mod") {
+        // A room's `super::` is its folder's front door: only its siblings (files and
+        // folders beside it) may be named there.
+        let mut siblings: BTreeSet<String> = BTreeSet::new();
+        for (r, s) in rooms.keys() {
+            if r == room {
+                siblings.insert(s.clone());
+            } else if let Some(sub) = r.strip_prefix(room.as_str()) {
+                siblings.insert(sub.split('/').next().unwrap().to_string());
+            }
+        }
+        let siblings: Vec<&String> = siblings.iter().collect();
         let code = code_only(&std::fs::read_to_string(p).unwrap());
         for (line, name) in parent_imports(&code, &siblings) {
-            bad.push(format!("{stem}:{line}: super::{name}"));
+            bad.push(format!("{room}{stem}:{line}: super::{name}"));
         }
     }
-    assert!(bad.is_empty(), "imports from perceiver/mod.rs: {bad:?}");
+    assert!(bad.is_empty(), "imports from a front door: {bad:?}");
 }
 
 #[test]
@@ -279,4 +438,55 @@ fn the_length_check_catches_what_it_looks_for() {
     let siblings = vec![&mapper];
     let found = parent_imports("use super::Perceiver;\nuse super::mapper::M;", &siblings);
     assert_eq!(found, vec![(1, "Perceiver".to_string())]);
+}
+
+/// The folder check sees what it should: two folders whose files use each other are a circle
+/// though no file circle exists, a name re-exported by a front door counts as the folder that
+/// defines it, and a top-level file is a node of its own (a crate root's file that uses a
+/// folder which uses another top-level file is no circle).
+#[test]
+fn the_folder_check_catches_what_it_looks_for() {
+    let files = |b_uses: &str| {
+        vec![
+            ("lib.rs", "mod gpu;\nmod kernels;\nmod renderer;\nmod optim;\n".to_string()),
+            ("gpu.rs", "pub struct Gpu;\n".to_string()),
+            ("optim.rs", "use crate::renderer::Renderer;\npub struct Optim(Renderer);\n".to_string()),
+            ("kernels/mod.rs", "pub mod params;\npub mod project;\n".to_string()),
+            (
+                "kernels/params.rs",
+                format!("use crate::gpu::Gpu;\n{b_uses}\npub fn tile(_: &Gpu) -> u32 {{ 16 }}\n"),
+            ),
+            ("kernels/project.rs", "pub struct Project;\n".to_string()),
+            (
+                "renderer/mod.rs",
+                "mod gaussians;\npub use gaussians::Gaussians;\nuse crate::kernels::params::tile;\npub struct Renderer;\n".to_string(),
+            ),
+            ("renderer/gaussians.rs", "pub struct Gaussians;\n".to_string()),
+        ]
+    };
+    let circles = |b_uses: &str| {
+        let owned = files(b_uses);
+        let borrowed: Vec<(&str, &str)> = owned.iter().map(|(p, t)| (*p, t.as_str())).collect();
+        let dir = made_up_crate(&borrowed);
+        let root = dir.path().join("src/lib.rs");
+        let file_circles = cycles(&file_graph(&module_tree(&root)));
+        (folder_circles(&folder_graphs(&root)), file_circles.len())
+    };
+    let (clean, _) = circles("");
+    assert!(clean.is_empty(), "{clean:?}");
+    // params takes Gaussians through renderer's front door: no file circle, a folder circle.
+    let (found, file_circles) = circles("use crate::renderer::Gaussians;");
+    assert_eq!(file_circles, 0);
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert!(
+        found[0].starts_with("folder circle in src/: kernels, renderer"),
+        "{}",
+        found[0]
+    );
+    assert!(
+        found[0].contains("kernels/params.rs: crate::renderer::Gaussians")
+            && found[0].contains("renderer/mod.rs: crate::kernels::params::tile"),
+        "{}",
+        found[0]
+    );
 }

@@ -175,6 +175,17 @@ fn split_top_level(tree: &[String]) -> Vec<&[String]> {
 
 /// The crate's file graph: module → the modules whose files its (non-test) code uses.
 pub fn file_graph(tree: &BTreeMap<Module, ModuleFile>) -> BTreeMap<Module, BTreeSet<Module>> {
+    file_uses(tree)
+        .into_iter()
+        .map(|(m, uses)| (m, uses.into_keys().collect()))
+        .collect()
+}
+
+/// What each file uses of the others: module → (module used → the paths it names there, as
+/// written in the using file).
+pub fn file_uses(
+    tree: &BTreeMap<Module, ModuleFile>,
+) -> BTreeMap<Module, BTreeMap<Module, BTreeSet<String>>> {
     let facts: BTreeMap<Module, FileFacts> = tree
         .iter()
         .filter(|(_, f)| !f.test)
@@ -188,13 +199,16 @@ pub fn file_graph(tree: &BTreeMap<Module, ModuleFile>) -> BTreeMap<Module, BTree
     facts
         .iter()
         .map(|(m, f)| {
-            let targets = f
-                .used
-                .iter()
-                .filter_map(|p| resolver.resolve(m, p, 0))
-                .filter(|t| t != m && facts.contains_key(t))
-                .collect();
-            (m.clone(), targets)
+            let mut uses: BTreeMap<Module, BTreeSet<String>> = BTreeMap::new();
+            for p in &f.used {
+                let Some(t) = resolver.resolve(m, p, 0) else {
+                    continue;
+                };
+                if &t != m && facts.contains_key(&t) {
+                    uses.entry(t).or_default().insert(p.join("::"));
+                }
+            }
+            (m.clone(), uses)
         })
         .collect()
 }
@@ -276,8 +290,8 @@ impl Resolver<'_> {
 }
 
 /// The cycles of `graph`: its strongly connected components of more than one module.
-pub fn cycles(graph: &BTreeMap<Module, BTreeSet<Module>>) -> Vec<Vec<Module>> {
-    let reaches = |from: &Module| -> BTreeSet<Module> {
+pub fn cycles<N: Ord + Clone>(graph: &BTreeMap<N, BTreeSet<N>>) -> Vec<Vec<N>> {
+    let reaches = |from: &N| -> BTreeSet<N> {
         let (mut seen, mut todo) = (BTreeSet::new(), vec![from.clone()]);
         while let Some(m) = todo.pop() {
             for n in graph.get(&m).into_iter().flatten() {
@@ -288,15 +302,14 @@ pub fn cycles(graph: &BTreeMap<Module, BTreeSet<Module>>) -> Vec<Vec<Module>> {
         }
         seen
     };
-    let reach: BTreeMap<&Module, BTreeSet<Module>> =
-        graph.keys().map(|m| (m, reaches(m))).collect();
+    let reach: BTreeMap<&N, BTreeSet<N>> = graph.keys().map(|m| (m, reaches(m))).collect();
     let mut done = BTreeSet::new();
     let mut out = Vec::new();
     for m in graph.keys() {
         if done.contains(m) || !reach[m].contains(m) {
             continue;
         }
-        let component: Vec<Module> = graph
+        let component: Vec<N> = graph
             .keys()
             .filter(|n| reach[m].contains(*n) && reach[*n].contains(m))
             .cloned()

@@ -7,8 +7,8 @@ mod common;
 use common::*;
 use xgs_core::io::Layout;
 use xgs_core::io::trajectory::Trajectory;
-use xgs_core::slam::Mode;
-use xgs_core::slam::outputs::read_metrics;
+use xgs_core::perceiver::config::Mode;
+use xgs_core::perceiver::files::outputs::read_metrics;
 use xgs_core::synth::SynthConfig;
 
 #[test]
@@ -21,7 +21,7 @@ fn rgbd_synthetic_accuracy() {
         Layout::Tum,
     );
     let out = tmp.path().join("out");
-    let mut cfg = xgs_core::slam::SlamConfig {
+    let mut cfg = xgs_core::perceiver::config::SlamConfig {
         mode: Mode::Rgbd,
         parallel: false,
         color_refinement_iterations: 0,
@@ -102,7 +102,7 @@ fn tracking_hot_path_counters() {
 #[test]
 fn bundle_adjustment_reduces_keyframe_pose_error() {
     use xgs_core::error::Source;
-    use xgs_core::perceiver::mapper::{Mapper, StoredKeyframe};
+    use xgs_core::perceiver::mapping::mapper::{Mapper, StoredKeyframe};
     use xgs_core::se3::Pose;
     use xgs_core::synth::Room;
     use xgs_core::synth::room::{camera_pose, render};
@@ -146,7 +146,7 @@ fn bundle_adjustment_reduces_keyframe_pose_error() {
     let (t0, r0) = error(&perturbed);
     let mut results = Vec::new();
     for refine in [false, true] {
-        let mut cfg = xgs_core::slam::SlamConfig::default();
+        let mut cfg = xgs_core::SlamConfig::default();
         cfg.semantic.enabled = false;
         // Without refinement the map's quality does not matter: a few iterations suffice.
         // (300 / 150 iterations: 2.9 cm, 1.46° → 0.44 cm, 0.10° in 380 s on lavapipe.)

@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use xgs_core::io::{Layout, OpenOptions, open_sequence};
-use xgs_core::perceiver::run::{RunOptions, run};
-use xgs_core::slam::checkpoint::RunSource;
-use xgs_core::slam::metrics::Metrics;
-use xgs_core::slam::{Mode, SlamConfig};
+use xgs_core::perceiver::config::{Mode, SlamConfig};
+use xgs_core::perceiver::files::checkpoint::RunSource;
+use xgs_core::perceiver::files::metrics::Metrics;
+use xgs_core::perceiver::online::run::{RunOptions, run};
 use xgs_core::synth::export::write_scene_as;
 use xgs_core::synth::{SynthConfig, write_scene};
 use xgs_raster::GpuContext;
@@ -147,7 +147,7 @@ pub fn run_opts(out: &Path) -> RunOptions {
 /// Every output of a finished run exists and parses; returns the trajectory's pose count.
 pub fn check_outputs(out: &Path) -> usize {
     use xgs_core::io::trajectory::Trajectory;
-    use xgs_core::slam::outputs::{read_keyframes, read_metrics};
+    use xgs_core::perceiver::files::outputs::{read_keyframes, read_metrics};
     let traj = Trajectory::read_tum(&out.join("trajectory.txt")).expect("trajectory.txt");
     let kfs = read_keyframes(&out.join("keyframes.txt")).expect("keyframes.txt");
     assert!(!kfs.is_empty(), "no keyframes");

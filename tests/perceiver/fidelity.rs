@@ -11,9 +11,9 @@ use common::*;
 use xgs_core::Result;
 use xgs_core::camera::Intrinsics;
 use xgs_core::io::{Frame, Layout, Sequence, open_sequence};
-use xgs_core::perceiver::run::{RunOptions, run};
-use xgs_core::slam::Mode;
-use xgs_core::slam::checkpoint::RunSource;
+use xgs_core::perceiver::config::Mode;
+use xgs_core::perceiver::files::checkpoint::RunSource;
+use xgs_core::perceiver::online::run::{RunOptions, run};
 
 const FRAMES: usize = 12;
 /// Unobserved border, in pixels on every side (a strong lens's share of a small image).

@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use xgs_core::io::{Layout, open_sequence};
-use xgs_core::slam::Mode;
+use xgs_core::perceiver::config::Mode;
 
 const FRAMES: usize = 6;
 const SMOKE_ATE_MAX_M: f64 = 0.05;

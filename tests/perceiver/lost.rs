@@ -11,11 +11,11 @@ use std::path::Path;
 use common::*;
 use xgs_core::Error;
 use xgs_core::io::{Frame, Layout, OpenOptions, Sequence, open_sequence};
-use xgs_core::perceiver::run::{RunOptions, run};
-use xgs_core::slam::checkpoint::{CHECKPOINT_DIR, RunSource};
-use xgs_core::slam::metrics::Metrics;
-use xgs_core::slam::outputs::read_metrics;
-use xgs_core::slam::{Mode, SlamConfig};
+use xgs_core::perceiver::config::{Mode, SlamConfig};
+use xgs_core::perceiver::files::checkpoint::{CHECKPOINT_DIR, RunSource};
+use xgs_core::perceiver::files::metrics::Metrics;
+use xgs_core::perceiver::files::outputs::read_metrics;
+use xgs_core::perceiver::online::run::{RunOptions, run};
 
 const FRAMES: usize = 16;
 const BAD: usize = 8;
@@ -180,7 +180,8 @@ fn unrelated_frames_in_the_middle_are_survived() {
     })
     .unwrap();
     assert_eq!(check_outputs(&out), FRAMES);
-    let kfs = xgs_core::slam::outputs::read_keyframes(&out.join("keyframes.txt")).unwrap();
+    let kfs =
+        xgs_core::perceiver::files::outputs::read_keyframes(&out.join("keyframes.txt")).unwrap();
     assert!(
         kfs.iter().all(|k| !UNRELATED.contains(&k.frame)),
         "an unrelated frame was mapped: keyframes {:?}",

@@ -8,9 +8,9 @@ mod common;
 use common::*;
 use xgs_core::io::Layout;
 use xgs_core::io::trajectory::Trajectory;
-use xgs_core::slam::Mode;
-use xgs_core::slam::metrics::Metrics;
-use xgs_core::slam::outputs::{ate_rmse, read_metrics};
+use xgs_core::perceiver::config::Mode;
+use xgs_core::perceiver::files::metrics::Metrics;
+use xgs_core::perceiver::files::outputs::{ate_rmse, read_metrics};
 use xgs_core::synth::prior_sim::{SimPriorConfig, write_simulated_prior_with};
 
 const FRAMES: usize = 6;
@@ -129,7 +129,7 @@ fn parallel_rgbd() {
     let tmp = tempfile::tempdir().unwrap();
     let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
     let out = tmp.path().join("out");
-    let cfg = xgs_core::slam::SlamConfig {
+    let cfg = xgs_core::perceiver::config::SlamConfig {
         parallel: true,
         ..fast_config(Mode::Rgbd)
     };

@@ -11,9 +11,9 @@ use common::*;
 use xgs_core::Error;
 use xgs_core::io::Layout;
 use xgs_core::io::trajectory::Trajectory;
-use xgs_core::perceiver::run::RunOptions;
-use xgs_core::slam::Mode;
-use xgs_core::slam::checkpoint::{CHECKPOINT_DIR, RunSource, read_checkpoint};
+use xgs_core::perceiver::config::Mode;
+use xgs_core::perceiver::files::checkpoint::{CHECKPOINT_DIR, RunSource, read_checkpoint};
+use xgs_core::perceiver::online::run::RunOptions;
 
 const FRAMES: usize = 6;
 const STOP: usize = 3;
@@ -252,7 +252,7 @@ fn parallel_resume_with_checkpoints_every_two_keyframes() {
             source: RunSource::new(&seq, &open),
             ..run_opts(&out)
         };
-        let r = xgs_core::perceiver::run::run(&gpu, s, &cfg, &opts, &mut |p| {
+        let r = xgs_core::perceiver::online::run::run(&gpu, s, &cfg, &opts, &mut |p| {
             if p.frame.index == FRAMES - 1 {
                 panic!("killed at frame {}", p.frame.index);
             }

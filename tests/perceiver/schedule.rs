@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use xgs_core::io::Layout;
-use xgs_core::slam::Mode;
+use xgs_core::perceiver::config::Mode;
 use xgs_core::synth::{Motion, SynthConfig};
 
 fn sweep() -> SynthConfig {

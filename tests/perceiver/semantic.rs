@@ -14,12 +14,12 @@ use std::path::Path;
 use common::*;
 use rand::{Rng, SeedableRng};
 use xgs_core::map::read_map;
-use xgs_core::perceiver::run::RunOptions;
-use xgs_core::slam::Mode;
+use xgs_core::perceiver::config::Mode;
+use xgs_core::perceiver::online::run::RunOptions;
 use xgs_core::synth::embed::ClassEmbeddings;
 use xgs_core::synth::write_scene;
 
-fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::slam::metrics::Metrics {
+fn semantic_run(dir: &Path, enabled: bool) -> xgs_core::perceiver::files::metrics::Metrics {
     semantic_run_in(dir, "out", enabled, None)
 }
 
@@ -29,7 +29,7 @@ fn semantic_run_in(
     out_name: &str,
     enabled: bool,
     stop_after: Option<usize>,
-) -> xgs_core::slam::metrics::Metrics {
+) -> xgs_core::perceiver::files::metrics::Metrics {
     let gpu = gpu();
     let out = dir.join(out_name);
     let mut cfg = fast_config(Mode::Rgbd);
@@ -48,7 +48,7 @@ fn semantic_run_in(
             ..opts.clone()
         };
         run_seq(&gpu, dir, &open, &cfg, &stop).unwrap();
-        let ck = xgs_core::slam::checkpoint::read_checkpoint(&out).unwrap();
+        let ck = xgs_core::perceiver::files::checkpoint::read_checkpoint(&out).unwrap();
         let sem = ck
             .semantic
             .as_ref()

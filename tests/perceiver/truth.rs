@@ -8,11 +8,11 @@ mod common;
 
 use common::*;
 use xgs_core::io::{Layout, open_sequence};
-use xgs_core::perceiver::probe::{
+use xgs_core::perceiver::config::TrackingMethod;
+use xgs_core::perceiver::config::{Mode, SlamConfig};
+use xgs_core::perceiver::tracking::probe::{
     Observed, ProbeOptions, ProbeRow, ProbeTracker, mixed_offset, probe_trackers,
 };
-use xgs_core::slam::config::TrackingMethod;
-use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::{OpenOptions, Pose};
 
 /// The bounds of the issue that asked for this test: a known offset recovered to 1 mm, 0.05°.

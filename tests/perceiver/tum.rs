@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use xgs_core::slam::Mode;
+use xgs_core::perceiver::config::Mode;
 
 #[test]
 fn tum_fr1_xyz_rgbd() {

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use xgs_core::io::Layout;
-use xgs_core::slam::SlamConfig;
+use xgs_core::perceiver::config::SlamConfig;
 use xgs_core::synth::SynthConfig;
 use xgs_core::synth::export::write_scene_as;
 

@@ -118,13 +118,15 @@ fn psnr(a: &image::RgbImage, b: &image::RgbImage) -> f64 {
 /// xgs's render of the run's map at keyframe `k`'s pose through the run's camera × SCALE.
 fn xgs_render(run: &Path, k: usize) -> image::RgbImage {
     let map = xgs_core::map::read_map(&run.join("map")).unwrap();
-    let kfs = xgs_core::slam::outputs::read_keyframes(&run.join("keyframes.txt")).unwrap();
-    let metrics = xgs_core::slam::outputs::read_metrics(&run.join("metrics.json")).unwrap();
+    let kfs =
+        xgs_core::perceiver::files::outputs::read_keyframes(&run.join("keyframes.txt")).unwrap();
+    let metrics =
+        xgs_core::perceiver::files::outputs::read_metrics(&run.join("metrics.json")).unwrap();
     let cam = metrics.camera.expect("metrics.json has the run's camera");
     let cam = cam.scaled_to(cam.width * SCALE, cam.height * SCALE);
     let gpu = xgs_raster::GpuContext::new(None).expect("a GPU adapter (lavapipe will do)");
     let g = xgs_raster::GpuGaussians::upload(&gpu, &map.gaussians).unwrap();
-    let camera = xgs_core::perceiver::gpu_camera(&kfs[k].pose, &cam);
+    let camera = xgs_core::perceiver::mapping::snapshot::gpu_camera(&kfs[k].pose, &cam);
     let out = xgs_raster::Renderer::new(&gpu)
         .render(&g, &camera, &xgs_raster::RenderOptions::default())
         .unwrap();
@@ -158,7 +160,8 @@ fn report_viewer_draws_a_keyframe_as_xgs_renders_it_offline() {
     );
     assert!(html.contains("<h2>Timeline</h2>"));
     assert!(!html.contains("No 3D view"), "the map went into the viewer");
-    let keyframes = xgs_core::slam::outputs::read_keyframes(&run.join("keyframes.txt")).unwrap();
+    let keyframes =
+        xgs_core::perceiver::files::outputs::read_keyframes(&run.join("keyframes.txt")).unwrap();
     assert!(keyframes.len() >= 2, "{keyframes:?}");
     let k = keyframes.len() - 1;
 
@@ -511,7 +514,8 @@ fn xgs_run_view_streams_an_update_per_keyframe() {
         }
     }
     drop(guard);
-    let keyframes = xgs_core::slam::outputs::read_keyframes(&out.join("keyframes.txt")).unwrap();
+    let keyframes =
+        xgs_core::perceiver::files::outputs::read_keyframes(&out.join("keyframes.txt")).unwrap();
     assert!(keyframes.len() >= 2);
     assert!(
         events.last().is_some_and(|e| e["done"] == true),

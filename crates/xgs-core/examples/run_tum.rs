@@ -8,7 +8,7 @@
 //! The configuration is `SlamConfig::default()` unless a TOML file (as `xgs config` prints)
 //! is given.
 //!
-//! `xgs run` does the same with outputs, a report and checkpoints ([`xgs_core::perceiver::run`]);
+//! `xgs run` does the same with outputs, a report and checkpoints ([`xgs_core::perceiver::online::run`]);
 //! this is the loop underneath, for embedding the Perceiver in your own program.
 
 use std::path::Path;

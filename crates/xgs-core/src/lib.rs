@@ -2,8 +2,8 @@
 //!
 //! Its job is the geometry (SE(3), cameras), the dataset and prior readers, evaluation (ATE,
 //! RPE, PSNR, SSIM), map files, synthetic scenes and, on top of xgs-raster, SLAM itself. Data
-//! flows one way: reader ([`io`]) → perceiver ([`perceiver`], with its CPU half in [`slam`]) →
-//! map ([`map`]) → thinker ([`thinker`]). It must not print, parse command lines or own a
+//! flows one way: reader ([`io`]) → perceiver ([`perceiver`]) → map ([`map`]) → thinker
+//! ([`thinker`]). It must not print, parse command lines or own a
 //! terminal (that is xgs-cli), and must not panic on user data: every reader returns a typed
 //! [`Error`] naming the file (or frame) and the problem.
 //!
@@ -16,7 +16,7 @@
 //!   [`OpenOptions`] (stride, frame limit, priors, semantic inputs).
 //! - **Run the Perceiver frame by frame**: [`Perceiver::new`], then [`Perceiver::process`] per
 //!   frame (a [`FrameResult`]: pose, keyframe or not, lost or not), then
-//!   [`Perceiver::finish`] for the trajectory and the map. [`perceiver::run::run`] does a
+//!   [`Perceiver::finish`] for the trajectory and the map. [`perceiver::online::run::run`] does a
 //!   whole run with the files `xgs run` writes (map, metrics, report, checkpoints).
 //! - **Read and write maps**: [`read_map`] / [`write_map`] for a map folder, [`read_ply`] /
 //!   [`write_ply`] for a standard 3DGS PLY ([`MapData`]).
@@ -98,7 +98,6 @@ pub mod map;
 pub mod perceiver;
 pub mod runs;
 pub mod se3;
-pub mod slam;
 pub mod synth;
 pub mod thinker;
 pub mod view;
@@ -110,8 +109,7 @@ pub use eval::{Alignment, TrajEval, evaluate, evaluate_files};
 pub use io::trajectory::Trajectory;
 pub use io::{Frame, Layout, OpenOptions, Sequence, open, open_sequence};
 pub use map::{MapData, read_map, read_ply, write_map, write_ply};
-pub use perceiver::{Finished, FrameResult, Perceiver};
+pub use perceiver::{Finished, FrameResult, Mode, Perceiver, SlamConfig};
 pub use se3::Pose;
-pub use slam::{Mode, SlamConfig};
 /// The GPU device every GPU entry point takes (from xgs-raster, so one dependency suffices).
 pub use xgs_raster::GpuContext;

@@ -20,6 +20,12 @@ pub type Pose = Isometry3<f64>;
 /// far below f64 rounding of the closed forms.
 const SMALL_ANGLE: f64 = 1e-4;
 
+/// Every component of `p` is finite: a pose a diverged optimiser returned is not.
+pub fn pose_finite(p: &Pose) -> bool {
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.coords.iter().all(|v| v.is_finite())
+}
+
 /// The skew matrix `[v]×` with `[v]× w = v × w`.
 pub fn hat(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)

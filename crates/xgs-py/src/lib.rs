@@ -34,7 +34,7 @@ fn adapter(py: Python<'_>) -> PyResult<String> {
 #[pyfunction]
 #[pyo3(signature = (path, max_gaussians=500_000))]
 fn viewer_page(py: Python<'_>, path: std::path::PathBuf, max_gaussians: usize) -> PyResult<String> {
-    use xgs_core::slam::view_source::{Cap, ViewSource, load_scene};
+    use xgs_core::perceiver::files::view_source::{Cap, ViewSource, load_scene};
     py.detach(|| {
         let source = ViewSource::detect(&path)?;
         let scene = load_scene(&source, Cap::Max(max_gaussians))?;

@@ -12,10 +12,10 @@ use std::time::Instant;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use xgs_core::io::FrameArrays;
-use xgs_core::perceiver::Finished;
-use xgs_core::perceiver::run::{FinishedOutputs, write_finished};
-use xgs_core::perceiver::status::{PhaseClock, RunStatus};
-use xgs_core::slam::metrics::{Metrics, RunInfo, utc_string};
+use xgs_core::perceiver::files::metrics::{Metrics, RunInfo, utc_string};
+use xgs_core::perceiver::online::frame_loop::Finished;
+use xgs_core::perceiver::online::run::{FinishedOutputs, write_finished};
+use xgs_core::perceiver::online::status::{PhaseClock, RunStatus};
 use xgs_core::{Intrinsics, SlamConfig, Trajectory};
 
 use crate::convert;
@@ -353,7 +353,8 @@ impl Perceiver {
         m.gaussians = data.gaussians.len();
         f.add_timings(&mut m);
         if !st.ground_truth.poses.is_empty() {
-            m.ate_rmse_m = xgs_core::slam::outputs::ate_rmse(&st.ground_truth, &f.trajectory).ok();
+            m.ate_rmse_m =
+                xgs_core::perceiver::files::outputs::ate_rmse(&st.ground_truth, &f.trajectory).ok();
         }
         let trajectory: Vec<[[f64; 4]; 4]> = f
             .trajectory

@@ -13,7 +13,7 @@ use std::time::Instant;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use xgs_core::camera::Intrinsics;
-use xgs_core::perceiver::semantic::TargetSource;
+use xgs_core::perceiver::semantic::phase::TargetSource;
 use xgs_raster::random::{bench_camera, random_gaussians};
 use xgs_raster::semantic::SampleGrid;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
@@ -106,13 +106,15 @@ fn bench_view(a: &SemanticBenchArgs) -> anyhow::Result<xgs_raster::Camera> {
         distortion: None,
     };
     let pose = match &a.keyframes {
-        Some(p) => xgs_core::slam::outputs::read_keyframes(p)?
+        Some(p) => xgs_core::perceiver::files::outputs::read_keyframes(p)?
             .first()
             .map(|r| r.pose)
             .ok_or_else(|| anyhow::anyhow!("{}: no keyframes", p.display()))?,
         None => xgs_core::se3::Pose::identity(),
     };
-    Ok(xgs_core::perceiver::gpu_camera(&pose, &k))
+    Ok(xgs_core::perceiver::mapping::snapshot::gpu_camera(
+        &pose, &k,
+    ))
 }
 
 /// The Gaussians of --ply, or random ones in front of `cam`, without features.

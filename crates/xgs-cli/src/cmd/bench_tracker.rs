@@ -1,5 +1,5 @@
 //! `xgs bench tracker SEQ`: where each tracker's minimum sits against the ground truth
-//! ([`xgs_core::perceiver::probe`]). The first frame is mapped at its true pose; every next
+//! ([`xgs_core::perceiver::tracking::probe`]). The first frame is mapped at its true pose; every next
 //! frame is tracked from its true pose (or from a known offset) by Gauss–Newton alone,
 //! Gauss–Newton with the configuration's Adam refinement and the Adam tracker, and the distance
 //! of each answer from the truth is printed per tracker (median, 90th percentile, worst) with
@@ -7,11 +7,11 @@
 
 use std::path::PathBuf;
 
-use xgs_core::perceiver::probe::{
+use xgs_core::perceiver::config::SlamConfig;
+use xgs_core::perceiver::config::{TrackingConfig, TrackingMethod};
+use xgs_core::perceiver::tracking::probe::{
     Observed, ProbeOptions, ProbeRow, ProbeTracker, mixed_offset, probe_trackers,
 };
-use xgs_core::slam::SlamConfig;
-use xgs_core::slam::config::{TrackingConfig, TrackingMethod};
 use xgs_core::{OpenOptions, open_sequence};
 use xgs_raster::GpuContext;
 

@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use xgs_core::perceiver::run::{Progress, run as run_perceiver};
-use xgs_core::perceiver::status::{Phase, RunStatus};
+use xgs_core::perceiver::config::profile::{cpu_profile, is_cpu_adapter, profile_changes};
+use xgs_core::perceiver::config::{Mode, SlamConfig};
+use xgs_core::perceiver::files::metrics::Metrics;
+use xgs_core::perceiver::online::run::{Progress, run as run_perceiver};
+use xgs_core::perceiver::online::status::{Phase, RunStatus};
 use xgs_core::runs::outdir::Spelling;
 use xgs_core::runs::{ConfigOverrides, RunRequest};
-use xgs_core::slam::metrics::Metrics;
-use xgs_core::slam::profile::{cpu_profile, is_cpu_adapter, profile_changes};
-use xgs_core::slam::{Mode, SlamConfig};
 use xgs_core::synth::prior_sim::SimPriorConfig;
 use xgs_raster::GpuContext;
 
@@ -93,7 +93,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_semantics: bool,
     /// Iteration counts for the device: `cpu` lowers mapping, semantic and colour
-    /// refinement iterations (see `xgs_core::slam::profile`) so a CPU adapter (lavapipe)
+    /// refinement iterations (see `xgs_core::perceiver::config::profile`) so a CPU adapter (lavapipe)
     /// finishes in minutes; `gpu` keeps the configuration as it is; `auto` is `cpu` on a CPU
     /// adapter without --config, else `gpu` (with --config the file is used as written
     /// unless `--profile cpu` is given, which then lowers the file's values). Flags such as

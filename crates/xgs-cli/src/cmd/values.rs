@@ -48,9 +48,9 @@ pub fn threshold(s: &str) -> Result<f32, String> {
 /// config itself, so the two cannot drift).
 pub fn downscale(s: &str) -> Result<u32, String> {
     let v: u32 = at_least_1(s)?;
-    let cfg = xgs_core::slam::SlamConfig {
+    let cfg = xgs_core::perceiver::config::SlamConfig {
         downscale: v,
-        ..xgs_core::slam::SlamConfig::default()
+        ..xgs_core::SlamConfig::default()
     };
     cfg.validate().map_err(|e| e.to_string())?;
     Ok(v)

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use tiny_http::{Header, Method, Request, Response, Server};
-use xgs_core::slam::view_source::{Cap, ViewSource, load_scene};
+use xgs_core::perceiver::files::view_source::{Cap, ViewSource, load_scene};
 use xgs_core::view::{SceneMeta, ViewScene, server_page_html};
 
 #[derive(clap::Args, Debug)]

@@ -15,9 +15,9 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use xgs_core::perceiver::MapSnapshot;
-use xgs_core::perceiver::run::Progress;
-use xgs_core::slam::view_source::{Cap, ViewSource, load_scene};
+use xgs_core::perceiver::files::view_source::{Cap, ViewSource, load_scene};
+use xgs_core::perceiver::mapping::snapshot::MapSnapshot;
+use xgs_core::perceiver::online::run::Progress;
 use xgs_core::view::{
     CameraMeta, KeyframeMeta, SceneMeta, ViewScene, encode_chunks, pose_row, subsample,
     trajectory_rows,

@@ -7,9 +7,11 @@
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
-use crate::perceiver::run::MAP_DIR;
-use crate::slam::checkpoint::CHECKPOINT_DIR;
-use crate::slam::run_files::{KEYFRAMES_NAME, METRICS_NAME, REPORT_NAME, TRAJECTORY_NAME};
+use crate::perceiver::files::checkpoint::CHECKPOINT_DIR;
+use crate::perceiver::files::run_files::{
+    KEYFRAMES_NAME, METRICS_NAME, REPORT_NAME, TRAJECTORY_NAME,
+};
+use crate::perceiver::online::run::MAP_DIR;
 
 /// Where a run renders the built-in scene when no sequence is given (input, not a result:
 /// kept by `force` and not counted as an earlier run).

@@ -1,6 +1,6 @@
 //! One description of a whole run as a user asks for it — the sequence, the output folder and
 //! `xgs run`'s flags — and the one way to turn it into what the Perceiver's run takes
-//! ([`crate::perceiver::run::RunOptions`], the [`SlamConfig`], the reader's [`OpenOptions`]).
+//! ([`crate::perceiver::online::run::RunOptions`], the [`SlamConfig`], the reader's [`OpenOptions`]).
 //! The command line and Python's `xgs.run` both build a [`RunRequest`]; neither assembles the
 //! run on its own. Everything that can be checked without work is checked in
 //! [`RunRequest::check`], before the output folder is touched or a GPU opened.
@@ -10,11 +10,11 @@ use std::sync::Arc;
 
 use super::outdir::{self, OutDirError, SYNTHETIC_INPUT, Spelling};
 use crate::io::{OpenOptions, Sequence, open_sequence};
-use crate::perceiver::run::RunOptions;
-use crate::perceiver::status::RunStatus;
-use crate::slam::checkpoint::RunSource;
-use crate::slam::metrics::RunInfo;
-use crate::slam::{Mode, SlamConfig};
+use crate::perceiver::config::{Mode, SlamConfig};
+use crate::perceiver::files::checkpoint::RunSource;
+use crate::perceiver::files::metrics::RunInfo;
+use crate::perceiver::online::run::RunOptions;
+use crate::perceiver::online::status::RunStatus;
 use crate::synth::prior_sim::SimPriorConfig;
 use crate::synth::{SynthConfig, write_scene};
 use crate::{Error, Result};
@@ -166,7 +166,7 @@ impl RunRequest {
         Ok(seq)
     }
 
-    /// The options of [`crate::perceiver::run::run`] for the sequence at `seq_path`, with
+    /// The options of [`crate::perceiver::online::run::run`] for the sequence at `seq_path`, with
     /// `status` carrying its phase and the stop request.
     pub fn run_options(
         &self,

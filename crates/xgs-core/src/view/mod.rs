@@ -4,7 +4,7 @@
 //! A [`ViewScene`] is a map made ready for a browser: its Gaussians quantised into chunks
 //! ([`encode_chunk`]: 16-bit positions, 8-bit log-scales, rotation, opacity, DC colour, top
 //! codeword and relevance, about 19 bytes a Gaussian) and a small JSON [`SceneMeta`]
-//! (trajectories, keyframes, camera, class names); `slam::view_source` makes one from a run
+//! (trajectories, keyframes, camera, class names); `perceiver::files::view_source` makes one from a run
 //! folder, a map folder or a PLY. The report embeds both in its page
 //! ([`embedded_viewer_html`], base64, offline); `xgs view` serves them over HTTP
 //! ([`server_page_html`] fetches the chunks with a progress bar, and follows a live run over

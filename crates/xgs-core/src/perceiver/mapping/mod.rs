@@ -1,0 +1,15 @@
+//! Mapping: the [`mapper`] grows the map from each keyframe ([`insert`]), optimises the
+//! Gaussians over the window of keyframes, prunes them ([`densify`]) and publishes a
+//! [`snapshot`] that tracking renders against. The mapper holds the GPU buffers; insertion and
+//! pruning rules are CPU functions over what the rasterizer hands back.
+
+#[doc(hidden)]
+pub mod densify;
+#[doc(hidden)]
+pub mod insert;
+#[doc(hidden)]
+pub mod mapper;
+pub mod snapshot;
+
+#[cfg(test)]
+mod insert_tests;

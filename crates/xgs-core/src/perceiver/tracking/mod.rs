@@ -1,0 +1,7 @@
+//! Tracking: a frame's SE(3) pose aligned to a render of the newest map snapshot
+//! ([`tracker`]: Gauss–Newton odometry, then Adam refinement steps), and [`probe`], which
+//! starts a tracker from a known pose to see where its minimum sits.
+
+pub mod probe;
+#[doc(hidden)]
+pub mod tracker;
