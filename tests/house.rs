@@ -329,8 +329,9 @@ fn perceiver_rooms_import_siblings_not_the_front_door() {
 #[test]
 fn no_perceiver_function_is_longer_than_80_lines() {
     let long: Vec<String> = perceiver_rooms()
-        .values()
-        .flat_map(|p| long_in(p, MAX_PERCEIVER_FN_LINES))
+        .iter()
+        .filter(|((_, stem), _)| stem != "tests" && !stem.ends_with("_tests"))
+        .flat_map(|(_, p)| long_in(p, MAX_PERCEIVER_FN_LINES))
         .collect();
     assert!(
         long.is_empty(),

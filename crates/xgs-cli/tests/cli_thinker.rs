@@ -4,7 +4,8 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use xgs_core::map::{write_map, write_npy_f32};
+use xgs_core::io::npy::write_npy_f32;
+use xgs_core::map::write_map;
 use xgs_core::synth::{SynthConfig, write_scene};
 use xgs_core::thinker::grounding::Scene;
 use xgs_core::thinker::oracle::oracle_map;

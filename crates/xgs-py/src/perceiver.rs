@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use xgs_core::io::FrameArrays;
 use xgs_core::perceiver::files::metrics::{Metrics, RunInfo, utc_string};
-use xgs_core::perceiver::online::frame_loop::Finished;
+use xgs_core::perceiver::online::results::Finished;
 use xgs_core::perceiver::online::run::{FinishedOutputs, write_finished};
 use xgs_core::perceiver::online::status::{PhaseClock, RunStatus};
 use xgs_core::{Intrinsics, SlamConfig, Trajectory};

@@ -4,8 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use xgs_core::io::npy::write_npy_f32;
 use xgs_core::io::write_atomic;
-use xgs_core::map::{MapData, read_map, write_npy_f32, write_ply};
+use xgs_core::map::{MapData, read_map, write_ply};
 use xgs_core::thinker::prompt::read_embeddings;
 use xgs_core::thinker::select::{Selection, heatmap_overlay, orbit_cameras, subset};
 use xgs_core::thinker::{Prompt, Thinker};

@@ -19,6 +19,7 @@ pub(crate) mod images;
 pub(crate) mod loader;
 pub(crate) mod matrix;
 pub mod mcap;
+pub mod npy;
 mod options;
 pub(crate) mod prefetch;
 pub(crate) mod prior;

@@ -404,7 +404,7 @@ pub fn read_meta(dir: &Path) -> Result<SemanticMeta> {
     };
     let np = dir.join("negatives.npy");
     let negatives = if np.is_file() {
-        let (k, d, v) = crate::map::read_npy_f32(&np)?;
+        let (k, d, v) = crate::io::npy::read_npy_f32(&np)?;
         if k == 0 || d == 0 || v.iter().any(|x| !x.is_finite()) {
             return Err(Error::invalid(
                 &np,

@@ -6,8 +6,9 @@ use std::path::Path;
 use super::files::png_u16;
 use super::room::{NO_INSTANCE, Room, View};
 use super::{ClassEmbeddings, SynthConfig};
+use crate::io::npy::write_npy_f32;
 use crate::io::write_atomic;
-use crate::map::{CANONICAL_NEGATIVES, write_npy_f32};
+use crate::map::CANONICAL_NEGATIVES;
 use crate::{Error, Result};
 
 /// The encoder's name beside the semantic inputs.

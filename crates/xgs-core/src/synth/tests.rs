@@ -233,7 +233,7 @@ fn scene_files_are_written_and_read_back() {
     assert!(colours.len() > 100);
 
     let (rows, dim, table) =
-        crate::map::read_npy_f32(&d.join("semantic/features/1.066000.npy")).unwrap();
+        crate::io::npy::read_npy_f32(&d.join("semantic/features/1.066000.npy")).unwrap();
     assert_eq!((rows, dim), (info.instance_classes.len(), 16));
     // Rows of instances with the same class are equal; rows are unit vectors.
     let walls: Vec<usize> = (0..rows)
@@ -277,7 +277,7 @@ fn user_embeddings_are_used_and_validated() {
     let info = write_scene(&dir.path().join("s"), &small(), Some(&emb)).unwrap();
     assert_eq!(info.feature_dim, 3);
     let (_, _, t) =
-        crate::map::read_npy_f32(&dir.path().join("s/semantic/features/1.000000.npy")).unwrap();
+        crate::io::npy::read_npy_f32(&dir.path().join("s/semantic/features/1.000000.npy")).unwrap();
     assert_eq!(&t[3..6], emb.get(&info.instance_classes[1]).unwrap());
 
     let bad = dir.path().join("bad.json");

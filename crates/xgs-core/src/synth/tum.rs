@@ -7,9 +7,9 @@ use super::files::{mkdir, png_rgb, png_u16};
 use super::room::{NO_INSTANCE, Room, camera_pose, render};
 use super::semantics::Semantics;
 use super::{ClassEmbeddings, DEPTH_SCALE, SceneInfo, SynthConfig, depth_to_u16};
+use crate::io::npy::write_npy_f32;
 use crate::io::trajectory::Trajectory;
 use crate::io::write_atomic;
-use crate::map::write_npy_f32;
 use crate::{Error, Result};
 
 /// Renders the scene and writes it to `dir` (created if needed) in the TUM layout plus the

@@ -26,8 +26,9 @@ use super::gpu::Thinker;
 use super::prompt::Prompt;
 use crate::camera::Intrinsics;
 use crate::camera::to_gpu_camera;
+use crate::io::npy::read_npy_f32;
 use crate::io::trajectory::Trajectory;
-use crate::map::{MapData, read_npy_f32};
+use crate::map::MapData;
 use crate::synth::NO_INSTANCE;
 use crate::{Error, Result};
 

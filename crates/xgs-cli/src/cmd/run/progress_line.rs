@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use xgs_core::perceiver::online::frame_loop::FrameResult;
+use xgs_core::perceiver::online::results::FrameResult;
 use xgs_core::perceiver::online::status::{Phase, RunStatus};
 
 use crate::cmd::progress::{fmt_duration, fmt_fps};

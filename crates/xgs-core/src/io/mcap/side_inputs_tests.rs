@@ -7,7 +7,7 @@ use crate::camera::Undistorter;
 use crate::io::cdr::encode;
 use crate::io::frame::SemanticInput;
 use crate::io::images::test_util::{write_exr, write_u16};
-use crate::map::write_npy_f32;
+use crate::io::npy::write_npy_f32;
 
 const W: u32 = 32;
 const H: u32 = 24;

@@ -1,7 +1,7 @@
 //! `xgs config`'s commented TOML: every knob with what it does, its unit and its range. The
 //! table is checked against the config's keys by a test, so a new knob cannot go undocumented.
 
-use crate::perceiver::config::SlamConfig;
+use super::slam::SlamConfig;
 
 /// `(section.key, comment)`; the comment states the unit and the accepted range.
 pub const KEY_DOCS: &[(&str, &str)] = &[

@@ -4,7 +4,7 @@
 //! finishes in minutes; tracking keeps its iteration cap (its convergence test ends it early)
 //! and the map keeps its resolution.
 
-use crate::perceiver::config::SlamConfig;
+use super::slam::SlamConfig;
 use xgs_raster::wgpu;
 
 /// Mapping iterations per keyframe of the CPU profile (GPU default: 150).

@@ -1,8 +1,8 @@
 //! Every knob's range: a table of bad values, each rejected with an error naming its key; and
 //! the `xgs config` comments cover every key.
 
-use crate::perceiver::config::SlamConfig;
-use crate::perceiver::config::doc::doc;
+use super::doc::doc;
+use super::slam::SlamConfig;
 
 #[test]
 fn bad_values_are_rejected_naming_the_key() {

@@ -1,5 +1,5 @@
+use super::*;
 use crate::Error;
-use crate::perceiver::config::*;
 
 #[test]
 fn defaults_are_the_papers() {

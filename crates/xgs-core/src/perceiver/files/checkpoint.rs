@@ -17,12 +17,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::metrics::Metrics;
+use super::run_files::{KeyframeRecord, keyframes_to_string, read_keyframes};
 use crate::io::trajectory::Trajectory;
 use crate::io::write_atomic;
 use crate::map::{MapData, read_map, write_map};
 use crate::perceiver::config::{KeyframeConfig, SlamConfig};
-use crate::perceiver::files::metrics::Metrics;
-use crate::perceiver::files::run_files::{KeyframeRecord, keyframes_to_string, read_keyframes};
 use crate::perceiver::frame::keyframes::{Keyframe, KeyframeWindow};
 use crate::se3::Pose;
 use crate::{Error, Result};
@@ -82,10 +82,10 @@ fn write_semantic(dir: &Path, map: &MapData, s: &SemanticCheckpoint) -> Result<(
     })?;
     let l = s.counts.len();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    crate::map::write_npy_f32(&dir.join("counts.npy"), &s.counts, 1, l)?;
-    crate::map::write_npy_f32(&dir.join("sums.npy"), &s.sums, l, dim)?;
+    crate::io::npy::write_npy_f32(&dir.join("counts.npy"), &s.counts, 1, l)?;
+    crate::io::npy::write_npy_f32(&dir.join("sums.npy"), &s.sums, l, dim)?;
     let r = s.reservoir.len() / dim.max(1);
-    crate::map::write_npy_f32(&dir.join("reservoir.npy"), &s.reservoir, r, dim)
+    crate::io::npy::write_npy_f32(&dir.join("reservoir.npy"), &s.reservoir, r, dim)
 }
 
 fn read_semantic(dir: &Path, map: &MapData) -> Result<Option<SemanticCheckpoint>> {
@@ -101,7 +101,7 @@ fn read_semantic(dir: &Path, map: &MapData) -> Result<Option<SemanticCheckpoint>
     let l = map.gaussians.channels as usize;
     let read = |name: &str, rows: Option<usize>| -> Result<Vec<f32>> {
         let p = dir.join(name);
-        let (r, c, v) = crate::map::read_npy_f32(&p)?;
+        let (r, c, v) = crate::io::npy::read_npy_f32(&p)?;
         let want_cols = if name == "counts.npy" { l } else { sem.dim };
         if c != want_cols || rows.is_some_and(|n| n != r) || v.iter().any(|x| !x.is_finite()) {
             return Err(Error::mismatch(

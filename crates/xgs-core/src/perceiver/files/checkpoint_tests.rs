@@ -1,13 +1,13 @@
 use nalgebra::{Translation3, UnitQuaternion};
 use xgs_raster::Gaussians;
 
+use super::checkpoint::*;
+use super::metrics::Metrics;
+use super::outputs::KeyframeRecord;
 use crate::Error;
 use crate::io::trajectory::Trajectory;
 use crate::map::MapData;
 use crate::perceiver::config::SlamConfig;
-use crate::perceiver::files::checkpoint::*;
-use crate::perceiver::files::metrics::Metrics;
-use crate::perceiver::files::outputs::KeyframeRecord;
 use crate::perceiver::frame::keyframes::Keyframe;
 use crate::se3::Pose;
 

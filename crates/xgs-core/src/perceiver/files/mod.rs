@@ -11,6 +11,8 @@ pub mod renders;
 #[doc(hidden)]
 pub mod report;
 pub mod run_files;
+#[doc(hidden)]
+pub mod svg;
 pub mod view_source;
 
 #[cfg(test)]

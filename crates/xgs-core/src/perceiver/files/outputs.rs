@@ -8,12 +8,13 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, evaluate};
+use super::metrics::Metrics;
+use super::report::{MapView, report_html_with};
+use super::run_files::keyframes_to_string;
+use super::view_source::{Cap, ViewSource, load_scene_with};
+use crate::eval::traj::{Alignment, DEFAULT_MAX_DIFF, TrajEval, evaluate};
 use crate::io::trajectory::Trajectory;
 use crate::io::write_atomic;
-use crate::perceiver::files::metrics::Metrics;
-use crate::perceiver::files::report::MapView;
-use crate::perceiver::files::run_files::keyframes_to_string;
 use crate::{Error, Result};
 
 // The names and readers moved to `run_files` (the view source reads them too); the writer's
@@ -62,30 +63,7 @@ pub fn ate_rmse(gt: &Trajectory, est: &Trajectory) -> Result<f64> {
 pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut metrics = out.metrics.sanitized();
-    let eval = out.ground_truth.as_ref().and_then(|gt| {
-        evaluate(
-            gt,
-            &out.trajectory,
-            Alignment::Se3,
-            DEFAULT_MAX_DIFF,
-            Path::new(TRAJECTORY_NAME),
-        )
-        .ok()
-    });
-    if out.ground_truth.is_some() {
-        metrics.ate_rmse_m = eval.as_ref().map(|e| e.ate.rmse);
-    }
-    if let (true, Some(gt)) = (out.sim3, &out.ground_truth) {
-        metrics.ate_sim3_m = evaluate(
-            gt,
-            &out.trajectory,
-            Alignment::Sim3,
-            DEFAULT_MAX_DIFF,
-            Path::new(TRAJECTORY_NAME),
-        )
-        .ok()
-        .map(|e| e.ate.rmse);
-    }
+    let eval = trajectory_metrics(out, &mut metrics);
     out.trajectory.write_tum(&dir.join(TRAJECTORY_NAME))?;
     write_atomic(
         &dir.join(KEYFRAMES_NAME),
@@ -95,8 +73,37 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
     let json =
         serde_json::to_string_pretty(&metrics).map_err(|e| Error::serde(&metrics_path, e))?;
     write_atomic(&metrics_path, json.as_bytes())?;
+    let html = report_page(dir, out, &metrics, eval.as_ref());
+    write_atomic(&dir.join(REPORT_NAME), html.as_bytes())?;
+    Ok(metrics)
+}
+
+/// With ground truth: `metrics`' ATE (SE(3), and Sim(3) when `out.sim3`); the SE(3)
+/// evaluation, whose alignment the report's plot uses.
+fn trajectory_metrics(out: &RunOutputs, metrics: &mut Metrics) -> Option<TrajEval> {
+    let gt = out.ground_truth.as_ref()?;
+    let eval_with = |alignment| {
+        evaluate(
+            gt,
+            &out.trajectory,
+            alignment,
+            DEFAULT_MAX_DIFF,
+            Path::new(TRAJECTORY_NAME),
+        )
+        .ok()
+    };
+    let eval = eval_with(Alignment::Se3);
+    metrics.ate_rmse_m = eval.as_ref().map(|e| e.ate.rmse);
+    if out.sim3 {
+        metrics.ate_sim3_m = eval_with(Alignment::Sim3).map(|e| e.ate.rmse);
+    }
+    eval
+}
+
+/// `report.html`'s text for the outputs in `dir`.
+fn report_page(dir: &Path, out: &RunOutputs, metrics: &Metrics, eval: Option<&TrajEval>) -> String {
     // The plot shows the estimate in the ground truth's frame, as evo does after `-a`.
-    let aligned = match &eval {
+    let aligned = match eval {
         Some(e) => Trajectory {
             stamps: out.trajectory.stamps.clone(),
             poses: out
@@ -121,26 +128,20 @@ pub fn write_outputs(dir: &Path, out: &RunOutputs) -> Result<Metrics> {
         .join(crate::map::PLY_NAME)
         .is_file()
         .then(|| {
-            let source = crate::perceiver::files::view_source::ViewSource::Run(dir.to_path_buf());
-            crate::perceiver::files::view_source::load_scene_with(
-                &source,
-                crate::perceiver::files::view_source::Cap::Report,
-                out.ground_truth.clone(),
-            )
+            let source = ViewSource::Run(dir.to_path_buf());
+            load_scene_with(&source, Cap::Report, out.ground_truth.clone())
         });
     let view = match &scene {
         Some(Ok(s)) => Some(MapView::Scene(s)),
         Some(Err(e)) => Some(MapView::Unavailable(e.to_string())),
         None => None,
     };
-    let html = crate::perceiver::files::report::report_html_with(
+    report_html_with(
         &aligned,
         out.ground_truth.as_ref(),
-        &metrics,
+        metrics,
         &renders,
         view,
         out.heldout_render.as_deref(),
-    );
-    write_atomic(&dir.join(REPORT_NAME), html.as_bytes())?;
-    Ok(metrics)
+    )
 }

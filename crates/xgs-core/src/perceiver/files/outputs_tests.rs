@@ -2,10 +2,10 @@ use std::path::PathBuf;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
+use super::metrics::*;
+use super::outputs::*;
+use super::svg::{escape, timeline_svg, trajectory_svg};
 use crate::io::trajectory::Trajectory;
-use crate::perceiver::files::metrics::*;
-use crate::perceiver::files::outputs::*;
-use crate::perceiver::files::report::{escape, trajectory_svg};
 use crate::se3::Pose;
 
 fn traj(n: usize, offset: f64) -> Trajectory {
@@ -247,7 +247,7 @@ fn report_shows_the_metrics_notes_escaped() {
     let mut m = Metrics::default();
     m.notes
         .push("prior: SIMULATED <from sensor depth>".to_string());
-    let html = crate::perceiver::files::report::report_html(&traj(3, 0.0), None, &m, &[]);
+    let html = super::report::report_html(&traj(3, 0.0), None, &m, &[]);
     assert!(
         html.contains("<li>prior: SIMULATED &lt;from sensor depth&gt;</li>"),
         "{html}"
@@ -257,14 +257,14 @@ fn report_shows_the_metrics_notes_escaped() {
 #[test]
 fn timeline_has_a_lane_per_thread_and_a_bar_per_event() {
     use crate::perceiver::files::metrics::TimelineEvent;
-    assert_eq!(crate::perceiver::files::report::timeline_svg(&[]), None);
+    assert_eq!(timeline_svg(&[]), None);
     let ev = |thread: &str, what: &str, a: f64, b: f64| TimelineEvent {
         thread: thread.into(),
         what: what.into(),
         start_ms: a,
         end_ms: b,
     };
-    let svg = crate::perceiver::files::report::timeline_svg(&[
+    let svg = timeline_svg(&[
         ev("tracking", "frame 1", 0.0, 10.0),
         ev("tracking", "frame <2>", 12.0, 20.0),
         ev("mapping", "keyframe 0: 50 iterations", 5.0, 900.0),

@@ -7,11 +7,11 @@ use std::process::Command;
 
 use nalgebra::{Translation3, UnitQuaternion};
 
+use super::metrics::{Metrics, RunInfo};
+use super::outputs::{REPORT_NAME, RunOutputs, write_outputs};
+use super::renders::write_keyframe_render;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, write_map};
-use crate::perceiver::files::metrics::{Metrics, RunInfo};
-use crate::perceiver::files::outputs::{REPORT_NAME, RunOutputs, write_outputs};
-use crate::perceiver::files::renders::write_keyframe_render;
 use crate::se3::Pose;
 
 fn traj(n: usize, wobble: f64) -> Trajectory {

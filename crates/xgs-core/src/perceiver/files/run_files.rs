@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::perceiver::files::metrics::Metrics;
+use super::metrics::Metrics;
 use crate::se3::Pose;
 use crate::{Error, Result};
 

@@ -6,11 +6,10 @@
 
 use std::path::{Path, PathBuf};
 
+use super::run_files::{KEYFRAMES_NAME, METRICS_NAME, TRAJECTORY_NAME, read_keyframes};
+use crate::io::npy::read_npy_f32;
 use crate::io::trajectory::Trajectory;
-use crate::map::{MapData, read_map, read_npy_f32, read_ply};
-use crate::perceiver::files::run_files::{
-    KEYFRAMES_NAME, METRICS_NAME, TRAJECTORY_NAME, read_keyframes,
-};
+use crate::map::{MapData, read_map, read_ply};
 use crate::view::{CameraMeta, SceneParts, ViewScene, build_scene, report_cap};
 use crate::{Error, Result};
 

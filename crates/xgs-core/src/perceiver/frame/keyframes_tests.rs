@@ -2,8 +2,8 @@ use nalgebra::{Translation3, UnitQuaternion};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
+use super::keyframes::*;
 use crate::perceiver::config::KeyframeConfig;
-use crate::perceiver::frame::keyframes::*;
 use crate::se3::Pose;
 
 fn at(x: f64, y: f64, z: f64) -> Pose {

@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use crate::perceiver::frame::exposure::Exposure;
+use super::exposure::Exposure;
 
 use crate::depth::DepthImage;
 use crate::io::Frame;

@@ -1,8 +1,8 @@
+use super::exposure::Exposure;
+use super::prepared_frame::*;
 use crate::depth::DepthImage;
 use crate::io::Frame;
 use crate::perceiver::config::Mode;
-use crate::perceiver::frame::exposure::Exposure;
-use crate::perceiver::frame::prepared_frame::*;
 
 fn frame(w: u32, h: u32, depth: Option<Vec<f32>>) -> Frame {
     Frame {

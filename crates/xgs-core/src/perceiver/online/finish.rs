@@ -7,6 +7,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::heldout::{HeldOutScores, Scorer, ViewScore};
+use super::results::Finished;
+use super::run::MAP_DIR;
+use super::score_pool::pipelined;
+use super::status::PhaseClock;
 use crate::io::trajectory::Trajectory;
 use crate::map::{MapData, PlyOptions, write_map_with};
 use crate::perceiver::config::SlamConfig;
@@ -15,11 +20,6 @@ use crate::perceiver::files::outputs::{RunOutputs, write_outputs};
 use crate::perceiver::files::renders::{depth_range, surface_depth, write_keyframe_render};
 use crate::perceiver::frame::prepared_frame::unit_rgb;
 use crate::perceiver::mapping::mapper::Mapper;
-use crate::perceiver::online::frame_loop::Finished;
-use crate::perceiver::online::heldout::{HeldOutScores, Scorer, ViewScore};
-use crate::perceiver::online::run::MAP_DIR;
-use crate::perceiver::online::score_pool::pipelined;
-use crate::perceiver::online::status::PhaseClock;
 use crate::{Error, Result};
 
 /// Wall time of the outputs' steps, for `metrics.json`'s `timings_ms` (`outputs_<step>`;

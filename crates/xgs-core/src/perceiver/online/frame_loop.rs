@@ -9,6 +9,10 @@ use std::time::Instant;
 
 use xgs_raster::GpuContext;
 
+use super::heldout::{HeldOut, HeldOutFrame};
+use super::pose_book::{FrameTimes, PoseBook, TrackingClock};
+use super::results::{Finished, FrameResult, Resumed};
+use super::scheduler::Scheduler;
 use crate::camera::Intrinsics;
 use crate::error::Source;
 use crate::io::Frame;
@@ -16,14 +20,12 @@ use crate::io::frame::SemanticInput;
 use crate::io::trajectory::Trajectory;
 use crate::map::MapData;
 use crate::perceiver::config::SlamConfig;
-use crate::perceiver::files::metrics::{GpuWorkTally, Metrics, TimelineEvent};
+use crate::perceiver::files::metrics::Metrics;
 use crate::perceiver::files::outputs::KeyframeRecord;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::prepared_frame::PreparedFrame;
 use crate::perceiver::mapping::mapper::{Mapper, StoredKeyframe};
 use crate::perceiver::mapping::snapshot::MapSnapshot;
-use crate::perceiver::online::heldout::{HeldOut, HeldOutFrame};
-use crate::perceiver::online::scheduler::{Scheduler, Taken};
 use crate::perceiver::tracking::tracker::{Tracked, Tracker};
 use crate::se3::Pose;
 use crate::se3::pose_finite;
@@ -33,235 +35,6 @@ use crate::{Error, Result};
 const RELOCALISE_AFTER: usize = 2;
 /// Keyframes a relocalisation tries, nearest the last tracked pose first.
 const RELOCALISE_KEYFRAMES: usize = 4;
-
-/// What happened to one frame.
-#[derive(Clone, Debug)]
-pub struct FrameResult {
-    /// Position in the stream (0-based).
-    pub index: usize,
-    /// The frame's timestamp (seconds).
-    pub stamp: f64,
-    /// Estimated camera-to-world pose.
-    pub pose: Pose,
-    /// The frame became a keyframe (and went to mapping).
-    pub keyframe: bool,
-    /// Tracking failed; the pose is the prior's or the constant-velocity guess.
-    pub lost: bool,
-    /// Why tracking was lost (empty when it was not).
-    pub lost_reason: String,
-    /// Tracking iterations spent on this frame (0 for the first frame).
-    pub iterations: u32,
-    /// Tracking stopped because the pose update fell below its threshold.
-    pub converged: bool,
-    /// Gaussians in the map tracking used.
-    pub gaussians: usize,
-    /// Keyframes so far, this one included.
-    pub keyframes: usize,
-}
-
-/// The state a checkpoint restores.
-pub struct Resumed {
-    /// Restored with [`Mapper::restore`].
-    pub mapper: Mapper,
-    /// The map tracking resumes against.
-    pub snapshot: Arc<MapSnapshot>,
-    /// Poses of every frame so far.
-    pub trajectory: Trajectory,
-    /// Keyframes so far.
-    pub keyframes: Vec<KeyframeRecord>,
-    /// Frames where tracking was lost.
-    pub lost: Vec<usize>,
-    /// The prior's pose of every frame so far (re-read from the sequence), for the next
-    /// frame's initial pose.
-    pub prior_poses: Vec<Option<Pose>>,
-    /// [`Tracker::recent_losses`] at the checkpoint.
-    pub tracking_losses: Vec<f32>,
-    /// Tracking iterations so far.
-    pub tracking_iterations: u64,
-    /// Non-keyframes before the checkpoint (re-read), for the end-of-run evaluation.
-    pub held_out: HeldOut,
-}
-
-/// Everything a finished run hands back.
-pub struct Finished {
-    /// Mapping's final state: the map (see [`Finished::map`]), keyframes, timers.
-    pub mapper: Mapper,
-    /// Estimated camera-to-world pose of every frame.
-    pub trajectory: Trajectory,
-    /// The keyframes, in order.
-    pub keyframes: Vec<KeyframeRecord>,
-    /// Frames where tracking was lost.
-    pub lost: Vec<usize>,
-    /// Tracking's timers (mapping's are in `mapper.stats.timings`).
-    pub timings: Metrics,
-    /// Non-keyframes for the end-of-run evaluation.
-    pub held_out: HeldOut,
-    /// Wall milliseconds of every tracked frame.
-    pub track_ms: Vec<f64>,
-    /// Wall milliseconds every tracked frame waited for mapping first.
-    pub wait_ms: Vec<f64>,
-    /// Mapping iterations the map of every tracked frame still owed.
-    pub lag: Vec<f64>,
-    /// Both threads' spans of work, by start time.
-    pub timeline: Vec<TimelineEvent>,
-    /// The tracking thread's GPU work per frame (frames against an unchanged snapshot).
-    pub gpu_work: GpuWorkTally,
-}
-
-impl Finished {
-    /// The finished map on the host (with the semantic codebook when semantics ran), ready for
-    /// [`crate::map::write_map`] or [`crate::map::write_ply`].
-    pub fn map(&self) -> Result<MapData> {
-        self.mapper.map_data(self.mapper.gaussians()?)
-    }
-
-    /// Adds tracking's, mapping's and the semantic phase's timers to `metrics`.
-    pub fn add_timings(&self, metrics: &mut Metrics) {
-        let semantic = self
-            .mapper
-            .semantic
-            .iter()
-            .flat_map(|s| &s.timings.timings_ms);
-        for (k, v) in self
-            .timings
-            .timings_ms
-            .iter()
-            .chain(&self.mapper.stats.timings.timings_ms)
-            .chain(semantic)
-        {
-            let t = metrics.timings_ms.entry(k.clone()).or_default();
-            t.total_ms += v.total_ms;
-            t.calls += v.calls;
-        }
-    }
-}
-
-/// What the tracking side measures of itself.
-#[derive(Default)]
-struct TrackingClock {
-    /// Tracking's timers and iteration count.
-    timings: Metrics,
-    /// Wall milliseconds of every tracked frame, what it waited for mapping first (bounded
-    /// lag), and the iterations its map still owed.
-    track_ms: Vec<f64>,
-    wait_ms: Vec<f64>,
-    lag: Vec<f64>,
-    timeline: Vec<TimelineEvent>,
-    /// The GPU work per frame tracked against an unchanged snapshot (a new snapshot rebinds
-    /// its buffers once), and the snapshot the previous frame used.
-    gpu_work: GpuWorkTally,
-    last_snapshot: Option<Arc<MapSnapshot>>,
-}
-
-/// One tracked frame's measurements.
-struct FrameTimes {
-    index: usize,
-    track_ms: f64,
-    waited_ms: f64,
-    lag: u32,
-    /// Milliseconds since the timeline's epoch at the end of tracking.
-    end_ms: f64,
-}
-
-impl TrackingClock {
-    fn span(&mut self, what: String, start_ms: f64, end_ms: f64) {
-        self.timeline.push(TimelineEvent {
-            thread: "tracking".into(),
-            what,
-            start_ms,
-            end_ms,
-        });
-    }
-
-    fn tracked(&mut self, t: &FrameTimes, tracked: &Tracked) {
-        self.track_ms.push(t.track_ms);
-        self.wait_ms.push(t.waited_ms);
-        self.lag.push(f64::from(t.lag));
-        let start = t.end_ms - t.track_ms;
-        if t.waited_ms > 0.05 {
-            self.timings.add_time("wait_for_map", t.waited_ms);
-            let what = format!("frame {}: wait for map", t.index);
-            self.span(what, start - t.waited_ms, start);
-        }
-        self.span(format!("frame {}", t.index), start, t.end_ms);
-        self.timings.tracking_iterations += u64::from(tracked.iterations);
-        if let Some(ms) = tracked.fwd_ms {
-            self.timings.add_time("tracking_fwd", ms);
-        }
-        if let Some(ms) = tracked.bwd_ms {
-            self.timings.add_time("tracking_bwd", ms);
-        }
-    }
-
-    /// Counts the GPU work of a frame tracked against `map` when the previous frame used it too.
-    fn gpu_work(&mut self, map: &Arc<MapSnapshot>, work: xgs_raster::gpu::GpuCounters, steps: u32) {
-        if self
-            .last_snapshot
-            .as_ref()
-            .is_some_and(|m| Arc::ptr_eq(m, map))
-        {
-            self.gpu_work.add(work, u64::from(steps));
-        }
-        self.last_snapshot = Some(map.clone());
-    }
-}
-
-/// Every frame's pose and every keyframe's, kept so that bundle adjustment moving a keyframe
-/// moves the frames tracked against it (ORB-SLAM's trajectory convention).
-#[derive(Default)]
-struct PoseBook {
-    trajectory: Trajectory,
-    /// Per frame: the keyframe it was tracked against and its pose relative to that
-    /// keyframe's. A keyframe references itself.
-    reference: Vec<(usize, Pose)>,
-    keyframes: Vec<KeyframeRecord>,
-}
-
-impl PoseBook {
-    /// Once frame `i` is tracked after lost frames `j+1..i` (frame `j` the last tracked one
-    /// before them), their poses — until now the guess they were left at — become the
-    /// geodesic interpolation between frames `j` and `i`, tied to `i`'s keyframe: the camera
-    /// went from one to the other, and a lost frame's guess says nothing better.
-    fn fill_gap(&mut self, j: usize, i: usize) {
-        let (a, b) = (self.trajectory.poses[j], self.trajectory.poses[i]);
-        let (kf, rel_i) = self.reference[i];
-        let kf_pose = b * rel_i.inverse();
-        for k in j + 1..i {
-            let t = (k - j) as f64 / (i - j) as f64;
-            let pose = crate::se3::interpolate(&a, &b, t);
-            self.trajectory.poses[k] = pose;
-            self.reference[k] = (kf, kf_pose.inverse() * pose);
-        }
-    }
-
-    /// Moves the trajectory with each snapshot's window, in order.
-    fn follow(&mut self, taken: &Taken) {
-        for snapshot in taken {
-            self.follow_keyframes(&snapshot.window.poses());
-        }
-    }
-
-    /// Moves every keyframe in `poses` (frame, refined camera-to-world) and the frames
-    /// tracked against it to its refined pose.
-    fn follow_keyframes(&mut self, poses: &[(usize, Pose)]) {
-        for &(frame, pose) in poses {
-            let Some(record) = self.keyframes.iter_mut().find(|k| k.frame == frame) else {
-                continue;
-            };
-            if record.pose == pose {
-                continue;
-            }
-            record.pose = pose;
-            // Frames tracked against `frame` come after it.
-            for i in frame..self.reference.len() {
-                let (r, rel) = self.reference[i];
-                if r == frame {
-                    self.trajectory.poses[i] = pose * rel;
-                }
-            }
-        }
-    }
-}
 
 /// Online Gaussian-splatting SLAM, one frame at a time: [`Perceiver::new`], then
 /// [`Perceiver::process`] for every frame in order, then [`Perceiver::finish`].

@@ -7,10 +7,10 @@
 //! dropped and only every `2k`-th frame is kept from then on, so the frames evaluated stay
 //! evenly spread over the run (all of them on short sequences such as TUM fr1/xyz).
 
+use super::score_pool::pipelined;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::prepared_frame::unit_rgb;
 use crate::perceiver::mapping::mapper::Mapper;
-use crate::perceiver::online::score_pool::pipelined;
 use std::sync::Arc;
 
 use crate::eval::image::{mean_psnr, psnr, ssim_masked};

@@ -8,6 +8,9 @@ mod finish;
 pub mod frame_loop;
 #[doc(hidden)]
 pub mod heldout;
+mod pose_book;
+pub mod results;
+mod resume;
 pub mod run;
 #[doc(hidden)]
 pub mod scheduler;

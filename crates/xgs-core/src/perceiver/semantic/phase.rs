@@ -29,7 +29,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use xgs_raster::semantic::SampleGrid;
 
-use crate::perceiver::semantic::vq_seeding::d2_picks;
+use super::vq_seeding::d2_picks;
 use xgs_raster::reference::vq_update::NO_RESTART;
 use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep, TargetTable};
 use xgs_raster::vq::{GpuVq, VqConfig};
