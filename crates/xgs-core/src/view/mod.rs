@@ -1,4 +1,4 @@
-//! The splat viewer's side in Rust: what the WebGL2 viewer (`viewer.js`, embedded here) is
+//! The splat viewer's side in Rust: what the WebGL2 viewer (`viewer/*.js`, embedded here) is
 //! given to draw, in which bytes, and the HTML that hosts it.
 //!
 //! A [`ViewScene`] is a map made ready for a browser: its Gaussians quantised into chunks
@@ -29,8 +29,21 @@ use crate::{Error, Result};
 #[cfg(test)]
 mod tests;
 
-/// The viewer: WebGL2 renderer, sort worker, controls and UI, one self-contained script.
-pub const VIEWER_JS: &str = include_str!("viewer.js");
+/// The viewer: WebGL2 renderer, sort worker, controls and UI, one self-contained script made
+/// of the plain scripts in `viewer/`, joined in this order (scene.js first: the others use its
+/// constants as they load) inside one strict function. Their top-level functions see one
+/// another by name, and only what it returns, `XGSViewer`, reaches the page's globals.
+pub const VIEWER_JS: &str = concat!(
+    "var XGSViewer = (function () {\n'use strict';\n\n",
+    include_str!("viewer/scene.js"),
+    "\n",
+    include_str!("viewer/camera.js"),
+    "\n",
+    include_str!("viewer/render.js"),
+    "\n",
+    include_str!("viewer/ui.js"),
+    "\nreturn { embedded: embedded, served: served, decodeChunk: decodeChunk, depthSort: depthSort };\n})();\n",
+);
 
 /// Gaussians per chunk: a progress bar moves in steps of this many, and a 1M map is 16
 /// requests.
@@ -331,7 +344,7 @@ pub struct Decoded {
     pub relevance: f32,
 }
 
-/// Decodes a chunk of [`encode_chunk`] the way `viewer.js` does; `what` names it in errors.
+/// Decodes a chunk of [`encode_chunk`] the way `viewer/scene.js` does; `what` names it in errors.
 pub fn decode_chunk(b: &[u8], what: &Path) -> Result<Vec<Decoded>> {
     let bad = |d: &str| Error::corrupt(what, d.to_string());
     if b.len() < HEADER_BYTES || &b[..4] != MAGIC {
@@ -530,7 +543,7 @@ pub fn report_cap(map: &MapData) -> usize {
 
 /// The viewer as a section of another page (the report): its own `<div>`, the scene as
 /// base64 and JSON, and the script. Opens offline: nothing is fetched. `#xgs-view=1` in the
-/// page's address shows the viewer alone, filling the window (see `viewer.js` for the other
+/// page's address shows the viewer alone, filling the window (see `viewer/ui.js` for the other
 /// address parameters).
 pub fn embedded_viewer_html(scene: &ViewScene) -> String {
     let mut h = String::new();

@@ -111,3 +111,41 @@ fn embedded_page_carries_meta_chunks_and_script() {
     assert!(h.contains(&base64(&scene.chunks[0])));
     assert!(server_page_html("a<b").contains("xgs view: a&lt;b"));
 }
+
+/// The viewer's scripts, in the order `VIEWER_JS` joins them.
+const VIEWER_PARTS: [(&str, &str); 4] = [
+    ("scene.js", include_str!("viewer/scene.js")),
+    ("camera.js", include_str!("viewer/camera.js")),
+    ("render.js", include_str!("viewer/render.js")),
+    ("ui.js", include_str!("viewer/ui.js")),
+];
+
+#[test]
+fn the_viewer_script_is_every_part_in_order() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/view/viewer");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".js"))
+        .collect();
+    files.sort();
+    let mut names: Vec<String> = VIEWER_PARTS.iter().map(|(n, _)| n.to_string()).collect();
+    names.sort();
+    assert_eq!(
+        files, names,
+        "a script in view/viewer/ that VIEWER_JS leaves out"
+    );
+    let mut at = 0;
+    for (name, text) in VIEWER_PARTS {
+        assert!(
+            text.trim_start().starts_with("/*"),
+            "{name} opens with its job"
+        );
+        assert!(text.lines().count() > 20, "{name} is nearly empty");
+        let found = VIEWER_JS[at..].find(text);
+        at += found.unwrap_or_else(|| panic!("VIEWER_JS lacks {name}, or has it out of order"));
+        at += text.len();
+    }
+    assert!(VIEWER_JS.starts_with("var XGSViewer = (function () {\n'use strict';"));
+    assert!(VIEWER_JS[at..].contains("return { embedded: embedded, served: served"));
+}
