@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # What a Rust user of xgs meets, checked the way CI checks it: API docs without warnings, both
-# library crates packaged (and built from the package), the examples on tiny inputs, and a crate
-# outside this workspace that depends on xgs by path (tests/consumer) building and rendering.
+# library crates packaged, the examples on tiny inputs, and a crate outside this workspace
+# (tests/consumer) building from the packaged crates and rendering.
 # Needs a Vulkan adapter (lavapipe is enough).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,27 +28,21 @@ timed() {
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" timed cargo doc --locked --no-deps -p xgs-raster -p xgs-core
 
-step "cargo package (verified: each crate builds from its .crate file alone)"
-# Verification unpacks xgs-raster from a temporary local registry into
-# $CARGO_HOME/registry/src/-<hash>/ and never unpacks a name and version it already has there:
-# on a machine that ran this before, the earlier xgs-raster 0.1.0 would be built instead of
-# this tree's. Local registries only (their folder names start with '-').
-rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-raster-* \
-  "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/xgs-core-*
-# Nor does it rebuild a registry crate it has built: drop what an earlier verification built
-# from such a copy (its dep-info names the registry source), or it links the old library.
-deps="${CARGO_TARGET_DIR:-$root/target}/debug/deps"
-for d in "$deps"/xgs_raster-*.d "$deps"/xgs_core-*.d; do
-  [ -e "$d" ] && grep -q 'registry/src/-' "$d" || continue
-  unit=$(basename "$d" .d)
-  rm -rf "$deps/../.fingerprint/${unit//_/-}" "$deps"/*"$unit"*
-done
-timed cargo package --locked --allow-dirty -p xgs-raster -p xgs-core "${profile[@]}"
+step "cargo package (each crate's .crate file, built below as a user's crate would)"
+# `cargo package`'s own verification builds each crate alone, with its own feature set, and so
+# compiles wgpu and naga twice more (~3.5 minutes on 2 cores). Instead the packages are
+# unpacked and the outside crate (tests/consumer) is built against them: that compiles both
+# from their .crate files alone, with the features a user's crate resolves, reusing the
+# dependencies the tests built.
+timed cargo package --locked --allow-dirty --no-verify -p xgs-raster -p xgs-core
+pkg="$work/packages"
+mkdir -p "$pkg"
 for c in xgs-raster xgs-core; do
   # The shaders must travel inside the raster crate; tests/ stays behind (workspace-only).
   list=$(cargo package --locked --allow-dirty --list -p "$c")
   [ "$c" != xgs-raster ] || echo "$list" | grep -qx 'shaders/project.wgsl' \
     || { echo "check-crates: xgs-raster's package lacks shaders/project.wgsl" >&2; exit 1; }
+  tar -xzf "${CARGO_TARGET_DIR:-$root/target}/package/$c-0.1.0.crate" -C "$pkg"
 done
 
 step "examples"
@@ -83,9 +77,23 @@ traj="$root/../shared/data/trajectories"
 example eval_trajectory \
   "$traj/fr2_desk_groundtruth.txt" "$traj/fr2_desk_ORB.txt"
 
-step "a crate outside the workspace (tests/consumer)"
-# Its own workspace would default to tests/consumer/target: point it at the workspace's.
+step "a crate outside the workspace (tests/consumer), on the packaged crates"
+# A copy of tests/consumer whose dependencies are the unpacked packages: a packaged xgs-core
+# names xgs-raster by version only, so the registry name is patched to the unpacked package.
+consumer="$work/consumer"
+cp -r tests/consumer "$consumer"
+rm -rf "$consumer/target"
+sed -i "s|path = \"../../crates/xgs-raster\"|path = \"$pkg/xgs-raster-0.1.0\"|; s|path = \"../../crates/xgs-core\"|path = \"$pkg/xgs-core-0.1.0\"|" \
+  "$consumer/Cargo.toml"
+grep -q "$pkg/xgs-core-0.1.0" "$consumer/Cargo.toml" \
+  || { echo "check-crates: could not point the consumer at the packages" >&2; exit 1; }
+cat >> "$consumer/Cargo.toml" <<TOML
+
+[patch.crates-io]
+xgs-raster = { path = "$pkg/xgs-raster-0.1.0" }
+TOML
+# Its own workspace would default to its own target folder: point it at the workspace's.
 CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}" \
-  timed cargo run --locked -q --manifest-path tests/consumer/Cargo.toml "${profile[@]}" -- "$work/consumer.png"
+  timed cargo run --locked -q --manifest-path "$consumer/Cargo.toml" "${profile[@]}" -- "$work/consumer.png"
 test -s "$work/consumer.png"
 step "all passed"

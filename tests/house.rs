@@ -155,6 +155,43 @@ fn no_folder_circles() {
     assert!(found.is_empty(), "{}", found.join("\n\n"));
 }
 
+/// The Perceiver's rooms in the order of the data, as `docs/ARCHITECTURE.md` lists them: each
+/// imports only rooms before it.
+const PERCEIVER_ROOMS: [&str; 7] = [
+    "config", "frame", "files", "semantic", "mapping", "tracking", "online",
+];
+
+#[test]
+fn perceiver_rooms_import_only_the_rooms_before_them() {
+    let dir = workspace().join("crates/xgs-core/src/perceiver");
+    let mut rooms: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    rooms.sort();
+    let mut listed: Vec<String> = PERCEIVER_ROOMS.iter().map(|r| r.to_string()).collect();
+    listed.sort();
+    assert_eq!(
+        rooms, listed,
+        "a room missing from PERCEIVER_ROOMS (and the docs), or gone"
+    );
+    let graphs = folder_graphs(&workspace().join("crates/xgs-core/src/lib.rs"));
+    let at = |r: &str| PERCEIVER_ROOMS.iter().position(|x| *x == r);
+    let mut bad = Vec::new();
+    for (a, uses) in graphs.get("perceiver").into_iter().flatten() {
+        for (b, ties) in uses {
+            if let (Some(i), Some(j)) = (at(a), at(b))
+                && j >= i
+            {
+                bad.push(format!("{a} uses {b}: {ties:?}"));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "rooms out of order:\n{}", bad.join("\n"));
+}
+
 /// The source files a build ships: every Rust, WGSL, JavaScript, Python and shell file under
 /// `crates/`, `shaders/` and `scripts/`, except test files (`tests/` folders, `*_tests.rs`,
 /// `tests.rs`, `conftest.py`, `test_*.py`).

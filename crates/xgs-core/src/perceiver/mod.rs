@@ -12,8 +12,7 @@
 //! The rooms, in the order a frame meets them (each imports only rooms above it in this list
 //! or beside it, never the one after it; `tests/house.rs` checks it):
 //!
-//! - [`config`]: [`SlamConfig`](config::SlamConfig), every knob of the loop, and the CPU
-//!   profile;
+//! - [`config`]: [`SlamConfig`], every knob of the loop, and the CPU profile;
 //! - [`frame`]: a frame made ready for the optimisers ([`PreparedFrame`]), its exposure, the
 //!   keyframe policy and window;
 //! - [`files`]: what a run measures and writes (metrics, outputs, report, checkpoints);

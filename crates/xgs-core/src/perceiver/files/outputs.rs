@@ -19,7 +19,7 @@ use crate::{Error, Result};
 
 // The names and readers moved to `run_files` (the view source reads them too); the writer's
 // callers keep finding them here.
-pub use crate::perceiver::files::run_files::{
+pub use super::run_files::{
     KEYFRAMES_NAME, KeyframeRecord, METRICS_NAME, REPORT_NAME, TRAJECTORY_NAME, read_keyframes,
     read_metrics,
 };

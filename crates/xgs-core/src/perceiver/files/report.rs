@@ -321,6 +321,6 @@ black where the image observes nothing.</p>\n<figure><div class=\"panels\"><span
 <span>render</span><span>error</span></div><img src=\"{0}\" alt=\"{0}: ground truth | render | error\">\
 <figcaption>{0}</figcaption></figure>",
         escape(&src),
-        gain = crate::perceiver::files::renders::ERROR_GAIN,
+        gain = super::renders::ERROR_GAIN,
     );
 }

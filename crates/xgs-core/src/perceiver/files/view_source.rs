@@ -102,7 +102,7 @@ fn read_class_names(path: &Path) -> Vec<String> {
 /// The ground truth and class names of a run's sequence, when its folder is still where
 /// `metrics.json` says and holds them (a TUM-style `groundtruth.txt`, `semantic/classes.json`).
 fn sequence_extras(run: &Path) -> (Option<Trajectory>, Vec<String>, Option<CameraMeta>) {
-    let Ok(m) = crate::perceiver::files::run_files::read_metrics(&run.join(METRICS_NAME)) else {
+    let Ok(m) = super::run_files::read_metrics(&run.join(METRICS_NAME)) else {
         return (None, Vec::new(), None);
     };
     let camera = m.camera.as_ref().map(CameraMeta::from);

@@ -1,7 +1,7 @@
 //! What one frame gives the optimisers: linear RGB in [0, 1], the depth that drives geometry in
 //! this mode (sensor, prior, or none), and the exposure correction that maps the camera's
 //! colours onto the map's.
-//! ([`Exposure`], from [`crate::perceiver::frame::exposure`], is applied to the target, never the render.)
+//! ([`Exposure`], from [`super::exposure`], is applied to the target, never the render.)
 
 use std::sync::Arc;
 

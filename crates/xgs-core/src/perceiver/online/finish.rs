@@ -76,9 +76,9 @@ pub struct FinishedOutputs<'a> {
 /// Writes what `xgs run` writes for a finished run (trajectory, keyframes, map, metrics with
 /// keyframe and held-out PSNR/SSIM, renders, report) into `o.out`; `metrics` carries what the
 /// loop measured (FPS, frame counts, notes, run info), the timers of `finished` are added to
-/// it. Returns the metrics written. [`run`](crate::perceiver::online::run::run) ends with it; a caller driving
-/// [`Perceiver::process`](crate::perceiver::online::frame_loop::Perceiver::process) itself (the Python wheel) calls it
-/// after [`Perceiver::finish`](crate::perceiver::online::frame_loop::Perceiver::finish).
+/// it. Returns the metrics written. [`run`](super::run::run) ends with it; a caller driving
+/// [`Perceiver::process`](super::frame_loop::Perceiver::process) itself (the Python wheel) calls it
+/// after [`Perceiver::finish`](super::frame_loop::Perceiver::finish).
 pub fn write_finished(
     finished: &mut Finished,
     cfg: &SlamConfig,
@@ -153,9 +153,10 @@ fn evaluate_held_out(
     o: &FinishedOutputs,
     metrics: &mut Metrics,
 ) -> Result<Option<PathBuf>> {
-    let map_from_gt = o.ground_truth.as_ref().and_then(|gt| {
-        crate::perceiver::online::heldout::map_from_ground_truth(gt, &finished.trajectory)
-    });
+    let map_from_gt = o
+        .ground_truth
+        .as_ref()
+        .and_then(|gt| super::heldout::map_from_ground_truth(gt, &finished.trajectory));
     let alpha = cfg.tracking.alpha_threshold as f32;
     let (mapper, trajectory) = (&mut finished.mapper, &finished.trajectory);
     let eval = finished
@@ -193,7 +194,7 @@ fn evaluate_semantics(
         Some(p) => Some(crate::perceiver::semantic::eval::ClassList::read(p)?),
         None => None,
     };
-    let (miou, panels) = crate::perceiver::online::semantic_run::semantic_outputs(
+    let (miou, panels) = super::semantic_run::semantic_outputs(
         &mut finished.mapper,
         o.out,
         o.intrinsics,

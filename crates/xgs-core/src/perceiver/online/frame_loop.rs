@@ -1,5 +1,5 @@
 //! The frame loop: [`Perceiver::process`] prepares a frame, waits for a map it may track
-//! against ([`crate::perceiver::online::scheduler`]), tracks it ([`crate::perceiver::tracking::tracker`]), decides whether it is a
+//! against ([`super::scheduler`]), tracks it ([`crate::perceiver::tracking::tracker`]), decides whether it is a
 //! keyframe, and hands it to mapping ([`crate::perceiver::mapping::mapper`]) or keeps it for the held-out
 //! evaluation. It owns the trajectory, and moves it with every snapshot's bundle-adjusted
 //! keyframes.
@@ -58,7 +58,7 @@ pub struct Perceiver {
 impl Perceiver {
     /// A Perceiver for frames of `intrinsics`'s size (undistorted), under `cfg` (validated
     /// here). With `cfg.parallel` it starts the mapping thread. `cfg.downscale` is applied by
-    /// [`crate::perceiver::online::run::run`], not here: frames given to [`Perceiver::process`] must already be at
+    /// [`super::run::run`], not here: frames given to [`Perceiver::process`] must already be at
     /// `intrinsics`'s size.
     pub fn new(gpu: &GpuContext, intrinsics: &Intrinsics, cfg: &SlamConfig) -> Result<Perceiver> {
         cfg.validate()?;

@@ -53,7 +53,7 @@ pub struct Resumed {
     /// The prior's pose of every frame so far (re-read from the sequence), for the next
     /// frame's initial pose.
     pub prior_poses: Vec<Option<Pose>>,
-    /// [`Tracker::recent_losses`] at the checkpoint.
+    /// [`Tracker::recent_losses`](crate::perceiver::Tracker::recent_losses) at the checkpoint.
     pub tracking_losses: Vec<f32>,
     /// Tracking iterations so far.
     pub tracking_iterations: u64,

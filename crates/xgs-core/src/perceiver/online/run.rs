@@ -17,6 +17,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use xgs_raster::GpuContext;
 
+pub use super::finish::{FinishedOutputs, write_finished};
 use super::frame_loop::Perceiver;
 use super::results::{Finished, FrameResult};
 use super::resume::{
@@ -28,7 +29,6 @@ use crate::io::trajectory::Trajectory;
 use crate::perceiver::config::SlamConfig;
 use crate::perceiver::files::checkpoint::{CHECKPOINT_DIR, Checkpoint, RunSource};
 use crate::perceiver::files::metrics::{Metrics, Percentiles, RunInfo, utc_string};
-pub use crate::perceiver::online::finish::{FinishedOutputs, write_finished};
 use crate::synth::prior_sim::{SimPriorConfig, simulate_prior};
 use crate::{Error, Result};
 
@@ -318,7 +318,7 @@ impl<'a> RunLoop<'a> {
             .push(frame.prior.as_ref().and_then(|p| p.pose));
         let keyframe = self.kf_frames.contains(&index);
         if !keyframe
-            && crate::perceiver::online::semantic_run::wanted(index, self.semantic_eval.len())
+            && super::semantic_run::wanted(index, self.semantic_eval.len())
             && let Some(input) = &frame.semantic
         {
             self.semantic_eval.push((index, input.clone()));
@@ -327,14 +327,13 @@ impl<'a> RunLoop<'a> {
             let kf = restored_keyframe(c, frame, index, self.cfg, &self.intrinsics)?;
             r.keyframes.push(kf);
         } else {
-            r.held_out
-                .offer(crate::perceiver::online::heldout::HeldOutFrame {
-                    frame: index,
-                    rgb: frame.rgb,
-                    exposure: None,
-                    observed: frame.observed,
-                    gt_pose: frame.gt_pose,
-                });
+            r.held_out.offer(super::heldout::HeldOutFrame {
+                frame: index,
+                rgb: frame.rgb,
+                exposure: None,
+                observed: frame.observed,
+                gt_pose: frame.gt_pose,
+            });
         }
         Ok(())
     }
@@ -362,10 +361,9 @@ impl<'a> RunLoop<'a> {
         } else {
             Phase::FirstKeyframe
         });
-        let eval_input =
-            crate::perceiver::online::semantic_run::wanted(index, self.semantic_eval.len())
-                .then(|| frame.semantic.clone())
-                .flatten();
+        let eval_input = super::semantic_run::wanted(index, self.semantic_eval.len())
+            .then(|| frame.semantic.clone())
+            .flatten();
         let res = p.process(frame)?;
         self.tracked_once |= res.iterations > 0;
         if let Some(input) = eval_input.filter(|_| !res.keyframe) {

@@ -1,4 +1,4 @@
-//! What a running [`crate::perceiver::online::run::run`] is doing, shared with whoever shows progress, and the
+//! What a running [`super::run::run`] is doing, shared with whoever shows progress, and the
 //! request to stop early (Ctrl-C): plain atomics, so a signal handler or a ticker thread can
 //! touch them while the run goes on.
 

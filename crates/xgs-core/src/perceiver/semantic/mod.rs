@@ -1,6 +1,6 @@
 //! The semantic phase: online distillation of per-Gaussian codeword logits with geometry frozen
-//! ([`phase`]), the grid-sampled targets it is supervised with ([`targets`]), the codebook's
-//! seeding ([`vq_seeding`]) and the scores of its renders ([`eval`]).
+//! ([`phase`]), the grid-sampled targets it is supervised with (`targets`), the codebook's
+//! seeding (`vq_seeding`) and the scores of its renders ([`eval`]).
 
 #[doc(hidden)]
 pub mod eval;

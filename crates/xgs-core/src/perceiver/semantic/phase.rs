@@ -35,11 +35,11 @@ use xgs_raster::semantic::{FrozenView, SemanticField, SemanticLoss, SemanticStep
 use xgs_raster::vq::{GpuVq, VqConfig};
 use xgs_raster::{Camera, GpuContext, GpuGaussians, Renderer};
 
+pub use super::targets::{TargetPool, TargetSource};
 use crate::io::frame::SemanticInput;
 use crate::map::Semantic;
 use crate::perceiver::config::semantic::SemanticConfig;
 use crate::perceiver::files::metrics::Metrics;
-pub use crate::perceiver::semantic::targets::{TargetPool, TargetSource};
 use crate::{Error, Result};
 
 /// The codebook and its EMA state, read back after each update.
