@@ -5,10 +5,14 @@
 
 #[doc(hidden)]
 pub mod densify;
+mod edit;
 #[doc(hidden)]
 pub mod insert;
+mod keyframe;
 #[doc(hidden)]
 pub mod mapper;
+mod optimise;
+mod semantics;
 pub mod snapshot;
 
 #[cfg(test)]
