@@ -2,6 +2,9 @@
 //! ([`tracker`]: Gauss–Newton odometry, then Adam refinement steps), and [`probe`], which
 //! starts a tracker from a known pose to see where its minimum sits.
 
+mod adam;
+mod gauss_newton;
+mod lost;
 pub mod probe;
 #[doc(hidden)]
 pub mod tracker;
