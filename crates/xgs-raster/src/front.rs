@@ -6,7 +6,8 @@
 //! without a forward, or after another render overwrote the buffers it reads, does not compile.
 
 use crate::gpu::{GpuContext, GpuError};
-use crate::renderer::{GpuGaussians, GpuGradients, RenderStats, Renderer};
+use crate::kernels::gaussians::{GpuGaussians, GpuGradients};
+use crate::renderer::{RenderStats, Renderer};
 use crate::scene::{Camera, Gradients, OutputGrads, RenderOptions, RenderOutput};
 
 /// Renders `gaussians` seen by `camera` on the grid of `options` and reads every output back:

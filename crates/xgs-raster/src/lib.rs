@@ -74,7 +74,8 @@ pub use wgpu;
 
 pub use front::{Rendered, render};
 pub use gpu::{GpuContext, GpuCounters, GpuError};
-pub use renderer::{GpuGaussians, GpuGradients, RenderStats, Renderer};
+pub use kernels::gaussians::{GpuGaussians, GpuGradients};
+pub use renderer::{RenderStats, Renderer};
 pub use scene::{
     Camera, Gaussians, Gradients, OutputGrads, RenderOptions, RenderOutput, SH_C0, sh_coeffs,
 };

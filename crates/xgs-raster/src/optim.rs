@@ -15,6 +15,7 @@ use crate::kernels::adam::AdamConfig;
 use crate::kernels::adam::{Adam, AdamState, ParamGroup};
 use crate::kernels::buffers::storage;
 use crate::kernels::densify_stats::DensifyStats;
+use crate::kernels::gaussians::{GpuGaussians, GpuGradients};
 use crate::kernels::isotropic::Isotropic;
 use crate::kernels::layout::CameraPose;
 use crate::kernels::loss_rgbd::LossRgbdConfig;
@@ -22,7 +23,7 @@ use crate::kernels::loss_rgbd::{LossRgbd, LossRgbdBindings, loss_params};
 use crate::kernels::params::camera_pose;
 use crate::kernels::pose_update::PoseUpdate;
 use crate::kernels::reduce_sum::{LossHistory, ReduceSum, partial_count, reduce_params};
-use crate::renderer::{GpuGaussians, GpuGradients, Renderer};
+use crate::renderer::Renderer;
 use crate::scene::{Camera, RenderOptions, sh_coeffs};
 
 /// A target image on the GPU: RGB and depth (metres, ≤ 0 = invalid) per output pixel.

@@ -18,12 +18,13 @@ pub use crate::kernels::layout::MAX_CODEWORDS;
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::adam::{Adam, AdamConfig, AdamState, ParamGroup};
 use crate::kernels::buffers::storage;
+use crate::kernels::gaussians::GpuGaussians;
 use crate::kernels::layout::{SemanticParams, Splat};
 use crate::kernels::semantic_decode::{DecodeBindings, SemanticDecode};
 use crate::kernels::semantic_rasterize::{FrozenBindings, SemanticRasterize};
 use crate::kernels::semantic_rasterize_backward::SemanticRasterizeBackward;
 use crate::kernels::semantic_softmax::SemanticSoftmax;
-use crate::renderer::{GpuGaussians, Renderer};
+use crate::renderer::Renderer;
 use crate::scene::{Camera, RenderOptions};
 
 /// A sample grid: stride and offset `(o_y, o_x)`; the compact size is rigid,

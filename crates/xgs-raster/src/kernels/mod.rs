@@ -1,9 +1,10 @@
 //! The low-level pipeline API, for people who build their own GPU pipelines from xgs's kernels.
 //!
 //! One host struct per kernel, each owning the pipelines of its `shaders/<name>.wgsl` file and
-//! knowing how to bind and dispatch it; [`layout`] holds the structs Rust and WGSL share. Each
-//! kernel has a CPU oracle of the same name in [`crate::reference`]. Nothing here orders the
-//! kernels or checks that one ran before another: that is [`crate::Renderer`]'s job (and
+//! knowing how to bind and dispatch it; [`layout`] holds the structs Rust and WGSL share, and
+//! [`crate::GpuGaussians`] the buffers the kernels read the Gaussians from. Each kernel has a
+//! CPU oracle of the same name in [`crate::reference`]. Nothing here orders the kernels or
+//! checks that one ran before another: that is [`crate::Renderer`]'s job (and
 //! [`crate::render`]'s, which makes the order a type). Prefer those unless you need a kernel
 //! on its own.
 
@@ -12,6 +13,7 @@ pub(crate) mod buffers;
 pub mod densify_stats;
 pub mod emit_isects;
 pub mod entropy;
+pub(crate) mod gaussians;
 pub mod isotropic;
 pub mod layout;
 pub mod loss_features;

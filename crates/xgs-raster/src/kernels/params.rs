@@ -1,9 +1,9 @@
 //! The camera and render options as the kernels read them, checked on the way.
 
 use super::buffers::storage;
+use super::gaussians::GpuGaussians;
 use super::layout::{CameraPose, RenderParams};
 use crate::gpu::{GpuContext, GpuError};
-use crate::renderer::GpuGaussians;
 use crate::scene::{Camera, RenderOptions};
 
 /// Output tile side of a full render on a GPU (gsplat's 16×16).

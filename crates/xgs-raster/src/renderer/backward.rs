@@ -1,8 +1,9 @@
 //! The backward pass: pixel gradients in, Gaussian and pose gradients out.
 
-use super::{GpuGaussians, GpuGradients, Renderer};
+use super::Renderer;
 use crate::arena::Slot;
 use crate::gpu::GpuError;
+use crate::kernels::gaussians::{GpuGaussians, GpuGradients};
 use crate::kernels::layout::{RenderParams, SortParams};
 use crate::kernels::project_backward::{ProjectBackward, ProjectBackwardBindings};
 use crate::kernels::rasterize_backward::RasterizeBackwardBindings;

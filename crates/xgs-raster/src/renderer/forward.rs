@@ -1,9 +1,10 @@
 //! The forward pass: two halves around the intersection count, then the blend.
 
-use super::{GpuGaussians, RenderStats, Renderer, ping_pong};
+use super::{RenderStats, Renderer, ping_pong};
 use crate::arena::Slot;
 use crate::gpu::GpuError;
 use crate::kernels::emit_isects::EmitBindings;
+use crate::kernels::gaussians::GpuGaussians;
 use crate::kernels::layout::{RenderParams, SortParams};
 use crate::kernels::params::{camera_pose, render_params};
 use crate::kernels::prefix_sum::ScanPlan;

@@ -7,16 +7,14 @@
 //! mode ([`Renderer::set_gpu_driven`]) skips even that: buffers are sized for a capacity and
 //! the kernels read the count on the GPU. Everything per Gaussian stays on the GPU.
 //!
-//! The files: `gaussians` (what is uploaded and its gradients), `forward`, `backward`,
-//! `readback` (what the last render left). The camera and options as the kernels' uniforms are
-//! `kernels::params`'s.
+//! The files: `forward`, `backward`, `readback` (what the last render left). What is uploaded
+//! and its gradients (`kernels::gaussians`) and the camera and options as the kernels' uniforms
+//! (`kernels::params`) sit below, beside the kernels that read them, so that `kernels` never
+//! reaches up into the renderer.
 
 mod backward;
 mod forward;
-mod gaussians;
 mod readback;
-
-pub use gaussians::{GpuGaussians, GpuGradients};
 
 use crate::arena::UniformArena;
 use crate::gpu::GpuContext;

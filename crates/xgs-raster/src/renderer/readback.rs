@@ -1,7 +1,8 @@
 //! What the last render and backward left on the GPU, read back or handed to other kernels.
 
-use super::{FrozenParts, GpuGaussians, RenderStats, Renderer};
+use super::{FrozenParts, RenderStats, Renderer};
 use crate::gpu::GpuError;
+use crate::kernels::gaussians::GpuGaussians;
 use crate::kernels::layout::Splat;
 use crate::scene::RenderOutput;
 

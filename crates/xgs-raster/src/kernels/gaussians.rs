@@ -1,7 +1,7 @@
 //! Gaussians and their gradients resident on the GPU, in the padded layout the kernels read.
 
+use super::buffers::storage;
 use crate::gpu::{GpuContext, GpuError};
-use crate::kernels::buffers::storage;
 use crate::scene::{Gaussians, Gradients, sh_coeffs};
 
 /// Gaussians resident on the GPU, padded to vec4s where the kernels read vectors.
