@@ -1,22 +1,13 @@
-//! Dense RGB-D odometry against a render: the tracker's fast path.
-//!
-//! Instead of differentiating the rasterizer at every pose step, the map is rendered once at a
-//! predicted pose (the *reference*) and the observed frame is aligned to that render by
-//! Gauss–Newton / Levenberg–Marquardt on the 6-DoF pose, coarse to fine over image pyramids:
-//! photometric residuals (DVO) plus point-to-plane residuals against the observed depth
-//! (KinectFusion), robust (Huber) weights, analytic Jacobians. Every step — the pyramid, each
-//! level's linearisations (`odometry_system`) and LM updates (`odometry_solve`) — is recorded
-//! into **one submission**, and one readback returns the pose (plus whatever the caller asked
-//! to copy along, e.g. the render's touched counts). After the first call at a size, nothing
-//! is allocated: buffers, uniform slots and bind groups are reused.
+//! The odometry's kernels and buffers for one image size, and the alignment that records every
+//! pyramid pass and Gauss–Newton step into one submission.
 
+use super::config::{OdometryConfig, OdometryResult};
+use super::levels::{Level, level_count};
+use super::readback::{ReadbackLayout, STATE_BYTES, column_major, parse_readback, read_mapped};
 use crate::arena::{Slot, UniformArena};
 use crate::gpu::{GpuContext, GpuError};
 use crate::kernels::buffers::storage;
-use crate::kernels::layout::{
-    ODOMETRY_CANDIDATES, ODOMETRY_COUNT, ODOMETRY_EXPOSURE, ODOMETRY_INLIERS, ODOMETRY_SYSTEM_LEN,
-    ODOMETRY_SYSTEM_VEC4S, OdometryParams, OdometryState,
-};
+use crate::kernels::layout::{OdometryParams, OdometryState};
 use crate::kernels::odometry_pyramid::{
     OdometryPyramid, OdometryPyramidBindings, OdometryPyramidGroups,
 };
@@ -26,99 +17,6 @@ use crate::kernels::odometry_system::{
 };
 use crate::renderer::Renderer;
 use crate::scene::Camera;
-
-/// The coarsest level keeps at least this many pixels on its shorter side.
-pub const MIN_LEVEL_SIDE: u32 = 16;
-
-/// Weights, gates and the schedule of one alignment.
-#[derive(Clone, Debug, PartialEq)]
-pub struct OdometryConfig {
-    /// Steps per pyramid level, coarsest first; its length is the level count wanted (fewer
-    /// when the image is too small: levels are dropped from the coarse end).
-    pub iterations: Vec<u32>,
-    /// σ of the photometric residual (intensity in [0, 1]).
-    pub photometric_sigma: f32,
-    /// σ of the point-to-plane residual (metres).
-    pub geometric_sigma: f32,
-    /// Weight of the photometric term (0: off).
-    pub photometric_weight: f32,
-    /// Weight of the point-to-plane term (0: off — no observed depth).
-    pub geometric_weight: f32,
-    /// Huber threshold in σ.
-    pub huber_k: f32,
-    /// Point pairs farther apart than this (metres) are not associated.
-    pub max_point_distance: f32,
-    /// Reference pixels need rendered alpha above this.
-    pub alpha_threshold: f32,
-    /// Points nearer than this (metres) are ignored.
-    pub min_depth: f32,
-    /// A step with ‖ρ‖ + ‖θ‖ below this ends its level.
-    pub convergence: f32,
-    /// Levenberg–Marquardt damping at each level's first step.
-    pub lambda_init: f32,
-    /// Downsampling merges depths within this fraction of a block's nearest.
-    pub depth_merge: f32,
-}
-
-impl Default for OdometryConfig {
-    fn default() -> Self {
-        OdometryConfig {
-            iterations: vec![10, 8, 6, 4],
-            photometric_sigma: 0.03,
-            geometric_sigma: 0.01,
-            photometric_weight: 1.0,
-            geometric_weight: 1.0,
-            huber_k: 1.345,
-            max_point_distance: 0.1,
-            alpha_threshold: 0.95,
-            min_depth: 0.05,
-            convergence: 5e-5,
-            lambda_init: 1e-4,
-            depth_merge: 0.05,
-        }
-    }
-}
-
-/// What one alignment found.
-#[derive(Clone, Debug, PartialEq)]
-pub struct OdometryResult {
-    /// `T_cr`: reference camera → current camera, row-major.
-    pub current_from_reference: [[f64; 4]; 4],
-    /// Mean robust cost of the accepted pose at the finest level.
-    pub mean_cost: f32,
-    /// Residuals at that evaluation.
-    pub residuals: u32,
-    /// At that evaluation, the reference pixels that landed in front of the camera.
-    pub candidates: u32,
-    /// The fraction of `candidates` whose main residual was an inlier
-    /// ([`ODOMETRY_INLIERS`]); 0 without candidates.
-    pub inlier_ratio: f32,
-    /// System evaluations over all levels (converged levels skip theirs).
-    pub steps: u32,
-    /// Steps Levenberg–Marquardt rejected (cost went up).
-    pub rejected: u32,
-    /// Solves that failed (system not positive definite).
-    pub failed: u32,
-    /// The finest level converged before its last step.
-    pub converged: bool,
-    /// Over the finest level's last photometric pairs: Σ rendered, Σ observed, Σ rendered²,
-    /// Σ rendered·observed intensity, count — the affine exposure's least squares.
-    pub exposure_sums: [f64; 5],
-    /// `(intensity, depth)` of the reference pyramid's coarsest level, row-major.
-    pub coarse_reference: Vec<[f32; 2]>,
-    /// Its size.
-    pub coarse_size: (u32, u32),
-    /// The extra buffers' bytes copied back with the result, in the order given (see
-    /// [`Odometry::align`]).
-    pub extra: Vec<Vec<u8>>,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Level {
-    width: u32,
-    height: u32,
-    offset: u32,
-}
 
 /// The odometry's kernels and buffers for one image size.
 pub struct Odometry {
@@ -136,17 +34,6 @@ pub struct Odometry {
     state: wgpu::Buffer,
     readback: wgpu::Buffer,
     readback_size: u64,
-}
-
-const STATE_BYTES: u64 = std::mem::size_of::<OdometryState>() as u64;
-
-/// Pyramid levels for `width × height` when `wanted` are asked for.
-pub fn level_count(width: u32, height: u32, wanted: usize) -> usize {
-    let mut n = 1;
-    while n < wanted && (width.min(height) >> n) >= MIN_LEVEL_SIDE {
-        n += 1;
-    }
-    n
 }
 
 impl Odometry {
@@ -496,114 +383,4 @@ struct AlignBindGroups {
     pyramid: Vec<OdometryPyramidGroups>,
     system: Vec<wgpu::BindGroup>,
     solve: Vec<wgpu::BindGroup>,
-}
-
-/// The readback: the final state, then the coarsest reference level, then each extra buffer
-/// at its 4-byte-aligned offset.
-struct ReadbackLayout {
-    coarse: Level,
-    coarse_bytes: u64,
-    extra_at: Vec<u64>,
-    size: u64,
-}
-
-/// [`Odometry::align`]'s result from its readback.
-fn parse_readback(
-    bytes: &[u8],
-    layout: &ReadbackLayout,
-    extra: &[(&wgpu::Buffer, u64)],
-) -> OdometryResult {
-    let coarse = layout.coarse;
-    let state: OdometryState = bytemuck::pod_read_unaligned(&bytes[..STATE_BYTES as usize]);
-    let coarse_reference = bytemuck::pod_collect_to_vec(
-        &bytes[STATE_BYTES as usize..(STATE_BYTES + layout.coarse_bytes) as usize],
-    );
-    let extra = extra
-        .iter()
-        .zip(&layout.extra_at)
-        .map(|((_, b), &at)| bytes[at as usize..(at + b) as usize].to_vec())
-        .collect();
-    let sys = flatten(&state.accepted_system);
-    let last = flatten(&state.system);
-    let e = ODOMETRY_EXPOSURE as usize;
-    OdometryResult {
-        current_from_reference: row_major(&state.accepted),
-        mean_cost: state.lm[1],
-        residuals: sys[ODOMETRY_COUNT as usize] as u32,
-        candidates: sys[ODOMETRY_CANDIDATES as usize] as u32,
-        inlier_ratio: if sys[ODOMETRY_CANDIDATES as usize] > 0.0 {
-            sys[ODOMETRY_INLIERS as usize] / sys[ODOMETRY_CANDIDATES as usize]
-        } else {
-            0.0
-        },
-        steps: state.counters[0],
-        rejected: state.counters[2],
-        failed: state.counters[3],
-        converged: state.counters[1] != 0,
-        exposure_sums: [0, 1, 2, 3, 4].map(|k| f64::from(last[e + k])),
-        coarse_reference,
-        coarse_size: (coarse.width, coarse.height),
-        extra,
-    }
-}
-
-fn flatten(v: &[[f32; 4]; ODOMETRY_SYSTEM_VEC4S]) -> [f32; ODOMETRY_SYSTEM_LEN as usize] {
-    let mut out = [0.0; ODOMETRY_SYSTEM_LEN as usize];
-    for (i, x) in v.iter().flatten().enumerate() {
-        out[i] = *x;
-    }
-    out
-}
-
-/// A row-major f64 4×4 as WGSL's column-major `mat4x4<f32>`.
-pub fn column_major(m: &[[f64; 4]; 4]) -> [[f32; 4]; 4] {
-    let mut c = [[0.0f32; 4]; 4];
-    for (i, row) in m.iter().enumerate() {
-        for (j, v) in row.iter().enumerate() {
-            c[j][i] = *v as f32;
-        }
-    }
-    c
-}
-
-/// WGSL's column-major `mat4x4<f32>` as a row-major f64 4×4.
-pub fn row_major(c: &[[f32; 4]; 4]) -> [[f64; 4]; 4] {
-    let mut m = [[0.0f64; 4]; 4];
-    for (j, col) in c.iter().enumerate() {
-        for (i, v) in col.iter().enumerate() {
-            m[i][j] = f64::from(*v);
-        }
-    }
-    m
-}
-
-/// Maps `buffer[..size]` after submission `index` and copies it out (no staging buffer: the
-/// caller's buffer is `MAP_READ`). Waits for that submission only, not for later ones of other
-/// threads.
-fn read_mapped(
-    gpu: &GpuContext,
-    buffer: &wgpu::Buffer,
-    size: u64,
-    index: wgpu::SubmissionIndex,
-) -> Result<Vec<u8>, GpuError> {
-    let slice = buffer.slice(..size);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    gpu.device
-        .poll(wgpu::PollType::Wait {
-            submission_index: Some(index),
-            timeout: None,
-        })
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    rx.recv()
-        .map_err(|e| GpuError::Readback(e.to_string()))?
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let data = slice
-        .get_mapped_range()
-        .map_err(|e| GpuError::Readback(e.to_string()))?
-        .to_vec();
-    buffer.unmap();
-    Ok(data)
 }
