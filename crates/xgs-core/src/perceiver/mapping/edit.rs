@@ -7,11 +7,9 @@
 
 use xgs_raster::{Gaussians, RenderOutput};
 
+use super::insert::{InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask};
+use super::mapper::{Mapper, RGB_ONLY_INITIAL_DEPTH, StoredKeyframe};
 use crate::depth::DepthImage;
-use crate::perceiver::mapping::insert::{
-    InsertInput, back_project, centre_depths, compact, occluder_mask, prune_mask,
-};
-use crate::perceiver::mapping::mapper::{Mapper, RGB_ONLY_INITIAL_DEPTH, StoredKeyframe};
 use crate::{Error, Result};
 
 impl Mapper {
@@ -81,7 +79,7 @@ impl Mapper {
         self.stats.gaussians_pruned += n_old - g.len();
         if let Some(kids) = children {
             self.stats.gaussians_densified += kids.len();
-            crate::perceiver::mapping::densify::append(g, kids)?;
+            super::densify::append(g, kids)?;
         }
         Ok(())
     }
@@ -139,19 +137,13 @@ impl Mapper {
             return Ok(None);
         };
         let stats = opt.read_densify_stats()?;
-        let params = crate::perceiver::mapping::densify::DensifyParams {
+        let params = super::densify::DensifyParams {
             grad_threshold: m.densify_grad_threshold as f32,
             split_scale: (m.densify_scale_fraction * self.extent.unwrap_or(1.0)) as f32,
             max_gaussians: m.max_gaussians,
         };
         let current = remove.iter().filter(|r| !**r).count();
-        let plan = crate::perceiver::mapping::densify::densify_plan(
-            &stats,
-            &g.log_scales,
-            remove,
-            current,
-            &params,
-        )?;
+        let plan = super::densify::densify_plan(&stats, &g.log_scales, remove, current, &params)?;
         if plan.growth() == 0 {
             return Ok(None);
         }
@@ -159,8 +151,6 @@ impl Mapper {
             remove[i] = true;
         }
         let seed = self.cfg.seed ^ (frame as u64).wrapping_mul(0xd1b5_4a32_d192_ed03);
-        Ok(Some(crate::perceiver::mapping::densify::densify_children(
-            g, &plan, seed,
-        )?))
+        Ok(Some(super::densify::densify_children(g, &plan, seed)?))
     }
 }

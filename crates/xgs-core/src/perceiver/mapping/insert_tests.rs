@@ -1,11 +1,11 @@
 use nalgebra::{Point3, Translation3, UnitQuaternion};
 use xgs_raster::{Gaussians, SH_C0};
 
+use super::insert::*;
 use crate::camera::Intrinsics;
 use crate::depth::DepthImage;
 use crate::error::Source;
 use crate::perceiver::config::{MappingConfig, Sampling};
-use crate::perceiver::mapping::insert::*;
 use crate::se3::Pose;
 
 const W: u32 = 32;

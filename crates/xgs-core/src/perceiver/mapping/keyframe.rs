@@ -10,12 +10,12 @@ use std::time::Instant;
 
 use xgs_raster::RenderOutput;
 
+use super::mapper::{Mapper, StoredKeyframe, Work};
+use super::snapshot::MapSnapshot;
 use crate::Result;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::keyframes::Keyframe;
 use crate::perceiver::frame::prepared_frame::unit_rgb;
-use crate::perceiver::mapping::mapper::{Mapper, StoredKeyframe, Work};
-use crate::perceiver::mapping::snapshot::MapSnapshot;
 
 impl Mapper {
     /// Adds a keyframe: prune, insert, optimise, and return the snapshot tracking uses next

@@ -24,6 +24,7 @@ use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{Optimizer, PoseVariable, Target};
 use xgs_raster::{Gaussians, GpuContext, GpuGaussians, RenderOptions, RenderOutput, Renderer};
 
+use super::snapshot::{MapSnapshot, gpu_camera};
 use crate::camera::Intrinsics;
 use crate::depth::DepthImage;
 use crate::error::Source;
@@ -32,7 +33,6 @@ use crate::perceiver::files::metrics::Metrics;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::keyframes::KeyframeWindow;
 use crate::perceiver::frame::prepared_frame::{loss_weights, unit_rgb};
-use crate::perceiver::mapping::snapshot::{MapSnapshot, gpu_camera};
 use crate::se3::Pose;
 use crate::{Error, Result};
 

@@ -7,8 +7,8 @@ use xgs_raster::RenderOptions;
 use xgs_raster::kernels::loss_rgbd::LossRgbdConfig;
 use xgs_raster::optim::{LearningRates, PoseVariable, Target};
 
+use super::mapper::Mapper;
 use crate::error::Source;
-use crate::perceiver::mapping::mapper::Mapper;
 use crate::{Error, Result};
 
 /// Base learning rate of Gaussian positions (metres per step) before `position_lr_scale`.

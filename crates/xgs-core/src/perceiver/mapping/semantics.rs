@@ -4,8 +4,8 @@
 
 use xgs_raster::Gaussians;
 
+use super::mapper::Mapper;
 use crate::Result;
-use crate::perceiver::mapping::mapper::Mapper;
 
 impl Mapper {
     /// The semantic input of a keyframe added earlier without one

@@ -9,12 +9,12 @@ use std::sync::Arc;
 use xgs_raster::optim::{Optimizer, Target};
 use xgs_raster::{Camera, RenderOptions};
 
+use super::tracker::{CHECK_EVERY, Candidate, History, Tracked, Tracker};
 use crate::Result;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::keyframes::median_depth;
 use crate::perceiver::frame::prepared_frame::PreparedFrame;
 use crate::perceiver::mapping::snapshot::{MapSnapshot, gpu_camera};
-use crate::perceiver::tracking::tracker::{CHECK_EVERY, Candidate, History, Tracked, Tracker};
 use crate::se3::{Pose, from_gpu_extrinsics};
 
 impl Tracker {

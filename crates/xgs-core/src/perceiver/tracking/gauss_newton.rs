@@ -12,12 +12,12 @@ use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 use xgs_raster::odometry::{Odometry, OdometryConfig, OdometryResult};
 use xgs_raster::{Camera, RenderOptions, Renderer};
 
+use super::tracker::{Candidate, History, Tracked, Tracker};
 use crate::Result;
 use crate::perceiver::config::Mode;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::prepared_frame::PreparedFrame;
 use crate::perceiver::mapping::snapshot::{MapSnapshot, gpu_camera};
-use crate::perceiver::tracking::tracker::{Candidate, History, Tracked, Tracker};
 use crate::se3::Pose;
 
 /// A Gauss–Newton pass moving this far from the pose it rendered at (a fraction of the median

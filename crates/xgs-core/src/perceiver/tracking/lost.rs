@@ -8,9 +8,9 @@
 
 use std::collections::VecDeque;
 
+use super::tracker::{Candidate, History, RECENT, Tracked, Tracker};
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::mapping::snapshot::MapSnapshot;
-use crate::perceiver::tracking::tracker::{Candidate, History, RECENT, Tracked, Tracker};
 use crate::se3::{Pose, pose_finite};
 
 /// A frame whose final loss exceeds this many times the median of recent frames' is lost.

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use xgs_raster::{RenderOptions, Renderer};
 
+use super::tracker::Tracker;
 use crate::error::Source;
 use crate::io::{Frame, Sequence};
 use crate::perceiver::config::SlamConfig;
@@ -25,7 +26,6 @@ use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::prepared_frame::{PreparedFrame, downscale};
 use crate::perceiver::mapping::mapper::{Mapper, StoredKeyframe};
 use crate::perceiver::mapping::snapshot::{MapSnapshot, gpu_camera};
-use crate::perceiver::tracking::tracker::Tracker;
 use crate::se3::{Pose, distance as pose_distance};
 use crate::{DepthImage, Error, Result};
 
