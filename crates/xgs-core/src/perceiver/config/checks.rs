@@ -2,18 +2,6 @@
 
 use crate::{Error, Result};
 
-// Kept for knobs without an upper bound.
-#[allow(dead_code)]
-pub(super) fn positive(key: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::Config(format!(
-            "{key} = {v} must be positive and finite"
-        )))
-    }
-}
-
 pub(super) fn non_negative(key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
@@ -46,15 +34,5 @@ pub(super) fn within(key: &str, v: usize, min: usize, max: usize) -> Result<()> 
         Err(Error::Config(format!(
             "{key} = {v} must be in {min}..={max}"
         )))
-    }
-}
-
-// Kept for knobs without an upper bound.
-#[allow(dead_code)]
-pub(super) fn at_least(key: &str, v: usize, min: usize) -> Result<()> {
-    if v >= min {
-        Ok(())
-    } else {
-        Err(Error::Config(format!("{key} = {v} must be ≥ {min}")))
     }
 }
