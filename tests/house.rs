@@ -179,8 +179,16 @@ fn perceiver_rooms_import_only_the_rooms_before_them() {
     );
     let graphs = folder_graphs(&workspace().join("crates/xgs-core/src/lib.rs"));
     let at = |r: &str| PERCEIVER_ROOMS.iter().position(|x| *x == r);
+    let graph = graphs
+        .get("perceiver")
+        .expect("the perceiver folder's graph");
+    // The loop imports every room before it: a graph without those uses read nothing.
+    assert!(
+        graph.get("online").is_some_and(|u| u.len() >= 5),
+        "{graph:?}"
+    );
     let mut bad = Vec::new();
-    for (a, uses) in graphs.get("perceiver").into_iter().flatten() {
+    for (a, uses) in graph {
         for (b, ties) in uses {
             if let (Some(i), Some(j)) = (at(a), at(b))
                 && j >= i
