@@ -140,6 +140,8 @@ struct Shared {
     bind_cache: Mutex<BindCache>,
     /// Free `MAP_READ | COPY_DST` buffers, taken by a readback and given back after it.
     staging: Mutex<Vec<wgpu::Buffer>>,
+    /// Each thread's latest submission, for [`GpuContext::wait_own`].
+    latest: Mutex<HashMap<std::thread::ThreadId, wgpu::SubmissionIndex>>,
 }
 
 /// One device and queue, shared (cheaply cloned) by every kernel and thread.
@@ -396,7 +398,13 @@ impl GpuContext {
     ) -> wgpu::SubmissionIndex {
         self.shared.submissions.fetch_add(1, Ordering::Relaxed);
         count_on_thread(|c| c.submissions += 1);
-        self.queue.submit(buffers)
+        let index = self.queue.submit(buffers);
+        self.shared
+            .latest
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .insert(std::thread::current().id(), index.clone());
+        index
     }
 
     /// A `MAP_READ` buffer of at least `size` bytes: a free one of the pool, else a new one
@@ -475,6 +483,28 @@ impl GpuContext {
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
 
+    /// Blocks until the calling thread's submissions are done, not those other threads made
+    /// since: tracking and mapping share the device, and a wait for everything would make
+    /// each wait for the other's work.
+    pub fn wait_own(&self) {
+        let own = self
+            .shared
+            .latest
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get(&std::thread::current().id())
+            .cloned();
+        self.wait_for(own);
+    }
+
+    /// Blocks until submission `index` is done (`None`: everything submitted so far).
+    pub fn wait_for(&self, index: Option<wgpu::SubmissionIndex>) {
+        let _ = self.device.poll(wgpu::PollType::Wait {
+            submission_index: index,
+            timeout: None,
+        });
+    }
+
     /// Copies `buffer[..size]` back to the host (blocking).
     pub fn read_buffer(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
         Ok(self
@@ -504,13 +534,13 @@ impl GpuContext {
                 enc.copy_buffer_to_buffer(buffer, 0, &staging, at, *size);
             }
         }
-        self.submit([enc.finish()]);
+        let index = self.submit([enc.finish()]);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.wait();
+        self.wait_for(Some(index));
         let mapped = rx
             .recv()
             .map_err(|e| GpuError::Readback(e.to_string()))
