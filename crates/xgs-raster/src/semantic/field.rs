@@ -282,6 +282,41 @@ impl SemanticField {
         grid: SampleGrid,
         codebook: Option<(&wgpu::Buffer, u32)>,
     ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
+        let (wfs, feats, p, dim) = self.encode_render(view, grid, codebook)?;
+        let gpu = &self.gpu;
+        let stride = self.weight_vec4s as usize * 4;
+        let l = self.codewords as usize;
+        let padded = gpu.read::<f32>(&wfs, p * stride)?;
+        let weights = (0..p)
+            .flat_map(|i| padded[i * stride..i * stride + l].to_vec())
+            .collect();
+        let features = match codebook {
+            Some(_) => gpu.read::<f32>(&feats, p * dim as usize)?,
+            None => Vec::new(),
+        };
+        Ok((weights, features))
+    }
+
+    /// The decoded features (`P × dim`) alone, as [`SemanticField::render`] renders them: the
+    /// blended weights stay on the GPU (`P × codewords` floats a caller of features never reads).
+    pub fn render_features(
+        &mut self,
+        view: &FrozenView,
+        grid: SampleGrid,
+        codebook: (&wgpu::Buffer, u32),
+    ) -> Result<Vec<f32>, GpuError> {
+        let (_, feats, p, dim) = self.encode_render(view, grid, Some(codebook))?;
+        self.gpu.read::<f32>(&feats, p * dim as usize)
+    }
+
+    /// Submits a render: the per-sample weights buffer, the features buffer, the sample count
+    /// and the feature dimension (1 without a codebook).
+    fn encode_render(
+        &mut self,
+        view: &FrozenView,
+        grid: SampleGrid,
+        codebook: Option<(&wgpu::Buffer, u32)>,
+    ) -> Result<(wgpu::Buffer, wgpu::Buffer, usize, u32), GpuError> {
         let dim = codebook.map_or(1, |c| c.1);
         let params = self.params(
             view,
@@ -346,17 +381,6 @@ impl SemanticField {
             enc.copy_buffer_to_buffer(resolve, 0, host, 0, 32);
         }
         gpu.submit([enc.finish()]);
-        let p = samples as usize;
-        let stride = wv4 as usize * 4;
-        let l = self.codewords as usize;
-        let padded = gpu.read::<f32>(&wfs, p * stride)?;
-        let weights = (0..p)
-            .flat_map(|i| padded[i * stride..i * stride + l].to_vec())
-            .collect();
-        let features = match codebook {
-            Some(_) => gpu.read::<f32>(&feats, p * dim as usize)?,
-            None => Vec::new(),
-        };
-        Ok((weights, features))
+        Ok((wfs, feats, samples as usize, dim))
     }
 }

@@ -49,6 +49,9 @@ pub fn semantic_outputs(
     let Some(sem) = mapper.semantic.as_mut().filter(|s| s.active()) else {
         return Ok((None, Vec::new()));
     };
+    let Some(mut renders) = sem.feature_renders(&map)? else {
+        return Ok((None, Vec::new()));
+    };
     // Class embeddings from the first region table that covers every class.
     let emb = classes.and_then(|c| eval.iter().find_map(|(_, i)| c.embeddings(i)));
     let mut counts = IouCounts::default();
@@ -68,9 +71,7 @@ pub fn semantic_outputs(
                 continue;
             };
             let cam = gpu_camera(pose, intrinsics);
-            let Some((w, h, f)) = sem.render(&map, &cam, 1)? else {
-                continue;
-            };
+            let (w, h, f) = renders.render(&cam, 1)?;
             let pred = argmax_classes(&f, table, *dim);
             let truth: Vec<Option<usize>> = (0..h)
                 .flat_map(|y| (0..w).map(move |x| (x, y)))
@@ -91,9 +92,7 @@ pub fn semantic_outputs(
         let cam = gpu_camera(&pose, intrinsics);
         let dim = emb.as_ref().map_or(0, |e| e.0).max(1);
         let s = output_stride(intrinsics, dim.max(64));
-        let Some((w, h, feats)) = sem.render(&map, &cam, s)? else {
-            continue;
-        };
+        let (w, h, feats) = renders.render(&cam, s)?;
         let d = feats.len() / (w * h).max(1) as usize;
         let colours = match &emb {
             Some((dim, table)) => argmax_classes(&feats, table, *dim)

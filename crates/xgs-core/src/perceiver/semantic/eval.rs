@@ -54,32 +54,45 @@ impl ClassList {
     }
 }
 
-/// Argmax over classes of cos(feature, class embedding) per sample.
+/// Argmax over classes of cos(feature, class embedding) per sample (on every core: a
+/// full-resolution view at D = 512 is 150M multiply-adds per class).
 pub fn argmax_classes(features: &[f32], classes: &[f32], dim: usize) -> Vec<usize> {
-    let c = classes.len() / dim.max(1);
-    let norms: Vec<f32> = (0..c)
-        .map(|k| {
-            classes[k * dim..(k + 1) * dim]
-                .iter()
-                .map(|v| v * v)
-                .sum::<f32>()
-                .sqrt()
-                .max(1e-12)
+    let dim = dim.max(1);
+    let c = classes.len() / dim;
+    let unit: Vec<f32> = (0..c)
+        .flat_map(|k| {
+            let e = &classes[k * dim..(k + 1) * dim];
+            let norm = e.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
+            e.iter().map(move |v| v / norm)
         })
         .collect();
-    features
-        .chunks_exact(dim.max(1))
-        .map(|f| {
-            (0..c)
-                .map(|k| {
-                    let e = &classes[k * dim..(k + 1) * dim];
-                    f.iter().zip(e).map(|(a, b)| a * b).sum::<f32>() / norms[k]
-                })
-                .enumerate()
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .map_or(0, |m| m.0)
-        })
-        .collect()
+    let argmax = |f: &[f32]| {
+        (0..c)
+            .map(|k| {
+                let e = &unit[k * dim..(k + 1) * dim];
+                f.iter().zip(e).map(|(a, b)| a * b).sum::<f32>()
+            })
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |m| m.0)
+    };
+    let samples = features.len() / dim;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per = samples.div_ceil(threads).max(4096);
+    let mut out = vec![0usize; samples];
+    std::thread::scope(|s| {
+        for (o, f) in out
+            .chunks_mut(per)
+            .zip(features[..samples * dim].chunks(per * dim))
+        {
+            s.spawn(move || {
+                for (o, f) in o.iter_mut().zip(f.chunks_exact(dim)) {
+                    *o = argmax(f);
+                }
+            });
+        }
+    });
+    out
 }
 
 /// Per-class intersection and union counts, accumulated over frames.

@@ -21,6 +21,9 @@
 //! every keyframe's phase (`SemanticField::set_logits`), so between keyframes, where
 //! checkpoints are taken, there are none to keep.
 
+mod renders;
+pub use renders::FeatureRenders;
+
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -234,7 +237,7 @@ impl SemanticPhase {
             }
             Some(vq) => vq.update(obs, &self.reservoir, &picks)?,
         }
-        self.gpu.wait();
+        self.gpu.wait_own();
         self.read_vq()
     }
 
@@ -441,25 +444,17 @@ impl SemanticPhase {
     }
 
     /// Renders the decoded features of `map` from `cam` at stride `stride` (compact, `P × D`).
+    /// For several views use [`SemanticPhase::feature_renders`], which uploads the logits once.
     pub fn render(
         &mut self,
         map: &GpuGaussians,
         cam: &Camera,
         stride: u32,
     ) -> Result<Option<(u32, u32, Vec<f32>)>> {
-        let Some(vq) = &self.vq else { return Ok(None) };
-        let view = FrozenView::capture(&mut self.renderer, map, cam)?;
-        let mut field = SemanticField::new(&self.gpu, map.len, self.cfg.codewords)?;
-        let mut logits = self.logits.to_vec();
-        logits.resize(map.len as usize * self.l(), 0.0);
-        field.set_logits(&logits)?;
-        let grid = SampleGrid {
-            stride,
-            offset: [0, 0],
-        };
-        let (w, h) = grid.size(self.width, self.height);
-        let (_, f) = field.render(&view, grid, Some((&vq.codebook, self.dim as u32)))?;
-        Ok(Some((w, h, f)))
+        match self.feature_renders(map)? {
+            Some(mut r) => r.render(cam, stride).map(Some),
+            None => Ok(None),
+        }
     }
 
     /// Restores a checkpoint's state: logits, supervision, the codebook with its EMA counts N
