@@ -298,6 +298,15 @@ impl Metrics {
         t.calls += 1;
     }
 
+    /// Adds `other`'s component times to these.
+    pub fn absorb(&mut self, other: Metrics) {
+        for (k, v) in other.timings_ms {
+            let t = self.timings_ms.entry(k).or_default();
+            t.total_ms += v.total_ms;
+            t.calls += v.calls;
+        }
+    }
+
     /// Non-finite numbers do not survive JSON (they become `null`); store them as absent/0.
     pub fn sanitized(&self) -> Metrics {
         let opt = |v: Option<f64>| v.filter(|x| x.is_finite());

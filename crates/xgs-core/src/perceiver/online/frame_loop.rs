@@ -79,7 +79,7 @@ impl Perceiver {
             cfg: cfg.clone(),
             intrinsics: *intrinsics,
             tracker: Tracker::new(gpu, intrinsics, &cfg.tracking, cfg.mode),
-            scheduler: Scheduler::new(mapper, cfg.parallel, cfg.schedule.max_lag, map),
+            scheduler: Scheduler::new(mapper, cfg.parallel, &cfg.schedule, map),
             exposure: Exposure::default(),
             epoch,
             clock: TrackingClock::default(),
@@ -367,6 +367,9 @@ impl Perceiver {
             t = self.relocalise(&map, f, last.as_ref(), self.exposure, t)?;
         }
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.clock
+            .timings
+            .absorb(std::mem::take(&mut self.tracker.timings));
         let work = self.gpu.thread_counters() - c0;
         self.clock.gpu_work(&map, work, t.iterations);
         self.clock.timings.add_time("tracking", track_ms);

@@ -61,8 +61,14 @@ impl Tracker {
             stride: self.cfg.refine_stride,
             check: false,
         };
+        let t0 = std::time::Instant::now();
         let run = self.adam_steps(map, frame, &gn.pose, gn.exposure, &steps)?;
+        let t1 = std::time::Instant::now();
         let mut c = self.adam_outcome(map, frame, run.pose)?;
+        let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+        self.timings.add_time("tracking_refine_steps", ms(t0, t1));
+        self.timings
+            .add_time("tracking_refine_outcome", ms(t1, std::time::Instant::now()));
         c.iterations = gn.iterations + run.iterations;
         c.converged = gn.converged;
         c.loss = run.loss;

@@ -30,6 +30,7 @@ use crate::Result;
 use crate::camera::Intrinsics;
 use crate::perceiver::config::Mode;
 use crate::perceiver::config::{TrackingConfig, TrackingMethod};
+use crate::perceiver::files::metrics::Metrics;
 use crate::perceiver::frame::exposure::Exposure;
 use crate::perceiver::frame::prepared_frame::{PreparedFrame, loss_weights};
 use crate::perceiver::mapping::snapshot::MapSnapshot;
@@ -89,6 +90,9 @@ pub struct Tracker {
     pub(super) observed: Vec<[f32; 4]>,
     /// The snapshot the renderer's GPU-driven capacity was sized for.
     pub(super) reference_for: Option<Arc<MapSnapshot>>,
+    /// Wall milliseconds of the tracker's steps (Gauss–Newton, the refinement's Adam steps,
+    /// its closing render), for `metrics.json`: the frame loop takes them after each frame.
+    pub timings: Metrics,
 }
 
 impl Tracker {
@@ -108,6 +112,7 @@ impl Tracker {
             target: None,
             recent_losses: VecDeque::new(),
             refine_losses: VecDeque::new(),
+            timings: Metrics::default(),
             recent_inliers: VecDeque::new(),
             renderer: None,
             odometry: None,
@@ -167,7 +172,10 @@ impl Tracker {
                 History::Main,
             ),
             TrackingMethod::GaussNewton => {
+                let t0 = std::time::Instant::now();
                 let t = self.track_gauss_newton_passes(map, frame, init, fallback, exposure)?;
+                let ms = t0.elapsed().as_secs_f64() * 1e3;
+                self.timings.add_time("tracking_gauss_newton", ms);
                 if self.cfg.refine_iterations == 0 || t.lost {
                     return Ok(t);
                 }
