@@ -21,9 +21,6 @@
 //! every keyframe's phase (`SemanticField::set_logits`), so between keyframes, where
 //! checkpoints are taken, there are none to keep.
 
-mod renders;
-pub use renders::FeatureRenders;
-
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -91,20 +88,20 @@ struct Supervised {
 }
 
 pub struct SemanticPhase {
-    gpu: GpuContext,
-    cfg: SemanticConfig,
+    pub(super) gpu: GpuContext,
+    pub(super) cfg: SemanticConfig,
     iterations: u32,
-    width: u32,
-    height: u32,
-    vq: Option<GpuVq>,
-    dim: usize,
+    pub(super) width: u32,
+    pub(super) height: u32,
+    pub(super) vq: Option<GpuVq>,
+    pub(super) dim: usize,
     reservoir: Arc<Vec<f32>>,
     rng: StdRng,
-    logits: Arc<Vec<f32>>,
+    pub(super) logits: Arc<Vec<f32>>,
     supervision: Arc<Vec<f32>>,
     vq_host: Option<Arc<VqHost>>,
     keyframes: HashMap<usize, Supervised>,
-    renderer: Renderer,
+    pub(super) renderer: Renderer,
     pool: TargetPool,
     pub timings: Metrics,
 }
@@ -142,7 +139,7 @@ impl SemanticPhase {
         self.vq.is_some()
     }
 
-    fn l(&self) -> usize {
+    pub(super) fn l(&self) -> usize {
         self.cfg.codewords as usize
     }
 

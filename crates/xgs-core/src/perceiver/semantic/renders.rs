@@ -5,7 +5,7 @@
 use xgs_raster::semantic::{FrozenView, SampleGrid, SemanticField};
 use xgs_raster::{Camera, GpuGaussians};
 
-use super::SemanticPhase;
+use super::phase::SemanticPhase;
 use crate::Result;
 
 impl SemanticPhase {
