@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use xgs_core::io::{Layout, OpenOptions, open_sequence};
-use xgs_core::perceiver::config::{Mode, SlamConfig};
+use xgs_core::perceiver::config::{Mode, ScheduleConfig, SlamConfig};
 use xgs_core::perceiver::files::checkpoint::RunSource;
 use xgs_core::perceiver::files::metrics::Metrics;
 use xgs_core::perceiver::online::run::{RunOptions, run};
@@ -32,12 +32,15 @@ pub fn data_dir() -> PathBuf {
 }
 
 /// Few iterations everywhere: a 6-frame 48×36 run takes seconds on lavapipe. Sequential, so
-/// tracking and mapping never interleave (float atomics still vary the last bits).
+/// tracking and mapping never interleave (float atomics still vary the last bits); a test
+/// that turns `parallel` on gets settled maps only, the CPU profile's schedule, unless it
+/// sets another.
 pub fn fast_config(mode: Mode) -> SlamConfig {
     let mut cfg = SlamConfig {
         mode,
         parallel: false,
         color_refinement_iterations: 20,
+        schedule: ScheduleConfig::settled(),
         ..SlamConfig::default()
     };
     cfg.tracking.iterations = 30;

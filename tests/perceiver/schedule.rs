@@ -70,6 +70,55 @@ fn parallel_tracking_respects_the_lag_bound() {
     }
 }
 
+/// The overlapped schedule (the GPU default, scaled to this test's budgets): the first
+/// keyframe owes at most `initial_lag` when the second frame is tracked, later ones at most
+/// `max_lag`, insertions hold nothing up, and every keyframe's budget fits the frame rate;
+/// every frame is still tracked, and the trajectory stays within twice the sequential run's
+/// (on lavapipe both threads share two cores, where the overlap buys no time).
+#[test]
+fn the_overlapped_schedule_keeps_its_bounds() {
+    let gpu = gpu();
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = write_layout(&tmp.path().join("seq"), &small_scene(), Layout::Tum);
+    let mut ates = Vec::new();
+    for (name, parallel) in [("seq", false), ("overlap", true)] {
+        let mut cfg = fast_config(Mode::Rgbd);
+        cfg.parallel = parallel;
+        cfg.color_refinement_iterations = 0;
+        cfg.schedule = xgs_core::perceiver::config::ScheduleConfig {
+            max_lag: cfg.mapping.iterations,
+            initial_lag: cfg.mapping.initial_iterations - cfg.mapping.iterations,
+            track_during_insertion: true,
+            target_fps: 30.0,
+            ..Default::default()
+        };
+        let bound = cfg.schedule.initial_lag.max(cfg.schedule.max_lag);
+        let m = run_seq(
+            &gpu,
+            &seq,
+            &open_opts(16),
+            &cfg,
+            &run_opts(&tmp.path().join(name)),
+        )
+        .unwrap();
+        assert!(m.lost_frames.is_empty(), "{name}: lost {:?}", m.lost_frames);
+        let lag = m.lag_iterations.expect("frames were tracked");
+        assert!(lag.max <= f64::from(bound), "{name}: lag {lag:?} > {bound}");
+        ates.push((name, m.ate_rmse_m.expect("ground truth")));
+    }
+    eprintln!("{ates:?}");
+    println!(
+        "metric: the_overlapped_schedule_keeps_its_bounds/ate_ratio = {}",
+        ates[1].1 / ates[0].1
+    );
+    assert!(
+        ates[1].1 <= 2.0 * ates[0].1 + 0.001,
+        "overlapped ATE {:.3} cm vs sequential {:.3} cm",
+        ates[1].1 * 100.0,
+        ates[0].1 * 100.0
+    );
+}
+
 /// Adam's refinement after Gauss–Newton never marks a frame lost on its own: it keeps its own
 /// divergence history (an L1 loss is not on the odometry's cost scale) and falls back to the
 /// aligned pose, across the range of `refine_iterations`, on the rotation-heavy sweep.

@@ -425,7 +425,7 @@ fn the_cpu_profile_lowers_iterations_and_says_so() {
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("CPU profile (mapping.iterations 40 → 30;")
+        stdout.contains("CPU profile (mapping.iterations 40 → 30, schedule: settled maps only;")
             && stdout.contains("--profile gpu"),
         "{stdout}"
     );

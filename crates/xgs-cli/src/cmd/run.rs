@@ -302,7 +302,7 @@ fn apply_profile(
         "CPU profile: the configuration already asks for no more than it".to_string()
     } else {
         format!(
-            "{} adapter: CPU profile ({}; --profile gpu keeps the configuration's counts)",
+            "{} adapter: CPU profile ({}; --profile gpu keeps the configuration as written)",
             if is_cpu_adapter(&gpu.info) {
                 "CPU"
             } else {

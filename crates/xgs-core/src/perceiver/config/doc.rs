@@ -222,8 +222,16 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
         "with parallel: most mapping iterations the map a frame is tracked against may still owe; tracking waits for the rest (0 = only settled maps), 0..=100000",
     ),
     (
+        "schedule.initial_lag",
+        "with parallel: the same bound for the first keyframe's initial optimisation (0 = all of it before the second frame), 0..=100000",
+    ),
+    (
+        "schedule.track_during_insertion",
+        "with parallel: track against the map before a new keyframe while that keyframe is inserted, instead of waiting for it, true/false",
+    ),
+    (
         "schedule.target_fps",
-        "frame rate to keep: a keyframe gets the mapping iterations that fit in the frames since the last one at this rate (0 = off: mapping.iterations each), [0, 10000]",
+        "with parallel: frame rate to keep: a keyframe gets the mapping iterations that fit in the frames since the last one at this rate (0 = off: mapping.iterations each), [0, 10000]",
     ),
     (
         "schedule.min_iterations",

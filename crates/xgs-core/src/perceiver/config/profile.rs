@@ -2,9 +2,13 @@
 //! lavapipe), where every kernel runs on the host's cores and an iteration costs what a GPU
 //! spends on hundreds. Fewer mapping and refinement iterations, so that the built-in scene
 //! finishes in minutes; tracking keeps its iteration cap (its convergence test ends it early)
-//! and the map keeps its resolution.
+//! and the map keeps its resolution. Tracking waits for settled maps: on a CPU the two
+//! threads share the same cores, so overlapping them buys no time, and tracking against maps
+//! still being fitted cost accuracy (the README's scene, lavapipe, 2026-12-24: ATE 0.96 cm
+//! and mIoU 0.87 with the GPU's overlapped schedule, 0.57 cm and 0.94 with settled maps, 47 s
+//! either way).
 
-use super::slam::SlamConfig;
+use super::slam::{ScheduleConfig, SlamConfig};
 use xgs_raster::wgpu;
 
 /// Mapping iterations per keyframe of the CPU profile (GPU default: 150).
@@ -28,6 +32,10 @@ pub fn cpu_profile(cfg: &SlamConfig) -> SlamConfig {
     c.color_refinement_iterations = c
         .color_refinement_iterations
         .min(CPU_COLOR_REFINEMENT_ITERATIONS);
+    c.schedule = ScheduleConfig {
+        min_iterations: c.schedule.min_iterations,
+        ..ScheduleConfig::settled()
+    };
     c
 }
 
@@ -55,11 +63,15 @@ pub fn profile_changes(before: &SlamConfig, after: &SlamConfig) -> Vec<String> {
             after.color_refinement_iterations,
         ),
     ];
-    pairs
+    let mut changes: Vec<String> = pairs
         .iter()
         .filter(|(_, a, b)| a != b)
         .map(|(k, a, b)| format!("{k} {a} → {b}"))
-        .collect()
+        .collect();
+    if before.schedule != after.schedule {
+        changes.push("schedule: settled maps only".into());
+    }
+    changes
 }
 
 /// Whether the adapter runs on the CPU (lavapipe / llvmpipe, SwiftShader, WARP).
@@ -74,18 +86,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_profile_lowers_iterations_and_keeps_the_rest() {
+    fn the_profile_lowers_iterations_settles_the_schedule_and_keeps_the_rest() {
         let d = SlamConfig::default();
         let c = cpu_profile(&d);
         assert!(c.mapping.iterations < d.mapping.iterations);
         assert!(c.mapping.initial_iterations < d.mapping.initial_iterations);
         assert!(c.color_refinement_iterations < d.color_refinement_iterations);
         c.validate().expect("the profile is a valid configuration");
+        // Settled maps only: on a CPU the threads share the cores.
+        assert_eq!(c.schedule.max_lag, 0);
+        assert_eq!(c.schedule.initial_lag, 0);
+        assert!(!c.schedule.track_during_insertion);
+        assert_eq!(c.schedule.target_fps, 0.0);
         let mut rest = c.clone();
         rest.mapping = d.mapping.clone();
         rest.color_refinement_iterations = d.color_refinement_iterations;
-        assert_eq!(rest, d, "only iteration counts change");
-        assert_eq!(profile_changes(&d, &c).len(), 4);
+        rest.schedule = d.schedule.clone();
+        assert_eq!(rest, d, "only iteration counts and the schedule change");
+        assert_eq!(profile_changes(&d, &c).len(), 5);
         assert!(profile_changes(&c, &c).is_empty());
         // Already below the profile: kept.
         let mut low = d.clone();

@@ -37,16 +37,27 @@ impl Mode {
 /// `[schedule]`: how far tracking may run ahead of mapping (with `parallel`), and how many
 /// iterations a keyframe gets when the run must keep a frame rate.
 ///
-/// Tracking a frame against a map whose optimisation is still owed costs accuracy (new
-/// Gaussians straight from depth, old ones not yet refitted), so before a frame is tracked the
-/// tracker waits until the mapper owes at most `max_lag` iterations; the first keyframe's
-/// whole initial optimisation always comes before the second frame. `max_lag = 0` tracks only
-/// settled maps, as `parallel = false` does, with mapping still off the tracking thread.
+/// Before a frame is tracked, the tracker waits until the mapper owes at most `max_lag`
+/// iterations of the newest keyframe (`initial_lag` of the first one, which starts the map);
+/// with `track_during_insertion` a keyframe being inserted does not hold tracking up (the map
+/// before it serves). The defaults overlap the two threads: tracking runs against a map whose
+/// newest keyframe is fitted while tracking goes on, and waits only when mapping falls more
+/// than a keyframe's budget behind; `target_fps` then sizes each keyframe's budget to the
+/// frames since the previous one. Measured on TUM fr1/xyz (200 frames, 640×480, H100): ATE
+/// 0.95 cm at 10.1 FPS against 1.03 cm at 6.6 FPS sequential and 1.03 cm at 6.3 FPS with
+/// settled maps only (`max_lag = initial_lag = 0`, `track_during_insertion = false`,
+/// `target_fps = 0`, the schedule the CPU profile keeps: on a CPU adapter the threads share
+/// the same cores, and overlapping them buys nothing).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScheduleConfig {
     /// Most mapping iterations the map a frame is tracked against may still owe.
     pub max_lag: u32,
+    /// The same bound for the run's first keyframe, whose initial optimisation starts the map.
+    pub initial_lag: u32,
+    /// While a new keyframe is being inserted, track against the map before it instead of
+    /// waiting for the insertion's snapshot.
+    pub track_during_insertion: bool,
     /// Frame rate the run must keep (0 = off, every keyframe gets `mapping.iterations`): a
     /// keyframe then gets the iterations that fit in the frames since the previous one at this
     /// rate, at the measured cost of an iteration, but never fewer than `min_iterations`.
@@ -58,20 +69,35 @@ pub struct ScheduleConfig {
 impl Default for ScheduleConfig {
     fn default() -> Self {
         ScheduleConfig {
-            // Accuracy first: only settled maps (measured on the README's scene, lavapipe:
-            // ATE 0.49 cm at 0, 0.53 cm at 10; on fr1/xyz at 80×60 equal).
-            max_lag: 0,
-            target_fps: 0.0,
+            // One keyframe's budget (mapping.iterations); the first keyframe's first 150 of
+            // its 1050 before the second frame (see the type's documentation).
+            max_lag: 150,
+            initial_lag: 900,
+            track_during_insertion: true,
+            target_fps: 30.0,
             min_iterations: 20,
         }
     }
 }
 
 impl ScheduleConfig {
+    /// Tracking only against settled maps, every keyframe its full budget: the schedule of
+    /// `parallel = false` with mapping still off the tracking thread (the CPU profile's).
+    pub fn settled() -> ScheduleConfig {
+        ScheduleConfig {
+            max_lag: 0,
+            initial_lag: 0,
+            track_during_insertion: false,
+            target_fps: 0.0,
+            ..ScheduleConfig::default()
+        }
+    }
+
     /// [`SlamConfig::validate`]'s checks of `[schedule]`.
     pub(super) fn validate(&self) -> Result<()> {
         let sc = self;
         within("schedule.max_lag", sc.max_lag as usize, 0, 100_000)?;
+        within("schedule.initial_lag", sc.initial_lag as usize, 0, 100_000)?;
         if !(sc.target_fps.is_finite() && (0.0..=10_000.0).contains(&sc.target_fps)) {
             return Err(Error::Config(format!(
                 "schedule.target_fps = {} must be in [0, 10000] (0 = off)",

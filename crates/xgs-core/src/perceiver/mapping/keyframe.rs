@@ -116,13 +116,13 @@ impl Mapper {
     }
 
     /// Mapping iterations for a keyframe `interval` frames after the previous one:
-    /// `mapping.iterations`, or with `schedule.target_fps` what fits in the interval at the
-    /// measured cost of an iteration (at least `schedule.min_iterations`).
+    /// `mapping.iterations`, or beside tracking with `schedule.target_fps` what fits in the
+    /// interval at the measured cost of an iteration (at least `schedule.min_iterations`).
     fn keyframe_budget(&self, interval: usize) -> u32 {
         let full = self.cfg.mapping.iterations;
         let s = &self.cfg.schedule;
         match self.budget.iteration_ms {
-            Some(ms) if s.target_fps > 0.0 && ms > 0.0 => {
+            Some(ms) if self.budget.beside_tracking && s.target_fps > 0.0 && ms > 0.0 => {
                 let fits = interval as f64 * 1e3 / s.target_fps / ms;
                 (fits.floor().min(f64::from(full)) as u32).max(s.min_iterations.min(full))
             }

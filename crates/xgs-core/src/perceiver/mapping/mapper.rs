@@ -147,6 +147,9 @@ pub(super) struct Budget {
     /// Wall milliseconds of one mapping iteration, a running mean (`schedule.target_fps`
     /// budgets from it).
     pub(super) iteration_ms: Option<f64>,
+    /// The mapper runs on its own thread beside tracking, where `schedule.target_fps`
+    /// applies ([`Mapper::run_beside_tracking`]).
+    pub(super) beside_tracking: bool,
 }
 
 /// Window bundle adjustment (`mapping.refine_poses`): the pose variable of every window
@@ -321,6 +324,14 @@ impl Mapper {
             Some(g) => Ok(g.download(&self.gpu)?),
             None => Ok(Gaussians::default()),
         }
+    }
+
+    /// Marks the mapper as running on its own thread beside tracking: from then on
+    /// `schedule.target_fps` sizes each keyframe's budget. Inline (`--sequential`, or a
+    /// caller driving the mapper itself) every keyframe gets `mapping.iterations`, the
+    /// accuracy reference the overlapped schedule is measured against.
+    pub fn run_beside_tracking(&mut self) {
+        self.budget.beside_tracking = true;
     }
 
     /// The current map on the host.

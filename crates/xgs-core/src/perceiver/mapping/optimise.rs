@@ -44,7 +44,7 @@ impl Mapper {
             };
             self.step(f, &loss, &lr)?;
             if max != u32::MAX {
-                self.gpu.wait();
+                self.gpu.wait_own();
             }
         }
         self.sync()?;
@@ -62,8 +62,11 @@ impl Mapper {
         if let Some(opt) = &self.gpu_map.opt
             && let Some((f, b)) = opt.renderer.last_gpu_times()?
         {
-            stats.timings.add_time("mapping_fwd", f);
-            stats.timings.add_time("mapping_bwd", b);
+            // The chunk's last iteration, for each of its n (one timer readback a chunk).
+            for _ in 0..n {
+                stats.timings.add_time("mapping_fwd", f);
+                stats.timings.add_time("mapping_bwd", b);
+            }
         }
         stats.iterations_done += u64::from(n);
         let per = (stats.epoch.elapsed().as_secs_f64() * 1e3 - start) / f64::from(n);

@@ -3,8 +3,9 @@
 //! it over a channel, snapshots come back over another, and the frame loop picks up the newest
 //! at the start of each frame — the map crosses threads as a GPU-side copy, never through the
 //! host. Bounded lag: a frame is tracked only against a map that owes at most
-//! `schedule.max_lag` iterations (the first keyframe: none), so tracking never drifts ahead of
-//! a map still being fitted.
+//! `schedule.max_lag` iterations (the first keyframe: `initial_lag`), so tracking never drifts
+//! further ahead of a map still being fitted; with `track_during_insertion` the map before a
+//! keyframe serves while that keyframe is inserted.
 //!
 //! Every call that takes snapshots returns them in order: the frame loop moves the trajectory
 //! with each one's bundle-adjusted window.
@@ -14,12 +15,18 @@ use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::thread::JoinHandle;
 
 use crate::io::frame::SemanticInput;
+use crate::perceiver::config::ScheduleConfig;
 use crate::perceiver::mapping::mapper::{Mapper, StoredKeyframe};
 use crate::perceiver::mapping::snapshot::MapSnapshot;
 use crate::{Error, Result};
 
 /// Mapping iterations between intermediate snapshots (each is a GPU copy of the map).
 const PUBLISH_EVERY: u32 = 20;
+
+/// Mapping iterations the thread runs between looks at its messages: each is still its own
+/// submission (a tracking submission queues behind one at most), but the loss, overflow and
+/// timer readbacks come once per chunk, not once per iteration.
+const CHUNK: u32 = 5;
 
 enum Msg {
     Keyframe(Box<StoredKeyframe>),
@@ -64,7 +71,7 @@ pub type Taken = Vec<Arc<MapSnapshot>>;
 pub struct Scheduler {
     mapping: Mapping,
     map: Option<Arc<MapSnapshot>>,
-    max_lag: u32,
+    schedule: ScheduleConfig,
     /// A keyframe was sent whose insertion no snapshot reflects yet.
     pending: bool,
     /// Keyframes sent to mapping, and the newest the mapping thread reported settled.
@@ -81,18 +88,18 @@ impl Scheduler {
     pub fn new(
         mapper: Mapper,
         parallel: bool,
-        max_lag: u32,
+        schedule: &ScheduleConfig,
         map: Option<Arc<MapSnapshot>>,
     ) -> Scheduler {
         let mapping = if parallel {
-            spawn(mapper, max_lag)
+            spawn(mapper, schedule.max_lag)
         } else {
             Mapping::Inline(Box::new(mapper))
         };
         Scheduler {
             mapping,
             map,
-            max_lag,
+            schedule: schedule.clone(),
             pending: false,
             sent: 0,
             settled: 0,
@@ -217,20 +224,53 @@ impl Scheduler {
         u.snapshot
     }
 
-    /// Whether the newest snapshot is settled enough to track against: the first keyframe's
-    /// initial optimisation is done, and the newest keyframe owes at most `max_lag`.
+    /// Whether the newest snapshot may be tracked against (see [`may_track`]).
     fn ready(&self) -> bool {
-        if self.sent == 0 {
-            return true;
-        }
-        if self.map.is_none() || self.pending {
-            return false;
-        }
-        if self.sent == 1 {
-            return self.settled == 1;
-        }
-        self.settled == self.sent || self.owed <= self.max_lag
+        may_track(
+            &Progress {
+                sent: self.sent,
+                settled: self.settled,
+                pending: self.pending,
+                owed: self.owed,
+                has_map: self.map.is_some(),
+            },
+            &self.schedule,
+        )
     }
+}
+
+/// What tracking knows of mapping when a frame comes.
+struct Progress {
+    /// Keyframes sent, and the newest reported settled.
+    sent: u64,
+    settled: u64,
+    /// A keyframe was sent whose insertion no snapshot reflects yet.
+    pending: bool,
+    /// Iterations the newest keyframe owed at its newest snapshot.
+    owed: u32,
+    has_map: bool,
+}
+
+/// Whether a frame may be tracked against the newest snapshot: the newest keyframe owes at
+/// most `max_lag` (the first keyframe: `initial_lag`), and its insertion is reflected, unless
+/// `track_during_insertion` lets the map before it serve meanwhile (never for the first
+/// keyframe: before it there is no map).
+fn may_track(p: &Progress, schedule: &ScheduleConfig) -> bool {
+    if p.sent == 0 {
+        return true;
+    }
+    if !p.has_map {
+        return false;
+    }
+    if p.pending {
+        return p.sent > 1 && schedule.track_during_insertion;
+    }
+    let bound = if p.sent == 1 {
+        schedule.initial_lag
+    } else {
+        schedule.max_lag
+    };
+    p.settled == p.sent || p.owed <= bound
 }
 
 /// The mapping thread: inserts each keyframe as it arrives and publishes a snapshot at once,
@@ -238,7 +278,8 @@ impl Scheduler {
 /// between them, publishing a snapshot every [`PUBLISH_EVERY`] iterations and a settled one
 /// when the work is done. A new keyframe takes over the rest of the old one's work
 /// ([`Mapper::begin_keyframe`]): the budget is the time until the next keyframe, not a count.
-fn spawn(mapper: Mapper, max_lag: u32) -> Mapping {
+fn spawn(mut mapper: Mapper, max_lag: u32) -> Mapping {
+    mapper.run_beside_tracking();
     let (to, rx) = channel::<Msg>();
     let (tx, from) = channel();
     let mut worker = Worker {
@@ -347,9 +388,16 @@ impl Worker {
         self.update(Stage::Inserted, owed, r)
     }
 
-    /// One owed iteration, and the snapshot it calls for.
+    /// A chunk of owed iterations (ending where the lag bound is reached, so tracking waiting
+    /// for it hears at once), and the snapshot it calls for.
     fn iterate(&mut self) -> Turn {
-        match self.mapper.optimise_chunk(1) {
+        let owed = self.mapper.owed_iterations();
+        let n = if owed > self.max_lag {
+            CHUNK.min(owed - self.max_lag)
+        } else {
+            CHUNK
+        };
+        match self.mapper.optimise_chunk(n) {
             Ok(0) => {
                 self.working = false;
                 // The geometry is settled: with a semantic phase still to run, tracking need
@@ -365,7 +413,7 @@ impl Worker {
                 Turn::Publish(self.update(Stage::Settled, 0, settled))
             }
             Ok(owed) => {
-                self.since_publish += 1;
+                self.since_publish += n;
                 // Tracking may be waiting for the lag bound: publish as the mapper reaches
                 // it, and every PUBLISH_EVERY iterations besides.
                 if self.since_publish < PUBLISH_EVERY && owed != self.max_lag {
@@ -379,5 +427,61 @@ impl Worker {
                 Turn::Publish(Err(e))
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn progress(sent: u64, settled: u64, pending: bool, owed: u32) -> Progress {
+        Progress {
+            sent,
+            settled,
+            pending,
+            owed,
+            has_map: sent > 0 && !(sent == 1 && pending),
+        }
+    }
+
+    #[test]
+    fn settled_maps_wait_for_everything() {
+        let s = ScheduleConfig::settled();
+        assert!(may_track(&progress(0, 0, false, 0), &s));
+        // The first keyframe: its insertion, then every initial iteration.
+        assert!(!may_track(&progress(1, 0, true, 0), &s));
+        assert!(!may_track(&progress(1, 0, false, 1), &s));
+        assert!(may_track(&progress(1, 1, false, 0), &s));
+        // A later keyframe: inserted and owing, then settled.
+        assert!(!may_track(&progress(2, 1, true, 0), &s));
+        assert!(!may_track(&progress(2, 1, false, 150), &s));
+        assert!(may_track(&progress(2, 2, false, 0), &s));
+    }
+
+    #[test]
+    fn each_bound_lets_its_own_keyframes_lag() {
+        let s = ScheduleConfig {
+            max_lag: 10,
+            initial_lag: 1000,
+            ..ScheduleConfig::settled()
+        };
+        assert!(may_track(&progress(1, 0, false, 1000), &s));
+        assert!(!may_track(&progress(1, 0, false, 1001), &s));
+        assert!(may_track(&progress(2, 1, false, 10), &s));
+        assert!(!may_track(&progress(2, 1, false, 11), &s));
+        // A pending insertion still waits without track_during_insertion.
+        assert!(!may_track(&progress(2, 1, true, 0), &s));
+    }
+
+    #[test]
+    fn the_map_before_an_insertion_serves_when_allowed() {
+        let s = ScheduleConfig {
+            track_during_insertion: true,
+            ..ScheduleConfig::settled()
+        };
+        assert!(ScheduleConfig::default().track_during_insertion);
+        assert!(may_track(&progress(3, 2, true, 0), &s));
+        // Never before the first keyframe's map exists.
+        assert!(!may_track(&progress(1, 0, true, 0), &s));
     }
 }
