@@ -17,6 +17,23 @@ fn sweep() -> SynthConfig {
     }
 }
 
+/// Runs `cfg` over 16 frames of `seq` into `out`: no frame lost, and every frame tracked
+/// against a map that owed at most `bound` iterations.
+fn run_within_lag(
+    gpu: &xgs_raster::GpuContext,
+    seq: &std::path::Path,
+    out: &std::path::Path,
+    cfg: &xgs_core::perceiver::config::SlamConfig,
+    bound: u32,
+) -> xgs_core::perceiver::files::metrics::Metrics {
+    let m = run_seq(gpu, seq, &open_opts(16), cfg, &run_opts(out)).unwrap();
+    let name = out.display();
+    assert!(m.lost_frames.is_empty(), "{name}: lost {:?}", m.lost_frames);
+    let lag = m.lag_iterations.expect("frames were tracked");
+    assert!(lag.max <= f64::from(bound), "{name}: lag {lag:?} > {bound}");
+    m
+}
+
 /// Parallel mapping with a lag bound: every frame is tracked against a map owing at most
 /// `max_lag` iterations, the wait is reported, and the trajectory is as good as the
 /// sequential run's (the map tracking uses is the same up to `max_lag` iterations).
@@ -31,20 +48,7 @@ fn parallel_tracking_respects_the_lag_bound() {
         cfg.parallel = parallel;
         cfg.schedule.max_lag = max_lag;
         cfg.color_refinement_iterations = 0;
-        let m = run_seq(
-            &gpu,
-            &seq,
-            &open_opts(16),
-            &cfg,
-            &run_opts(&tmp.path().join(name)),
-        )
-        .unwrap();
-        assert!(m.lost_frames.is_empty(), "{name}: lost {:?}", m.lost_frames);
-        let lag = m.lag_iterations.expect("frames were tracked");
-        assert!(
-            lag.max <= f64::from(max_lag),
-            "{name}: lag {lag:?} > {max_lag}"
-        );
+        let m = run_within_lag(&gpu, &seq, &tmp.path().join(name), &cfg, max_lag);
         let wait = m.wait_for_map_ms.expect("frames were tracked");
         if parallel {
             // The second frame waits for the first keyframe's whole initial optimisation.
@@ -93,17 +97,7 @@ fn the_overlapped_schedule_keeps_its_bounds() {
             ..Default::default()
         };
         let bound = cfg.schedule.initial_lag.max(cfg.schedule.max_lag);
-        let m = run_seq(
-            &gpu,
-            &seq,
-            &open_opts(16),
-            &cfg,
-            &run_opts(&tmp.path().join(name)),
-        )
-        .unwrap();
-        assert!(m.lost_frames.is_empty(), "{name}: lost {:?}", m.lost_frames);
-        let lag = m.lag_iterations.expect("frames were tracked");
-        assert!(lag.max <= f64::from(bound), "{name}: lag {lag:?} > {bound}");
+        let m = run_within_lag(&gpu, &seq, &tmp.path().join(name), &cfg, bound);
         ates.push((name, m.ate_rmse_m.expect("ground truth")));
     }
     eprintln!("{ates:?}");
