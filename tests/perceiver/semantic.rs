@@ -111,6 +111,7 @@ fn semantic_run_in(
 
 /// Grounding and entropy tokens on the map a run distilled (not an oracle map).
 fn distilled_map_thinker(scene_dir: &Path, out: &Path, map: &xgs_core::map::MapData) {
+    use xgs_core::thinker::Threshold;
     use xgs_core::thinker::grounding::{Protocol, Scene, evaluate, read_keyframes};
     let gpu = gpu();
     let scene = Scene::read(scene_dir).unwrap();
@@ -128,21 +129,36 @@ fn distilled_map_thinker(scene_dir: &Path, out: &Path, map: &xgs_core::map::MapD
         sem.encoder
     );
     let mut mious = Vec::new();
-    for p in [Protocol::Canonical, Protocol::Classes] {
-        let r = evaluate(&gpu, map, &scene, &frames, &negatives, 0.5, p).unwrap();
+    for (p, t) in [
+        (Protocol::Canonical, Threshold::Fixed(0.5)),
+        (Protocol::Canonical, Threshold::Calibrated),
+        (Protocol::Classes, Threshold::Calibrated),
+    ] {
+        let r = evaluate(&gpu, map, &scene, &frames, &negatives, t, p).unwrap();
         eprintln!(
-            "grounding on the distilled map, protocol {}: mIoU {:.3}, precision {:.3}, recall {:.3}",
+            "grounding on the distilled map, protocol {}, δ {t}: mIoU {:.3}, precision {:.3}, recall {:.3}",
             p.name(),
             r.miou,
             r.mean_precision,
             r.mean_recall
         );
         assert!(r.classes.len() >= 5, "{r:?}");
-        metric(&format!("grounding_{}_miou", p.name()), r.miou);
+        let rule = if t == Threshold::Calibrated {
+            "calibrated"
+        } else {
+            "fixed"
+        };
+        metric(&format!("grounding_{}_{rule}_miou", p.name()), r.miou);
         mious.push(r.miou);
     }
-    // 48×36 bounds pixel IoU (an oracle map reaches ≈ 0.65); the distilled map comes close.
-    assert!(mious[1] >= 0.5, "grounding mIoU {mious:?}");
+    // 48×36 bounds pixel IoU (an oracle map reaches ≈ 0.65); the distilled map comes close,
+    // and with the canonical negatives only (random vectors here) the calibrated threshold
+    // recovers what δ = 0.5 loses to everything the negatives say nothing about.
+    assert!(mious[2] >= 0.5, "grounding mIoU {mious:?}");
+    assert!(
+        mious[1] >= 0.45 && mious[1] >= mious[0] + 0.15,
+        "grounding mIoU {mious:?}"
+    );
     let sup = sem
         .supervision
         .as_ref()

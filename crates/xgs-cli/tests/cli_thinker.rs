@@ -94,6 +94,9 @@ fn query_writes_selection_heatmaps_and_box() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("match.json")).unwrap()).unwrap();
     let count = j["selection"]["count"].as_u64().unwrap();
+    // The calibrated δ(p) by default: at least the floor, recorded beside the rule.
+    assert_eq!(j["threshold"], "calibrated");
+    assert!(j["selection"]["threshold"].as_f64().unwrap() >= 0.5, "{j}");
     eprintln!("metric: query_writes_selection_heatmaps_and_box/{class}/count = {count}");
     assert!(count > 100, "{class}: {j}");
     // The floor is flat: its box is thin in z.
@@ -119,7 +122,15 @@ fn query_bad_inputs_fail_cleanly() {
     write_npy_f32(&tmp.path().join("short.npy"), &[0.5; 8], 1, 8).unwrap();
     write_npy_f32(&tmp.path().join("nan.npy"), &[f32::NAN; 32], 1, 32).unwrap();
     std::fs::write(tmp.path().join("junk.npy"), b"not an npy").unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["query", &map, "--embedding", &neg, "--threshold", "1.5"],
+            "not in [0, 1)",
+        ),
+        (
+            &["query", &map, "--embedding", &neg, "--threshold", "auto"],
+            "neither \"calibrated\" nor a number",
+        ),
         (
             &[
                 "query",

@@ -398,6 +398,20 @@ impl Map {
         out(py, r, &[self.n()])
     }
 
+    /// The prompt's calibrated relevance threshold δ(p): midway between the margin over the
+    /// negatives of the map's best-matching codeword and that of its rival (the best codeword
+    /// of another concept), as a relevance, at least 0.5. `relevance(...) > threshold(...)` is
+    /// the prompt's mask (docs/semantics.md).
+    fn threshold(
+        &self,
+        py: Python<'_>,
+        embedding: PyReadonlyArray1<'_, f32>,
+        negatives: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<f32> {
+        let p = self.prompt(&embedding, &negatives)?;
+        self.with_thinker(py, |t| t.threshold(&p, thinker::Threshold::Calibrated))
+    }
+
     /// The pixel relevance map R(x) seen by `camera`: a dict of `relevance` (H,W; 0 where the
     /// splatted weights sum below 0.5), `rgb` (H,W,3) and `alpha` (H,W).
     fn relevance_image<'py>(

@@ -37,6 +37,33 @@ def test_relevance_matches_numpy(small_map, prompt):
     assert ((r >= 0) & (r <= 1)).all()
 
 
+def threshold_ref(z, e, pos, neg, tau=10.0, same=0.9):
+    """Midway between the best live codeword's margin over the negatives and its rival's (the
+    best codeword below cosine 0.9 from it; 0 when none), as a relevance, at least 0.5."""
+    zs = z.astype(np.float64)
+    rows = zs[zs.max(1) > zs.min(1)]
+    live = np.unique(np.argmax(rows, axis=1))
+    c = unit(e.astype(np.float64)[live])
+    margin = ((c @ unit(pos))[:, None] - c @ unit(neg).T).min(axis=1)
+    b = np.argmax(margin)
+    rival = margin[c @ c[b] < same]
+    m = 0.5 * (margin[b] + (rival.max() if rival.size else 0.0))
+    return max(0.5, 1.0 / (1.0 + np.exp(-tau * m)))
+
+
+def test_threshold_matches_numpy(small_map, prompt):
+    m, (*_, z, e) = small_map
+    neg = prompt[1]
+    for pos in (e[2] + 0.05, prompt[0], -e[2]):
+        t = m.threshold(pos.astype(np.float32), neg)
+        assert isinstance(t, float) and 0.5 <= t < 1.0
+        assert t == pytest.approx(threshold_ref(z, e, pos, neg), abs=1e-6)
+    # The prompt's own codeword clears its threshold; the mask is relevance > threshold.
+    pos = (e[2] + 0.05).astype(np.float32)
+    r = m.relevance(pos, neg)
+    assert (r > m.threshold(pos, neg)).any()
+
+
 def test_relevance_image(small_map, prompt):
     m, _ = small_map
     cam = xgs.Camera(32, 24, 20.0, 20.0, 16.0, 12.0)

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use xgs_core::map::read_map;
-use xgs_core::thinker::CANONICAL_NEGATIVES;
 use xgs_core::thinker::grounding::{GroundingReport, Protocol, Scene, evaluate, read_keyframes};
 use xgs_core::thinker::prompt::read_embeddings;
+use xgs_core::thinker::{CANONICAL_NEGATIVES, Threshold};
 use xgs_raster::GpuContext;
 
 #[derive(clap::Args, Debug)]
@@ -43,9 +43,11 @@ pub struct GroundingArgs {
     /// Evaluate every k-th remaining frame.
     #[arg(long, default_value_t = 1, value_parser = super::values::at_least_1::<usize>)]
     pub every: usize,
-    /// Relevance threshold δ (pixels and Gaussians).
-    #[arg(long, default_value_t = 0.5, value_parser = super::values::threshold)]
-    pub threshold: f32,
+    /// Relevance threshold δ of pixels and Gaussians: `calibrated` (each prompt's own, from
+    /// the map's codebook: midway between the best-matching codeword and the nearest other
+    /// concept, at least 0.5) or a number in [0, 1) for every prompt.
+    #[arg(long, default_value = "calibrated")]
+    pub threshold: Threshold,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -153,13 +155,13 @@ fn print_report(report: &GroundingReport) {
         report.protocol.name()
     );
     println!(
-        "{:<16} {:>7} {:>9} {:>7} {:>10} {:>9}",
-        "class", "IoU", "precision", "recall", "gt pixels", "gt gauss"
+        "{:<16} {:>7} {:>7} {:>9} {:>7} {:>10} {:>9}",
+        "class", "δ", "IoU", "precision", "recall", "gt pixels", "gt gauss"
     );
     for c in &report.classes {
         println!(
-            "{:<16} {:>7.3} {:>9.3} {:>7.3} {:>10} {:>9}",
-            c.class, c.iou, c.precision, c.recall, c.gt_pixels, c.gt_gaussians
+            "{:<16} {:>7.4} {:>7.3} {:>9.3} {:>7.3} {:>10} {:>9}",
+            c.class, c.threshold, c.iou, c.precision, c.recall, c.gt_pixels, c.gt_gaussians
         );
     }
     println!(

@@ -9,7 +9,7 @@ use xgs_core::io::write_atomic;
 use xgs_core::map::{MapData, read_map, write_ply};
 use xgs_core::thinker::prompt::read_embeddings;
 use xgs_core::thinker::select::{Selection, heatmap_overlay, orbit_cameras, subset};
-use xgs_core::thinker::{Prompt, Thinker};
+use xgs_core::thinker::{Prompt, Thinker, Threshold};
 use xgs_raster::{Camera, GpuContext};
 
 #[derive(clap::Args, Debug)]
@@ -27,9 +27,11 @@ pub struct QueryArgs {
     /// MAP` writes with a text encoder.
     #[arg(long)]
     pub negatives: Option<PathBuf>,
-    /// Relevance threshold δ of the Gaussian mask.
-    #[arg(long, default_value_t = 0.5, value_parser = super::values::threshold)]
-    pub threshold: f32,
+    /// Relevance threshold δ of the Gaussian mask and the heatmaps' outline: `calibrated`
+    /// (the prompt's own, from the map's codebook: midway between the best-matching codeword
+    /// and the nearest other concept, at least 0.5) or a number in [0, 1).
+    #[arg(long, default_value = "calibrated")]
+    pub threshold: Threshold,
     /// Output folder (default: MAP/query).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -106,7 +108,8 @@ pub fn run(a: &QueryArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     let gpu = GpuContext::new(adapter)?;
     let mut thinker = Thinker::new(&gpu, &map)?;
     let relevance = thinker.relevance(&inputs.prompt)?;
-    let sel = Selection::new(&map.gaussians, &relevance, a.threshold);
+    let delta = thinker.threshold(&inputs.prompt, a.threshold)?;
+    let sel = Selection::new(&map.gaussians, &relevance, delta);
     let out = a.out.clone().unwrap_or_else(|| a.map.join("query"));
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     write_npy_f32(&out.join("relevance.npy"), &relevance, relevance.len(), 1)?;
@@ -116,13 +119,13 @@ pub fn run(a: &QueryArgs, adapter: Option<&str>) -> anyhow::Result<()> {
     } else {
         inputs.cameras
     };
-    let views = write_heatmaps(&mut thinker, &inputs.prompt, &cams, &out, a.threshold)?;
+    let views = write_heatmaps(&mut thinker, &inputs.prompt, &cams, &out, delta)?;
     write_match(a, &out, &inputs.negatives, &sel, views)?;
     println!(
         "{} of {} Gaussians above δ = {} (max relevance {:.3}); {} heatmap(s); wrote {}",
         sel.count,
         map.gaussians.len(),
-        a.threshold,
+        delta,
         sel.max_relevance,
         cams.len(),
         out.join("match.json").display()
@@ -253,6 +256,8 @@ fn write_match(
         "embedding": a.embedding,
         "negatives": negatives,
         "tau": xgs_core::thinker::DEFAULT_TAU,
+        // "calibrated" or the fixed δ asked for; the selection holds the δ used.
+        "threshold": a.threshold,
         "selection": sel,
         "selected_ply": "selected.ply",
         "relevance": "relevance.npy",

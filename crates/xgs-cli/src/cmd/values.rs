@@ -35,15 +35,6 @@ pub fn non_negative(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// A relevance threshold δ in [0, 1).
-pub fn threshold(s: &str) -> Result<f32, String> {
-    let v: f32 = s.trim().parse().map_err(|e| format!("{e}"))?;
-    if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-        return Err("must be in [0, 1)".into());
-    }
-    Ok(v)
-}
-
 /// `--downscale`: an integer factor in the config's `downscale` range (checked by the
 /// config itself, so the two cannot drift).
 pub fn downscale(s: &str) -> Result<u32, String> {
@@ -68,7 +59,6 @@ mod tests {
         assert!(positive("0").is_err() && positive("inf").is_err() && positive("NaN").is_err());
         assert_eq!(non_negative("0"), Ok(0.0));
         assert!(non_negative("-0.1").is_err());
-        assert!(threshold("1").is_err() && threshold("0.5").is_ok());
         assert!(downscale("17").is_err() && downscale("16").is_ok());
     }
 }

@@ -6,6 +6,7 @@ use xgs_raster::kernels::layout::RelevanceParams;
 use xgs_raster::kernels::relevance::{MAX_CODEWORDS, Relevance, pad_rows, tables};
 use xgs_raster::{Camera, GpuContext, GpuGaussians, RenderOptions, Renderer, wgpu};
 
+use super::calibrate::{FLOOR, Threshold, calibrated_threshold, live_codewords};
 use super::decode::decode_weights;
 use super::prompt::Prompt;
 use super::render::upload_weights;
@@ -92,6 +93,8 @@ pub struct Thinker {
     supervision: Option<wgpu::Buffer>,
     /// The last prompt's tables, and the prompt they are for.
     tables: Option<(Prompt, wgpu::Buffer)>,
+    /// Which codewords are some Gaussian's largest weight (calibrated thresholds), once asked.
+    live: Option<Vec<bool>>,
 }
 
 impl Thinker {
@@ -134,6 +137,22 @@ impl Thinker {
                 .filter(|v| v.len() == n as usize)
                 .map(|v| upload(gpu, "thinker supervision", v)),
             tables: None,
+            live: None,
+        })
+    }
+
+    /// The relevance threshold of `prompt` under `threshold`: the fixed δ, or the prompt's
+    /// calibrated δ(p) over this map's live codewords ([`super::calibrate`]).
+    pub fn threshold(&mut self, prompt: &Prompt, threshold: Threshold) -> Result<f32> {
+        prompt.check_dim(self.dim)?;
+        Ok(match threshold {
+            Threshold::Fixed(v) => v,
+            Threshold::Calibrated => {
+                let l = self.l;
+                let logits = &self.host_logits;
+                let live = self.live.get_or_insert_with(|| live_codewords(logits, l));
+                calibrated_threshold(&self.codebook, self.dim, live, prompt, DEFAULT_TAU, FLOOR)
+            }
         })
     }
 

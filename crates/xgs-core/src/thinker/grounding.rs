@@ -3,14 +3,15 @@
 //!
 //! For every class seen in the evaluated frames (those that are not keyframes), the class's
 //! embedding (its row of the scene's feature table) is the prompt:
-//! - pixel IoU: the relevance image thresholded at δ vs the class's instance mask, summed
+//! - pixel IoU: the relevance image thresholded at the prompt's δ vs the class's instance mask, summed
 //!   over all evaluated frames (intersections and unions added, then divided);
 //! - 3D precision/recall: Gaussians with relevance > δ vs the Gaussians of the class, a
 //!   Gaussian's class being the majority vote of the ground-truth instance at its centre's
 //!   pixel in every evaluated frame where its depth matches the ground truth (within
 //!   [`DEPTH_MATCH`]); unseen Gaussians get no class and are left out of both.
 //!
-//! mIoU is the mean of the per-class IoUs.
+//! mIoU is the mean of the per-class IoUs. δ is fixed or, by default, calibrated per prompt
+//! on the map's codebook ([`super::calibrate`]).
 //!
 //! The negatives of each prompt follow a [`Protocol`]: LangSplat's four canonical phrases
 //! only, or (open-vocabulary benchmarks' closed set) those plus every other class of the
@@ -22,6 +23,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use xgs_raster::GpuContext;
 
+use super::calibrate::Threshold;
 use super::gpu::Thinker;
 use super::prompt::Prompt;
 use crate::camera::Intrinsics;
@@ -166,6 +168,8 @@ pub fn read_keyframes(path: &Path) -> Result<Vec<usize>> {
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct ClassResult {
     pub class: String,
+    /// The prompt's relevance threshold δ.
+    pub threshold: f32,
     pub iou: f64,
     pub precision: f64,
     pub recall: f64,
@@ -201,7 +205,7 @@ pub struct GroundingReport {
     pub protocol: Protocol,
     /// Negatives per prompt.
     pub negatives: usize,
-    pub threshold: f32,
+    pub threshold: Threshold,
     pub frames: Vec<usize>,
     pub classes: Vec<ClassResult>,
     pub miou: f64,
@@ -211,14 +215,14 @@ pub struct GroundingReport {
 
 /// Evaluates `map` on `scene` over `frames`, prompting with each class's embedding against
 /// `negatives` (`K×D`, the canonical ones) and, under [`Protocol::Classes`], the scene's other
-/// classes; threshold `delta` for both pixels and Gaussians.
+/// classes; each prompt's δ by `threshold`, for both pixels and Gaussians.
 pub fn evaluate(
     gpu: &GpuContext,
     map: &MapData,
     scene: &Scene,
     frames: &[usize],
     negatives: &[f32],
-    delta: f32,
+    threshold: Threshold,
     protocol: Protocol,
 ) -> Result<GroundingReport> {
     check_frames(scene, frames)?;
@@ -234,6 +238,7 @@ pub fn evaluate(
         let negs = prompt_negatives(scene, class, negatives, protocol);
         let prompt = Prompt::new(emb, &negs)?;
         n_negatives = prompt.num_negatives();
+        let delta = thinker.threshold(&prompt, threshold)?;
         classes.push(truth.score(&mut thinker, &prompt, class, seen, delta)?);
     }
     let mean = |f: fn(&ClassResult) -> f64| {
@@ -246,7 +251,7 @@ pub fn evaluate(
     Ok(GroundingReport {
         protocol,
         negatives: n_negatives,
-        threshold: delta,
+        threshold,
         frames: frames.to_vec(),
         miou: mean(|c| c.iou),
         mean_precision: mean(|c| c.precision),
@@ -366,6 +371,7 @@ impl<'a> GroundTruth<'a> {
         }
         Ok(ClassResult {
             class: class.to_string(),
+            threshold: delta,
             iou: if union > 0 {
                 inter as f64 / union as f64
             } else {

@@ -7,6 +7,7 @@
 //!   `L×D` codebook), normalised `f̃ᵢ = f̂ᵢ / (‖f̂ᵢ‖ + ε)`.
 //! - A pixel's weights `w(x)` are the alpha-blended `wᵢ` of the Gaussians covering it.
 
+pub mod calibrate;
 pub mod decode;
 pub mod gpu;
 // The grounding benchmark and its oracle serve `xgs bench-thinker`; not an API.
@@ -18,6 +19,7 @@ pub mod prompt;
 pub mod render;
 pub mod select;
 
+pub use calibrate::Threshold;
 pub use decode::{codebook_weights, decode_features, decode_weights, entropy_f64};
 pub use gpu::{RelevanceImage, Thinker, Tokens};
 pub use prompt::Prompt;

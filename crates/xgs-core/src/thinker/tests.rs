@@ -46,6 +46,11 @@ fn random_map(n: usize, l: usize, d: usize, seed: u64) -> MapData {
         );
     }
     let codebook = (0..l * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+    semantic_map(g, d, codebook)
+}
+
+/// `g` with an `L×d` codebook (L = `g.channels`).
+fn semantic_map(g: Gaussians, d: usize, codebook: Vec<f32>) -> MapData {
     MapData {
         gaussians: g,
         semantic: Some(Semantic {
@@ -262,6 +267,65 @@ fn colour_only_map_is_refused() {
     assert!(decode_features(&map).is_err());
 }
 
+/// A map of three kinds of Gaussian: the prompt's (codeword 0 = t⁺), a look-alike's (codeword
+/// 1, cos 0.4 with t⁺) and an unrelated class's (codeword 2); the negatives are orthogonal to
+/// all three, as random embeddings' are.
+fn look_alike_map() -> (MapData, Prompt) {
+    let d = 8;
+    let axis = |i: usize| -> Vec<f32> { (0..d).map(|k| f32::from(u8::from(k == i))).collect() };
+    let mut look = vec![0.0f32; d];
+    look[0] = 0.4;
+    look[1] = (1.0f32 - 0.16).sqrt();
+    let codebook = [axis(0), look, axis(4)].concat();
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut g = Gaussians {
+        channels: 3,
+        ..Default::default()
+    };
+    for i in 0..300 {
+        let mut logits = vec![0.0f32; 3];
+        logits[i % 3] = 8.0;
+        g.push_rgb(
+            [
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                3.0,
+            ],
+            [1.0, 0.0, 0.0, 0.0],
+            [-3.0; 3],
+            2.0,
+            [0.5; 3],
+            &logits,
+        );
+    }
+    let prompt = Prompt::new(&axis(0), &[axis(6), axis(7)].concat()).unwrap();
+    (semantic_map(g, d, codebook), prompt)
+}
+
+#[test]
+fn calibrated_threshold_keeps_the_prompt_and_drops_look_alikes() {
+    let (map, prompt) = look_alike_map();
+    let mut thinker = Thinker::new(&gpu(), &map).unwrap();
+    let rel = thinker.relevance(&prompt).unwrap();
+    let selected = |delta: f32| -> [usize; 3] {
+        let mut n = [0; 3];
+        for (i, r) in rel.iter().enumerate() {
+            n[i % 3] += usize::from(*r > delta);
+        }
+        n
+    };
+    // δ = 0.5 asks only that the prompt beat orthogonal negatives: the look-alike passes, and
+    // the unrelated Gaussians sit on the threshold (their softmax tails lean to the prompt).
+    let fixed = thinker.threshold(&prompt, Threshold::Fixed(0.5)).unwrap();
+    let [own, look, _] = selected(fixed);
+    assert_eq!((own, look), (100, 100), "δ = 0.5: {:?}", selected(fixed));
+    // Calibrated: midway between the prompt's margin (1) and its rival's, the look-alike (0.4).
+    let delta = thinker.threshold(&prompt, Threshold::Calibrated).unwrap();
+    let want = 1.0 / (1.0 + (-7.0f32).exp());
+    assert!((delta - want).abs() < 1e-4, "δ(p) = {delta}, want {want}");
+    assert_eq!(selected(delta), [100, 0, 0], "δ(p) = {delta}");
+}
+
 #[test]
 fn grounding_on_an_oracle_map() {
     let dir = tempfile::tempdir().unwrap();
@@ -298,7 +362,7 @@ fn grounding_on_an_oracle_map() {
         &scene,
         &[1, 2, 3, 4],
         &negatives,
-        0.5,
+        Threshold::Fixed(0.5),
         grounding::Protocol::Canonical,
     )
     .unwrap();
@@ -317,6 +381,34 @@ fn grounding_on_an_oracle_map() {
         report.mean_precision >= 0.9 && report.mean_recall >= 0.9,
         "{report:#?}"
     );
+    // The scene's own canonical negatives are random vectors, orthogonal to every class: at
+    // δ = 0.5 any other class's pixel beats them one time in five, and precision collapses;
+    // the calibrated δ(p) sits between each class and its nearest other class.
+    let (_, _, scene_negatives) =
+        crate::io::npy::read_npy_f32(&dir.path().join("semantic/negatives.npy")).unwrap();
+    let at = |threshold| {
+        grounding::evaluate(
+            &gpu,
+            &map,
+            &scene,
+            &[1, 2, 3, 4],
+            &scene_negatives,
+            threshold,
+            grounding::Protocol::Canonical,
+        )
+        .unwrap()
+    };
+    let (fixed, calibrated) = (at(Threshold::Fixed(0.5)), at(Threshold::Calibrated));
+    eprintln!(
+        "metric: grounding_on_an_oracle_map/random_negatives_miou = {:.3} fixed, {:.3} calibrated",
+        fixed.miou, calibrated.miou
+    );
+    assert!(
+        calibrated.miou >= 0.55 && calibrated.mean_precision >= 0.9,
+        "{calibrated:#?}"
+    );
+    assert!(fixed.mean_precision < 0.7, "{fixed:#?}");
+    assert!(calibrated.classes.iter().all(|c| c.threshold > 0.5));
     // Negatives equal to the prompt make everything irrelevant: IoU collapses.
     let (class, emb) = scene.embeddings.iter().next().unwrap();
     let same: Vec<f32> = (0..4).flat_map(|_| emb.clone()).collect();
@@ -326,7 +418,7 @@ fn grounding_on_an_oracle_map() {
         &scene,
         &[1, 2],
         &same,
-        0.5,
+        Threshold::Fixed(0.5),
         grounding::Protocol::Canonical,
     )
     .unwrap();
@@ -339,7 +431,7 @@ fn grounding_on_an_oracle_map() {
             &scene,
             &[],
             &negatives,
-            0.5,
+            Threshold::Fixed(0.5),
             grounding::Protocol::Canonical
         )
         .is_err()
@@ -351,7 +443,7 @@ fn grounding_on_an_oracle_map() {
             &scene,
             &[99],
             &negatives,
-            0.5,
+            Threshold::Fixed(0.5),
             grounding::Protocol::Canonical
         )
         .is_err()

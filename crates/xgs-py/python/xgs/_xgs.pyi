@@ -113,6 +113,10 @@ class Map:
         """(N,) relevance per Gaussian: min over the negatives of softmax(10·[f̃·t⁺, f̃·t⁻])₀.
 
         ``embedding`` (D,) float32, ``negatives`` (K, D) float32 (normalised here)."""
+    def threshold(self, embedding: _F32, negatives: _F32) -> float:
+        """The prompt's calibrated threshold δ(p): midway between the margins over the negatives
+        of the map's best-matching codeword and of its rival (another concept's best), at least
+        0.5. ``relevance(...) > threshold(...)`` is the prompt's mask."""
     def relevance_image(self, camera: Camera, embedding: _F32, negatives: _F32) -> Dict[str, _F32]:
         """Pixel relevance R(x): relevance (H,W; 0 where uncovered), rgb (H,W,3), alpha (H,W)."""
     def entropy_tokens(self, m: int) -> Dict[str, np.ndarray]:
