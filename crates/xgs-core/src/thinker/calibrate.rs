@@ -26,21 +26,23 @@ pub const SAME_CONCEPT_COS: f64 = 0.9;
 
 /// `minₙ (f̃·t⁺ − f̃·t⁻ₙ)` of the direction `f` (normalised here; 0 for a zero vector).
 pub fn margin(f: &[f32], prompt: &Prompt) -> f64 {
-    let dot = |a: &[f32], b: &[f32]| -> f64 {
-        a.iter()
-            .zip(b)
-            .map(|(&x, &y)| f64::from(x) * f64::from(y))
-            .sum()
-    };
-    let norm = dot(f, f).sqrt();
-    if norm < 1e-12 {
-        return 0.0;
-    }
-    let pos = dot(f, &prompt.positive) / norm;
+    unit(f).map_or(0.0, |u| unit_margin(&u, prompt))
+}
+
+/// `f / ‖f‖` in f64, or `None` for a zero vector (no direction).
+fn unit(f: &[f32]) -> Option<Vec<f64>> {
+    let n = f.iter().map(|&x| f64::from(x).powi(2)).sum::<f64>().sqrt();
+    (n > 1e-12).then(|| f.iter().map(|&x| f64::from(x) / n).collect())
+}
+
+/// [`margin`] of a unit vector.
+fn unit_margin(u: &[f64], prompt: &Prompt) -> f64 {
+    let dot = |t: &[f32]| -> f64 { u.iter().zip(t).map(|(&a, &b)| a * f64::from(b)).sum() };
+    let pos = dot(&prompt.positive);
     prompt
         .negatives
         .chunks_exact(prompt.dim)
-        .map(|t| pos - dot(f, t) / norm)
+        .map(|t| pos - dot(t))
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -84,12 +86,10 @@ pub fn calibrated_threshold(
         .chunks_exact(dim)
         .zip(live)
         .filter(|&(_, &l)| l || !any_live)
-        .filter_map(|(c, _)| {
-            let n = c.iter().map(|&x| f64::from(x).powi(2)).sum::<f64>().sqrt();
-            (n > 1e-12).then(|| {
-                let u = c.iter().map(|&x| f64::from(x) / n).collect();
-                (u, margin(c, prompt))
-            })
+        .filter_map(|(c, _)| unit(c))
+        .map(|u| {
+            let m = unit_margin(&u, prompt);
+            (u, m)
         })
         .collect();
     let Some((best, m_best)) = rows.iter().max_by(|a, b| a.1.total_cmp(&b.1)) else {

@@ -3,8 +3,8 @@
 //!
 //! For every class seen in the evaluated frames (those that are not keyframes), the class's
 //! embedding (its row of the scene's feature table) is the prompt:
-//! - pixel IoU: the relevance image thresholded at the prompt's δ vs the class's instance mask, summed
-//!   over all evaluated frames (intersections and unions added, then divided);
+//! - pixel IoU: the relevance image thresholded at the prompt's δ vs the class's instance
+//!   mask, summed over all evaluated frames (intersections and unions added, then divided);
 //! - 3D precision/recall: Gaussians with relevance > δ vs the Gaussians of the class, a
 //!   Gaussian's class being the majority vote of the ground-truth instance at its centre's
 //!   pixel in every evaluated frame where its depth matches the ground truth (within
